@@ -1,0 +1,257 @@
+//! Frames resident on the GPU.
+//!
+//! wgpu offers no 8-bit storage textures, so 8-bit images live in storage buffers of `u32`
+//! words: gray packs four pixels per word (pixel x in byte x % 4, little-endian), each row
+//! padded to a whole word so a row starts on a word and one invocation owns one word (no
+//! atomics, no races); RGBA is one word per pixel. Every stage shader sees the same layout.
+
+use wgpu::util::DeviceExt;
+
+use super::{GpuContext, GpuError};
+use crate::frame::{Gray8, Rgba8};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PixelFormat {
+    /// One byte a pixel, four pixels a word.
+    Gray8,
+    /// Four bytes a pixel (R, G, B, A from the low byte up), one word a pixel.
+    Rgba8,
+}
+
+impl PixelFormat {
+    /// Words per row for a given width.
+    pub fn stride_words(self, width: u32) -> u32 {
+        match self {
+            PixelFormat::Gray8 => width.div_ceil(4),
+            PixelFormat::Rgba8 => width,
+        }
+    }
+}
+
+/// An image in a GPU storage buffer.
+#[derive(Debug)]
+pub struct GpuImage {
+    pub buffer: wgpu::Buffer,
+    pub width: u32,
+    pub height: u32,
+    pub format: PixelFormat,
+}
+
+pub const STORAGE_USAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
+    .union(wgpu::BufferUsages::COPY_SRC)
+    .union(wgpu::BufferUsages::COPY_DST);
+
+impl GpuImage {
+    pub fn stride_words(&self) -> u32 {
+        self.format.stride_words(self.width)
+    }
+
+    pub fn byte_len(format: PixelFormat, width: u32, height: u32) -> u64 {
+        format.stride_words(width) as u64 * height as u64 * 4
+    }
+
+    /// An uninitialised (zeroed) image on the device.
+    pub fn new(
+        ctx: &GpuContext,
+        label: &str,
+        format: PixelFormat,
+        width: u32,
+        height: u32,
+    ) -> Result<Self, GpuError> {
+        let size = Self::byte_len(format, width, height);
+        ctx.check_buffer_size("image buffer", size)?;
+        let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage: STORAGE_USAGE,
+            mapped_at_creation: false,
+        });
+        Ok(Self {
+            buffer,
+            width,
+            height,
+            format,
+        })
+    }
+
+    pub fn same_shape(&self, other: &GpuImage) -> bool {
+        self.width == other.width && self.height == other.height && self.format == other.format
+    }
+
+    pub fn upload_gray(ctx: &GpuContext, label: &str, img: &Gray8) -> Result<Self, GpuError> {
+        let bytes = pack_gray(img);
+        ctx.check_buffer_size("image buffer", bytes.len() as u64)?;
+        let buffer = ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: &bytes,
+                usage: STORAGE_USAGE,
+            });
+        Ok(Self {
+            buffer,
+            width: img.width,
+            height: img.height,
+            format: PixelFormat::Gray8,
+        })
+    }
+
+    pub fn upload_rgba(ctx: &GpuContext, label: &str, img: &Rgba8) -> Result<Self, GpuError> {
+        ctx.check_buffer_size("image buffer", img.data.len() as u64)?;
+        let buffer = ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: &img.data,
+                usage: STORAGE_USAGE,
+            });
+        Ok(Self {
+            buffer,
+            width: img.width,
+            height: img.height,
+            format: PixelFormat::Rgba8,
+        })
+    }
+
+    /// Overwrites an existing image of the same size (the per-frame upload in batch mode).
+    pub fn write_gray(&self, ctx: &GpuContext, img: &Gray8) -> Result<(), GpuError> {
+        if self.format != PixelFormat::Gray8 || img.width != self.width || img.height != self.height
+        {
+            return Err(GpuError::Validation(format!(
+                "gray {}x{} written into a {:?} {}x{} buffer",
+                img.width, img.height, self.format, self.width, self.height
+            )));
+        }
+        ctx.queue.write_buffer(&self.buffer, 0, &pack_gray(img));
+        Ok(())
+    }
+
+    pub fn write_rgba(&self, ctx: &GpuContext, img: &Rgba8) -> Result<(), GpuError> {
+        if self.format != PixelFormat::Rgba8 || img.width != self.width || img.height != self.height
+        {
+            return Err(GpuError::Validation(format!(
+                "RGBA {}x{} written into a {:?} {}x{} buffer",
+                img.width, img.height, self.format, self.width, self.height
+            )));
+        }
+        ctx.queue.write_buffer(&self.buffer, 0, &img.data);
+        Ok(())
+    }
+
+    pub fn download_gray(&self, ctx: &GpuContext) -> Result<Gray8, GpuError> {
+        if self.format != PixelFormat::Gray8 {
+            return Err(GpuError::Validation(
+                "download_gray on an RGBA image".into(),
+            ));
+        }
+        let words = read_buffer(
+            ctx,
+            &self.buffer,
+            0,
+            Self::byte_len(self.format, self.width, self.height),
+        )?;
+        Ok(unpack_gray(&words, self.width, self.height))
+    }
+
+    pub fn download_rgba(&self, ctx: &GpuContext) -> Result<Rgba8, GpuError> {
+        if self.format != PixelFormat::Rgba8 {
+            return Err(GpuError::Validation("download_rgba on a gray image".into()));
+        }
+        let data = read_buffer(
+            ctx,
+            &self.buffer,
+            0,
+            Self::byte_len(self.format, self.width, self.height),
+        )?;
+        Ok(Rgba8 {
+            width: self.width,
+            height: self.height,
+            data,
+        })
+    }
+}
+
+/// Gray pixels laid out as the shaders expect: rows padded to whole words.
+pub fn pack_gray(img: &Gray8) -> Vec<u8> {
+    let w = img.width as usize;
+    let stride = PixelFormat::Gray8.stride_words(img.width) as usize * 4;
+    if stride == w {
+        return img.data.clone();
+    }
+    let mut out = vec![0u8; stride * img.height as usize];
+    for (dst, src) in out.chunks_exact_mut(stride).zip(img.data.chunks_exact(w)) {
+        dst[..w].copy_from_slice(src);
+    }
+    out
+}
+
+pub fn unpack_gray(bytes: &[u8], width: u32, height: u32) -> Gray8 {
+    let w = width as usize;
+    let stride = PixelFormat::Gray8.stride_words(width) as usize * 4;
+    let data = if stride == w {
+        bytes[..w * height as usize].to_vec()
+    } else {
+        bytes
+            .chunks_exact(stride)
+            .take(height as usize)
+            .flat_map(|row| row[..w].iter().copied())
+            .collect()
+    };
+    Gray8 {
+        width,
+        height,
+        data,
+    }
+}
+
+/// Copies `len` bytes from `offset` of a device buffer back to the host (blocking).
+pub fn read_buffer(
+    ctx: &GpuContext,
+    buffer: &wgpu::Buffer,
+    offset: u64,
+    len: u64,
+) -> Result<Vec<u8>, GpuError> {
+    let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size: len,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut encoder = ctx
+        .device
+        .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("readback"),
+        });
+    encoder.copy_buffer_to_buffer(buffer, offset, &staging, 0, len);
+    ctx.queue.submit([encoder.finish()]);
+    map_and_read(ctx, &staging)
+}
+
+/// Maps a MAP_READ buffer whose copy has been submitted, and returns its bytes.
+pub fn map_and_read(ctx: &GpuContext, staging: &wgpu::Buffer) -> Result<Vec<u8>, GpuError> {
+    let slice = staging.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    ctx.wait()?;
+    rx.recv()
+        .map_err(|e| GpuError::Readback(e.to_string()))?
+        .map_err(|e| GpuError::Readback(e.to_string()))?;
+    let data = slice
+        .get_mapped_range()
+        .map_err(|e| GpuError::Readback(e.to_string()))?
+        .to_vec();
+    staging.unmap();
+    Ok(data)
+}
+
+/// A uniform buffer initialised from a plain-old-data value.
+pub fn uniform_buffer<T: bytemuck::Pod>(ctx: &GpuContext, label: &str, value: &T) -> wgpu::Buffer {
+    ctx.device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: bytemuck::bytes_of(value),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        })
+}

@@ -1,0 +1,12 @@
+//! birdseye: calibrated, metric bird's-eye views and lane measurements from road-facing camera
+//! footage. Pixel stages run as WGSL compute shaders (`shaders/<stage>.wgsl`, driven by
+//! `stages::<stage>::gpu`), each with a CPU twin of the same semantics (`stages::<stage>::cpu`).
+
+pub mod error;
+pub mod frame;
+pub mod gpu;
+pub mod json;
+pub mod stages;
+
+pub use error::{Error, Result};
+pub use frame::{Gray8, Rgba8};

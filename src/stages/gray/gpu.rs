@@ -1,0 +1,94 @@
+use crate::gpu::buffers::uniform_buffer;
+use crate::gpu::{groups, GpuContext, GpuError, GpuImage, PixelFormat};
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    width: u32,
+    height: u32,
+    out_stride: u32,
+    _pad: u32,
+}
+
+/// GPU driver of the gray stage: the pipeline is built once; a [`GrayBinding`] ties it to one
+/// source/destination pair and is reused for every frame that flows through those buffers.
+pub struct GrayStage {
+    pipeline: wgpu::ComputePipeline,
+}
+
+pub struct GrayBinding {
+    bind_group: wgpu::BindGroup,
+    workgroups: [u32; 2],
+}
+
+impl GrayStage {
+    pub fn new(ctx: &GpuContext) -> Self {
+        let module = ctx.shader("gray", super::SHADER);
+        Self {
+            pipeline: ctx.compute_pipeline("gray", &module, "main"),
+        }
+    }
+
+    /// Binds an RGBA source to a gray destination of the same size.
+    pub fn bind(
+        &self,
+        ctx: &GpuContext,
+        src: &GpuImage,
+        dst: &GpuImage,
+    ) -> Result<GrayBinding, GpuError> {
+        if src.format != PixelFormat::Rgba8
+            || dst.format != PixelFormat::Gray8
+            || src.width != dst.width
+            || src.height != dst.height
+        {
+            return Err(GpuError::Validation(
+                "gray: needs an RGBA source and a gray destination of the same size".into(),
+            ));
+        }
+        let params = Params {
+            width: src.width,
+            height: src.height,
+            out_stride: dst.stride_words(),
+            _pad: 0,
+        };
+        let uniform = uniform_buffer(ctx, "gray params", &params);
+        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("gray"),
+            layout: &self.pipeline.get_bind_group_layout(0),
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: uniform.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: src.buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: dst.buffer.as_entire_binding(),
+                },
+            ],
+        });
+        Ok(GrayBinding {
+            bind_group,
+            workgroups: [groups(params.out_stride, 64), groups(src.height, 4)],
+        })
+    }
+
+    pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, binding: &GrayBinding) {
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &binding.bind_group, &[]);
+        pass.dispatch_workgroups(binding.workgroups[0], binding.workgroups[1], 1);
+    }
+}
+
+/// One-shot convenience: upload, convert, download.
+pub fn gray(ctx: &GpuContext, img: &crate::frame::Rgba8) -> Result<crate::frame::Gray8, GpuError> {
+    let stage = GrayStage::new(ctx);
+    let src = GpuImage::upload_rgba(ctx, "gray src", img)?;
+    let dst = GpuImage::new(ctx, "gray dst", PixelFormat::Gray8, img.width, img.height)?;
+    let binding = stage.bind(ctx, &src, &dst)?;
+    ctx.run_pass("gray", |pass| stage.record(pass, &binding));
+    dst.download_gray(ctx)
+}

@@ -1,0 +1,45 @@
+//! Shared test helpers: the reference data folder and a GPU context that is a hard failure
+//! when missing (CI runs on lavapipe; a missing adapter must not turn into a skip).
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use birdseye::gpu::GpuContext;
+
+/// `../shared/data` (or `$BIRDSEYE_DATA`). Panics with instructions when it is missing: tests
+/// that need it must fail loudly, never skip.
+pub fn data_dir() -> PathBuf {
+    let dir = std::env::var_os("BIRDSEYE_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
+    assert!(
+        dir.join("opencv_ref").is_dir(),
+        "reference data not found at {} (set BIRDSEYE_DATA or place shared/data beside the repository)",
+        dir.display()
+    );
+    dir
+}
+
+pub fn opencv_ref(name: &str) -> PathBuf {
+    data_dir().join("opencv_ref").join(name)
+}
+
+/// A GPU context; panics when no adapter exists (install mesa-vulkan-drivers for lavapipe).
+pub fn gpu() -> GpuContext {
+    GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter (lavapipe in CI): {e}"))
+}
+
+/// Counts pixels whose absolute difference exceeds `tol`, and the largest difference.
+pub fn diff_stats(a: &[u8], b: &[u8], tol: u8) -> (usize, u8) {
+    assert_eq!(a.len(), b.len(), "images differ in size");
+    let mut over = 0;
+    let mut max = 0;
+    for (&x, &y) in a.iter().zip(b) {
+        let d = x.abs_diff(y);
+        max = max.max(d);
+        if d > tol {
+            over += 1;
+        }
+    }
+    (over, max)
+}

@@ -1,0 +1,40 @@
+mod common;
+
+use birdseye::frame::{Gray8, Rgba8};
+use birdseye::stages::gray;
+
+fn decoded_frame() -> Rgba8 {
+    Rgba8::load(&common::opencv_ref("straight_lines1_decoded_bgr.png")).expect("decoded frame")
+}
+
+#[test]
+fn cpu_gray_equals_opencv_cvtcolor() {
+    let frame = decoded_frame();
+    let expected = Gray8::load(&common::opencv_ref("straight_lines1_gray.png")).unwrap();
+    let ours = gray::cpu::gray(&frame);
+    let (over, max) = common::diff_stats(&ours.data, &expected.data, 0);
+    assert_eq!(over, 0, "{over} pixels differ from OpenCV (max {max})");
+}
+
+#[test]
+fn gpu_gray_equals_cpu_twin() {
+    let ctx = common::gpu();
+    let frame = decoded_frame();
+    let cpu = gray::cpu::gray(&frame);
+    let gpu = gray::gpu::gray(&ctx, &frame).unwrap();
+    assert_eq!(cpu, gpu);
+}
+
+#[test]
+fn gpu_gray_handles_widths_not_multiple_of_four() {
+    let ctx = common::gpu();
+    for (w, h) in [(1, 1), (3, 2), (5, 7), (13, 3)] {
+        let data: Vec<u8> = (0..w * h * 4).map(|i| (i * 37 % 251) as u8).collect();
+        let img = Rgba8::from_vec(w, h, data).unwrap();
+        assert_eq!(
+            gray::cpu::gray(&img),
+            gray::gpu::gray(&ctx, &img).unwrap(),
+            "{w}x{h}"
+        );
+    }
+}
