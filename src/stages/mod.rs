@@ -1,7 +1,8 @@
 //! The pixel stages. Each has `shaders/<stage>.wgsl`, a GPU driver `<stage>::gpu` and a CPU
 //! twin `<stage>::cpu` with the same semantics, held together by parity tests.
 
+pub mod blur;
 pub mod gray;
 
 /// Every shader of the crate, by stage name, for validation and for the drivers.
-pub const SHADERS: &[(&str, &str)] = &[("gray", gray::SHADER)];
+pub const SHADERS: &[(&str, &str)] = &[("gray", gray::SHADER), ("blur", blur::SHADER)];

@@ -1,0 +1,109 @@
+use super::Kernel;
+use crate::error::Result;
+use crate::frame::Gray8;
+use crate::gpu::buffers::{entry, uniform_buffer, STORAGE_USAGE};
+use crate::gpu::{groups, GpuContext, GpuError, GpuImage, PixelFormat};
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    width: u32,
+    height: u32,
+    stride: u32,
+    radius: u32,
+    taps: [u32; 16],
+}
+
+/// GPU driver of the blur stage: two passes (horizontal, vertical) through an intermediate
+/// buffer of exact 16-bit sums that never leaves the device.
+pub struct BlurStage {
+    horizontal: wgpu::ComputePipeline,
+    vertical: wgpu::ComputePipeline,
+}
+
+pub struct BlurBinding {
+    horizontal: wgpu::BindGroup,
+    vertical: wgpu::BindGroup,
+    workgroups: [u32; 2],
+    _sums: wgpu::Buffer,
+}
+
+impl BlurStage {
+    pub fn new(ctx: &GpuContext) -> Self {
+        let module = ctx.shader("blur", super::SHADER);
+        Self {
+            horizontal: ctx.compute_pipeline("blur horizontal", &module, "horizontal"),
+            vertical: ctx.compute_pipeline("blur vertical", &module, "vertical"),
+        }
+    }
+
+    /// Binds a gray source to a gray destination of the same size with one kernel.
+    pub fn bind(
+        &self,
+        ctx: &GpuContext,
+        src: &GpuImage,
+        dst: &GpuImage,
+        kernel: &Kernel,
+    ) -> Result<BlurBinding, GpuError> {
+        if src.format != PixelFormat::Gray8 || !src.same_shape(dst) {
+            return Err(GpuError::Validation(
+                "blur: needs gray source and destination of the same size".into(),
+            ));
+        }
+        let mut taps = [0u32; 16];
+        taps[..kernel.taps.len()].copy_from_slice(&kernel.taps);
+        let params = Params {
+            width: src.width,
+            height: src.height,
+            stride: src.stride_words(),
+            radius: kernel.radius() as u32,
+            taps,
+        };
+        let sums_size = 2 * GpuImage::byte_len(PixelFormat::Gray8, src.width, src.height);
+        ctx.check_buffer_size("blur intermediate", sums_size)?;
+        let sums = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("blur sums"),
+            size: sums_size,
+            usage: STORAGE_USAGE,
+            mapped_at_creation: false,
+        });
+        let uniform = uniform_buffer(ctx, "blur params", &params);
+        let horizontal = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("blur horizontal"),
+            layout: &self.horizontal.get_bind_group_layout(0),
+            entries: &[entry(0, &uniform), entry(1, &src.buffer), entry(2, &sums)],
+        });
+        let vertical = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("blur vertical"),
+            layout: &self.vertical.get_bind_group_layout(0),
+            entries: &[entry(0, &uniform), entry(2, &sums), entry(3, &dst.buffer)],
+        });
+        Ok(BlurBinding {
+            horizontal,
+            vertical,
+            workgroups: [groups(params.stride, 64), groups(src.height, 4)],
+            _sums: sums,
+        })
+    }
+
+    pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, binding: &BlurBinding) {
+        let [gx, gy] = binding.workgroups;
+        pass.set_pipeline(&self.horizontal);
+        pass.set_bind_group(0, &binding.horizontal, &[]);
+        pass.dispatch_workgroups(gx, gy, 1);
+        pass.set_pipeline(&self.vertical);
+        pass.set_bind_group(0, &binding.vertical, &[]);
+        pass.dispatch_workgroups(gx, gy, 1);
+    }
+}
+
+/// One-shot convenience: upload, blur, download.
+pub fn gaussian_blur(ctx: &GpuContext, img: &Gray8, ksize: u32, sigma: f64) -> Result<Gray8> {
+    let kernel = Kernel::gaussian(ksize, sigma)?;
+    let stage = BlurStage::new(ctx);
+    let src = GpuImage::upload_gray(ctx, "blur src", img)?;
+    let dst = GpuImage::new(ctx, "blur dst", PixelFormat::Gray8, img.width, img.height)?;
+    let binding = stage.bind(ctx, &src, &dst, &kernel)?;
+    ctx.run_pass("blur", |pass| stage.record(pass, &binding));
+    Ok(dst.download_gray(ctx)?)
+}
