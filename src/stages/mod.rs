@@ -2,7 +2,11 @@
 //! twin `<stage>::cpu` with the same semantics, held together by parity tests.
 
 pub mod blur;
+pub mod canny;
+pub mod edge_list;
 pub mod gray;
+pub mod hough;
+pub mod segments;
 
 /// Every shader of the crate, by stage name, for validation and for the drivers.
 pub const SHADERS: &[(&str, &str)] = &[("gray", gray::SHADER), ("blur", blur::SHADER)];
