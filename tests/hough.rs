@@ -70,3 +70,17 @@ fn cpu_segments_match_opencv_longest() {
     }
     assert!(worst <= 3.0, "worst {worst}");
 }
+
+#[test]
+fn cpu_segments_identical_to_opencv() {
+    let reference = pipeline();
+    let expected: Vec<[f32; 4]> =
+        serde_json::from_value(reference["HoughLinesP_full"]["segments_x1y1x2y2"].clone()).unwrap();
+    let ours: Vec<[f32; 4]> = segments::cpu::segments(&edges(), &SegmentParams::default())
+        .unwrap()
+        .iter()
+        .map(|s| [s.x1, s.y1, s.x2, s.y2])
+        .collect();
+    assert_eq!(ours.len(), 85);
+    assert_eq!(ours, expected);
+}

@@ -1,163 +1,196 @@
-//! Segments from Hough peaks and edge pixels (see the module notes for the algorithm).
+//! OpenCV's progressive probabilistic Hough transform (see the module notes).
 
-use super::{Segment, SegmentParams, BAND};
-use crate::error::Result;
+use super::{Segment, SegmentParams};
+use crate::error::{Error, Result};
 use crate::frame::Gray8;
 use crate::stages::edge_list::{self, unpack};
-use crate::stages::hough::{self, HoughGrid, HoughLine};
+use crate::stages::hough::round_half_even;
 
-/// `cv2.HoughLinesP`-like segments of an edge map.
+/// `cv2.HoughLinesP`: segments of an edge map.
 pub fn segments(edges: &Gray8, params: &SegmentParams) -> Result<Vec<Segment>> {
-    params.check()?;
-    let grid = HoughGrid::new(edges.width, edges.height, &params.hough)?;
     let points = edge_list::cpu::edge_points(edges, None)?;
-    let accum = hough::cpu::accumulate(&grid, &points);
-    let lines = hough::cpu::lines(&grid, &accum, params.hough.threshold, usize::MAX);
-    segments_from_lines(edges.width, edges.height, &points, &lines, params)
+    segments_from_points(edges.width, edges.height, &points, params)
 }
 
-/// The segment search proper, from any source of peaks (CPU or GPU) and edge pixels.
-pub fn segments_from_lines(
+/// OpenCV's random generator (`cv::RNG`): multiply-with-carry.
+struct CvRng(u64);
+
+impl CvRng {
+    fn next(&mut self) -> u32 {
+        self.0 = (self.0 as u32 as u64)
+            .wrapping_mul(4_164_903_690)
+            .wrapping_add(self.0 >> 32);
+        self.0 as u32
+    }
+    fn uniform(&mut self, a: u32, b: u32) -> u32 {
+        if a == b {
+            a
+        } else {
+            self.next() % (b - a) + a
+        }
+    }
+}
+
+/// Segments from edge pixels packed `x | y << 16` in raster order (the order matters: it is
+/// the order OpenCV draws from).
+pub fn segments_from_points(
     width: u32,
     height: u32,
     points: &[u32],
-    lines: &[HoughLine],
     params: &SegmentParams,
 ) -> Result<Vec<Segment>> {
     params.check()?;
     crate::frame::check_size(width, height)?;
-    let (w, h) = (width as usize, height as usize);
-    // 1: unused edge pixel, 0: none or used.
-    let mut free = vec![0u8; w * h];
-    for &p in points {
-        let (x, y) = unpack(p);
-        if (x as usize) < w && (y as usize) < h {
-            free[y as usize * w + x as usize] = 1;
+    let p = &params.hough;
+    if !(p.rho.is_finite() && p.rho > 0.0) {
+        return Err(Error::param("rho", format!("{} (must be > 0)", p.rho)));
+    }
+    if !(p.theta.is_finite() && p.theta > 0.0) {
+        return Err(Error::param("theta", format!("{} (must be > 0)", p.theta)));
+    }
+    let (w, h) = (width as i32, height as i32);
+    let irho = 1.0f32 / p.rho;
+    let numangle_f = std::f64::consts::PI / p.theta as f64;
+    let numrho_f = ((width + height) * 2 + 1) as f32 / p.rho;
+    if !(numangle_f.is_finite() && numrho_f.is_finite())
+        || (numangle_f + 0.5) * (numrho_f as f64 + 0.5) > super::super::hough::MAX_CELLS as f64
+    {
+        return Err(Error::param("rho/theta", "accumulator too large"));
+    }
+    let numangle = (numangle_f.round() as usize).max(1);
+    let numrho = round_half_even(numrho_f).max(1) as usize;
+    let offset = (numrho as i32 - 1) / 2;
+    let tab: Vec<(f32, f32)> = (0..numangle)
+        .map(|n| {
+            let a = n as f64 * p.theta as f64;
+            (
+                (a.cos() * irho as f64) as f32,
+                (a.sin() * irho as f64) as f32,
+            )
+        })
+        .collect();
+    let bin = |n: usize, x: i32, y: i32| -> usize {
+        let (c, s) = tab[n];
+        let r = round_half_even(x as f32 * c + y as f32 * s) + offset;
+        r.clamp(0, numrho as i32 - 1) as usize
+    };
+    let mut accum = vec![0i32; numangle * numrho];
+    let mut mask = vec![0u8; (w * h) as usize];
+    let mut loc: Vec<(i32, i32)> = Vec::with_capacity(points.len());
+    for &pt in points {
+        let (x, y) = unpack(pt);
+        if (x as i32) < w && (y as i32) < h {
+            mask[(y * width + x) as usize] = 1;
+            loc.push((x as i32, y as i32));
         }
     }
-    let max_step = params.max_gap.floor() as i64 + 1;
+    let threshold = p.threshold.min(i32::MAX as u32) as i32;
+    let line_gap = params.max_gap.floor() as i32;
+    let line_length = params.min_length.ceil() as i32;
+    const SHIFT: i32 = 16;
+    let mut rng = CvRng(u64::MAX);
     let mut out = Vec::new();
-    let mut hits: Vec<Hit> = Vec::new();
-    for line in lines {
-        let walk = Walk::new(line, w, h);
-        hits.clear();
-        let mut total = 0u32;
-        walk.for_each_step(|t, lo, hi| {
-            let mut hit = Hit { t, n: 0, sum: 0.0 };
-            for c in lo..=hi {
-                let (x, y) = walk.pixel(t, c);
-                if free[y * w + x] != 0 {
-                    hit.n += 1;
-                    hit.sum += c as f32;
-                }
-            }
-            if hit.n > 0 {
-                total += hit.n;
-                hits.push(hit);
-            }
-        });
-        if total <= params.hough.threshold {
+    let mut count = loc.len();
+    while count > 0 {
+        let idx = rng.uniform(0, count as u32) as usize;
+        let (j, i) = loc[idx];
+        loc[idx] = loc[count - 1];
+        count -= 1;
+        if mask[(i * w + j) as usize] == 0 {
             continue;
         }
-        let mut start = 0;
-        for i in 1..=hits.len() {
-            if i < hits.len() && (hits[i].t - hits[i - 1].t) as i64 <= max_step {
-                continue;
+        let (mut max_val, mut max_n) = (threshold - 1, 0);
+        for n in 0..numangle {
+            let a = &mut accum[n * numrho + bin(n, j, i)];
+            *a += 1;
+            if max_val < *a {
+                max_val = *a;
+                max_n = n;
             }
-            let (first, last) = (&hits[start], &hits[i - 1]);
-            if (last.t - first.t) as f32 >= params.min_length {
-                let (x1, y1) = walk.point(first.t, first.sum / first.n as f32);
-                let (x2, y2) = walk.point(last.t, last.sum / last.n as f32);
-                out.push(Segment { x1, y1, x2, y2 });
-                for hit in &hits[start..i] {
-                    let (lo, hi) = walk.band(hit.t);
-                    for c in lo..=hi {
-                        let (x, y) = walk.pixel(hit.t, c);
-                        free[y * w + x] = 0;
+        }
+        if max_val < threshold {
+            continue;
+        }
+        // Direction of the line through (j, i) at the best angle, in 16.16 fixed point.
+        let a = -tab[max_n].1;
+        let b = tab[max_n].0;
+        let (mut x0, mut y0) = (j, i);
+        let (dx0, dy0, xflag);
+        if a.abs() > b.abs() {
+            xflag = true;
+            dx0 = if a > 0.0 { 1 } else { -1 };
+            dy0 = round_half_even(b * (1 << SHIFT) as f32 / a.abs());
+            y0 = (y0 << SHIFT) + (1 << (SHIFT - 1));
+        } else {
+            xflag = false;
+            dy0 = if b > 0.0 { 1 } else { -1 };
+            dx0 = round_half_even(a * (1 << SHIFT) as f32 / b.abs());
+            x0 = (x0 << SHIFT) + (1 << (SHIFT - 1));
+        }
+        let pixel = |x: i32, y: i32| {
+            if xflag {
+                (x, y >> SHIFT)
+            } else {
+                (x >> SHIFT, y)
+            }
+        };
+        let mut ends = [(j, i); 2];
+        for (k, end) in ends.iter_mut().enumerate() {
+            let (mut x, mut y) = (x0, y0);
+            let (dx, dy) = if k == 0 { (dx0, dy0) } else { (-dx0, -dy0) };
+            let mut gap = 0;
+            loop {
+                let (j1, i1) = pixel(x, y);
+                if j1 < 0 || j1 >= w || i1 < 0 || i1 >= h {
+                    break;
+                }
+                if mask[(i1 * w + j1) as usize] != 0 {
+                    gap = 0;
+                    *end = (j1, i1);
+                } else {
+                    gap += 1;
+                    if gap > line_gap {
+                        break;
                     }
                 }
+                x += dx;
+                y += dy;
             }
-            start = i;
+        }
+        let good = (ends[1].0 - ends[0].0).abs() >= line_length
+            || (ends[1].1 - ends[0].1).abs() >= line_length;
+        for (k, end) in ends.iter().enumerate() {
+            let (mut x, mut y) = (x0, y0);
+            let (dx, dy) = if k == 0 { (dx0, dy0) } else { (-dx0, -dy0) };
+            loop {
+                let (j1, i1) = pixel(x, y);
+                let m = &mut mask[(i1 * w + j1) as usize];
+                if *m != 0 {
+                    if good {
+                        for n in 0..numangle {
+                            accum[n * numrho + bin(n, j1, i1)] -= 1;
+                        }
+                    }
+                    *m = 0;
+                }
+                if (j1, i1) == *end {
+                    break;
+                }
+                x += dx;
+                y += dy;
+            }
+        }
+        if good {
+            out.push(Segment {
+                x1: ends[0].0 as f32,
+                y1: ends[0].1 as f32,
+                x2: ends[1].0 as f32,
+                y2: ends[1].1 as f32,
+            });
+            if out.len() >= p.max_lines {
+                break;
+            }
         }
     }
     Ok(out)
-}
-
-struct Hit {
-    /// Step along the major axis.
-    t: usize,
-    /// Unused pixels found across the band, and the sum of their minor coordinates.
-    n: u32,
-    sum: f32,
-}
-
-/// A line walked along its major axis: at step `t` the minor coordinate is `a + b t`.
-struct Walk {
-    /// Major axis is x (line closer to horizontal).
-    along_x: bool,
-    a: f32,
-    b: f32,
-    major_len: usize,
-    minor_len: usize,
-}
-
-impl Walk {
-    fn new(line: &HoughLine, w: usize, h: usize) -> Self {
-        let (s, c) = line.theta.sin_cos();
-        // x c + y s = rho: horizontal-ish when |s| >= |c|.
-        if s.abs() >= c.abs() {
-            Self {
-                along_x: true,
-                a: line.rho / s,
-                b: -c / s,
-                major_len: w,
-                minor_len: h,
-            }
-        } else {
-            Self {
-                along_x: false,
-                a: line.rho / c,
-                b: -s / c,
-                major_len: h,
-                minor_len: w,
-            }
-        }
-    }
-
-    /// Minor-axis range of the band at step t, clipped to the image (`lo > hi` when outside).
-    fn band(&self, t: usize) -> (usize, usize) {
-        let m = self.a + self.b * t as f32;
-        let half = BAND * self.b.hypot(1.0);
-        let lo = (m - half).ceil().max(0.0);
-        let hi = (m + half).floor().min(self.minor_len as f32 - 1.0);
-        if hi < lo || !lo.is_finite() || !hi.is_finite() {
-            return (1, 0);
-        }
-        (lo as usize, hi as usize)
-    }
-
-    fn for_each_step(&self, mut f: impl FnMut(usize, usize, usize)) {
-        for t in 0..self.major_len {
-            let (lo, hi) = self.band(t);
-            if lo <= hi {
-                f(t, lo, hi);
-            }
-        }
-    }
-
-    fn pixel(&self, t: usize, c: usize) -> (usize, usize) {
-        if self.along_x {
-            (t, c)
-        } else {
-            (c, t)
-        }
-    }
-
-    fn point(&self, t: usize, c: f32) -> (f32, f32) {
-        if self.along_x {
-            (t as f32, c)
-        } else {
-            (c, t as f32)
-        }
-    }
 }

@@ -1,26 +1,23 @@
 //! `segments`: line segments like `cv2.HoughLinesP(edges, rho, theta, threshold,
-//! minLineLength, maxLineGap)`, found deterministically from the standard Hough peaks and the
-//! edge pixels (OpenCV's method draws random seeds instead; the dominant segments agree).
+//! minLineLength, maxLineGap)`, from the edge pixel list (CPU; the list may come from the GPU's
+//! edge compaction, sorted back to raster order).
 //!
-//! Algorithm ([`cpu::segments_from_lines`]): peaks are taken strongest first. For a peak
-//! `(rho, theta)` the line is walked one pixel at a time along its major axis (x when it is
-//! closer to horizontal, else y); at each step the edge pixels not yet used within
-//! [`BAND`] pixels of the line (across it) count as a hit. Hits closer than `max_gap + 1` steps
-//! chain into a run. A run becomes a segment when its extent along the major axis reaches
-//! `min_length` (OpenCV's test: `|dx| >= min_length || |dy| >= min_length`), and its pixels
-//! are then used up, so weaker neighbouring peaks cannot report the same pixels again (OpenCV
-//! removes them from the mask and the accumulator). A peak whose unused pixels no longer
-//! exceed the threshold is skipped, as OpenCV skips a seed whose bin fell below it. Ends are
-//! the first and last hit pixels of the run (their mean position across the band).
+//! Algorithm (OpenCV's progressive probabilistic Hough, reproduced step for step, including
+//! its random generator, so the segments are OpenCV's own): edge pixels are drawn in a
+//! pseudo-random order (`cv::RNG` multiply-with-carry seeded with `u64::MAX`, draw
+//! `uniform(0, count)`, swap-remove). Each drawn pixel still unused votes in an
+//! accumulator that holds only the pixels drawn so far; when its best angle bin exceeds
+//! `threshold`, the line through the pixel at that angle is walked both ways in 16.16 fixed
+//! point along its major axis, bridging at most `max_gap` missing pixels. The walk's ends make
+//! a segment when `|dx| >= min_length || |dy| >= min_length`. The walked pixels are cleared
+//! from the mask, and, for a kept segment, their votes removed, so no pixel serves twice.
+//! Being sequential by nature, this stage stays on the CPU; the GPU supplies the edge list.
 
 pub mod cpu;
 // pub mod gpu;
 
 use crate::error::{Error, Result};
 use crate::stages::hough::HoughParams;
-
-/// Half-width, in pixels across the line, of the band whose pixels a peak line collects.
-pub const BAND: f32 = 1.0;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SegmentParams {
