@@ -32,3 +32,15 @@ fn cpu_canny_equals_opencv_on_blurred_frame() {
         "ours {n_ours}, opencv {n_cv}, common {both}"
     );
 }
+
+#[test]
+fn gpu_canny_equals_cpu_twin_and_opencv() {
+    let ctx = common::gpu();
+    let src = load("straight_lines1_blur5.png");
+    let expected = load("straight_lines1_canny_50_150.png");
+    let params = CannyParams::default();
+    let gpu = canny::gpu::canny(&ctx, &src, &params).unwrap();
+    let cpu = canny::cpu::canny(&src, &params).unwrap();
+    assert_eq!(gpu, cpu);
+    assert_eq!(gpu, expected);
+}

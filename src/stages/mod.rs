@@ -7,6 +7,11 @@ pub mod edge_list;
 pub mod gray;
 pub mod hough;
 pub mod segments;
+pub mod words;
 
 /// Every shader of the crate, by stage name, for validation and for the drivers.
-pub const SHADERS: &[(&str, &str)] = &[("gray", gray::SHADER), ("blur", blur::SHADER)];
+pub const SHADERS: &[(&str, &str)] = &[
+    ("gray", gray::SHADER),
+    ("blur", blur::SHADER),
+    ("canny", canny::SHADER),
+];

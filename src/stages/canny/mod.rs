@@ -13,11 +13,11 @@
 //!   propagation to a fixed point, which reaches the same set).
 
 pub mod cpu;
-// pub mod gpu;
+pub mod gpu;
 
 use crate::error::{Error, Result};
 
-// SHADER
+pub const SHADER: &str = include_str!("../../../shaders/canny.wgsl");
 
 /// `tan(22.5°)` in 15-bit fixed point, as OpenCV rounds it.
 pub const TG22: i32 = 13573;
