@@ -84,3 +84,25 @@ fn cpu_segments_identical_to_opencv() {
     assert_eq!(ours.len(), 85);
     assert_eq!(ours, expected);
 }
+
+#[test]
+fn gpu_edge_list_accumulator_and_peaks_equal_cpu() {
+    use birdseye::stages::edge_list;
+    let ctx = common::gpu();
+    let edges = edges();
+    let params = HoughParams::default();
+    let run = hough::gpu::HoughRun::new(&ctx, &edges, &params, None).unwrap();
+    run.run(&ctx);
+    let cpu_points = edge_list::cpu::edge_points(&edges, None).unwrap();
+    assert_eq!(cpu_points.len(), 18433);
+    assert_eq!(run.list.download(&ctx).unwrap(), cpu_points);
+    let grid = hough::HoughGrid::new(edges.width, edges.height, &params).unwrap();
+    let cpu_accum = hough::cpu::accumulate(&grid, &cpu_points);
+    assert_eq!(run.hough.download_accumulator(&ctx).unwrap(), cpu_accum);
+    let cpu_peaks = hough::cpu::peaks(&grid, &cpu_accum, params.threshold);
+    assert_eq!(run.hough.read_peaks(&ctx).unwrap(), cpu_peaks);
+    assert_eq!(
+        run.hough.read_lines(&ctx).unwrap(),
+        hough::cpu::hough_lines(&edges, &params).unwrap()
+    );
+}

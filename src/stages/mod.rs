@@ -14,4 +14,6 @@ pub const SHADERS: &[(&str, &str)] = &[
     ("gray", gray::SHADER),
     ("blur", blur::SHADER),
     ("canny", canny::SHADER),
+    ("edge_list", edge_list::SHADER),
+    ("hough", hough::SHADER),
 ];

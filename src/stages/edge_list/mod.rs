@@ -5,12 +5,12 @@
 //! a polygon mask and/or a set of rectangles (e.g. sliding windows).
 
 pub mod cpu;
-// pub mod gpu;
+pub mod gpu;
 
 use crate::error::{Error, Result};
 use crate::frame::Gray8;
 
-// SHADER
+pub const SHADER: &str = include_str!("../../../shaders/edge_list.wgsl");
 
 /// Most rectangles a region of interest may hold.
 pub const MAX_RECTS: usize = 64;

@@ -12,11 +12,11 @@
 //! peaks are sorted by votes (descending), ties by accumulator index, as OpenCV does.
 
 pub mod cpu;
-// pub mod gpu;
+pub mod gpu;
 
 use crate::error::{Error, Result};
 
-// SHADER
+pub const SHADER: &str = include_str!("../../../shaders/hough.wgsl");
 
 /// Largest accumulator accepted on the CPU (cells); the GPU is also bounded by its limits.
 pub const MAX_CELLS: u64 = 1 << 27;

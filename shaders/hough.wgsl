@@ -1,0 +1,119 @@
+// hough: standard Hough voting and peaks, like cv2.HoughLines, on the edge list.
+//   clear     zero the bordered accumulator (numangle + 2 rows of numrho + 2 counters)
+//   prepare   one invocation: the vote dispatch size from the edge count (indirect)
+//   vote      one invocation a point: for every angle, r = round(x*cos_n + y*sin_n) + offset,
+//             the two products read from a table the CPU built (f32, rounded each), so only
+//             one f32 addition (correctly rounded) and round-half-even happen here: the bins
+//             are the CPU's and OpenCV's exactly, with no fused multiply-add to change them
+//   peaks     one invocation a cell: votes > threshold, > left, >= right, > up, >= down
+//   rank      one invocation a candidate: its place in (votes desc, index asc) order; the
+//             first k are written to the result, which is all the host reads back
+
+struct Params {
+    width: u32,
+    height: u32,
+    numangle: u32,
+    numrho: u32,
+    stride: u32,
+    offset: i32,
+    threshold: u32,
+    capacity: u32, // candidate slots
+    k: u32,        // results kept
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> table: array<f32>;
+@group(0) @binding(2) var<storage, read> points: array<u32>;
+@group(0) @binding(3) var<storage, read> count: array<u32>;
+@group(0) @binding(4) var<storage, read_write> accum: array<atomic<u32>>;
+@group(0) @binding(5) var<storage, read_write> indirect: array<u32>;
+@group(0) @binding(6) var<storage, read_write> cand: array<u32>;
+// [0]: candidates found; then k pairs (votes, accumulator index), strongest first.
+@group(0) @binding(7) var<storage, read_write> result: array<atomic<u32>>;
+
+const VOTE_GROUP: u32 = 64u;
+const MAX_GROUPS: u32 = 65535u;
+
+@compute @workgroup_size(64, 1, 1)
+fn clear(@builtin(global_invocation_id) id: vec3<u32>) {
+    if (id.x == 0u && id.y == 0u) {
+        atomicStore(&result[0], 0u);
+    }
+    if (id.x >= params.stride || id.y >= params.numangle + 2u) {
+        return;
+    }
+    atomicStore(&accum[id.y * params.stride + id.x], 0u);
+}
+
+@compute @workgroup_size(1, 1, 1)
+fn prepare() {
+    let groups = (count[0] + VOTE_GROUP - 1u) / VOTE_GROUP;
+    let gx = min(groups, MAX_GROUPS);
+    indirect[0] = max(gx, 1u);
+    indirect[1] = max((groups + MAX_GROUPS - 1u) / MAX_GROUPS, 1u);
+    indirect[2] = 1u;
+}
+
+@compute @workgroup_size(64, 1, 1)
+fn vote(
+    @builtin(global_invocation_id) id: vec3<u32>,
+    @builtin(num_workgroups) ng: vec3<u32>,
+) {
+    let i = id.y * ng.x * VOTE_GROUP + id.x;
+    if (i >= count[0]) {
+        return;
+    }
+    let p = points[i];
+    let x = p & 0xffffu;
+    let y = p >> 16u;
+    let sin_base = params.numangle * params.width;
+    let numrho = i32(params.numrho);
+    for (var n = 0u; n < params.numangle; n = n + 1u) {
+        let v = table[n * params.width + x] + table[sin_base + n * params.height + y];
+        let r = i32(round(v)) + params.offset;
+        if (r >= 0 && r < numrho) {
+            atomicAdd(&accum[(n + 1u) * params.stride + u32(r) + 1u], 1u);
+        }
+    }
+}
+
+@compute @workgroup_size(64, 1, 1)
+fn peaks(@builtin(global_invocation_id) id: vec3<u32>) {
+    if (id.x >= params.numrho || id.y >= params.numangle) {
+        return;
+    }
+    let i = (id.y + 1u) * params.stride + id.x + 1u;
+    let v = atomicLoad(&accum[i]);
+    if (v > params.threshold && v > atomicLoad(&accum[i - 1u]) && v >= atomicLoad(&accum[i + 1u])
+        && v > atomicLoad(&accum[i - params.stride]) && v >= atomicLoad(&accum[i + params.stride])) {
+        let slot = atomicAdd(&result[0], 1u);
+        if (slot < params.capacity) {
+            cand[slot] = i;
+        }
+    }
+}
+
+@compute @workgroup_size(64, 1, 1)
+fn rank(@builtin(global_invocation_id) id: vec3<u32>) {
+    let n = min(atomicLoad(&result[0]), params.capacity);
+    if (id.x >= n) {
+        return;
+    }
+    let me = cand[id.x];
+    let votes = atomicLoad(&accum[me]);
+    var place = 0u;
+    for (var j = 0u; j < n; j = j + 1u) {
+        let other = cand[j];
+        let v = atomicLoad(&accum[other]);
+        if (v > votes || (v == votes && other < me)) {
+            place = place + 1u;
+        }
+    }
+    if (place < params.k) {
+        atomicStore(&result[1u + 2u * place], votes);
+        atomicStore(&result[2u + 2u * place], me);
+    }
+}

@@ -1,0 +1,176 @@
+//! GPU driver of edge compaction. The list and its counter stay on the device for the Hough
+//! stage; [`EdgeListBinding::download`] reads them back (sorted, to compare with the CPU).
+
+use super::Roi;
+use crate::error::Result;
+use crate::frame::Gray8;
+use crate::gpu::buffers::{read_buffer, uniform_buffer, STORAGE_USAGE};
+use crate::gpu::{groups, GpuContext, GpuError, GpuImage, PixelFormat};
+use crate::stages::words::{first_u32, u32s};
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    width: u32,
+    height: u32,
+    stride: u32,
+    capacity: u32,
+    n_rects: u32,
+    has_mask: u32,
+    _pad: [u32; 2],
+    rects: [[u32; 4]; super::MAX_RECTS],
+}
+
+pub struct EdgeListStage {
+    pipeline: wgpu::ComputePipeline,
+}
+
+/// The compacted list of one edge image: `points` (capacity `width * height`) and `count`.
+pub struct EdgeListBinding {
+    bind_group: wgpu::BindGroup,
+    workgroups: [u32; 2],
+    pub points: wgpu::Buffer,
+    pub count: wgpu::Buffer,
+    pub capacity: u32,
+    _mask: wgpu::Buffer,
+}
+
+impl EdgeListStage {
+    pub fn new(ctx: &GpuContext) -> Self {
+        let module = ctx.shader("edge_list", super::SHADER);
+        Self {
+            pipeline: ctx.compute_pipeline("edge_list", &module, "main"),
+        }
+    }
+
+    /// Binds a gray edge map (and an optional region of interest) to a new list.
+    pub fn bind(
+        &self,
+        ctx: &GpuContext,
+        edges: &GpuImage,
+        roi: Option<&Roi>,
+    ) -> Result<EdgeListBinding> {
+        if edges.format != PixelFormat::Gray8 {
+            return Err(GpuError::Validation("edge_list: needs a gray edge map".into()).into());
+        }
+        if let Some(r) = roi {
+            r.check(edges.width, edges.height)?;
+        }
+        let capacity = edges.width * edges.height;
+        ctx.check_buffer_size("edge list", capacity as u64 * 4)?;
+        let mut p = Params {
+            width: edges.width,
+            height: edges.height,
+            stride: edges.stride_words(),
+            capacity,
+            n_rects: 0,
+            has_mask: 0,
+            _pad: [0; 2],
+            rects: [[0; 4]; super::MAX_RECTS],
+        };
+        let mask = match roi.and_then(|r| r.mask.as_ref()) {
+            Some(m) => {
+                p.has_mask = 1;
+                GpuImage::upload_gray(ctx, "edge_list roi mask", m)?.buffer
+            }
+            None => storage(ctx, "edge_list no mask", 4),
+        };
+        if let Some(r) = roi {
+            p.n_rects = r.rects.len() as u32;
+            for (dst, r) in p.rects.iter_mut().zip(&r.rects) {
+                *dst = [r.x0, r.y0, r.x1, r.y1];
+            }
+        }
+        let points = storage(ctx, "edge list", capacity as u64 * 4);
+        let count = storage(ctx, "edge count", 4);
+        let uniform = uniform_buffer(ctx, "edge_list params", &p);
+        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("edge_list"),
+            layout: &self.pipeline.get_bind_group_layout(0),
+            entries: &[
+                entry(0, &uniform),
+                entry(1, &edges.buffer),
+                entry(2, &mask),
+                entry(3, &count),
+                entry(4, &points),
+            ],
+        });
+        Ok(EdgeListBinding {
+            bind_group,
+            workgroups: [groups(p.stride, 64), groups(edges.height, 4)],
+            points,
+            count,
+            capacity,
+            _mask: mask,
+        })
+    }
+
+    /// Clears the counter (outside any pass) so the binding can be reused for a new frame.
+    pub fn reset(&self, encoder: &mut wgpu::CommandEncoder, binding: &EdgeListBinding) {
+        encoder.clear_buffer(&binding.count, 0, None);
+    }
+
+    pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, binding: &EdgeListBinding) {
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &binding.bind_group, &[]);
+        pass.dispatch_workgroups(binding.workgroups[0], binding.workgroups[1], 1);
+    }
+
+    /// Clears the counter and compacts (one submission).
+    pub fn run(&self, ctx: &GpuContext, binding: &EdgeListBinding) {
+        let mut encoder = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("edge_list"),
+            });
+        self.reset(&mut encoder, binding);
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            self.record(&mut pass, binding);
+        }
+        ctx.queue.submit([encoder.finish()]);
+    }
+}
+
+impl EdgeListBinding {
+    /// The number of listed pixels (4 bytes read back).
+    pub fn read_count(&self, ctx: &GpuContext) -> Result<u32> {
+        Ok(first_u32(&read_buffer(ctx, &self.count, 0, 4)?))
+    }
+
+    /// The listed pixels in raster order (the GPU appends in any order).
+    pub fn download(&self, ctx: &GpuContext) -> Result<Vec<u32>> {
+        let n = self.read_count(ctx)?.min(self.capacity);
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let mut points = u32s(&read_buffer(ctx, &self.points, 0, n as u64 * 4)?);
+        points.sort_unstable_by_key(|&p| (p >> 16, p & 0xffff));
+        Ok(points)
+    }
+}
+
+pub(crate) fn storage(ctx: &GpuContext, label: &str, size: u64) -> wgpu::Buffer {
+    ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(4),
+        usage: STORAGE_USAGE,
+        mapped_at_creation: false,
+    })
+}
+
+pub(crate) fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry {
+        binding,
+        resource: buffer.as_entire_binding(),
+    }
+}
+
+/// One-shot convenience: upload an edge map, compact, download (raster order).
+pub fn edge_points(ctx: &GpuContext, edges: &Gray8, roi: Option<&Roi>) -> Result<Vec<u32>> {
+    let stage = EdgeListStage::new(ctx);
+    let img = GpuImage::upload_gray(ctx, "edge_list src", edges)?;
+    let binding = stage.bind(ctx, &img, roi)?;
+    stage.run(ctx, &binding);
+    binding.download(ctx)
+}

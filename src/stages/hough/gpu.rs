@@ -1,0 +1,304 @@
+//! GPU driver of the Hough stage: voting from a device-resident edge list (indirect dispatch
+//! sized by the edge count), peaks and their order on the device; only the first `k` peaks
+//! (8 bytes each, plus a 4-byte count) come back.
+
+use super::{HoughGrid, HoughLine, HoughParams};
+use crate::error::{Error, Result};
+use crate::frame::Gray8;
+use crate::gpu::buffers::{read_buffer, uniform_buffer};
+use crate::gpu::{groups, GpuContext, GpuError, GpuImage};
+use crate::stages::edge_list::gpu::{entry, storage, EdgeListBinding, EdgeListStage};
+use crate::stages::words::u32s;
+use wgpu::util::DeviceExt;
+
+/// Most peaks a GPU run returns (the read-back is `4 + 8 k` bytes).
+pub const GPU_MAX_LINES: usize = 4096;
+/// Local maxima the device can hold before ranking; more is an error (raise the threshold).
+pub const CANDIDATE_CAPACITY: u32 = 16384;
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    width: u32,
+    height: u32,
+    numangle: u32,
+    numrho: u32,
+    stride: u32,
+    offset: i32,
+    threshold: u32,
+    capacity: u32,
+    k: u32,
+    _pad: [u32; 3],
+}
+
+pub struct HoughStage {
+    clear: wgpu::ComputePipeline,
+    prepare: wgpu::ComputePipeline,
+    vote: wgpu::ComputePipeline,
+    peaks: wgpu::ComputePipeline,
+    rank: wgpu::ComputePipeline,
+}
+
+pub struct HoughBinding {
+    pub grid: HoughGrid,
+    groups: BindGroups,
+    clear_groups: [u32; 2],
+    peak_groups: [u32; 2],
+    rank_groups: u32,
+    indirect: wgpu::Buffer,
+    pub accum: wgpu::Buffer,
+    pub result: wgpu::Buffer,
+    k: u32,
+    max_lines: usize,
+    _buffers: [wgpu::Buffer; 3],
+}
+
+struct BindGroups {
+    clear: wgpu::BindGroup,
+    prepare: wgpu::BindGroup,
+    vote: wgpu::BindGroup,
+    peaks: wgpu::BindGroup,
+    rank: wgpu::BindGroup,
+}
+
+impl HoughStage {
+    pub fn new(ctx: &GpuContext) -> Self {
+        let module = ctx.shader("hough", super::SHADER);
+        Self {
+            clear: ctx.compute_pipeline("hough clear", &module, "clear"),
+            prepare: ctx.compute_pipeline("hough prepare", &module, "prepare"),
+            vote: ctx.compute_pipeline("hough vote", &module, "vote"),
+            peaks: ctx.compute_pipeline("hough peaks", &module, "peaks"),
+            rank: ctx.compute_pipeline("hough rank", &module, "rank"),
+        }
+    }
+
+    /// Binds an edge list (from [`EdgeListStage`]) to an accumulator for `params`.
+    pub fn bind(
+        &self,
+        ctx: &GpuContext,
+        list: &EdgeListBinding,
+        width: u32,
+        height: u32,
+        params: &HoughParams,
+    ) -> Result<HoughBinding> {
+        let grid = HoughGrid::new(width, height, params)?;
+        let cells = grid.cells() as u64;
+        ctx.check_buffer_size("hough accumulator", cells * 4)?;
+        let table = grid.product_table();
+        ctx.check_buffer_size("hough product table", table.len() as u64 * 4)?;
+        let max_groups = ctx.limits.max_compute_workgroups_per_dimension;
+        if grid.numangle + 2 > max_groups || groups(grid.stride() as u32, 64) > max_groups {
+            return Err(GpuError::TooLarge {
+                what: "hough accumulator side (workgroups)",
+                needed: (grid.numangle as u64 + 2).max(grid.stride() as u64 / 64),
+                limit: max_groups as u64,
+            }
+            .into());
+        }
+        let k = params.max_lines.min(GPU_MAX_LINES) as u32;
+        let p = Params {
+            width,
+            height,
+            numangle: grid.numangle,
+            numrho: grid.numrho,
+            stride: grid.stride() as u32,
+            offset: grid.rho_offset(),
+            threshold: params.threshold,
+            capacity: CANDIDATE_CAPACITY,
+            k,
+            _pad: [0; 3],
+        };
+        let uniform = uniform_buffer(ctx, "hough params", &p);
+        let table = ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("hough products"),
+                contents: bytemuck::cast_slice(&table),
+                usage: wgpu::BufferUsages::STORAGE,
+            });
+        let accum = storage(ctx, "hough accumulator", cells * 4);
+        let indirect = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("hough indirect"),
+            size: 12,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
+            mapped_at_creation: false,
+        });
+        let cand = storage(ctx, "hough candidates", CANDIDATE_CAPACITY as u64 * 4);
+        let result = storage(ctx, "hough result", 4 + 8 * k as u64);
+        let group = |pipeline: &wgpu::ComputePipeline, entries: &[wgpu::BindGroupEntry]| {
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("hough"),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries,
+            })
+        };
+        let groups_ = BindGroups {
+            clear: group(
+                &self.clear,
+                &[entry(0, &uniform), entry(4, &accum), entry(7, &result)],
+            ),
+            prepare: group(&self.prepare, &[entry(3, &list.count), entry(5, &indirect)]),
+            vote: group(
+                &self.vote,
+                &[
+                    entry(0, &uniform),
+                    entry(1, &table),
+                    entry(2, &list.points),
+                    entry(3, &list.count),
+                    entry(4, &accum),
+                ],
+            ),
+            peaks: group(
+                &self.peaks,
+                &[
+                    entry(0, &uniform),
+                    entry(4, &accum),
+                    entry(6, &cand),
+                    entry(7, &result),
+                ],
+            ),
+            rank: group(
+                &self.rank,
+                &[
+                    entry(0, &uniform),
+                    entry(4, &accum),
+                    entry(6, &cand),
+                    entry(7, &result),
+                ],
+            ),
+        };
+        Ok(HoughBinding {
+            clear_groups: [groups(p.stride, 64), grid.numangle + 2],
+            peak_groups: [groups(grid.numrho, 64), grid.numangle],
+            rank_groups: groups(CANDIDATE_CAPACITY, 64),
+            grid,
+            groups: groups_,
+            indirect,
+            accum,
+            result,
+            k,
+            max_lines: params.max_lines,
+            _buffers: [uniform, table, cand],
+        })
+    }
+
+    /// Clear, vote, peaks and ranking, all on the device.
+    pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, b: &HoughBinding) {
+        let g = &b.groups;
+        pass.set_pipeline(&self.clear);
+        pass.set_bind_group(0, &g.clear, &[]);
+        pass.dispatch_workgroups(b.clear_groups[0], b.clear_groups[1], 1);
+        pass.set_pipeline(&self.prepare);
+        pass.set_bind_group(0, &g.prepare, &[]);
+        pass.dispatch_workgroups(1, 1, 1);
+        pass.set_pipeline(&self.vote);
+        pass.set_bind_group(0, &g.vote, &[]);
+        pass.dispatch_workgroups_indirect(&b.indirect, 0);
+        pass.set_pipeline(&self.peaks);
+        pass.set_bind_group(0, &g.peaks, &[]);
+        pass.dispatch_workgroups(b.peak_groups[0], b.peak_groups[1], 1);
+        pass.set_pipeline(&self.rank);
+        pass.set_bind_group(0, &g.rank, &[]);
+        pass.dispatch_workgroups(b.rank_groups, 1, 1);
+    }
+}
+
+impl HoughBinding {
+    /// Bytes [`Self::read_peaks`] reads back.
+    pub fn readback_bytes(&self) -> u64 {
+        4 + 8 * self.k as u64
+    }
+
+    /// The peaks `(accumulator index, votes)`, strongest first (one read-back).
+    pub fn read_peaks(&self, ctx: &GpuContext) -> Result<Vec<(usize, u32)>> {
+        let words = u32s(&read_buffer(ctx, &self.result, 0, self.readback_bytes())?);
+        let found = words.first().copied().unwrap_or(0);
+        if found > CANDIDATE_CAPACITY {
+            return Err(Error::param(
+                "threshold",
+                format!(
+                    "{found} local maxima exceed the GPU's {CANDIDATE_CAPACITY}; raise the threshold"
+                ),
+            ));
+        }
+        if found as usize > self.k as usize && self.max_lines > self.k as usize {
+            return Err(Error::param(
+                "max_lines",
+                format!(
+                    "{found} lines found, the GPU returns at most {GPU_MAX_LINES}; set max_lines or raise the threshold"
+                ),
+            ));
+        }
+        let n = (found as usize).min(self.k as usize);
+        Ok(words[1..1 + 2 * n]
+            .chunks_exact(2)
+            .map(|c| (c[1] as usize, c[0]))
+            .collect())
+    }
+
+    pub fn read_lines(&self, ctx: &GpuContext) -> Result<Vec<HoughLine>> {
+        Ok(self
+            .read_peaks(ctx)?
+            .into_iter()
+            .map(|(i, v)| self.grid.line(i, v))
+            .collect())
+    }
+
+    /// The whole accumulator (parity tests only; it is megabytes).
+    pub fn download_accumulator(&self, ctx: &GpuContext) -> Result<Vec<u32>> {
+        Ok(u32s(&read_buffer(
+            ctx,
+            &self.accum,
+            0,
+            self.grid.cells() as u64 * 4,
+        )?))
+    }
+}
+
+/// Edge map to lines on the GPU, keeping the stages for repeated frames.
+pub struct HoughRun {
+    pub list_stage: EdgeListStage,
+    pub hough_stage: HoughStage,
+    pub image: GpuImage,
+    pub list: EdgeListBinding,
+    pub hough: HoughBinding,
+}
+
+impl HoughRun {
+    pub fn new(
+        ctx: &GpuContext,
+        edges: &Gray8,
+        params: &HoughParams,
+        roi: Option<&crate::stages::edge_list::Roi>,
+    ) -> Result<Self> {
+        let list_stage = EdgeListStage::new(ctx);
+        let hough_stage = HoughStage::new(ctx);
+        let image = GpuImage::upload_gray(ctx, "hough edges", edges)?;
+        let list = list_stage.bind(ctx, &image, roi)?;
+        let hough = hough_stage.bind(ctx, &list, edges.width, edges.height, params)?;
+        Ok(Self {
+            list_stage,
+            hough_stage,
+            image,
+            list,
+            hough,
+        })
+    }
+
+    pub fn run(&self, ctx: &GpuContext) {
+        self.list_stage.run(ctx, &self.list);
+        ctx.run_pass("hough", |pass| self.hough_stage.record(pass, &self.hough));
+    }
+}
+
+/// One-shot convenience: upload an edge map, compact, vote, find peaks, read the lines.
+pub fn hough_lines(
+    ctx: &GpuContext,
+    edges: &Gray8,
+    params: &HoughParams,
+) -> Result<Vec<HoughLine>> {
+    let run = HoughRun::new(ctx, edges, params, None)?;
+    run.run(ctx);
+    run.hough.read_lines(ctx)
+}
