@@ -3,8 +3,10 @@
 
 pub mod blur;
 pub mod canny;
+pub mod edge_chain;
 pub mod edge_list;
 pub mod gray;
+pub mod histogram;
 pub mod hough;
 pub mod segments;
 pub mod words;
@@ -16,4 +18,5 @@ pub const SHADERS: &[(&str, &str)] = &[
     ("canny", canny::SHADER),
     ("edge_list", edge_list::SHADER),
     ("hough", hough::SHADER),
+    ("histogram", histogram::SHADER),
 ];

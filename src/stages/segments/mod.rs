@@ -14,7 +14,7 @@
 //! Being sequential by nature, this stage stays on the CPU; the GPU supplies the edge list.
 
 pub mod cpu;
-// pub mod gpu;
+pub mod gpu;
 
 use crate::error::{Error, Result};
 use crate::stages::hough::HoughParams;
