@@ -44,3 +44,146 @@ fn gpu_canny_equals_cpu_twin_and_opencv() {
     assert_eq!(gpu, cpu);
     assert_eq!(gpu, expected);
 }
+
+#[test]
+fn cpu_canny_equals_opencv_on_birds_eye_frame() {
+    use birdseye::stages::blur;
+    let bev = load("straight_lines1_bev.png");
+    let expected = load("straight_lines1_bev_canny_50_150.png");
+    let blurred = blur::cpu::gaussian_blur(&bev, 5, 0.0).unwrap();
+    let ours = canny::cpu::canny(&blurred, &CannyParams::default()).unwrap();
+    let (both, n_ours, n_cv) = overlap(&ours, &expected);
+    eprintln!("bev: ours {n_ours}, opencv {n_cv}, common {both}");
+    assert_eq!(n_cv, 2189);
+    assert_eq!(ours, expected);
+}
+
+/// Pseudo-random smooth texture: long weak chains that cross many hysteresis tiles.
+fn texture(w: u32, h: u32, seed: u32) -> Gray8 {
+    let mut s = seed;
+    let mut data: Vec<u8> = (0..w * h)
+        .map(|_| {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (s >> 24) as u8
+        })
+        .collect();
+    // Two box passes make ridges and valleys of every orientation.
+    for _ in 0..2 {
+        let src = data.clone();
+        for y in 0..h as i64 {
+            for x in 0..w as i64 {
+                let mut sum = 0u32;
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let xx = (x + dx).clamp(0, w as i64 - 1);
+                        let yy = (y + dy).clamp(0, h as i64 - 1);
+                        sum += src[(yy * w as i64 + xx) as usize] as u32;
+                    }
+                }
+                data[(y * w as i64 + x) as usize] = (sum / 9) as u8;
+            }
+        }
+    }
+    Gray8::from_vec(w, h, data).unwrap()
+}
+
+#[test]
+fn gpu_canny_equals_cpu_on_odd_sizes_l1_and_l2() {
+    let ctx = common::gpu();
+    for (w, h, seed) in [(1, 1, 1), (3, 2, 2), (203, 150, 3), (130, 67, 4)] {
+        let img = texture(w, h, seed);
+        for params in [
+            CannyParams {
+                low: 5.0,
+                high: 60.0,
+                l2: false,
+            },
+            CannyParams {
+                low: 5.5,
+                high: 60.5,
+                l2: true,
+            },
+        ] {
+            let cpu = canny::cpu::canny(&img, &params).unwrap();
+            let gpu = canny::gpu::canny(&ctx, &img, &params).unwrap();
+            let edges = cpu.data.iter().filter(|&&v| v != 0).count();
+            assert_eq!(gpu, cpu, "{w}x{h} {params:?} ({edges} edge pixels)");
+            if w > 100 {
+                assert!(edges > 500, "{w}x{h}: only {edges} edge pixels");
+            }
+        }
+    }
+}
+
+#[test]
+fn hysteresis_keeps_weak_pixels_connected_to_strong_ones() {
+    // A horizontal step whose contrast fades along x: strong at the left, weak at the right,
+    // with a flat gap in the middle that cuts the chain: only the left part may survive, and
+    // the weak pixels next to it must.
+    let (w, h) = (40u32, 9u32);
+    let mut img = Gray8::new(w, h).unwrap();
+    for y in 0..h {
+        for x in 0..w {
+            let step = match x {
+                0..=9 => 60,   // |dy| = 4 * 60 = 240 > high
+                10..=19 => 20, // 80: weak, touching the strong part
+                20..=24 => 0,  // gap
+                _ => 20,       // weak, cut off
+            };
+            img.data[(y * w + x) as usize] = if y >= 4 { 100 + step } else { 100 };
+        }
+    }
+    let params = CannyParams {
+        low: 50.0,
+        high: 150.0,
+        l2: false,
+    };
+    let edges = canny::cpu::canny(&img, &params).unwrap();
+    let row_edges = |x: u32| (0..h).any(|y| edges.get(x, y) != 0);
+    assert!((1..9).all(row_edges), "strong part");
+    assert!(
+        (11..19).all(row_edges),
+        "weak part joined to the strong one"
+    );
+    assert!(!(26..40).any(row_edges), "weak part cut off by the gap");
+    let ctx = common::gpu();
+    assert_eq!(canny::gpu::canny(&ctx, &img, &params).unwrap(), edges);
+}
+
+#[test]
+fn bad_thresholds_are_errors_not_panics() {
+    let img = Gray8::new(16, 16).unwrap();
+    for (low, high, what) in [
+        (150.0, 50.0, "above the high"),
+        (-1.0, 50.0, "low threshold"),
+        (10.0, f32::NAN, "high threshold"),
+        (10.0, f32::INFINITY, "high threshold"),
+    ] {
+        let p = CannyParams {
+            low,
+            high,
+            l2: false,
+        };
+        let err = canny::cpu::canny(&img, &p).unwrap_err().to_string();
+        assert!(err.contains(what), "{err}");
+    }
+    let ctx = common::gpu();
+    let p = CannyParams {
+        low: 150.0,
+        high: 50.0,
+        l2: false,
+    };
+    assert!(canny::gpu::canny(&ctx, &img, &p).is_err());
+}
+
+#[test]
+fn flat_image_has_no_edges() {
+    let img = Gray8::from_vec(33, 17, vec![77; 33 * 17]).unwrap();
+    let cpu = canny::cpu::canny(&img, &CannyParams::default()).unwrap();
+    assert!(cpu.data.iter().all(|&v| v == 0));
+    let ctx = common::gpu();
+    assert_eq!(
+        canny::gpu::canny(&ctx, &img, &CannyParams::default()).unwrap(),
+        cpu
+    );
+}

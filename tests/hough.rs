@@ -106,3 +106,240 @@ fn gpu_edge_list_accumulator_and_peaks_equal_cpu() {
         hough::cpu::hough_lines(&edges, &params).unwrap()
     );
 }
+
+#[test]
+fn hough_on_opencv_roi_edges_equals_opencv_with_votes() {
+    let reference = pipeline();
+    let expected: Vec<[f32; 3]> =
+        serde_json::from_value(reference["HoughLines_roi"]["lines_rho_theta_votes"].clone())
+            .unwrap();
+    let roi_edges = Gray8::load(&common::opencv_ref("straight_lines1_canny_roi.png")).unwrap();
+    let ours: Vec<[f32; 3]> = hough::cpu::hough_lines(&roi_edges, &HoughParams::default())
+        .unwrap()
+        .iter()
+        .map(|l| [l.rho, l.theta, l.votes as f32])
+        .collect();
+    assert_eq!(ours, expected);
+}
+
+#[test]
+fn polygon_roi_limits_voting_like_opencv_mask() {
+    use birdseye::stages::edge_list::{self, Roi};
+    let reference = pipeline();
+    let polygon: Vec<[f64; 2]> =
+        serde_json::from_value(reference["roi"]["polygon"].clone()).unwrap();
+    let edges = edges();
+    let roi = Roi::polygon(edges.width, edges.height, &polygon).unwrap();
+    let opencv_roi = Gray8::load(&common::opencv_ref("straight_lines1_canny_roi.png")).unwrap();
+    let ours = edge_list::cpu::edge_points(&edges, Some(&roi)).unwrap();
+    let theirs = edge_list::cpu::edge_points(&opencv_roi, None).unwrap();
+    let common_points = ours
+        .iter()
+        .filter(|p| theirs.binary_search(p).is_ok())
+        .count();
+    eprintln!(
+        "roi: ours {}, opencv {}, common {common_points}",
+        ours.len(),
+        theirs.len()
+    );
+    assert_eq!(theirs.len(), 2699);
+    // fillPoly's rasterisation of the slanted sides differs from ours by a pixel at most.
+    assert!(common_points as f64 >= 0.99 * theirs.len() as f64);
+    assert!(common_points as f64 >= 0.99 * ours.len() as f64);
+    // GPU compaction inside the same mask and rectangles agrees exactly with the CPU.
+    let ctx = common::gpu();
+    assert_eq!(
+        edge_list::gpu::edge_points(&ctx, &edges, Some(&roi)).unwrap(),
+        ours
+    );
+    let windows = Roi::rects(vec![
+        edge_list::Rect {
+            x0: 200,
+            y0: 600,
+            x1: 400,
+            y1: 720,
+        },
+        edge_list::Rect {
+            x0: 900,
+            y0: 500,
+            x1: 1100,
+            y1: 620,
+        },
+    ])
+    .unwrap();
+    let cpu_win = edge_list::cpu::edge_points(&edges, Some(&windows)).unwrap();
+    assert!(!cpu_win.is_empty());
+    assert!(cpu_win.iter().all(|&p| {
+        let (x, y) = edge_list::unpack(p);
+        (200..400).contains(&x) && (600..720).contains(&y)
+            || (900..1100).contains(&x) && (500..620).contains(&y)
+    }));
+    assert_eq!(
+        edge_list::gpu::edge_points(&ctx, &edges, Some(&windows)).unwrap(),
+        cpu_win
+    );
+    // Voting inside the polygon on the GPU equals the CPU on the same points.
+    let params = HoughParams::default();
+    let run = hough::gpu::HoughRun::new(&ctx, &edges, &params, Some(&roi)).unwrap();
+    run.run(&ctx);
+    let grid = hough::HoughGrid::new(edges.width, edges.height, &params).unwrap();
+    let accum = hough::cpu::accumulate(&grid, &ours);
+    assert_eq!(run.hough.download_accumulator(&ctx).unwrap(), accum);
+    assert_eq!(
+        run.hough.read_peaks(&ctx).unwrap(),
+        hough::cpu::peaks(&grid, &accum, 100)
+    );
+}
+
+#[test]
+fn bad_hough_parameters_are_errors() {
+    let img = Gray8::new(64, 48).unwrap();
+    let cases = [
+        (
+            HoughParams {
+                rho: 0.0,
+                ..HoughParams::default()
+            },
+            "rho",
+        ),
+        (
+            HoughParams {
+                rho: -1.0,
+                ..HoughParams::default()
+            },
+            "rho",
+        ),
+        (
+            HoughParams {
+                rho: f32::NAN,
+                ..HoughParams::default()
+            },
+            "rho",
+        ),
+        (
+            HoughParams {
+                theta: 0.0,
+                ..HoughParams::default()
+            },
+            "theta",
+        ),
+        (
+            HoughParams {
+                theta: -0.1,
+                ..HoughParams::default()
+            },
+            "theta",
+        ),
+        (
+            HoughParams {
+                min_theta: 2.0,
+                max_theta: 1.0,
+                ..HoughParams::default()
+            },
+            "theta range",
+        ),
+        (
+            HoughParams {
+                max_lines: 0,
+                ..HoughParams::default()
+            },
+            "max_lines",
+        ),
+        (
+            HoughParams {
+                rho: 1e-6,
+                ..HoughParams::default()
+            },
+            "rho",
+        ),
+        (
+            HoughParams {
+                theta: 1e-9,
+                ..HoughParams::default()
+            },
+            "theta",
+        ),
+    ];
+    let ctx = common::gpu();
+    for (params, what) in cases {
+        let err = hough::cpu::hough_lines(&img, &params)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(what), "{params:?}: {err}");
+        let err = hough::gpu::hough_lines(&ctx, &img, &params)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(what), "{params:?}: {err}");
+        let sp = SegmentParams {
+            hough: params,
+            ..SegmentParams::default()
+        };
+        if params.max_lines > 0 && params.min_theta <= params.max_theta {
+            assert!(segments::cpu::segments(&img, &sp).is_err(), "{params:?}");
+        }
+    }
+    for (min_length, max_gap) in [(-1.0, 10.0), (50.0, -1.0), (f32::NAN, 1.0)] {
+        let sp = SegmentParams {
+            min_length,
+            max_gap,
+            ..SegmentParams::default()
+        };
+        assert!(segments::cpu::segments(&img, &sp).is_err());
+    }
+}
+
+#[test]
+fn accumulator_larger_than_the_device_allows_is_an_error() {
+    let ctx = common::gpu();
+    let limit = ctx
+        .limits
+        .max_storage_buffer_binding_size
+        .min(ctx.limits.max_buffer_size)
+        .min(u32::MAX as u64);
+    // An accumulator just over the device's buffer limit (within the CPU's own bound when the
+    // device is the smaller one).
+    let img = Gray8::new(640, 480).unwrap();
+    let cells_wanted = limit / 4 + 1024;
+    let rows = 182.0f64; // 180 angles and the border
+    let rho = (2.0 * 1120.0 + 1.0) * rows / cells_wanted as f64;
+    let params = HoughParams {
+        rho: rho as f32,
+        ..HoughParams::default()
+    };
+    let err = hough::gpu::hough_lines(&ctx, &img, &params)
+        .unwrap_err()
+        .to_string();
+    eprintln!("limit {limit}: {err}");
+    assert!(err.contains("accumulator"), "{err}");
+}
+
+#[test]
+fn empty_edge_map_gives_empty_results() {
+    let img = Gray8::new(320, 240).unwrap();
+    let ctx = common::gpu();
+    assert!(hough::cpu::hough_lines(&img, &HoughParams::default())
+        .unwrap()
+        .is_empty());
+    assert!(hough::gpu::hough_lines(&ctx, &img, &HoughParams::default())
+        .unwrap()
+        .is_empty());
+    assert!(segments::cpu::segments(&img, &SegmentParams::default())
+        .unwrap()
+        .is_empty());
+    assert!(
+        segments::gpu::segments(&ctx, &img, &SegmentParams::default())
+            .unwrap()
+            .is_empty()
+    );
+}
+
+#[test]
+fn gpu_segments_equal_cpu() {
+    let ctx = common::gpu();
+    let edges = edges();
+    let p = SegmentParams::default();
+    assert_eq!(
+        segments::gpu::segments(&ctx, &edges, &p).unwrap(),
+        segments::cpu::segments(&edges, &p).unwrap()
+    );
+}
