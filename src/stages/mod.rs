@@ -3,6 +3,11 @@
 
 pub mod blur;
 pub mod gray;
+pub mod warp;
 
 /// Every shader of the crate, by stage name, for validation and for the drivers.
-pub const SHADERS: &[(&str, &str)] = &[("gray", gray::SHADER), ("blur", blur::SHADER)];
+pub const SHADERS: &[(&str, &str)] = &[
+    ("gray", gray::SHADER),
+    ("blur", blur::SHADER),
+    ("warp", warp::SHADER),
+];

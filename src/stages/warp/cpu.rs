@@ -1,0 +1,141 @@
+use super::{WarpSpec, WarpUniform};
+use crate::error::Result;
+use crate::frame::{Gray8, Rgba8};
+
+/// Source position of output pixel (x, y): the same f32 arithmetic, in the same order, as
+/// `source_position` in shaders/warp.wgsl. `None` on the line the homography sends to
+/// infinity (w = 0).
+#[inline(always)]
+pub fn source_position(u: &WarpUniform, x: u32, y: u32) -> Option<(f32, f32)> {
+    let (xf, yf) = (x as f32, y as f32);
+    let m = &u.inverse;
+    let w = m[2][0] * xf + m[2][1] * yf + m[2][2];
+    if w == 0.0 || w.is_nan() {
+        return None;
+    }
+    let sx = (m[0][0] * xf + m[0][1] * yf + m[0][2]) / w;
+    let sy = (m[1][0] * xf + m[1][1] * yf + m[1][2]) / w;
+    if u.use_lens == 0 {
+        return Some((sx, sy));
+    }
+    let [fx, fy, cx, cy] = u.intrinsics;
+    let [skew, k1, k2, p1] = u.distortion_a;
+    let [p2, k3, _, _] = u.distortion_b;
+    let ny = (sy - cy) / fy;
+    let nx = (sx - cx - skew * ny) / fx;
+    let r2 = nx * nx + ny * ny;
+    let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+    let xd = nx * radial + 2.0 * p1 * nx * ny + p2 * (r2 + 2.0 * nx * nx);
+    let yd = ny * radial + p1 * (r2 + 2.0 * ny * ny) + 2.0 * p2 * nx * ny;
+    Some((fx * xd + skew * yd + cx, fy * yd + cy))
+}
+
+/// Bilinear taps of a source position: the top-left integer corner and the fractions, or
+/// `None` when the output is the border value. Replicate mode clamps the position into the
+/// image first, which gives the same result as replicating edge pixels outward.
+#[inline(always)]
+fn taps(u: &WarpUniform, sx: f32, sy: f32) -> Option<(i32, i32, f32, f32)> {
+    let (w, h) = (u.src_width as f32, u.src_height as f32);
+    let (sx, sy) = if u.border_mode == 1 {
+        (sx.clamp(0.0, w - 1.0), sy.clamp(0.0, h - 1.0))
+    } else {
+        (sx, sy)
+    };
+    // NaN fails these comparisons too.
+    if !(sx > -1.0 && sx < w && sy > -1.0 && sy < h) {
+        return None;
+    }
+    let x0 = sx.floor();
+    let y0 = sy.floor();
+    Some((x0 as i32, y0 as i32, sx - x0, sy - y0))
+}
+
+/// Gray warp of `src` by `spec`.
+pub fn warp_gray(src: &Gray8, spec: &WarpSpec) -> Result<Gray8> {
+    let u = spec.uniform(src.width, src.height, false)?;
+    Ok(warp_gray_with(src, &u))
+}
+
+pub fn warp_gray_with(src: &Gray8, u: &WarpUniform) -> Gray8 {
+    let (sw, sh) = (u.src_width as i32, u.src_height as i32);
+    let border = (u.border_value & 0xff) as f32;
+    let replicate = u.border_mode == 1;
+    // No nearest edge exists for a position at infinity: replicate mode gives black there.
+    let outside = if replicate { 0 } else { border as u8 };
+    let pixel = |x: i32, y: i32| -> f32 {
+        if x >= 0 && x < sw && y >= 0 && y < sh {
+            src.data[(y * sw + x) as usize] as f32
+        } else if replicate {
+            src.data[(y.clamp(0, sh - 1) * sw + x.clamp(0, sw - 1)) as usize] as f32
+        } else {
+            border
+        }
+    };
+    let mut data = vec![0u8; u.dst_width as usize * u.dst_height as usize];
+    for (y, row) in data.chunks_exact_mut(u.dst_width as usize).enumerate() {
+        for (x, out) in row.iter_mut().enumerate() {
+            let tap = source_position(u, x as u32, y as u32).and_then(|(sx, sy)| taps(u, sx, sy));
+            *out = match tap {
+                None => outside,
+                Some((x0, y0, ax, ay)) => {
+                    let top = pixel(x0, y0) * (1.0 - ax) + pixel(x0 + 1, y0) * ax;
+                    let bottom = pixel(x0, y0 + 1) * (1.0 - ax) + pixel(x0 + 1, y0 + 1) * ax;
+                    quantize(top * (1.0 - ay) + bottom * ay)
+                }
+            };
+        }
+    }
+    Gray8 {
+        width: u.dst_width,
+        height: u.dst_height,
+        data,
+    }
+}
+
+/// RGBA warp of `src` by `spec` (each channel interpolated alike).
+pub fn warp_rgba(src: &Rgba8, spec: &WarpSpec) -> Result<Rgba8> {
+    let u = spec.uniform(src.width, src.height, true)?;
+    Ok(warp_rgba_with(src, &u))
+}
+
+pub fn warp_rgba_with(src: &Rgba8, u: &WarpUniform) -> Rgba8 {
+    let (sw, sh) = (u.src_width as i32, u.src_height as i32);
+    let border = u.border_value.to_le_bytes();
+    let replicate = u.border_mode == 1;
+    let pixel = |x: i32, y: i32, c: usize| -> f32 {
+        if x >= 0 && x < sw && y >= 0 && y < sh {
+            src.data[4 * (y * sw + x) as usize + c] as f32
+        } else if replicate {
+            src.data[4 * (y.clamp(0, sh - 1) * sw + x.clamp(0, sw - 1)) as usize + c] as f32
+        } else {
+            border[c] as f32
+        }
+    };
+    let mut data = vec![0u8; 4 * u.dst_width as usize * u.dst_height as usize];
+    for (y, row) in data.chunks_exact_mut(4 * u.dst_width as usize).enumerate() {
+        for (x, out) in row.chunks_exact_mut(4).enumerate() {
+            let tap = source_position(u, x as u32, y as u32).and_then(|(sx, sy)| taps(u, sx, sy));
+            match tap {
+                None => out.copy_from_slice(&if replicate { [0, 0, 0, 255] } else { border }),
+                Some((x0, y0, ax, ay)) => {
+                    for (c, o) in out.iter_mut().enumerate() {
+                        let top = pixel(x0, y0, c) * (1.0 - ax) + pixel(x0 + 1, y0, c) * ax;
+                        let bottom =
+                            pixel(x0, y0 + 1, c) * (1.0 - ax) + pixel(x0 + 1, y0 + 1, c) * ax;
+                        *o = quantize(top * (1.0 - ay) + bottom * ay);
+                    }
+                }
+            }
+        }
+    }
+    Rgba8 {
+        width: u.dst_width,
+        height: u.dst_height,
+        data,
+    }
+}
+
+#[inline(always)]
+fn quantize(v: f32) -> u8 {
+    v.clamp(0.0, 255.0).round_ties_even() as u8
+}

@@ -1,0 +1,266 @@
+//! `warp`: perspective warp with bilinear interpolation, optionally undistorting the source in
+//! the same pass (OpenCV's lens model), gray or RGBA, output size independent of the input.
+//!
+//! For each output pixel p the source position is `q = H^-1 p` in the undistorted source image;
+//! with a lens, q is then pushed through the distortion model to the recorded pixel. Both the
+//! shader and the CPU twin compute this in f32 in the same order and interpolate with
+//! continuous weights, so a tiny difference in the coordinates moves the result by a tiny
+//! amount, never by a whole interpolation step: GPU and CPU agree within one grey level.
+//! Results are rounded half to even (like `cvRound`). As in OpenCV, the sign of the homogeneous
+//! coordinate is free (a homography is defined up to scale); only the line that the matrix
+//! sends to infinity (w = 0) takes the border value.
+
+pub mod cpu;
+pub mod gpu;
+
+use crate::camera::Lens;
+use crate::error::{Error, Result};
+use crate::frame::check_size;
+
+pub const SHADER: &str = include_str!("../../../shaders/warp.wgsl");
+
+/// What lies outside the source image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Border {
+    /// A constant value (gray uses the first channel).
+    Constant([u8; 4]),
+    /// The nearest edge pixel.
+    Replicate,
+}
+
+impl Default for Border {
+    fn default() -> Self {
+        Border::Constant([0, 0, 0, 255])
+    }
+}
+
+/// A warp as the host describes it: `homography` maps a source pixel (undistorted, when a lens
+/// is given) to an output pixel, the matrix `cv2.warpPerspective` takes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WarpSpec {
+    pub homography: [[f64; 3]; 3],
+    pub out_width: u32,
+    pub out_height: u32,
+    pub border: Border,
+    /// The source's lens: undistort while warping.
+    pub lens: Option<Lens>,
+}
+
+/// The per-frame uniform: everything the shader needs, in f32. Built once per frame on the
+/// host; a new homography costs a write of this struct, not a new pipeline.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct WarpUniform {
+    /// Rows of H^-1 (output pixel to source pixel), w unused.
+    pub inverse: [[f32; 4]; 3],
+    /// fx, fy, cx, cy of the source lens.
+    pub intrinsics: [f32; 4],
+    /// skew, k1, k2, p1.
+    pub distortion_a: [f32; 4],
+    /// p2, k3, unused, unused.
+    pub distortion_b: [f32; 4],
+    pub src_width: u32,
+    pub src_height: u32,
+    pub dst_width: u32,
+    pub dst_height: u32,
+    pub src_stride: u32,
+    pub dst_stride: u32,
+    /// 0: constant, 1: replicate.
+    pub border_mode: u32,
+    /// Border value packed RGBA (low byte R).
+    pub border_value: u32,
+    /// 1 when the lens model is applied.
+    pub use_lens: u32,
+    pub _pad: [u32; 3],
+}
+
+/// Inverse of a 3x3 matrix, refusing NaN, infinity and (numerically) singular matrices.
+pub fn invert_homography(h: &[[f64; 3]; 3], name: &'static str) -> Result<[[f64; 3]; 3]> {
+    if h.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(Error::matrix(name, "NaN or infinite entry"));
+    }
+    let m = nalgebra::Matrix3::from_fn(|r, c| h[r][c]);
+    let scale = m.norm();
+    if scale == 0.0 {
+        return Err(Error::matrix(name, "all entries are zero"));
+    }
+    let normalized = m / scale;
+    let det = normalized.determinant();
+    if det.abs() < 1e-12 {
+        return Err(Error::matrix(
+            name,
+            format!("singular (normalized determinant {det:.3e})"),
+        ));
+    }
+    let inv = normalized
+        .try_inverse()
+        .ok_or_else(|| Error::matrix(name, "singular"))?
+        / scale;
+    Ok(std::array::from_fn(|r| {
+        std::array::from_fn(|c| inv[(r, c)])
+    }))
+}
+
+impl WarpSpec {
+    /// Validates the spec for a source of the given size and builds the uniform.
+    pub fn uniform(&self, src_width: u32, src_height: u32, rgba: bool) -> Result<WarpUniform> {
+        check_size(src_width, src_height)?;
+        check_size(self.out_width, self.out_height).map_err(|_| {
+            Error::param(
+                "output size",
+                format!(
+                    "{}x{} (each side must be 1..=16384)",
+                    self.out_width, self.out_height
+                ),
+            )
+        })?;
+        let inv = invert_homography(&self.homography, "homography")?;
+        let inverse =
+            std::array::from_fn(|r| [inv[r][0] as f32, inv[r][1] as f32, inv[r][2] as f32, 0.0]);
+        let (intrinsics, distortion_a, distortion_b, use_lens) = match &self.lens {
+            Some(l) => {
+                let d = l.dist;
+                (
+                    [l.fx() as f32, l.fy() as f32, l.cx() as f32, l.cy() as f32],
+                    [l.skew() as f32, d.k1 as f32, d.k2 as f32, d.p1 as f32],
+                    [d.p2 as f32, d.k3 as f32, 0.0, 0.0],
+                    1,
+                )
+            }
+            None => ([1.0, 1.0, 0.0, 0.0], [0.0; 4], [0.0; 4], 0),
+        };
+        let (border_mode, border_value) = match self.border {
+            Border::Constant(v) => (0, u32::from_le_bytes(v)),
+            Border::Replicate => (1, 0),
+        };
+        let stride = |w: u32| if rgba { w } else { w.div_ceil(4) };
+        Ok(WarpUniform {
+            inverse,
+            intrinsics,
+            distortion_a,
+            distortion_b,
+            src_width,
+            src_height,
+            dst_width: self.out_width,
+            dst_height: self.out_height,
+            src_stride: stride(src_width),
+            dst_stride: stride(self.out_width),
+            border_mode,
+            border_value,
+            use_lens,
+            _pad: [0; 3],
+        })
+    }
+}
+
+/// The exact homography that maps four source points to four destination points
+/// (`cv2.getPerspectiveTransform`).
+pub fn four_point_homography(src: &[[f64; 2]; 4], dst: &[[f64; 2]; 4]) -> Result<[[f64; 3]; 3]> {
+    let mut a = nalgebra::SMatrix::<f64, 8, 8>::zeros();
+    let mut b = nalgebra::SVector::<f64, 8>::zeros();
+    for i in 0..4 {
+        let [x, y] = src[i];
+        let [u, v] = dst[i];
+        if ![x, y, u, v].iter().all(|c| c.is_finite()) {
+            return Err(Error::param("points", "NaN or infinite coordinate"));
+        }
+        a.set_row(
+            i,
+            &nalgebra::SMatrix::<f64, 1, 8>::from_row_slice(&[
+                x,
+                y,
+                1.0,
+                0.0,
+                0.0,
+                0.0,
+                -x * u,
+                -y * u,
+            ]),
+        );
+        a.set_row(
+            i + 4,
+            &nalgebra::SMatrix::<f64, 1, 8>::from_row_slice(&[
+                0.0,
+                0.0,
+                0.0,
+                x,
+                y,
+                1.0,
+                -x * v,
+                -y * v,
+            ]),
+        );
+        b[i] = u;
+        b[i + 4] = v;
+    }
+    let h = a
+        .lu()
+        .solve(&b)
+        .filter(|h| h.iter().all(|v| v.is_finite()))
+        .ok_or_else(|| {
+            Error::param(
+                "points",
+                "degenerate: three of the four points are collinear or repeated",
+            )
+        })?;
+    let m = [[h[0], h[1], h[2]], [h[3], h[4], h[5]], [h[6], h[7], 1.0]];
+    invert_homography(&m, "four-point homography")
+        .map_err(|_| Error::param("points", "degenerate: the mapping is singular"))?;
+    Ok(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn four_point_reproduces_opencv_bev_matrix() {
+        let src = [
+            [585.0, 455.0],
+            [705.0, 455.0],
+            [1130.0, 720.0],
+            [190.0, 720.0],
+        ];
+        let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
+        let h = four_point_homography(&src, &dst).unwrap();
+        // cv2.getPerspectiveTransform on the same points (straight_lines1_pipeline.json).
+        let opencv = [
+            [-0.4969235276882508, -1.5095224142982704, 947.7175505420449],
+            [-8.048625679406444e-16, -1.98300615294462, 902.2677995898024],
+            [-9.503559641640498e-19, -0.002402578376794606, 1.0],
+        ];
+        for r in 0..3 {
+            for c in 0..3 {
+                assert!((h[r][c] - opencv[r][c]).abs() < 1e-9 * opencv[r][c].abs().max(1.0));
+            }
+        }
+    }
+
+    #[test]
+    fn degenerate_and_invalid_matrices_are_errors() {
+        let collinear = [[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]];
+        let dst = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        assert!(four_point_homography(&collinear, &dst).is_err());
+        let singular = [[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]];
+        assert!(invert_homography(&singular, "H").is_err());
+        let nan = [[f64::NAN, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        assert!(invert_homography(&nan, "H").is_err());
+        let zero = [[0.0; 3]; 3];
+        assert!(invert_homography(&zero, "H").is_err());
+    }
+
+    #[test]
+    fn output_size_is_checked() {
+        let id = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        for (w, h) in [(0, 10), (10, 0), (16385, 10)] {
+            let spec = WarpSpec {
+                homography: id,
+                out_width: w,
+                out_height: h,
+                border: Border::Replicate,
+                lens: None,
+            };
+            assert!(spec.uniform(10, 10, false).is_err(), "{w}x{h}");
+        }
+    }
+}

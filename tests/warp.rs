@@ -1,0 +1,259 @@
+mod common;
+
+use birdseye::camera::{Distortion, Lens};
+use birdseye::frame::{Gray8, Rgba8};
+use birdseye::stages::warp::{self, Border, WarpSpec};
+use birdseye::stages::{gray, warp::cpu, warp::gpu};
+
+#[derive(serde::Deserialize)]
+struct Pipeline {
+    undistort: Undistort,
+    bev: Bev,
+}
+#[derive(serde::Deserialize)]
+struct Undistort {
+    camera_matrix: [[f64; 3]; 3],
+    dist: Vec<f64>,
+}
+#[derive(serde::Deserialize)]
+struct Bev {
+    #[serde(rename = "H")]
+    h: [[f64; 3]; 3],
+}
+
+fn pipeline() -> Pipeline {
+    birdseye::json::read_json(&common::opencv_ref("straight_lines1_pipeline.json")).unwrap()
+}
+
+fn lens(p: &Pipeline) -> Lens {
+    Lens::new(
+        p.undistort.camera_matrix,
+        Distortion::from_slice(&p.undistort.dist).unwrap(),
+    )
+    .unwrap()
+}
+
+const IDENTITY: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// Share of channel values within `tol` of the reference, and the largest difference.
+fn agreement(ours: &Rgba8, reference: &Rgba8, tol: u8) -> (f64, u8) {
+    assert_eq!(
+        (ours.width, ours.height),
+        (reference.width, reference.height)
+    );
+    let (mut within, mut total, mut max) = (0usize, 0usize, 0u8);
+    for (a, b) in ours
+        .data
+        .chunks_exact(4)
+        .zip(reference.data.chunks_exact(4))
+    {
+        for c in 0..3 {
+            let d = a[c].abs_diff(b[c]);
+            max = max.max(d);
+            within += (d <= tol) as usize;
+            total += 1;
+        }
+    }
+    (within as f64 / total as f64, max)
+}
+
+#[test]
+fn bev_warp_matches_opencv_warpperspective() {
+    let p = pipeline();
+    let undistorted = Rgba8::load(&common::opencv_ref("straight_lines1_undistorted.png")).unwrap();
+    let expected = Rgba8::load(&common::opencv_ref("straight_lines1_bev.png")).unwrap();
+    let spec = WarpSpec {
+        homography: p.bev.h,
+        out_width: 1280,
+        out_height: 720,
+        border: Border::Constant([0, 0, 0, 255]),
+        lens: None,
+    };
+    let ours = cpu::warp_rgba(&undistorted, &spec).unwrap();
+    let (share, max) = agreement(&ours, &expected, 2);
+    eprintln!(
+        "bev cpu: {:.4}% within 2 levels, max diff {max}",
+        share * 100.0
+    );
+    assert!(share >= 0.99, "only {:.3}% within 2 levels", share * 100.0);
+
+    let ctx = common::gpu();
+    let on_gpu = gpu::warp_rgba(&ctx, &undistorted, &spec).unwrap();
+    let (share, max) = agreement(&on_gpu, &expected, 2);
+    eprintln!(
+        "bev gpu: {:.4}% within 2 levels, max diff {max}",
+        share * 100.0
+    );
+    assert!(share >= 0.99, "only {:.3}% within 2 levels", share * 100.0);
+}
+
+#[test]
+fn fused_undistortion_matches_opencv_undistort() {
+    let p = pipeline();
+    let raw = Rgba8::load(&common::opencv_ref("straight_lines1_decoded_bgr.png")).unwrap();
+    let expected = Rgba8::load(&common::opencv_ref("straight_lines1_undistorted.png")).unwrap();
+    let spec = WarpSpec {
+        homography: IDENTITY,
+        out_width: 1280,
+        out_height: 720,
+        border: Border::Constant([0, 0, 0, 255]),
+        lens: Some(lens(&p)),
+    };
+    let ours = cpu::warp_rgba(&raw, &spec).unwrap();
+    let (share, max) = agreement(&ours, &expected, 2);
+    eprintln!(
+        "undistort cpu: {:.4}% within 2 levels, max diff {max}",
+        share * 100.0
+    );
+    assert!(share >= 0.99, "only {:.3}% within 2 levels", share * 100.0);
+
+    let ctx = common::gpu();
+    let on_gpu = gpu::warp_rgba(&ctx, &raw, &spec).unwrap();
+    let (share, max) = agreement(&on_gpu, &expected, 2);
+    eprintln!(
+        "undistort gpu: {:.4}% within 2 levels, max diff {max}",
+        share * 100.0
+    );
+    assert!(share >= 0.99, "only {:.3}% within 2 levels", share * 100.0);
+}
+
+#[test]
+fn fused_undistort_and_bev_is_close_to_the_two_step_opencv_chain() {
+    // One pass over the output (raw frame -> bird's-eye) against OpenCV's two passes
+    // (undistort, then warpPerspective): the two-step chain interpolates twice, so allow more.
+    let p = pipeline();
+    let raw = Rgba8::load(&common::opencv_ref("straight_lines1_decoded_bgr.png")).unwrap();
+    let expected = Rgba8::load(&common::opencv_ref("straight_lines1_bev.png")).unwrap();
+    let spec = WarpSpec {
+        homography: p.bev.h,
+        out_width: 1280,
+        out_height: 720,
+        border: Border::Constant([0, 0, 0, 255]),
+        lens: Some(lens(&p)),
+    };
+    let ours = cpu::warp_rgba(&raw, &spec).unwrap();
+    let (share, max) = agreement(&ours, &expected, 8);
+    eprintln!(
+        "fused chain: {:.4}% within 8 levels, max diff {max}",
+        share * 100.0
+    );
+    assert!(share >= 0.97, "only {:.3}% within 8 levels", share * 100.0);
+}
+
+#[test]
+fn gpu_warp_agrees_with_cpu_twin_within_one_level() {
+    let ctx = common::gpu();
+    let p = pipeline();
+    let raw = Rgba8::load(&common::opencv_ref("straight_lines1_decoded_bgr.png")).unwrap();
+    let raw_gray = gray::cpu::gray(&raw);
+    let cases = [
+        (
+            p.bev.h,
+            Some(lens(&p)),
+            Border::Constant([7, 8, 9, 255]),
+            1280,
+            720,
+        ),
+        (p.bev.h, None, Border::Replicate, 640, 360),
+        (IDENTITY, Some(lens(&p)), Border::Replicate, 1283, 721),
+        (
+            p.bev.h,
+            Some(lens(&p)),
+            Border::Constant([0, 0, 0, 255]),
+            401,
+            999,
+        ),
+    ];
+    for (h, lens, border, w, ht) in cases {
+        let spec = WarpSpec {
+            homography: h,
+            out_width: w,
+            out_height: ht,
+            border,
+            lens,
+        };
+        let cpu_gray = cpu::warp_gray(&raw_gray, &spec).unwrap();
+        let gpu_gray = gpu::warp_gray(&ctx, &raw_gray, &spec).unwrap();
+        let (over, max) = common::diff_stats(&cpu_gray.data, &gpu_gray.data, 1);
+        assert_eq!(
+            over, 0,
+            "gray {w}x{ht} {border:?}: {over} pixels off by more than 1 (max {max})"
+        );
+
+        let cpu_rgba = cpu::warp_rgba(&raw, &spec).unwrap();
+        let gpu_rgba = gpu::warp_rgba(&ctx, &raw, &spec).unwrap();
+        let (over, max) = common::diff_stats(&cpu_rgba.data, &gpu_rgba.data, 1);
+        assert_eq!(
+            over, 0,
+            "rgba {w}x{ht} {border:?}: {over} values off by more than 1 (max {max})"
+        );
+    }
+}
+
+#[test]
+fn border_modes_behave_on_a_shifted_image() {
+    // Shift by half the width: the left half comes from outside the source.
+    let src = Gray8::from_vec(8, 2, (0..16).map(|v| v as u8 * 10 + 5).collect()).unwrap();
+    let shift = [[1.0, 0.0, 4.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let spec = |border| WarpSpec {
+        homography: shift,
+        out_width: 8,
+        out_height: 2,
+        border,
+        lens: None,
+    };
+    let constant = cpu::warp_gray(&src, &spec(Border::Constant([99, 0, 0, 0]))).unwrap();
+    assert_eq!(&constant.data[..4], &[99, 99, 99, 99]);
+    assert_eq!(&constant.data[4..8], &src.data[0..4]);
+    let replicate = cpu::warp_gray(&src, &spec(Border::Replicate)).unwrap();
+    assert_eq!(&replicate.data[..4], &[5, 5, 5, 5]);
+    let ctx = common::gpu();
+    assert_eq!(
+        gpu::warp_gray(&ctx, &src, &spec(Border::Replicate)).unwrap(),
+        replicate
+    );
+    assert_eq!(
+        gpu::warp_gray(&ctx, &src, &spec(Border::Constant([99, 0, 0, 0]))).unwrap(),
+        constant
+    );
+}
+
+#[test]
+fn bad_warp_specs_are_errors_not_panics() {
+    let src = Gray8::new(16, 16).unwrap();
+    let base = WarpSpec {
+        homography: IDENTITY,
+        out_width: 16,
+        out_height: 16,
+        border: Border::Replicate,
+        lens: None,
+    };
+    let singular = WarpSpec {
+        homography: [[1.0, 2.0, 0.0], [2.0, 4.0, 0.0], [0.0, 0.0, 0.0]],
+        ..base.clone()
+    };
+    let nan = WarpSpec {
+        homography: [[f64::NAN, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        ..base.clone()
+    };
+    let zero = WarpSpec {
+        out_width: 0,
+        ..base.clone()
+    };
+    let huge = WarpSpec {
+        out_height: 20000,
+        ..base.clone()
+    };
+    let ctx = common::gpu();
+    for (name, spec) in [
+        ("singular", singular),
+        ("nan", nan),
+        ("zero", zero),
+        ("huge", huge),
+    ] {
+        let err = cpu::warp_gray(&src, &spec).expect_err(name);
+        assert!(!err.to_string().is_empty());
+        assert!(gpu::warp_gray(&ctx, &src, &spec).is_err(), "{name} on GPU");
+    }
+    assert!(warp::invert_homography(&IDENTITY, "H").is_ok());
+}
