@@ -2,12 +2,14 @@
 
 use std::path::PathBuf;
 
-use birdseye::frame::Rgba8;
+use birdseye::camera::CameraFile;
+use birdseye::frame::{Gray8, Rgba8};
 use birdseye::gpu;
 use birdseye::stages;
-use birdseye::Result;
+use birdseye::stages::warp::{Border, WarpSpec};
+use birdseye::{Error, Result};
 
-use super::common::BackendArg;
+use super::common::{parse_point, parse_size, BackendArg};
 
 #[derive(clap::Args, Debug)]
 pub struct InfoArgs {
@@ -49,4 +51,155 @@ pub fn gray(args: GrayArgs) -> Result<()> {
         None => stages::gray::cpu::gray(&img),
     };
     out.save(&args.output)
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BlurArgs {
+    #[arg(long)]
+    pub input: PathBuf,
+    #[arg(long)]
+    pub output: PathBuf,
+    /// Kernel size (odd, 1..=15).
+    #[arg(long, default_value_t = 5)]
+    pub ksize: u32,
+    /// Gaussian sigma; 0 derives it from ksize as OpenCV does.
+    #[arg(long, default_value_t = 0.0)]
+    pub sigma: f64,
+    #[command(flatten)]
+    pub backend: BackendArg,
+}
+
+pub fn blur(args: BlurArgs) -> Result<()> {
+    // Validate before touching the GPU, so a bad kernel is reported the same on both paths.
+    stages::blur::Kernel::gaussian(args.ksize, args.sigma)?;
+    let img = Gray8::load(&args.input)?;
+    let out = match args.backend.context()? {
+        Some(ctx) => stages::blur::gpu::gaussian_blur(&ctx, &img, args.ksize, args.sigma)?,
+        None => stages::blur::cpu::gaussian_blur(&img, args.ksize, args.sigma)?,
+    };
+    out.save(&args.output)
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BorderArg {
+    Constant,
+    Replicate,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct WarpArgs {
+    #[arg(long)]
+    pub input: PathBuf,
+    #[arg(long)]
+    pub output: PathBuf,
+    /// JSON file {"H": [[...],[...],[...]]}: source pixel to output pixel, row-major.
+    #[arg(long, conflicts_with_all = ["src", "dst"])]
+    pub homography: Option<PathBuf>,
+    /// Four source points x,y (with --dst: the exact four-point homography).
+    #[arg(long, num_args = 4, value_parser = parse_point, requires = "dst")]
+    pub src: Option<Vec<[f64; 2]>>,
+    /// Four destination points x,y.
+    #[arg(long, num_args = 4, value_parser = parse_point, requires = "src")]
+    pub dst: Option<Vec<[f64; 2]>>,
+    /// Output size WxH (default: the input's).
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<[u32; 2]>,
+    /// camera.json of the source: undistort in the same pass.
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = BorderArg::Constant)]
+    pub border: BorderArg,
+    /// Border value for --border constant (gray level, or R,G,B).
+    #[arg(long, default_value = "0")]
+    pub border_value: String,
+    /// Warp as gray (8-bit) instead of colour.
+    #[arg(long)]
+    pub gray: bool,
+    #[command(flatten)]
+    pub backend: BackendArg,
+}
+
+#[derive(serde::Deserialize, serde::Serialize)]
+pub struct HomographyFile {
+    #[serde(rename = "H")]
+    pub h: [[f64; 3]; 3],
+}
+
+/// The homography named by `--homography FILE` or `--src/--dst`.
+pub fn homography_from_args(
+    file: Option<&std::path::Path>,
+    src: Option<&[[f64; 2]]>,
+    dst: Option<&[[f64; 2]]>,
+) -> Result<[[f64; 3]; 3]> {
+    match (file, src, dst) {
+        (Some(path), _, _) => Ok(birdseye::json::read_json::<HomographyFile>(path)?.h),
+        (None, Some(s), Some(d)) => {
+            let s: [[f64; 2]; 4] = s
+                .try_into()
+                .map_err(|_| Error::param("--src", "needs exactly four points"))?;
+            let d: [[f64; 2]; 4] = d
+                .try_into()
+                .map_err(|_| Error::param("--dst", "needs exactly four points"))?;
+            stages::warp::four_point_homography(&s, &d)
+        }
+        _ => Err(Error::param(
+            "homography",
+            "give --homography H.json or --src x,y x,y x,y x,y --dst x,y x,y x,y x,y",
+        )),
+    }
+}
+
+fn parse_border(arg: BorderArg, value: &str) -> Result<Border> {
+    if arg == BorderArg::Replicate {
+        return Ok(Border::Replicate);
+    }
+    let parts: std::result::Result<Vec<u8>, _> =
+        value.split(',').map(|p| p.trim().parse::<u8>()).collect();
+    match parts.as_deref() {
+        Ok([v]) => Ok(Border::Constant([*v, *v, *v, 255])),
+        Ok([r, g, b]) => Ok(Border::Constant([*r, *g, *b, 255])),
+        _ => Err(Error::param(
+            "--border-value",
+            format!("{value:?} (expected a level 0..255 or R,G,B)"),
+        )),
+    }
+}
+
+pub fn warp(args: WarpArgs) -> Result<()> {
+    let homography = homography_from_args(
+        args.homography.as_deref(),
+        args.src.as_deref(),
+        args.dst.as_deref(),
+    )?;
+    let lens = match &args.camera {
+        Some(path) => Some(CameraFile::load(path)?.lens()?),
+        None => None,
+    };
+    let border = parse_border(args.border, &args.border_value)?;
+    let img = Rgba8::load(&args.input)?;
+    let [out_width, out_height] = args.size.unwrap_or([img.width, img.height]);
+    let spec = WarpSpec {
+        homography,
+        out_width,
+        out_height,
+        border,
+        lens,
+    };
+    // Validate on the host first: the same error whatever the backend.
+    spec.uniform(img.width, img.height, !args.gray)?;
+    let ctx = args.backend.context()?;
+    if args.gray {
+        let gray = stages::gray::cpu::gray(&img);
+        let out = match &ctx {
+            Some(ctx) => stages::warp::gpu::warp_gray(ctx, &gray, &spec)?,
+            None => stages::warp::cpu::warp_gray(&gray, &spec)?,
+        };
+        out.save(&args.output)
+    } else {
+        let out = match &ctx {
+            Some(ctx) => stages::warp::gpu::warp_rgba(ctx, &img, &spec)?,
+            None => stages::warp::cpu::warp_rgba(&img, &spec)?,
+        };
+        out.save_rgb(&args.output)
+    }
 }

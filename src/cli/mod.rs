@@ -23,11 +23,17 @@ pub enum Command {
     Info(image_ops::InfoArgs),
     /// RGB(A) to 8-bit gray with OpenCV's weights.
     Gray(image_ops::GrayArgs),
+    /// Gaussian blur like cv2.GaussianBlur.
+    Blur(image_ops::BlurArgs),
+    /// Perspective (bird's-eye) warp, optionally undistorting in the same pass.
+    Warp(image_ops::WarpArgs),
 }
 
 pub fn run(cli: Cli) -> birdseye::Result<()> {
     match cli.command {
         Command::Info(a) => image_ops::info(a),
         Command::Gray(a) => image_ops::gray(a),
+        Command::Blur(a) => image_ops::blur(a),
+        Command::Warp(a) => image_ops::warp(a),
     }
 }
