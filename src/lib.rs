@@ -8,6 +8,7 @@ pub mod frame;
 pub mod gpu;
 pub mod json;
 pub mod pipeline;
+pub mod source;
 pub mod stages;
 
 pub use error::{Error, Result};

@@ -3,6 +3,7 @@
 
 mod common;
 mod image_ops;
+mod run;
 
 use clap::{Parser, Subcommand};
 
@@ -19,6 +20,8 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// The batch job: frames -> gray -> undistort + bird's-eye warp -> blur, on the GPU.
+    Run(run::RunArgs),
     /// List every GPU adapter found and the one birdseye would use.
     Info(image_ops::InfoArgs),
     /// RGB(A) to 8-bit gray with OpenCV's weights.
@@ -31,6 +34,7 @@ pub enum Command {
 
 pub fn run(cli: Cli) -> birdseye::Result<()> {
     match cli.command {
+        Command::Run(a) => run::run(a),
         Command::Info(a) => image_ops::info(a),
         Command::Gray(a) => image_ops::gray(a),
         Command::Blur(a) => image_ops::blur(a),

@@ -1,0 +1,218 @@
+//! `birdseye run`: the batch job. Streams frames (images, folders, videos) through the
+//! frame pipeline on the GPU (or its CPU twin), writes bird's-eye frames if asked, and ends
+//! with a summary that names every frame that failed and why.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use birdseye::camera::CameraFile;
+use birdseye::frame::Rgba8;
+use birdseye::pipeline::{CpuFramePipeline, FrameOutput, FrameSetup, GpuFramePipeline};
+use birdseye::source::{FrameFailure, FrameSource};
+use birdseye::stages::warp::{Border, WarpSpec};
+use birdseye::{Error, Result};
+
+use super::common::{parse_point, parse_size, BackendArg};
+use super::image_ops::homography_from_args;
+
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Images, folders of images, or videos (decoded with ffmpeg), in order.
+    #[arg(long, num_args = 1..)]
+    pub input: Vec<PathBuf>,
+    /// JSON file {"H": ...}: source pixel to bird's-eye pixel.
+    #[arg(long, conflicts_with_all = ["src", "dst"])]
+    pub homography: Option<PathBuf>,
+    #[arg(long, num_args = 4, value_parser = parse_point, requires = "dst")]
+    pub src: Option<Vec<[f64; 2]>>,
+    #[arg(long, num_args = 4, value_parser = parse_point, requires = "src")]
+    pub dst: Option<Vec<[f64; 2]>>,
+    /// camera.json: undistort in the same pass as the warp.
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Bird's-eye size WxH (default: the input frame's).
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<[u32; 2]>,
+    /// Gaussian blur of the bird's-eye frame (odd; 1 disables).
+    #[arg(long, default_value_t = 5)]
+    pub blur: u32,
+    /// Write each bird's-eye frame as DIR/bev_NNNNNN.png.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write the run summary (frames, failures, timing) as JSON.
+    #[arg(long)]
+    pub summary: Option<PathBuf>,
+    /// Frames on the GPU at once.
+    #[arg(long, default_value_t = 3)]
+    pub in_flight: usize,
+    /// Fail (non-zero exit) when any frame failed.
+    #[arg(long)]
+    pub strict: bool,
+    #[command(flatten)]
+    pub backend: BackendArg,
+}
+
+enum Engine {
+    Cpu(CpuFramePipeline),
+    Gpu(GpuFramePipeline),
+}
+
+#[derive(serde::Serialize)]
+struct Summary {
+    backend: String,
+    frames_ok: u64,
+    frames_failed: u64,
+    failures: Vec<FailureRecord>,
+    seconds: f64,
+    frames_per_second: f64,
+}
+
+#[derive(serde::Serialize)]
+struct FailureRecord {
+    index: u64,
+    name: String,
+    reason: String,
+}
+
+pub fn run(args: RunArgs) -> Result<()> {
+    if args.input.is_empty() {
+        return Err(Error::param(
+            "--input",
+            "give one or more images, folders or videos",
+        ));
+    }
+    let mut source = FrameSource::open(&args.input)?;
+    let homography = homography_from_args(
+        args.homography.as_deref(),
+        args.src.as_deref(),
+        args.dst.as_deref(),
+    )?;
+    let lens = match &args.camera {
+        Some(path) => Some(CameraFile::load(path)?.lens()?),
+        None => None,
+    };
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    let ctx = args.backend.context()?;
+    let backend_name = ctx
+        .as_ref()
+        .map(|c| format!("gpu: {}", c.adapter))
+        .unwrap_or_else(|| "cpu".into());
+    eprintln!("backend: {backend_name}");
+
+    let mut failures: Vec<FailureRecord> = Vec::new();
+    let mut frames_ok = 0u64;
+    let mut engine: Option<Engine> = None;
+    let started = Instant::now();
+    let record_failure = |f: FrameFailure, failures: &mut Vec<FailureRecord>| {
+        eprintln!("frame {} ({}): {}", f.index, f.name, f.error);
+        failures.push(FailureRecord {
+            index: f.index,
+            name: f.name,
+            reason: f.error.to_string(),
+        });
+    };
+
+    for item in source.by_ref() {
+        let frame = match item {
+            Ok(f) => f,
+            Err(f) => {
+                record_failure(f, &mut failures);
+                continue;
+            }
+        };
+        if engine.is_none() {
+            let [w, h] = args.size.unwrap_or([frame.image.width, frame.image.height]);
+            let setup = FrameSetup {
+                src_width: frame.image.width,
+                src_height: frame.image.height,
+                warp: WarpSpec {
+                    homography,
+                    out_width: w,
+                    out_height: h,
+                    border: Border::Constant([0, 0, 0, 255]),
+                    lens,
+                },
+                blur_ksize: args.blur,
+                blur_sigma: 0.0,
+                read_back_bev: args.out.is_some(),
+            };
+            engine = Some(match &ctx {
+                Some(ctx) => Engine::Gpu(GpuFramePipeline::new(ctx, setup, args.in_flight)?),
+                None => Engine::Cpu(CpuFramePipeline::new(setup)?),
+            });
+        }
+        let Some(engine) = engine.as_mut() else {
+            continue;
+        };
+        let outputs = match process(engine, frame.index, &frame.image) {
+            Ok(o) => o,
+            Err(error) => {
+                record_failure(
+                    FrameFailure {
+                        index: frame.index,
+                        name: frame.name,
+                        error,
+                    },
+                    &mut failures,
+                );
+                continue;
+            }
+        };
+        for out in outputs {
+            frames_ok += 1;
+            save_output(args.out.as_deref(), &out)?;
+        }
+    }
+    if let Some(Engine::Gpu(gpu)) = engine.as_mut() {
+        for out in gpu.finish()? {
+            frames_ok += 1;
+            save_output(args.out.as_deref(), &out)?;
+        }
+    }
+    let seconds = started.elapsed().as_secs_f64();
+    failures.sort_by_key(|f| f.index);
+    let summary = Summary {
+        backend: backend_name,
+        frames_ok,
+        frames_failed: failures.len() as u64,
+        seconds,
+        frames_per_second: frames_ok as f64 / seconds.max(1e-9),
+        failures,
+    };
+    println!(
+        "processed {} frames in {:.2} s ({:.1} frames/s); {} failed",
+        summary.frames_ok, summary.seconds, summary.frames_per_second, summary.frames_failed
+    );
+    for f in &summary.failures {
+        println!("  failed frame {} ({}): {}", f.index, f.name, f.reason);
+    }
+    if let Some(path) = &args.summary {
+        birdseye::json::write_json(path, &summary)?;
+    }
+    if summary.frames_ok == 0 {
+        return Err(Error::param("--input", "no frame could be processed"));
+    }
+    if args.strict && summary.frames_failed > 0 {
+        return Err(Error::param(
+            "--strict",
+            format!("{} frames failed", summary.frames_failed),
+        ));
+    }
+    Ok(())
+}
+
+fn process(engine: &mut Engine, index: u64, image: &Rgba8) -> Result<Vec<FrameOutput>> {
+    match engine {
+        Engine::Cpu(cpu) => Ok(vec![cpu.process(index, image, None)?]),
+        Engine::Gpu(gpu) => Ok(gpu.submit(index, image, None)?.into_iter().collect()),
+    }
+}
+
+fn save_output(dir: Option<&Path>, out: &FrameOutput) -> Result<()> {
+    if let (Some(dir), Some(bev)) = (dir, &out.bev) {
+        bev.save(&dir.join(format!("bev_{:06}.png", out.index)))?;
+    }
+    Ok(())
+}
