@@ -1,0 +1,340 @@
+//! The command line on good and bad input: bad input gets a clear error naming the problem and
+//! a non-zero exit, never a panic.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BEV_SRC: [&str; 4] = ["585,455", "705,455", "1130,720", "190,720"];
+const BEV_DST: [&str; 4] = ["320,0", "960,0", "960,720", "320,720"];
+
+fn birdseye(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_birdseye"))
+        .args(args)
+        .output()
+        .expect("run birdseye")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("birdseye-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+/// Fails with a message that contains `needle`, without a panic.
+fn assert_clean_failure(o: &Output, needle: &str) {
+    let err = stderr(o);
+    assert!(!o.status.success(), "expected failure, got success: {err}");
+    assert!(!err.contains("panicked"), "panicked: {err}");
+    assert!(
+        err.to_lowercase().contains(&needle.to_lowercase()),
+        "error does not mention {needle:?}: {err}"
+    );
+}
+
+fn path_str(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn gray_blur_and_warp_run_on_both_backends_and_agree() {
+    let dir = scratch("agree");
+    let input = common::opencv_ref("straight_lines1_decoded_bgr.png");
+    for backend in ["cpu", "gpu"] {
+        let gray = dir.join(format!("gray_{backend}.png"));
+        let o = birdseye(&[
+            "gray",
+            "--input",
+            path_str(&input),
+            "--output",
+            path_str(&gray),
+            "--backend",
+            backend,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let blur = dir.join(format!("blur_{backend}.png"));
+        let o = birdseye(&[
+            "blur",
+            "--input",
+            path_str(&gray),
+            "--output",
+            path_str(&blur),
+            "--backend",
+            backend,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let mut args = vec!["warp", "--input", path_str(&input)];
+        let warped = dir.join(format!("warp_{backend}.png"));
+        args.extend(["--output", path_str(&warped), "--backend", backend, "--src"]);
+        args.extend(BEV_SRC);
+        args.push("--dst");
+        args.extend(BEV_DST);
+        let o = birdseye(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let load = |name: &str| birdseye::Gray8::load(&dir.join(name)).unwrap();
+    let reference =
+        birdseye::Gray8::load(&common::opencv_ref("straight_lines1_blur5.png")).unwrap();
+    assert_eq!(load("blur_cpu.png"), reference);
+    assert_eq!(load("blur_gpu.png"), reference);
+    let (a, b) = (load("warp_cpu.png"), load("warp_gpu.png"));
+    let (over, _) = common::diff_stats(&a.data, &b.data, 1);
+    assert_eq!(over, 0);
+}
+
+#[test]
+fn unreadable_and_corrupt_images_are_clear_errors() {
+    let dir = scratch("corrupt");
+    let out = dir.join("out.png");
+    let o = birdseye(&[
+        "gray",
+        "--input",
+        "/nonexistent/frame.png",
+        "--output",
+        path_str(&out),
+        "--backend",
+        "cpu",
+    ]);
+    assert_clean_failure(&o, "/nonexistent/frame.png");
+    let corrupt = dir.join("corrupt.png");
+    let mut bytes = std::fs::read(common::opencv_ref("straight_lines1_gray.png")).unwrap();
+    bytes.truncate(bytes.len() / 3);
+    std::fs::write(&corrupt, &bytes).unwrap();
+    let o = birdseye(&[
+        "blur",
+        "--input",
+        path_str(&corrupt),
+        "--output",
+        path_str(&out),
+        "--backend",
+        "cpu",
+    ]);
+    assert_clean_failure(&o, "cannot decode");
+    // A PNG header claiming a 0x0 image.
+    let zero = dir.join("zero.png");
+    let mut png = b"\x89PNG\r\n\x1a\n\x00\x00\x00\x0dIHDR".to_vec();
+    png.extend([0, 0, 0, 0, 0, 0, 0, 0, 8, 0, 0, 0, 0, 0, 0, 0, 0]);
+    std::fs::write(&zero, &png).unwrap();
+    let o = birdseye(&[
+        "gray",
+        "--input",
+        path_str(&zero),
+        "--output",
+        path_str(&out),
+        "--backend",
+        "cpu",
+    ]);
+    assert_clean_failure(&o, "zero.png");
+}
+
+#[test]
+fn bad_homographies_and_sizes_are_clear_errors() {
+    let dir = scratch("homography");
+    let input = common::opencv_ref("straight_lines1_gray.png");
+    let out = dir.join("out.png");
+    let singular = dir.join("singular.json");
+    std::fs::write(&singular, r#"{"H": [[1,2,3],[2,4,6],[0,0,0]]}"#).unwrap();
+    let malformed = dir.join("malformed.json");
+    std::fs::write(&malformed, r#"{"H": [[1,0,0],[0,1"#).unwrap();
+    let wrong_shape = dir.join("wrong_shape.json");
+    std::fs::write(&wrong_shape, r#"{"H": [[1,0],[0,1]]}"#).unwrap();
+    let identity = dir.join("identity.json");
+    std::fs::write(&identity, r#"{"H": [[1,0,0],[0,1,0],[0,0,1]]}"#).unwrap();
+    for (file, needle) in [
+        (&singular, "singular"),
+        (&malformed, "malformed"),
+        (&wrong_shape, "malformed"),
+    ] {
+        for backend in ["cpu", "gpu"] {
+            let o = birdseye(&[
+                "warp",
+                "--input",
+                path_str(&input),
+                "--output",
+                path_str(&out),
+                "--homography",
+                path_str(file),
+                "--backend",
+                backend,
+            ]);
+            assert_clean_failure(&o, needle);
+        }
+    }
+    for size in ["0x100", "100x0", "16385x10", "20000x20000"] {
+        let o = birdseye(&[
+            "warp",
+            "--input",
+            path_str(&input),
+            "--output",
+            path_str(&out),
+            "--homography",
+            path_str(&identity),
+            "--size",
+            size,
+        ]);
+        assert_clean_failure(&o, "output size");
+    }
+    let o = birdseye(&[
+        "warp",
+        "--input",
+        path_str(&input),
+        "--output",
+        path_str(&out),
+        "--src",
+        "0,0",
+        "1,1",
+        "2,2",
+        "3,3",
+        "--dst",
+        "0,0",
+        "1,0",
+        "1,1",
+        "0,1",
+    ]);
+    assert_clean_failure(&o, "degenerate");
+    let o = birdseye(&[
+        "warp",
+        "--input",
+        path_str(&input),
+        "--output",
+        path_str(&out),
+        "--src",
+        "0,0",
+        "1,1",
+        "2,2",
+        "nan,3",
+        "--dst",
+        "0,0",
+        "1,0",
+        "1,1",
+        "0,1",
+    ]);
+    assert_clean_failure(&o, "nan");
+}
+
+#[test]
+fn bad_camera_files_are_clear_errors() {
+    let dir = scratch("camera");
+    let input = common::opencv_ref("straight_lines1_gray.png");
+    let out = dir.join("out.png");
+    let identity = dir.join("identity.json");
+    std::fs::write(&identity, r#"{"H": [[1,0,0],[0,1,0],[0,0,1]]}"#).unwrap();
+    let cases = [
+        (
+            r#"{"camera_matrix": [[0,0,640],[0,1000,360],[0,0,1]], "dist_coeffs": [0,0,0,0,0]}"#,
+            "camera_matrix",
+        ),
+        (
+            r#"{"camera_matrix": [[1000,0,640],[0,1000,360],[0,0,1]], "dist_coeffs": [0,0]}"#,
+            "dist_coeffs",
+        ),
+        (
+            r#"{"camera_matrix": [[1000,0,640],[0,1000,360],[0,0,1]]}"#,
+            "dist_coeffs",
+        ),
+        (r#"{"camera_matrix": "#, "malformed"),
+    ];
+    for (i, (text, needle)) in cases.iter().enumerate() {
+        let camera = dir.join(format!("camera{i}.json"));
+        std::fs::write(&camera, text).unwrap();
+        let o = birdseye(&[
+            "warp",
+            "--input",
+            path_str(&input),
+            "--output",
+            path_str(&out),
+            "--homography",
+            path_str(&identity),
+            "--camera",
+            path_str(&camera),
+        ]);
+        assert_clean_failure(&o, needle);
+    }
+}
+
+#[test]
+fn bad_blur_parameters_are_clear_errors() {
+    let dir = scratch("blur");
+    let input = common::opencv_ref("straight_lines1_gray.png");
+    let out = dir.join("out.png");
+    for k in ["4", "0", "17"] {
+        let o = birdseye(&[
+            "blur",
+            "--input",
+            path_str(&input),
+            "--output",
+            path_str(&out),
+            "--ksize",
+            k,
+        ]);
+        assert_clean_failure(&o, "ksize");
+    }
+    let o = birdseye(&[
+        "blur",
+        "--input",
+        path_str(&input),
+        "--output",
+        path_str(&out),
+        "--sigma",
+        "NaN",
+    ]);
+    assert_clean_failure(&o, "sigma");
+}
+
+#[test]
+fn batch_run_goes_past_bad_frames_and_reports_them() {
+    let dir = scratch("batch");
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    std::fs::copy(
+        common::opencv_ref("straight_lines1_decoded_bgr.png"),
+        frames.join("a.png"),
+    )
+    .unwrap();
+    std::fs::write(frames.join("b.png"), b"not an image").unwrap();
+    let small = image::RgbImage::new(64, 48);
+    small.save(frames.join("c.png")).unwrap();
+    std::fs::copy(
+        common::opencv_ref("straight_lines1_decoded_bgr.png"),
+        frames.join("d.png"),
+    )
+    .unwrap();
+    let out = dir.join("bev");
+    let summary = dir.join("summary.json");
+    for backend in ["cpu", "gpu"] {
+        let mut args = vec![
+            "run",
+            "--input",
+            path_str(&frames),
+            "--out",
+            path_str(&out),
+            "--summary",
+            path_str(&summary),
+            "--backend",
+            backend,
+            "--src",
+        ];
+        args.extend(BEV_SRC);
+        args.push("--dst");
+        args.extend(BEV_DST);
+        let o = birdseye(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let text = String::from_utf8_lossy(&o.stdout).to_string();
+        assert!(text.contains("processed 2 frames"), "{text}");
+        assert!(text.contains("2 failed"), "{text}");
+        assert!(text.contains("b.png") && text.contains("c.png"), "{text}");
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+        assert_eq!(s["frames_ok"], 2);
+        assert_eq!(s["failures"].as_array().unwrap().len(), 2);
+        assert!(out.join("bev_000000.png").exists() && out.join("bev_000003.png").exists());
+        args.push("--strict");
+        let o = birdseye(&args);
+        assert_clean_failure(&o, "2 frames failed");
+    }
+}
