@@ -20,8 +20,11 @@ pub fn blur_with_kernel(src: &Gray8, kernel: &Kernel) -> Gray8 {
     let mut padded = vec![0u16; w + 2 * r];
     for y in 0..h {
         let row = src.row(y as u32);
-        for (i, p) in padded.iter_mut().enumerate() {
-            *p = row[reflect_101(i as i64 - r as i64, w as i64)] as u16;
+        for (p, &v) in padded[r..r + w].iter_mut().zip(row) {
+            *p = v as u16;
+        }
+        for i in (0..r).chain(w + r..w + 2 * r) {
+            padded[i] = row[reflect_101(i as i64 - r as i64, w as i64)] as u16;
         }
         let out = &mut horizontal[y * w..(y + 1) * w];
         out.fill(0);
@@ -37,10 +40,11 @@ pub fn blur_with_kernel(src: &Gray8, kernel: &Kernel) -> Gray8 {
     let mut acc = vec![0u32; w];
     for y in 0..h {
         acc.fill(1 << 15);
-        for (j, &k) in kernel.taps.iter().enumerate() {
+        for (j, &k) in taps.iter().enumerate() {
             let sy = reflect_101(y as i64 + j as i64 - r as i64, h as i64);
+            // Both factors are 16-bit: the widening multiply vectorizes even on plain SSE2.
             for (a, &v) in acc.iter_mut().zip(&horizontal[sy * w..(sy + 1) * w]) {
-                *a += k * v as u32;
+                *a += k as u32 * v as u32;
             }
         }
         for (d, &a) in data[y * w..(y + 1) * w].iter_mut().zip(&acc) {

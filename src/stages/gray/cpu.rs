@@ -8,11 +8,10 @@ pub fn luma(r: u8, g: u8, b: u8) -> u8 {
 }
 
 pub fn gray(img: &Rgba8) -> Gray8 {
-    let data = img
-        .data
-        .chunks_exact(4)
-        .map(|p| luma(p[0], p[1], p[2]))
-        .collect();
+    let mut data = vec![0u8; img.width as usize * img.height as usize];
+    for (out, p) in data.iter_mut().zip(img.data.chunks_exact(4)) {
+        *out = luma(p[0], p[1], p[2]);
+    }
     Gray8 {
         width: img.width,
         height: img.height,

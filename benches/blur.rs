@@ -1,0 +1,38 @@
+//! blur 5x5 (sigma 0) at 1280x720: CPU twin; GPU upload, kernel and download separately.
+mod common;
+
+use birdseye::gpu::{GpuImage, PixelFormat};
+use birdseye::stages::{blur, gray};
+use criterion::{criterion_group, criterion_main, Criterion};
+
+fn bench(c: &mut Criterion) {
+    let frame = gray::cpu::gray(&common::road_frame());
+    let kernel = blur::Kernel::gaussian(5, 0.0).unwrap();
+    let mut group = c.benchmark_group("blur5_1280x720");
+    group.bench_function("cpu", |b| {
+        b.iter(|| blur::cpu::blur_with_kernel(&frame, &kernel))
+    });
+
+    let ctx = common::gpu();
+    let stage = blur::gpu::BlurStage::new(&ctx);
+    let src = GpuImage::upload_gray(&ctx, "src", &frame).unwrap();
+    let dst = GpuImage::new(&ctx, "dst", PixelFormat::Gray8, frame.width, frame.height).unwrap();
+    let binding = stage.bind(&ctx, &src, &dst, &kernel).unwrap();
+    group.bench_function("gpu_upload", |b| {
+        b.iter(|| {
+            src.write_gray(&ctx, &frame).unwrap();
+            ctx.queue.submit([]);
+            ctx.wait().unwrap();
+        })
+    });
+    group.bench_function("gpu_kernel", |b| {
+        b.iter(|| common::submit_and_wait(&ctx, "blur", |pass| stage.record(pass, &binding)))
+    });
+    group.bench_function("gpu_download", |b| {
+        b.iter(|| dst.download_gray(&ctx).unwrap())
+    });
+    group.finish();
+}
+
+criterion_group! { name = benches; config = common::config(); targets = bench }
+criterion_main!(benches);

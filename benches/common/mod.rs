@@ -1,0 +1,42 @@
+//! Shared bench inputs: the real 1280x720 road frame, and the GPU context.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use birdseye::frame::Rgba8;
+use birdseye::gpu::GpuContext;
+
+pub fn data_dir() -> PathBuf {
+    let dir = std::env::var_os("BIRDSEYE_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
+    assert!(
+        dir.join("opencv_ref").is_dir(),
+        "benches need the reference data at {}",
+        dir.display()
+    );
+    dir
+}
+
+/// OpenCV's decoded straight_lines1 frame, 1280x720.
+pub fn road_frame() -> Rgba8 {
+    Rgba8::load(&data_dir().join("opencv_ref/straight_lines1_decoded_bgr.png")).expect("frame")
+}
+
+pub fn gpu() -> GpuContext {
+    GpuContext::new().expect("benches need a GPU adapter (lavapipe is fine for a smoke run)")
+}
+
+pub fn config() -> criterion::Criterion {
+    criterion::Criterion::default()
+        .sample_size(20)
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(2))
+}
+
+/// Times `f` as a GPU round: submit what it records, wait for the device.
+pub fn submit_and_wait(ctx: &GpuContext, label: &str, f: impl FnOnce(&mut wgpu::ComputePass<'_>)) {
+    ctx.run_pass(label, f);
+    ctx.wait().expect("device wait");
+}

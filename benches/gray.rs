@@ -1,0 +1,35 @@
+//! gray at 1280x720: CPU twin; GPU upload, kernel and download separately.
+mod common;
+
+use birdseye::gpu::{GpuImage, PixelFormat};
+use birdseye::stages::gray;
+use criterion::{criterion_group, criterion_main, Criterion};
+
+fn bench(c: &mut Criterion) {
+    let frame = common::road_frame();
+    let mut group = c.benchmark_group("gray_1280x720");
+    group.bench_function("cpu", |b| b.iter(|| gray::cpu::gray(&frame)));
+
+    let ctx = common::gpu();
+    let stage = gray::gpu::GrayStage::new(&ctx);
+    let src = GpuImage::upload_rgba(&ctx, "src", &frame).unwrap();
+    let dst = GpuImage::new(&ctx, "dst", PixelFormat::Gray8, frame.width, frame.height).unwrap();
+    let binding = stage.bind(&ctx, &src, &dst).unwrap();
+    group.bench_function("gpu_upload", |b| {
+        b.iter(|| {
+            src.write_rgba(&ctx, &frame).unwrap();
+            ctx.queue.submit([]);
+            ctx.wait().unwrap();
+        })
+    });
+    group.bench_function("gpu_kernel", |b| {
+        b.iter(|| common::submit_and_wait(&ctx, "gray", |pass| stage.record(pass, &binding)))
+    });
+    group.bench_function("gpu_download", |b| {
+        b.iter(|| dst.download_gray(&ctx).unwrap())
+    });
+    group.finish();
+}
+
+criterion_group! { name = benches; config = common::config(); targets = bench }
+criterion_main!(benches);

@@ -1,0 +1,97 @@
+//! warp at 1280x720 -> 1280x720: the bird's-eye homography alone, and fused with lens
+//! undistortion (OpenCV pays undistort 3.0 ms + warp 1.2 ms for the two passes).
+mod common;
+
+use birdseye::camera::{Distortion, Lens};
+use birdseye::gpu::{GpuImage, PixelFormat};
+use birdseye::stages::gray;
+use birdseye::stages::warp::{self, Border, WarpSpec};
+use criterion::{criterion_group, criterion_main, Criterion};
+
+fn specs() -> Vec<(&'static str, WarpSpec)> {
+    let src = [
+        [585.0, 455.0],
+        [705.0, 455.0],
+        [1130.0, 720.0],
+        [190.0, 720.0],
+    ];
+    let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
+    let h = warp::four_point_homography(&src, &dst).unwrap();
+    let lens = Lens::new(
+        [
+            [1156.4576, 0.0, 671.3197],
+            [0.0, 1151.2673, 389.2167],
+            [0.0, 0.0, 1.0],
+        ],
+        Distortion::from_slice(&[-0.24667, -0.025444, -0.00067022, 0.00013403, 0.010671]).unwrap(),
+    )
+    .unwrap();
+    let base = WarpSpec {
+        homography: h,
+        out_width: 1280,
+        out_height: 720,
+        border: Border::Constant([0, 0, 0, 255]),
+        lens: None,
+    };
+    vec![
+        ("bev", base.clone()),
+        (
+            "bev_fused_undistort",
+            WarpSpec {
+                lens: Some(lens),
+                ..base
+            },
+        ),
+    ]
+}
+
+fn bench(c: &mut Criterion) {
+    let rgba = common::road_frame();
+    let frame = gray::cpu::gray(&rgba);
+    let ctx = common::gpu();
+    let stage = warp::gpu::WarpStage::new(&ctx);
+    let src = GpuImage::upload_gray(&ctx, "src", &frame).unwrap();
+    let src_rgba = GpuImage::upload_rgba(&ctx, "src rgba", &rgba).unwrap();
+    for (name, spec) in specs() {
+        let mut group = c.benchmark_group(format!("warp_{name}_1280x720"));
+        group.bench_function("cpu_gray", |b| {
+            b.iter(|| warp::cpu::warp_gray(&frame, &spec).unwrap())
+        });
+        group.bench_function("cpu_rgba", |b| {
+            b.iter(|| warp::cpu::warp_rgba(&rgba, &spec).unwrap())
+        });
+        let dst = GpuImage::new(&ctx, "dst", PixelFormat::Gray8, 1280, 720).unwrap();
+        let binding = stage.bind(&ctx, &src, &dst, &spec).unwrap();
+        let dst_rgba = GpuImage::new(&ctx, "dst rgba", PixelFormat::Rgba8, 1280, 720).unwrap();
+        let binding_rgba = stage.bind(&ctx, &src_rgba, &dst_rgba, &spec).unwrap();
+        group.bench_function("gpu_upload_gray", |b| {
+            b.iter(|| {
+                src.write_gray(&ctx, &frame).unwrap();
+                ctx.queue.submit([]);
+                ctx.wait().unwrap();
+            })
+        });
+        group.bench_function("gpu_uniform_update", |b| {
+            b.iter(|| {
+                binding.update(&ctx, &spec).unwrap();
+                ctx.queue.submit([]);
+                ctx.wait().unwrap();
+            })
+        });
+        group.bench_function("gpu_kernel_gray", |b| {
+            b.iter(|| common::submit_and_wait(&ctx, "warp", |pass| stage.record(pass, &binding)))
+        });
+        group.bench_function("gpu_kernel_rgba", |b| {
+            b.iter(|| {
+                common::submit_and_wait(&ctx, "warp", |pass| stage.record(pass, &binding_rgba))
+            })
+        });
+        group.bench_function("gpu_download_gray", |b| {
+            b.iter(|| dst.download_gray(&ctx).unwrap())
+        });
+        group.finish();
+    }
+}
+
+criterion_group! { name = benches; config = common::config(); targets = bench }
+criterion_main!(benches);
