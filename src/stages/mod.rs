@@ -9,12 +9,14 @@ pub mod gray;
 pub mod histogram;
 pub mod hough;
 pub mod segments;
+pub mod warp;
 pub mod words;
 
 /// Every shader of the crate, by stage name, for validation and for the drivers.
 pub const SHADERS: &[(&str, &str)] = &[
     ("gray", gray::SHADER),
     ("blur", blur::SHADER),
+    ("warp", warp::SHADER),
     ("canny", canny::SHADER),
     ("edge_list", edge_list::SHADER),
     ("hough", hough::SHADER),
