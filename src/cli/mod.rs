@@ -3,6 +3,7 @@
 
 mod common;
 mod image_ops;
+mod lines;
 mod run;
 
 use clap::{Parser, Subcommand};
@@ -30,6 +31,10 @@ pub enum Command {
     Blur(image_ops::BlurArgs),
     /// Perspective (bird's-eye) warp, optionally undistorting in the same pass.
     Warp(image_ops::WarpArgs),
+    /// Canny edge map like cv2.Canny (after a Gaussian blur unless --blur 0).
+    Edges(lines::EdgesArgs),
+    /// Hough lines (cv2.HoughLines) and segments (cv2.HoughLinesP) to JSON, with an overlay.
+    Lines(lines::LinesArgs),
 }
 
 pub fn run(cli: Cli) -> birdseye::Result<()> {
@@ -39,5 +44,7 @@ pub fn run(cli: Cli) -> birdseye::Result<()> {
         Command::Gray(a) => image_ops::gray(a),
         Command::Blur(a) => image_ops::blur(a),
         Command::Warp(a) => image_ops::warp(a),
+        Command::Edges(a) => lines::edges(a),
+        Command::Lines(a) => lines::lines(a),
     }
 }
