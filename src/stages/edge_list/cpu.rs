@@ -12,10 +12,18 @@ pub fn edge_points(edges: &Gray8, roi: Option<&Roi>) -> Result<Vec<u32>> {
     let w = edges.width as usize;
     let mut out = Vec::new();
     for (y, row) in edges.data.chunks_exact(w).enumerate() {
-        for (x, &v) in row.iter().enumerate() {
-            if v != 0 && roi.is_none_or(|r| r.contains(x as u32, y as u32)) {
-                out.push(pack(x as u32, y as u32));
+        // Edge maps are sparse: skip eight empty pixels at a time.
+        let mut x0 = 0;
+        for chunk in row.chunks(8) {
+            if chunk.iter().any(|&v| v != 0) {
+                for (dx, &v) in chunk.iter().enumerate() {
+                    let x = (x0 + dx) as u32;
+                    if v != 0 && roi.is_none_or(|r| r.contains(x, y as u32)) {
+                        out.push(pack(x, y as u32));
+                    }
+                }
             }
+            x0 += chunk.len();
         }
     }
     Ok(out)

@@ -19,18 +19,24 @@ pub fn accumulate(grid: &HoughGrid, points: &[u32]) -> Vec<u32> {
     let mut accum = vec![0u32; grid.cells()];
     let stride = grid.stride();
     let offset = grid.rho_offset();
-    let numrho = grid.numrho as i32;
+    let numrho = grid.numrho as usize;
+    let xs: Vec<f32> = points.iter().map(|&p| (p & 0xffff) as f32).collect();
+    let ys: Vec<f32> = points.iter().map(|&p| (p >> 16) as f32).collect();
+    let mut bins = vec![0i32; points.len()];
     for n in 0..grid.numangle as usize {
         let row = &mut accum[(n + 1) * stride + 1..(n + 2) * stride - 1];
         let (c, s) = (grid.tab_cos[n], grid.tab_sin[n]);
-        for &p in points {
-            let (x, y) = ((p & 0xffff) as f32, (p >> 16) as f32);
-            let r = super::round_half_even(x * c + y * s) + offset;
+        // Two loops: the bins vectorise, the scatter cannot.
+        for ((b, &x), &y) in bins.iter_mut().zip(&xs).zip(&ys) {
+            *b = super::round_half_even(x * c + y * s) + offset;
+        }
+        for &r in &bins {
             // Always inside for real grids; the guard keeps degenerate sizes safe.
-            if (0..numrho).contains(&r) {
-                row[r as usize] += 1;
+            if let Some(v) = row.get_mut(r as usize) {
+                *v += 1;
             }
         }
+        debug_assert_eq!(row.len(), numrho);
     }
     accum
 }

@@ -1,0 +1,44 @@
+//! Canny(50, 150) at 1280x720 on the blurred road frame: CPU twin (OpenCV 1 thread: 1.8 ms);
+//! GPU upload, kernel (Sobel + NMS + hysteresis rounds + finalize) and download separately.
+mod common;
+
+use birdseye::frame::Gray8;
+use birdseye::gpu::{GpuImage, PixelFormat};
+use birdseye::stages::canny::{self, CannyParams};
+use criterion::{criterion_group, criterion_main, Criterion};
+
+fn bench(c: &mut Criterion) {
+    let src = Gray8::load(&common::data_dir().join("opencv_ref/straight_lines1_blur5.png"))
+        .expect("blurred frame");
+    let params = CannyParams::default();
+    let mut group = c.benchmark_group("canny_50_150_1280x720");
+    group.bench_function("cpu", |b| {
+        b.iter(|| canny::cpu::canny(&src, &params).unwrap())
+    });
+
+    let ctx = common::gpu();
+    let stage = canny::gpu::CannyStage::new(&ctx);
+    let input = GpuImage::upload_gray(&ctx, "src", &src).unwrap();
+    let edges = GpuImage::new(&ctx, "edges", PixelFormat::Gray8, src.width, src.height).unwrap();
+    let binding = stage.bind(&ctx, &input, &edges, &params).unwrap();
+    group.bench_function("gpu_upload", |b| {
+        b.iter(|| {
+            input.write_gray(&ctx, &src).unwrap();
+            ctx.queue.submit([]);
+            ctx.wait().unwrap();
+        })
+    });
+    group.bench_function("gpu_kernel", |b| {
+        b.iter(|| {
+            stage.run(&ctx, &binding).unwrap();
+            ctx.wait().unwrap();
+        })
+    });
+    group.bench_function("gpu_download", |b| {
+        b.iter(|| edges.download_gray(&ctx).unwrap())
+    });
+    group.finish();
+}
+
+criterion_group! { name = benches; config = common::config(); targets = bench }
+criterion_main!(benches);

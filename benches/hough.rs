@@ -1,0 +1,96 @@
+//! HoughLines(1, 1 degree, 100) and HoughLinesP(1, 1 degree, 50, 50, 10) on OpenCV's Canny
+//! of the road frame (18,433 edge pixels). CPU twins (OpenCV 1 thread: 5.4 ms and 6.0 ms);
+//! GPU upload, kernel (compaction + voting + peaks + ranking) and peak read-back separately;
+//! and the whole frame-resident chain (blur, Canny, lines, histogram) per frame.
+mod common;
+
+use birdseye::frame::Gray8;
+use birdseye::stages::edge_chain::{ChainParams, EdgeChain};
+use birdseye::stages::histogram::HistogramParams;
+use birdseye::stages::hough::{self, HoughParams};
+use birdseye::stages::segments::{self, SegmentParams};
+use birdseye::stages::{canny, edge_list, gray, histogram};
+use criterion::{criterion_group, criterion_main, Criterion};
+
+fn bench(c: &mut Criterion) {
+    let edges =
+        Gray8::load(&common::data_dir().join("opencv_ref/straight_lines1_canny_50_150.png"))
+            .expect("edge map");
+    let params = HoughParams {
+        max_lines: hough::gpu::GPU_MAX_LINES,
+        ..HoughParams::default()
+    };
+    let mut group = c.benchmark_group("hough_1280x720_18433_edges");
+    group.bench_function("cpu_lines", |b| {
+        b.iter(|| hough::cpu::hough_lines(&edges, &params).unwrap())
+    });
+    let seg = SegmentParams::default();
+    group.bench_function("cpu_segments", |b| {
+        b.iter(|| segments::cpu::segments(&edges, &seg).unwrap())
+    });
+    let hp = HistogramParams::lower_half(edges.height);
+    group.bench_function("cpu_histogram", |b| {
+        b.iter(|| histogram::cpu::column_histogram(&edges, &hp).unwrap())
+    });
+
+    let ctx = common::gpu();
+    let run = hough::gpu::HoughRun::new(&ctx, &edges, &params, None).unwrap();
+    group.bench_function("gpu_upload", |b| {
+        b.iter(|| {
+            run.image.write_gray(&ctx, &edges).unwrap();
+            ctx.queue.submit([]);
+            ctx.wait().unwrap();
+        })
+    });
+    group.bench_function("gpu_kernel", |b| {
+        b.iter(|| {
+            run.run(&ctx);
+            ctx.wait().unwrap();
+        })
+    });
+    group.bench_function("gpu_download_peaks", |b| {
+        b.iter(|| run.hough.read_peaks(&ctx).unwrap())
+    });
+    group.bench_function("gpu_download_edge_list", |b| {
+        b.iter(|| run.list.download(&ctx).unwrap())
+    });
+    group.finish();
+
+    let frame = gray::cpu::gray(&common::road_frame());
+    let chain_params = ChainParams {
+        blur: 5,
+        canny: canny::CannyParams::default(),
+        hough: params,
+        histogram: HistogramParams::lower_half(frame.height),
+        roi: None,
+    };
+    let chain = EdgeChain::new(&ctx, frame.width, frame.height, &chain_params).unwrap();
+    let out = chain.process(&ctx, &frame).unwrap();
+    eprintln!(
+        "chain: {} edges, {} lines, {} hysteresis rounds, {} bytes read back per frame",
+        out.edge_count,
+        out.lines.len(),
+        out.hysteresis_rounds,
+        out.readback_bytes
+    );
+    let mut group = c.benchmark_group("edge_chain_1280x720");
+    group.bench_function("gpu_frame", |b| {
+        b.iter(|| chain.process(&ctx, &frame).unwrap())
+    });
+    group.bench_function("cpu_frame", |b| {
+        b.iter(|| {
+            let blurred = birdseye::stages::blur::cpu::gaussian_blur(&frame, 5, 0.0).unwrap();
+            let e = canny::cpu::canny(&blurred, &chain_params.canny).unwrap();
+            let points = edge_list::cpu::edge_points(&e, None).unwrap();
+            let grid = hough::HoughGrid::new(e.width, e.height, &params).unwrap();
+            let acc = hough::cpu::accumulate(&grid, &points);
+            let lines = hough::cpu::lines(&grid, &acc, params.threshold, params.max_lines);
+            let h = histogram::cpu::column_histogram(&e, &chain_params.histogram).unwrap();
+            (lines, h)
+        })
+    });
+    group.finish();
+}
+
+criterion_group! { name = benches; config = common::config(); targets = bench }
+criterion_main!(benches);
