@@ -164,6 +164,17 @@ fn hysteresis(
     let inside = gwx < params.stride && gwy < params.height;
     workgroupBarrier();
     let original = tile[own];
+    // Tiles without a weak pixel (most of a frame) have nothing to promote: leave at once.
+    if (inside && (original & 0x01010101u) != 0u) {
+        atomicAdd(&tile_changes, 1u);
+    }
+    workgroupBarrier();
+    if (li == 0u) {
+        tile_again = atomicExchange(&tile_changes, 0u);
+    }
+    if (workgroupUniformLoad(&tile_again) == 0u) {
+        return;
+    }
     // A tile holds at most 1024 pixels, so 1024 rounds always reach its fixed point.
     for (var round = 0u; round < 1024u; round = round + 1u) {
         var word = tile[own];

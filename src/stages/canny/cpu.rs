@@ -33,18 +33,30 @@ pub fn sobel_row(
     let mid = img.row(y as u32);
     let down = img.row((y + 1).min(h - 1) as u32);
     // Vertical smoothing / difference first, with one replicated column each side.
-    for x in 0..w {
-        let (a, b, c) = (up[x] as i16, mid[x] as i16, down[x] as i16);
-        vs[x + 1] = a + 2 * b + c;
-        vd[x + 1] = c - a;
+    for (((s, d), &a), (&b, &c)) in vs[1..=w]
+        .iter_mut()
+        .zip(vd[1..=w].iter_mut())
+        .zip(up)
+        .zip(mid.iter().zip(down))
+    {
+        let (a, b, c) = (a as i16, b as i16, c as i16);
+        *s = a + 2 * b + c;
+        *d = c - a;
     }
     vs[0] = vs[1];
     vd[0] = vd[1];
     vs[w + 1] = vs[w];
     vd[w + 1] = vd[w];
-    for x in 0..w {
-        dx[x] = vs[x + 2] - vs[x];
-        dy[x] = vd[x] + 2 * vd[x + 1] + vd[x + 2];
+    for ((o, &r), &l) in dx[..w].iter_mut().zip(&vs[2..w + 2]).zip(&vs[..w]) {
+        *o = r - l;
+    }
+    for (((o, &l), &c), &r) in dy[..w]
+        .iter_mut()
+        .zip(&vd[..w])
+        .zip(&vd[1..w + 1])
+        .zip(&vd[2..w + 2])
+    {
+        *o = l + 2 * c + r;
     }
 }
 
@@ -59,16 +71,18 @@ struct Row {
 /// `(y + 1) * (w + 2) + x + 1`, with [`STATE_STRONG`] for edges. Exposed for parity tests.
 pub fn states(img: &Gray8, params: &CannyParams) -> Result<Vec<u8>> {
     let (low, high) = params.integer_thresholds()?;
-    let mut map = nms(img, low, high, params.l2);
-    hysteresis(&mut map, img.width as usize);
+    let (mut map, strong) = nms(img, low, high, params.l2);
+    hysteresis(&mut map, img.width as usize, strong);
     Ok(map)
 }
 
-/// Candidate map before hysteresis: NONE, WEAK (`low < m <= high`) or STRONG (`m > high`).
-pub fn nms(img: &Gray8, low: i32, high: i32, l2: bool) -> Vec<u8> {
+/// Candidate map before hysteresis: NONE, WEAK (`low < m <= high`) or STRONG (`m > high`),
+/// and the map indices of the STRONG pixels.
+pub fn nms(img: &Gray8, low: i32, high: i32, l2: bool) -> (Vec<u8>, Vec<usize>) {
     let (w, h) = (img.width as usize, img.height as usize);
     let mstep = w + 2;
     let mut map = vec![STATE_NONE; mstep * (h + 2)];
+    let mut strong = Vec::new();
     let mut vs = vec![0i16; w + 2];
     let mut vd = vec![0i16; w + 2];
     let new_row = || Row {
@@ -104,43 +118,55 @@ pub fn nms(img: &Gray8, low: i32, high: i32, l2: bool) -> Vec<u8> {
         let p = if y == 0 { &zero.mag } else { &prev.mag };
         let n = if has_next { &next.mag } else { &zero.mag };
         let a = &cur.mag;
-        let out = &mut map[(y + 1) * mstep + 1..(y + 1) * mstep + 1 + w];
-        for x in 0..w {
-            let m = a[x + 1];
-            if m <= low {
+        let row_start = (y + 1) * mstep + 1;
+        let out = &mut map[row_start..row_start + w];
+        for x0 in (0..w).step_by(16) {
+            let x1 = (x0 + 16).min(w);
+            // Most pixels are below the low threshold: a vectorised max skips them 16 at a time.
+            if a[x0 + 1..x1 + 1]
+                .iter()
+                .fold(i32::MIN, |acc, &m| acc.max(m))
+                <= low
+            {
                 continue;
             }
-            let (xs, ys) = (cur.dx[x] as i32, cur.dy[x] as i32);
-            let ax = xs.abs();
-            let ay = ys.abs() << 15;
-            let tg22x = ax * TG22;
-            let keep = if ay < tg22x {
-                m > a[x] && m >= a[x + 2]
-            } else if ay > tg22x + (ax << 16) {
-                m > p[x + 1] && m >= n[x + 1]
-            } else {
-                // Same-sign gradients: the edge runs from top-left to bottom-right.
-                let s: isize = if (xs ^ ys) < 0 { -1 } else { 1 };
-                let c = x as isize + 1;
-                m > p[(c - s) as usize] && m > n[(c + s) as usize]
-            };
-            if keep {
-                out[x] = if m > high { STATE_STRONG } else { STATE_WEAK };
+            for x in x0..x1 {
+                let m = a[x + 1];
+                if m <= low {
+                    continue;
+                }
+                let (xs, ys) = (cur.dx[x] as i32, cur.dy[x] as i32);
+                let ax = xs.abs();
+                let ay = ys.abs() << 15;
+                let tg22x = ax * TG22;
+                let keep = if ay < tg22x {
+                    m > a[x] && m >= a[x + 2]
+                } else if ay > tg22x + (ax << 16) {
+                    m > p[x + 1] && m >= n[x + 1]
+                } else {
+                    // Same-sign gradients: the edge runs from top-left to bottom-right.
+                    let s: isize = if (xs ^ ys) < 0 { -1 } else { 1 };
+                    let c = x as isize + 1;
+                    m > p[(c - s) as usize] && m > n[(c + s) as usize]
+                };
+                if keep {
+                    if m > high {
+                        out[x] = STATE_STRONG;
+                        strong.push(row_start + x);
+                    } else {
+                        out[x] = STATE_WEAK;
+                    }
+                }
             }
         }
     }
-    map
+    (map, strong)
 }
 
-/// Promotes every WEAK pixel 8-connected to a STRONG one; the map border stays NONE.
-pub fn hysteresis(map: &mut [u8], w: usize) {
+/// Promotes every WEAK pixel 8-connected to a STRONG one (`stack`: the STRONG pixels'
+/// indices); the map border stays NONE.
+pub fn hysteresis(map: &mut [u8], w: usize, mut stack: Vec<usize>) {
     let mstep = w + 2;
-    let mut stack: Vec<usize> = map
-        .iter()
-        .enumerate()
-        .filter(|(_, &s)| s == STATE_STRONG)
-        .map(|(i, _)| i)
-        .collect();
     let offsets = [
         -(mstep as isize) - 1,
         -(mstep as isize),
