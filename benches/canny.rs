@@ -15,6 +15,32 @@ fn bench(c: &mut Criterion) {
     group.bench_function("cpu", |b| {
         b.iter(|| canny::cpu::canny(&src, &params).unwrap())
     });
+    // The parts: Sobel + magnitude + NMS, then hysteresis on a copy of that map.
+    group.bench_function("cpu_part_sobel_nms", |b| {
+        b.iter(|| canny::cpu::nms(&src, 50, 150, false))
+    });
+    group.bench_function("cpu_part_sobel_mag_scan", |b| {
+        b.iter(|| canny::cpu::nms(&src, 5000, 5000, false))
+    });
+    group.bench_function("cpu_part_sobel", |b| {
+        let w = src.width as usize;
+        let (mut vs, mut vd) = (vec![0i16; w + 2], vec![0i16; w + 2]);
+        let (mut dx, mut dy) = (vec![0i16; w], vec![0i16; w]);
+        b.iter(|| {
+            for y in 0..src.height as usize {
+                canny::cpu::sobel_row(&src, y, &mut vs, &mut vd, &mut dx, &mut dy);
+            }
+            dx[7]
+        })
+    });
+    let (map, strong) = canny::cpu::nms(&src, 50, 150, false);
+    group.bench_function("cpu_part_hysteresis", |b| {
+        b.iter(|| {
+            let mut m = map.clone();
+            canny::cpu::hysteresis(&mut m, src.width as usize, strong.clone());
+            m
+        })
+    });
 
     let ctx = common::gpu();
     let stage = canny::gpu::CannyStage::new(&ctx);

@@ -60,13 +60,6 @@ pub fn sobel_row(
     }
 }
 
-struct Row {
-    dx: Vec<i16>,
-    dy: Vec<i16>,
-    /// Magnitude with one zero cell each side (index x + 1 is pixel x).
-    mag: Vec<i32>,
-}
-
 /// The bordered state map after NMS and hysteresis: `(w + 2) x (h + 2)` bytes, pixel (x, y) at
 /// `(y + 1) * (w + 2) + x + 1`, with [`STATE_STRONG`] for edges. Exposed for parity tests.
 pub fn states(img: &Gray8, params: &CannyParams) -> Result<Vec<u8>> {
@@ -85,77 +78,69 @@ pub fn nms(img: &Gray8, low: i32, high: i32, l2: bool) -> (Vec<u8>, Vec<usize>) 
     let mut strong = Vec::new();
     let mut vs = vec![0i16; w + 2];
     let mut vd = vec![0i16; w + 2];
-    let new_row = || Row {
-        dx: vec![0; w],
-        dy: vec![0; w],
-        mag: vec![0; w + 2],
-    };
-    let fill = |row: &mut Row, y: usize, vs: &mut [i16], vd: &mut [i16]| {
-        sobel_row(img, y, vs, vd, &mut row.dx, &mut row.dy);
-        let mag = &mut row.mag[1..=w];
-        if l2 {
-            for ((m, &a), &b) in mag.iter_mut().zip(&row.dx).zip(&row.dy) {
-                *m = a as i32 * a as i32 + b as i32 * b as i32;
+    // Magnitude rows y % 3 (one zero cell each side), and a fourth all-zero row standing for
+    // the rows outside the frame; gradient rows y % 2.
+    let mut mags = vec![0i32; 4 * mstep];
+    const ZERO_ROW: usize = 3;
+    let mut dxs = [vec![0i16; w], vec![0i16; w]];
+    let mut dys = [vec![0i16; w], vec![0i16; w]];
+    let mut fill =
+        |y: usize, mags: &mut [i32], dxs: &mut [Vec<i16>; 2], dys: &mut [Vec<i16>; 2]| {
+            let (dx, dy) = (&mut dxs[y % 2], &mut dys[y % 2]);
+            sobel_row(img, y, &mut vs, &mut vd, dx, dy);
+            let row = &mut mags[(y % 3) * mstep + 1..(y % 3) * mstep + 1 + w];
+            if l2 {
+                for ((m, &a), &b) in row.iter_mut().zip(dx.iter()).zip(dy.iter()) {
+                    *m = a as i32 * a as i32 + b as i32 * b as i32;
+                }
+            } else {
+                for ((m, &a), &b) in row.iter_mut().zip(dx.iter()).zip(dy.iter()) {
+                    *m = (a as i32).abs() + (b as i32).abs();
+                }
             }
-        } else {
-            for ((m, &a), &b) in mag.iter_mut().zip(&row.dx).zip(&row.dy) {
-                *m = (a as i32).abs() + (b as i32).abs();
-            }
-        }
-    };
-    let zero = new_row();
-    let mut cur = new_row();
-    let mut next = new_row();
-    let mut prev = new_row();
-    fill(&mut next, 0, &mut vs, &mut vd);
+        };
+    fill(0, &mut mags, &mut dxs, &mut dys);
     for y in 0..h {
-        std::mem::swap(&mut prev, &mut cur);
-        std::mem::swap(&mut cur, &mut next);
-        let has_next = y + 1 < h;
-        if has_next {
-            fill(&mut next, y + 1, &mut vs, &mut vd);
+        if y + 1 < h {
+            fill(y + 1, &mut mags, &mut dxs, &mut dys);
         }
-        let p = if y == 0 { &zero.mag } else { &prev.mag };
-        let n = if has_next { &next.mag } else { &zero.mag };
-        let a = &cur.mag;
+        let a_off = (y % 3) * mstep + 1;
+        let p_off = if y == 0 { ZERO_ROW } else { (y - 1) % 3 } * mstep + 1;
+        let n_off = if y + 1 < h { (y + 1) % 3 } else { ZERO_ROW } * mstep + 1;
+        let (dx, dy) = (&dxs[y % 2], &dys[y % 2]);
         let row_start = (y + 1) * mstep + 1;
-        let out = &mut map[row_start..row_start + w];
         for x0 in (0..w).step_by(16) {
             let x1 = (x0 + 16).min(w);
             // Most pixels are below the low threshold: a vectorised max skips them 16 at a time.
-            if a[x0 + 1..x1 + 1]
-                .iter()
-                .fold(i32::MIN, |acc, &m| acc.max(m))
-                <= low
-            {
+            let chunk = &mags[a_off + x0..a_off + x1];
+            if chunk.iter().fold(i32::MIN, |acc, &m| acc.max(m)) <= low {
                 continue;
             }
             for x in x0..x1 {
-                let m = a[x + 1];
-                if m <= low {
-                    continue;
-                }
-                let (xs, ys) = (cur.dx[x] as i32, cur.dy[x] as i32);
+                let m = mags[a_off + x];
+                let (xs, ys) = (dx[x] as i32, dy[x] as i32);
                 let ax = xs.abs();
                 let ay = ys.abs() << 15;
                 let tg22x = ax * TG22;
-                let keep = if ay < tg22x {
-                    m > a[x] && m >= a[x + 2]
-                } else if ay > tg22x + (ax << 16) {
-                    m > p[x + 1] && m >= n[x + 1]
-                } else {
-                    // Same-sign gradients: the edge runs from top-left to bottom-right.
-                    let s: isize = if (xs ^ ys) < 0 { -1 } else { 1 };
-                    let c = x as isize + 1;
-                    m > p[(c - s) as usize] && m > n[(c + s) as usize]
-                };
-                if keep {
-                    if m > high {
-                        out[x] = STATE_STRONG;
-                        strong.push(row_start + x);
-                    } else {
-                        out[x] = STATE_WEAK;
-                    }
+                // The neighbours across the edge, chosen without branches (inside a busy
+                // chunk the sector and the thresholds are unpredictable): horizontal,
+                // vertical, or the diagonal picked by the sign of dx * dy; only the diagonal
+                // compares strictly on both sides.
+                let horizontal = (ay < tg22x) as isize;
+                let vertical = (1 - horizontal) * (ay > tg22x + (ax << 16)) as isize;
+                let diagonal = 1 - horizontal - vertical;
+                let s: isize = if (xs ^ ys) < 0 { -1 } else { 1 };
+                let x = x as isize;
+                let (a, p, n) = (a_off as isize + x, p_off as isize + x, n_off as isize + x);
+                let before = horizontal * (a - 1) + vertical * p + diagonal * (p - s);
+                let after = horizontal * (a + 1) + vertical * n + diagonal * (n + s);
+                let (mb, ma) = (mags[before as usize], mags[after as usize]);
+                let keep = (m > low) & (m > mb) & ((m > ma) | ((diagonal == 0) & (m == ma)));
+                let state = keep as u8 * (1 + (m > high) as u8);
+                let i = row_start + x as usize;
+                map[i] = state;
+                if state == STATE_STRONG {
+                    strong.push(i);
                 }
             }
         }
