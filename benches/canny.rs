@@ -1,6 +1,7 @@
 //! Canny(50, 150) at 1280x720 on the blurred road frame: CPU twin (OpenCV 1 thread: 1.8 ms);
 //! GPU upload, kernel (Sobel + NMS + hysteresis rounds + finalize) and download separately.
 mod common;
+mod timing;
 
 use birdseye::frame::Gray8;
 use birdseye::gpu::{GpuImage, PixelFormat};
@@ -59,6 +60,15 @@ fn bench(c: &mut Criterion) {
             stage.run(&ctx, &binding).unwrap();
             ctx.wait().unwrap();
         })
+    });
+    timing::report(&ctx, "canny sobel + nms", 10, |pass| {
+        stage.record_candidates(pass, &binding)
+    });
+    timing::report(&ctx, "canny one hysteresis dispatch", 10, |pass| {
+        stage.record_hysteresis(pass, &binding, 1)
+    });
+    timing::report(&ctx, "canny finalize", 10, |pass| {
+        stage.record_finalize(pass, &binding)
     });
     group.bench_function("gpu_download", |b| {
         b.iter(|| edges.download_gray(&ctx).unwrap())

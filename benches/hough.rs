@@ -3,6 +3,7 @@
 //! GPU upload, kernel (compaction + voting + peaks + ranking) and peak read-back separately;
 //! and the whole frame-resident chain (blur, Canny, lines, histogram) per frame.
 mod common;
+mod timing;
 
 use birdseye::frame::Gray8;
 use birdseye::stages::edge_chain::{ChainParams, EdgeChain};
@@ -47,6 +48,10 @@ fn bench(c: &mut Criterion) {
             run.run(&ctx);
             ctx.wait().unwrap();
         })
+    });
+    run.list_stage.run(&ctx, &run.list);
+    timing::report(&ctx, "hough vote + peaks + rank", 10, |pass| {
+        run.hough_stage.record(pass, &run.hough)
     });
     group.bench_function("gpu_download_peaks", |b| {
         b.iter(|| run.hough.read_peaks(&ctx).unwrap())
