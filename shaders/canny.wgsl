@@ -2,7 +2,7 @@
 //   sobel      one invocation a pixel: dx, dy (BORDER_REPLICATE) packed as two i16 in a word
 //   nms        one invocation a word (4 pixels): magnitude, OpenCV's sector test, thresholds;
 //              writes the state map (0 none, 1 weak, 2 strong, one byte a pixel)
-//   hysteresis one invocation a word, 16x16 words a workgroup: promotes weak pixels next to
+//   hysteresis four words an invocation, 64x64 pixels a workgroup: promotes weak pixels next to
 //              strong ones inside the tile until nothing changes, then publishes the tile;
 //              the host repeats it until a dispatch changes nothing (a fixed point equals
 //              OpenCV's stack-based result: every weak pixel 8-connected to a strong one)
@@ -126,12 +126,14 @@ fn nms(@builtin(global_invocation_id) id: vec3<u32>) {
     atomicStore(&state[id.y * params.stride + id.x], word);
 }
 
-// Tile of 16x16 words plus a one-word halo on every side.
+// Tile of 16 words (64 pixels) x 64 rows plus a one-word halo on every side; each of the
+// 16x16 invocations owns four words of the tile (rows lid.y + 16 j).
 const TW: u32 = 16u;
-const TH: u32 = 16u;
+const TH: u32 = 64u;
 const HW: u32 = 18u;
-const HH: u32 = 18u;
-var<workgroup> tile: array<u32, 324>;
+const HH: u32 = 66u;
+const ROWS_EACH: u32 = 4u;
+var<workgroup> tile: array<u32, 1188>;
 var<workgroup> tile_changes: atomic<u32>;
 var<workgroup> tile_again: u32;
 
@@ -139,6 +141,34 @@ fn tile_state(px: i32, py: i32) -> u32 {
     // px, py: pixel position relative to the halo's top-left corner (in pixels / rows).
     let word = tile[u32(py) * HW + u32(px) / 4u];
     return (word >> (8u * (u32(px) % 4u))) & 0xffu;
+}
+
+// The word at tile row `py` (halo coordinates) and word column `wx` after promoting its weak
+// pixels that touch a strong one (left to right, so a promotion carries within the word).
+fn grow(start: u32, wx: u32, py: i32) -> u32 {
+    var word = start;
+    for (var k = 0u; k < 4u; k = k + 1u) {
+        if (((word >> (8u * k)) & 0xffu) == WEAK) {
+            let px = i32(wx * 4u + k);
+            var strong = false;
+            for (var dy = -1; dy <= 1; dy = dy + 1) {
+                for (var dx = -1; dx <= 1; dx = dx + 1) {
+                    var s = 0u;
+                    if (dy == 0 && dx != 0 && (px + dx) / 4 == px / 4) {
+                        // Same word: see promotions made earlier in this loop.
+                        s = (word >> ((8u * u32(px + dx)) % 32u)) & 0xffu;
+                    } else {
+                        s = tile_state(px + dx, py + dy);
+                    }
+                    strong = strong || s == STRONG;
+                }
+            }
+            if (strong) {
+                word = (word & ~(0xffu << (8u * k))) | (STRONG << (8u * k));
+            }
+        }
+    }
+    return word;
 }
 
 @compute @workgroup_size(16, 16, 1)
@@ -149,7 +179,7 @@ fn hysteresis(
     let x0 = i32(wid.x * TW) - 1; // halo origin, in words
     let y0 = i32(wid.y * TH) - 1;
     let li = lid.y * TW + lid.x;
-    for (var i = li; i < HW * HH; i = i + TW * TH) {
+    for (var i = li; i < HW * HH; i = i + TW * TW) {
         let wx = x0 + i32(i % HW);
         let wy = y0 + i32(i / HW);
         var v = 0u;
@@ -158,14 +188,19 @@ fn hysteresis(
         }
         tile[i] = v;
     }
-    let own = (lid.y + 1u) * HW + lid.x + 1u;
     let gwx = wid.x * TW + lid.x;
-    let gwy = wid.y * TH + lid.y;
-    let inside = gwx < params.stride && gwy < params.height;
     workgroupBarrier();
-    let original = tile[own];
+    var original = array<u32, 4>(0u, 0u, 0u, 0u);
+    var inside = array<bool, 4>(false, false, false, false);
+    var weak = false;
+    for (var j = 0u; j < ROWS_EACH; j = j + 1u) {
+        let ty = lid.y + TW * j;
+        original[j] = tile[(ty + 1u) * HW + lid.x + 1u];
+        inside[j] = gwx < params.stride && wid.y * TH + ty < params.height;
+        weak = weak || (inside[j] && (original[j] & 0x01010101u) != 0u);
+    }
     // Tiles without a weak pixel (most of a frame) have nothing to promote: leave at once.
-    if (inside && (original & 0x01010101u) != 0u) {
+    if (weak) {
         atomicAdd(&tile_changes, 1u);
     }
     workgroupBarrier();
@@ -175,39 +210,25 @@ fn hysteresis(
     if (workgroupUniformLoad(&tile_again) == 0u) {
         return;
     }
-    // A tile holds at most 1024 pixels, so 1024 rounds always reach its fixed point.
-    for (var round = 0u; round < 1024u; round = round + 1u) {
-        var word = tile[own];
-        var grew = false;
-        if (inside && (word & 0x01010101u) != 0u) {
-            for (var k = 0u; k < 4u; k = k + 1u) {
-                if (((word >> (8u * k)) & 0xffu) == WEAK) {
-                    let px = i32((lid.x + 1u) * 4u + k);
-                    let py = i32(lid.y + 1u);
-                    var strong = false;
-                    for (var dy = -1; dy <= 1; dy = dy + 1) {
-                        for (var dx = -1; dx <= 1; dx = dx + 1) {
-                            var s = 0u;
-                            if (dy == 0 && dx != 0 && (px + dx) / 4 == px / 4) {
-                                // Same word: see promotions made earlier in this loop.
-                                s = (word >> (8u * u32(px + dx) % 32u)) & 0xffu;
-                            } else {
-                                s = tile_state(px + dx, py + dy);
-                            }
-                            strong = strong || s == STRONG;
-                        }
-                    }
-                    if (strong) {
-                        word = (word & ~(0xffu << (8u * k))) | (STRONG << (8u * k));
-                        grew = true;
-                    }
-                }
+    // A tile holds 4096 pixels, so 4096 rounds always reach its fixed point.
+    for (var round = 0u; round < 4096u; round = round + 1u) {
+        var next = array<u32, 4>(0u, 0u, 0u, 0u);
+        var grew = array<bool, 4>(false, false, false, false);
+        for (var j = 0u; j < ROWS_EACH; j = j + 1u) {
+            let ty = lid.y + TW * j;
+            let cur = tile[(ty + 1u) * HW + lid.x + 1u];
+            next[j] = cur;
+            if (inside[j] && (cur & 0x01010101u) != 0u) {
+                next[j] = grow(cur, lid.x + 1u, i32(ty + 1u));
+                grew[j] = next[j] != cur;
             }
         }
         workgroupBarrier();
-        if (grew) {
-            tile[own] = word;
-            atomicAdd(&tile_changes, 1u);
+        for (var j = 0u; j < ROWS_EACH; j = j + 1u) {
+            if (grew[j]) {
+                tile[(lid.y + TW * j + 1u) * HW + lid.x + 1u] = next[j];
+                atomicAdd(&tile_changes, 1u);
+            }
         }
         workgroupBarrier();
         if (li == 0u) {
@@ -217,11 +238,14 @@ fn hysteresis(
             break;
         }
     }
-    let final_word = tile[own];
-    if (inside && final_word != original) {
-        // Only this invocation ever writes this word after nms, so a store is safe.
-        atomicStore(&state[gwy * params.stride + gwx], final_word);
-        atomicAdd(&changed[0], 1u);
+    for (var j = 0u; j < ROWS_EACH; j = j + 1u) {
+        let ty = lid.y + TW * j;
+        let final_word = tile[(ty + 1u) * HW + lid.x + 1u];
+        if (inside[j] && final_word != original[j]) {
+            // Only this invocation ever writes this word after nms, so a store is safe.
+            atomicStore(&state[(wid.y * TH + ty) * params.stride + gwx], final_word);
+            atomicAdd(&changed[0], 1u);
+        }
     }
 }
 

@@ -139,7 +139,7 @@ impl CannyStage {
             ),
             pixel_groups: [groups(src.width, 64), groups(src.height, 4)],
             word_groups: [groups(p.stride, 64), groups(src.height, 4)],
-            tile_groups: [groups(p.stride, 16), groups(src.height, 16)],
+            tile_groups: [groups(p.stride, 16), groups(src.height, 64)],
             changed,
             staging,
             _buffers: [grad, state],
