@@ -33,12 +33,14 @@ fn source_position(x: u32, y: u32) -> vec3<f32> {
     let m0 = params.inverse[0];
     let m1 = params.inverse[1];
     let m2 = params.inverse[2];
-    let w = m2.x * xf + m2.y * yf + m2.z;
+    // Same association as the CPU twin's row loop: the y terms first.
+    let w = m2.x * xf + (m2.y * yf + m2.z);
     if (w == 0.0) {
         return vec3<f32>(0.0, 0.0, 0.0);
     }
-    let sx = (m0.x * xf + m0.y * yf + m0.z) / w;
-    let sy = (m1.x * xf + m1.y * yf + m1.z) / w;
+    let inv_w = 1.0 / w;
+    let sx = (m0.x * xf + (m0.y * yf + m0.z)) * inv_w;
+    let sy = (m1.x * xf + (m1.y * yf + m1.z)) * inv_w;
     if (params.use_lens == 0u) {
         return vec3<f32>(sx, sy, 1.0);
     }

@@ -1,6 +1,8 @@
 //! The `birdseye` command line. Each command's arguments and handler live in the module of its
 //! area (image stages, lines, calibration, scene); this file only dispatches.
 
+mod bench;
+mod builtin;
 mod common;
 mod image_ops;
 mod run;
@@ -22,6 +24,8 @@ pub struct Cli {
 pub enum Command {
     /// The batch job: frames -> gray -> undistort + bird's-eye warp -> blur, on the GPU.
     Run(run::RunArgs),
+    /// Time every stage on the CPU twin and the GPU side by side (medians).
+    Bench(bench::BenchArgs),
     /// List every GPU adapter found and the one birdseye would use.
     Info(image_ops::InfoArgs),
     /// RGB(A) to 8-bit gray with OpenCV's weights.
@@ -35,6 +39,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> birdseye::Result<()> {
     match cli.command {
         Command::Run(a) => run::run(a),
+        Command::Bench(a) => bench::bench(a),
         Command::Info(a) => image_ops::info(a),
         Command::Gray(a) => image_ops::gray(a),
         Command::Blur(a) => image_ops::blur(a),

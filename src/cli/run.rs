@@ -8,7 +8,7 @@ use std::time::Instant;
 use birdseye::camera::CameraFile;
 use birdseye::frame::Rgba8;
 use birdseye::pipeline::{CpuFramePipeline, FrameOutput, FrameSetup, GpuFramePipeline};
-use birdseye::source::{FrameFailure, FrameSource};
+use birdseye::source::{FrameFailure, FrameSource, SourceFrame};
 use birdseye::stages::warp::{Border, WarpSpec};
 use birdseye::{Error, Result};
 
@@ -17,9 +17,14 @@ use super::image_ops::homography_from_args;
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
-    /// Images, folders of images, or videos (decoded with ffmpeg), in order.
+    /// Images, folders of images, or videos (decoded with ffmpeg), in order. Without it: the
+    /// built-in frame (a rendered road scene with a known camera), with its lens and
+    /// bird's-eye homography unless given.
     #[arg(long, num_args = 1..)]
     pub input: Vec<PathBuf>,
+    /// How many frames of the built-in input to run.
+    #[arg(long, default_value_t = 30)]
+    pub builtin_frames: u64,
     /// JSON file {"H": ...}: source pixel to bird's-eye pixel.
     #[arg(long, conflicts_with_all = ["src", "dst"])]
     pub homography: Option<PathBuf>,
@@ -75,20 +80,40 @@ struct FailureRecord {
 }
 
 pub fn run(args: RunArgs) -> Result<()> {
-    if args.input.is_empty() {
-        return Err(Error::param(
-            "--input",
-            "give one or more images, folders or videos",
-        ));
-    }
-    let mut source = FrameSource::open(&args.input)?;
-    let homography = homography_from_args(
-        args.homography.as_deref(),
-        args.src.as_deref(),
-        args.dst.as_deref(),
-    )?;
+    let builtin = args.input.is_empty();
+    let mut source: Box<dyn Iterator<Item = std::result::Result<SourceFrame, FrameFailure>>> =
+        if builtin {
+            eprintln!(
+                "input: the built-in road frame, {} times (give --input for your own footage)",
+                args.builtin_frames
+            );
+            let image = super::builtin::frame()?;
+            Box::new((0..args.builtin_frames).map(move |index| {
+                Ok(SourceFrame {
+                    index,
+                    name: "built-in".into(),
+                    image: image.clone(),
+                })
+            }))
+        } else {
+            Box::new(FrameSource::open(&args.input)?)
+        };
+    let no_homography = args.homography.is_none() && args.src.is_none();
+    let homography = if builtin && no_homography {
+        let [w, h] = args
+            .size
+            .unwrap_or([super::builtin::WIDTH, super::builtin::HEIGHT]);
+        super::builtin::bev_homography(w, h)?
+    } else {
+        homography_from_args(
+            args.homography.as_deref(),
+            args.src.as_deref(),
+            args.dst.as_deref(),
+        )?
+    };
     let lens = match &args.camera {
         Some(path) => Some(CameraFile::load(path)?.lens()?),
+        None if builtin => Some(super::builtin::lens()?),
         None => None,
     };
     if let Some(dir) = &args.out {

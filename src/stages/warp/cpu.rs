@@ -7,27 +7,44 @@ use crate::frame::{Gray8, Rgba8};
 /// infinity (w = 0).
 #[inline(always)]
 pub fn source_position(u: &WarpUniform, x: u32, y: u32) -> Option<(f32, f32)> {
-    let (xf, yf) = (x as f32, y as f32);
+    let (mut sx, mut sy) = ([0.0f32], [0.0f32]);
+    row_positions(u, x, y, &mut sx, &mut sy);
+    (!sx[0].is_nan()).then_some((sx[0], sy[0]))
+}
+
+/// Source positions of output pixels x0.., y for a whole run at once: a branch-free loop the
+/// compiler vectorizes. Positions on the line at infinity come out as NaN.
+pub fn row_positions(u: &WarpUniform, x0: u32, y: u32, xs: &mut [f32], ys: &mut [f32]) {
     let m = &u.inverse;
-    let w = m[2][0] * xf + m[2][1] * yf + m[2][2];
-    if w == 0.0 || w.is_nan() {
-        return None;
+    let yf = y as f32;
+    let (wy, ny0, ny1) = (
+        m[2][1] * yf + m[2][2],
+        m[0][1] * yf + m[0][2],
+        m[1][1] * yf + m[1][2],
+    );
+    for (i, (sx, sy)) in xs.iter_mut().zip(ys.iter_mut()).enumerate() {
+        let xf = (x0 + i as u32) as f32;
+        let w = m[2][0] * xf + wy;
+        let inv_w = if w == 0.0 { f32::NAN } else { 1.0 / w };
+        *sx = (m[0][0] * xf + ny0) * inv_w;
+        *sy = (m[1][0] * xf + ny1) * inv_w;
     }
-    let sx = (m[0][0] * xf + m[0][1] * yf + m[0][2]) / w;
-    let sy = (m[1][0] * xf + m[1][1] * yf + m[1][2]) / w;
     if u.use_lens == 0 {
-        return Some((sx, sy));
+        return;
     }
     let [fx, fy, cx, cy] = u.intrinsics;
     let [skew, k1, k2, p1] = u.distortion_a;
     let [p2, k3, _, _] = u.distortion_b;
-    let ny = (sy - cy) / fy;
-    let nx = (sx - cx - skew * ny) / fx;
-    let r2 = nx * nx + ny * ny;
-    let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-    let xd = nx * radial + 2.0 * p1 * nx * ny + p2 * (r2 + 2.0 * nx * nx);
-    let yd = ny * radial + p1 * (r2 + 2.0 * ny * ny) + 2.0 * p2 * nx * ny;
-    Some((fx * xd + skew * yd + cx, fy * yd + cy))
+    for (sx, sy) in xs.iter_mut().zip(ys.iter_mut()) {
+        let ny = (*sy - cy) / fy;
+        let nx = (*sx - cx - skew * ny) / fx;
+        let r2 = nx * nx + ny * ny;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        let xd = nx * radial + 2.0 * p1 * nx * ny + p2 * (r2 + 2.0 * nx * nx);
+        let yd = ny * radial + p1 * (r2 + 2.0 * ny * ny) + 2.0 * p2 * nx * ny;
+        *sx = fx * xd + skew * yd + cx;
+        *sy = fy * yd + cy;
+    }
 }
 
 /// Bilinear taps of a source position: the top-left integer corner and the fractions, or
@@ -45,9 +62,8 @@ fn taps(u: &WarpUniform, sx: f32, sy: f32) -> Option<(i32, i32, f32, f32)> {
     if !(sx > -1.0 && sx < w && sy > -1.0 && sy < h) {
         return None;
     }
-    let x0 = sx.floor();
-    let y0 = sy.floor();
-    Some((x0 as i32, y0 as i32, sx - x0, sy - y0))
+    let (x0, y0) = (floor_small(sx), floor_small(sy));
+    Some((x0, y0, sx - x0 as f32, sy - y0 as f32))
 }
 
 /// Gray warp of `src` by `spec`.
@@ -62,24 +78,46 @@ pub fn warp_gray_with(src: &Gray8, u: &WarpUniform) -> Gray8 {
     let replicate = u.border_mode == 1;
     // No nearest edge exists for a position at infinity: replicate mode gives black there.
     let outside = if replicate { 0 } else { border as u8 };
+    let texels = &src.data;
     let pixel = |x: i32, y: i32| -> f32 {
         if x >= 0 && x < sw && y >= 0 && y < sh {
-            src.data[(y * sw + x) as usize] as f32
+            texels[(y * sw + x) as usize] as f32
         } else if replicate {
-            src.data[(y.clamp(0, sh - 1) * sw + x.clamp(0, sw - 1)) as usize] as f32
+            texels[(y.clamp(0, sh - 1) * sw + x.clamp(0, sw - 1)) as usize] as f32
         } else {
             border
         }
     };
     let mut data = vec![0u8; u.dst_width as usize * u.dst_height as usize];
+    let mut xs = vec![0.0f32; u.dst_width as usize];
+    let mut ys = vec![0.0f32; u.dst_width as usize];
     for (y, row) in data.chunks_exact_mut(u.dst_width as usize).enumerate() {
-        for (x, out) in row.iter_mut().enumerate() {
-            let tap = source_position(u, x as u32, y as u32).and_then(|(sx, sy)| taps(u, sx, sy));
-            *out = match tap {
+        row_positions(u, 0, y as u32, &mut xs, &mut ys);
+        for ((out, &sx), &sy) in row.iter_mut().zip(&xs).zip(&ys) {
+            *out = match taps(u, sx, sy) {
                 None => outside,
                 Some((x0, y0, ax, ay)) => {
-                    let top = pixel(x0, y0) * (1.0 - ax) + pixel(x0 + 1, y0) * ax;
-                    let bottom = pixel(x0, y0 + 1) * (1.0 - ax) + pixel(x0 + 1, y0 + 1) * ax;
+                    let (p00, p01, p10, p11) = if x0 >= 0 && y0 >= 0 && x0 + 1 < sw && y0 + 1 < sh {
+                        // Interior: all four taps in the image, two slice reads.
+                        let i = (y0 * sw + x0) as usize;
+                        let top = &texels[i..i + 2];
+                        let bottom = &texels[i + sw as usize..i + sw as usize + 2];
+                        (
+                            top[0] as f32,
+                            top[1] as f32,
+                            bottom[0] as f32,
+                            bottom[1] as f32,
+                        )
+                    } else {
+                        (
+                            pixel(x0, y0),
+                            pixel(x0 + 1, y0),
+                            pixel(x0, y0 + 1),
+                            pixel(x0 + 1, y0 + 1),
+                        )
+                    };
+                    let top = p00 * (1.0 - ax) + p01 * ax;
+                    let bottom = p10 * (1.0 - ax) + p11 * ax;
                     quantize(top * (1.0 - ay) + bottom * ay)
                 }
             };
@@ -112,10 +150,12 @@ pub fn warp_rgba_with(src: &Rgba8, u: &WarpUniform) -> Rgba8 {
         }
     };
     let mut data = vec![0u8; 4 * u.dst_width as usize * u.dst_height as usize];
+    let mut xs = vec![0.0f32; u.dst_width as usize];
+    let mut ys = vec![0.0f32; u.dst_width as usize];
     for (y, row) in data.chunks_exact_mut(4 * u.dst_width as usize).enumerate() {
-        for (x, out) in row.chunks_exact_mut(4).enumerate() {
-            let tap = source_position(u, x as u32, y as u32).and_then(|(sx, sy)| taps(u, sx, sy));
-            match tap {
+        row_positions(u, 0, y as u32, &mut xs, &mut ys);
+        for ((out, &sx), &sy) in row.chunks_exact_mut(4).zip(&xs).zip(&ys) {
+            match taps(u, sx, sy) {
                 None => out.copy_from_slice(&if replicate { [0, 0, 0, 255] } else { border }),
                 Some((x0, y0, ax, ay)) => {
                     for (c, o) in out.iter_mut().enumerate() {
@@ -135,7 +175,18 @@ pub fn warp_rgba_with(src: &Rgba8, u: &WarpUniform) -> Rgba8 {
     }
 }
 
+/// Round half to even, like WGSL's `round` and `cvRound`. Adding and removing 2^23 leaves
+/// the nearest integer under the default rounding mode; it is exact for 0 <= v < 2^23 and,
+/// unlike `round_ties_even`, needs no libm call on x86-64's baseline (SSE2 has no roundss).
 #[inline(always)]
 fn quantize(v: f32) -> u8 {
-    v.clamp(0.0, 255.0).round_ties_even() as u8
+    const MAGIC: f32 = 8_388_608.0;
+    ((v.clamp(0.0, 255.0) + MAGIC) - MAGIC) as u8
+}
+
+/// `floor` for |v| < 2^31 without a libm call (truncate, then step down for negatives).
+#[inline(always)]
+fn floor_small(v: f32) -> i32 {
+    let t = v as i32;
+    t - ((t as f32) > v) as i32
 }
