@@ -338,3 +338,29 @@ fn batch_run_goes_past_bad_frames_and_reports_them() {
         assert_clean_failure(&o, "2 frames failed");
     }
 }
+
+#[test]
+fn without_a_matching_adapter_auto_falls_back_to_the_cpu_and_gpu_fails_clearly() {
+    let dir = scratch("adapter");
+    let input = common::opencv_ref("straight_lines1_gray.png");
+    let out = dir.join("out.png");
+    let run = |backend: &str| {
+        Command::new(env!("CARGO_BIN_EXE_birdseye"))
+            .args(["blur", "--input", path_str(&input), "--output", path_str(&out), "--backend", backend])
+            .env("BIRDSEYE_ADAPTER", "no-such-adapter")
+            .output()
+            .unwrap()
+    };
+    let auto = run("auto");
+    assert!(auto.status.success(), "{}", stderr(&auto));
+    let notes: Vec<String> = stderr(&auto)
+        .lines()
+        .filter(|l| l.contains("no-such-adapter"))
+        .map(String::from)
+        .collect();
+    assert_eq!(notes.len(), 1, "one clear line: {notes:?}");
+    assert!(notes[0].contains("running on the CPU"));
+    let reference = birdseye::Gray8::load(&common::opencv_ref("straight_lines1_blur5.png")).unwrap();
+    assert_eq!(birdseye::Gray8::load(&out).unwrap(), reference);
+    assert_clean_failure(&run("gpu"), "no-such-adapter");
+}

@@ -23,7 +23,7 @@ pub fn row_positions(u: &WarpUniform, x0: u32, y: u32, xs: &mut [f32], ys: &mut 
         m[1][1] * yf + m[1][2],
     );
     for (i, (sx, sy)) in xs.iter_mut().zip(ys.iter_mut()).enumerate() {
-        let xf = (x0 + i as u32) as f32;
+        let xf = (x0 + i as u32) as i32 as f32;
         let w = m[2][0] * xf + wy;
         let inv_w = if w == 0.0 { f32::NAN } else { 1.0 / w };
         *sx = (m[0][0] * xf + ny0) * inv_w;
@@ -91,33 +91,33 @@ pub fn warp_gray_with(src: &Gray8, u: &WarpUniform) -> Gray8 {
     let mut data = vec![0u8; u.dst_width as usize * u.dst_height as usize];
     let mut xs = vec![0.0f32; u.dst_width as usize];
     let mut ys = vec![0.0f32; u.dst_width as usize];
+    // Interior positions (all four taps inside) take the fast path: no border logic, and
+    // truncation equals floor there because the position is non-negative.
+    let (max_x, max_y) = ((sw - 1) as f32, (sh - 1) as f32);
+    let stride = sw as usize;
     for (y, row) in data.chunks_exact_mut(u.dst_width as usize).enumerate() {
         row_positions(u, 0, y as u32, &mut xs, &mut ys);
         for ((out, &sx), &sy) in row.iter_mut().zip(&xs).zip(&ys) {
+            if sx >= 0.0 && sy >= 0.0 && sx < max_x && sy < max_y {
+                // i32 conversions: f32 <-> usize has no single SSE2 instruction.
+                let (x0, y0) = (sx as i32, sy as i32);
+                let (ax, ay) = (sx - x0 as f32, sy - y0 as f32);
+                let i = y0 as usize * stride + x0 as usize;
+                let (Some(top), Some(bottom)) =
+                    (texels.get(i..i + 2), texels.get(i + stride..i + stride + 2))
+                else {
+                    continue;
+                };
+                let t = top[0] as f32 * (1.0 - ax) + top[1] as f32 * ax;
+                let b = bottom[0] as f32 * (1.0 - ax) + bottom[1] as f32 * ax;
+                *out = quantize(t * (1.0 - ay) + b * ay);
+                continue;
+            }
             *out = match taps(u, sx, sy) {
                 None => outside,
                 Some((x0, y0, ax, ay)) => {
-                    let (p00, p01, p10, p11) = if x0 >= 0 && y0 >= 0 && x0 + 1 < sw && y0 + 1 < sh {
-                        // Interior: all four taps in the image, two slice reads.
-                        let i = (y0 * sw + x0) as usize;
-                        let top = &texels[i..i + 2];
-                        let bottom = &texels[i + sw as usize..i + sw as usize + 2];
-                        (
-                            top[0] as f32,
-                            top[1] as f32,
-                            bottom[0] as f32,
-                            bottom[1] as f32,
-                        )
-                    } else {
-                        (
-                            pixel(x0, y0),
-                            pixel(x0 + 1, y0),
-                            pixel(x0, y0 + 1),
-                            pixel(x0 + 1, y0 + 1),
-                        )
-                    };
-                    let top = p00 * (1.0 - ax) + p01 * ax;
-                    let bottom = p10 * (1.0 - ax) + p11 * ax;
+                    let top = pixel(x0, y0) * (1.0 - ax) + pixel(x0 + 1, y0) * ax;
+                    let bottom = pixel(x0, y0 + 1) * (1.0 - ax) + pixel(x0 + 1, y0 + 1) * ax;
                     quantize(top * (1.0 - ay) + bottom * ay)
                 }
             };
@@ -181,7 +181,7 @@ pub fn warp_rgba_with(src: &Rgba8, u: &WarpUniform) -> Rgba8 {
 #[inline(always)]
 fn quantize(v: f32) -> u8 {
     const MAGIC: f32 = 8_388_608.0;
-    ((v.clamp(0.0, 255.0) + MAGIC) - MAGIC) as u8
+    ((v.clamp(0.0, 255.0) + MAGIC) - MAGIC) as i32 as u8
 }
 
 /// `floor` for |v| < 2^31 without a libm call (truncate, then step down for negatives).
