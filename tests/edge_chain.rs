@@ -58,3 +58,51 @@ fn chain_reads_back_little_and_equals_cpu() {
     assert_eq!(again.lines, out.lines);
     assert_eq!(again.histogram, out.histogram);
 }
+
+/// Bound to another stage's output buffer (here an uploaded bird's-eye frame), the chain reads
+/// it in place and matches the CPU twins and OpenCV's bird's-eye Canny.
+#[test]
+fn chain_on_an_existing_gpu_image() {
+    use birdseye::gpu::GpuImage;
+    let ctx = common::gpu();
+    let bev = Gray8::load(&common::opencv_ref("straight_lines1_bev.png")).unwrap();
+    let resident = GpuImage::upload_gray(&ctx, "bev", &bev).unwrap();
+    let params = ChainParams {
+        blur: 5,
+        canny: canny::CannyParams::default(),
+        hough: HoughParams {
+            threshold: 50,
+            max_lines: 64,
+            ..HoughParams::default()
+        },
+        histogram: HistogramParams::lower_half(bev.height),
+        roi: None,
+    };
+    let chain = EdgeChain::on_image(&ctx, &resident, &params).unwrap();
+    assert!(
+        chain.process(&ctx, &bev).is_err(),
+        "no own input to upload into"
+    );
+    let out = chain.run(&ctx).unwrap();
+    let expected =
+        Gray8::load(&common::opencv_ref("straight_lines1_bev_canny_50_150.png")).unwrap();
+    assert_eq!(out.edge_count, 2189);
+    assert_eq!(
+        out.lines,
+        hough::cpu::hough_lines(&expected, &params.hough).unwrap()
+    );
+    let hist = histogram::cpu::column_histogram(&expected, &params.histogram).unwrap();
+    assert_eq!(out.histogram, hist);
+    // The lane bases: the two histogram peaks sit near the bird's-eye lane lines (x 320, 960).
+    let peak = |r: std::ops::Range<usize>| {
+        r.clone()
+            .max_by_key(|&x| (hist[x], std::cmp::Reverse(x)))
+            .unwrap()
+    };
+    let (left, right) = (peak(0..640), peak(640..1280));
+    eprintln!("lane bases at x = {left}, {right}");
+    assert!(
+        (250..400).contains(&left) && (880..1040).contains(&right),
+        "{left} {right}"
+    );
+}

@@ -41,7 +41,8 @@ pub struct ChainOutput {
 pub struct EdgeChain {
     width: u32,
     height: u32,
-    input: GpuImage,
+    /// The chain's own input buffer; `None` when bound to another stage's output.
+    input: Option<GpuImage>,
     blurred: Option<(BlurStage, BlurBinding, GpuImage)>,
     canny: CannyStage,
     canny_binding: CannyBinding,
@@ -55,21 +56,41 @@ pub struct EdgeChain {
 }
 
 impl EdgeChain {
+    /// A chain with its own input buffer, fed by [`Self::process`].
     pub fn new(ctx: &GpuContext, width: u32, height: u32, p: &ChainParams) -> Result<Self> {
         crate::frame::check_size(width, height)?;
         let input = GpuImage::new(ctx, "chain input", PixelFormat::Gray8, width, height)?;
+        let mut chain = Self::build(ctx, &input, p)?;
+        chain.input = Some(input);
+        Ok(chain)
+    }
+
+    /// A chain reading a gray image another stage writes (e.g. a frame pipeline's bird's-eye
+    /// output); run it with [`Self::run`] after that stage's work is submitted.
+    pub fn on_image(ctx: &GpuContext, src: &GpuImage, p: &ChainParams) -> Result<Self> {
+        if src.format != PixelFormat::Gray8 {
+            return Err(crate::gpu::GpuError::Validation(
+                "edge chain: needs a gray source image".into(),
+            )
+            .into());
+        }
+        Self::build(ctx, src, p)
+    }
+
+    fn build(ctx: &GpuContext, input: &GpuImage, p: &ChainParams) -> Result<Self> {
+        let (width, height) = (input.width, input.height);
         let blurred = if p.blur > 1 {
             let kernel = Kernel::gaussian(p.blur, 0.0)?;
             let stage = BlurStage::new(ctx);
             let out = GpuImage::new(ctx, "chain blurred", PixelFormat::Gray8, width, height)?;
-            let binding = stage.bind(ctx, &input, &out, &kernel)?;
+            let binding = stage.bind(ctx, input, &out, &kernel)?;
             Some((stage, binding, out))
         } else {
             None
         };
         let canny = CannyStage::new(ctx);
         let edges = GpuImage::new(ctx, "chain edges", PixelFormat::Gray8, width, height)?;
-        let canny_src = blurred.as_ref().map_or(&input, |b| &b.2);
+        let canny_src = blurred.as_ref().map_or(input, |b| &b.2);
         let canny_binding = canny.bind(ctx, canny_src, &edges, &p.canny)?;
         let list_stage = EdgeListStage::new(ctx);
         let list = list_stage.bind(ctx, &edges, p.roi.as_ref())?;
@@ -80,7 +101,7 @@ impl EdgeChain {
         Ok(Self {
             width,
             height,
-            input,
+            input: None,
             blurred,
             canny,
             canny_binding,
@@ -94,9 +115,19 @@ impl EdgeChain {
         })
     }
 
-    /// Runs one frame through the chain.
+    /// Uploads one frame into the chain's own input and runs it.
     pub fn process(&self, ctx: &GpuContext, frame: &Gray8) -> Result<ChainOutput> {
-        self.input.write_gray(ctx, frame)?;
+        let input = self.input.as_ref().ok_or_else(|| {
+            crate::gpu::GpuError::Validation(
+                "edge chain is bound to another stage's image: use run()".into(),
+            )
+        })?;
+        input.write_gray(ctx, frame)?;
+        self.run(ctx)
+    }
+
+    /// Runs the chain on what its input image holds now.
+    pub fn run(&self, ctx: &GpuContext) -> Result<ChainOutput> {
         if let Some((stage, binding, _)) = &self.blurred {
             ctx.run_pass("chain blur", |pass| stage.record(pass, binding));
         }
