@@ -116,7 +116,8 @@ impl HoughGrid {
         }
         let max_rho = (width + height) as f32;
         let numrho_f = (2.0 * max_rho + 1.0) / p.rho;
-        if !(numrho_f < (1u32 << 22) as f32) {
+        // rho is finite and positive here, so numrho_f is a positive number or infinity.
+        if numrho_f >= (1u32 << 22) as f32 {
             return Err(Error::param(
                 "rho",
                 format!("{} gives too many distance bins", p.rho),
