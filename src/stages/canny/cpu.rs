@@ -111,12 +111,20 @@ pub fn nms(img: &Gray8, low: i32, high: i32, l2: bool) -> (Vec<u8>, Vec<usize>) 
         let row_start = (y + 1) * mstep + 1;
         for x0 in (0..w).step_by(16) {
             let x1 = (x0 + 16).min(w);
-            // Most pixels are below the low threshold: a vectorised max skips them 16 at a time.
+            // Most pixels are below the low threshold: a 16-bit mask of the candidates (built
+            // without branches) skips them, and only its set bits are visited.
             let chunk = &mags[a_off + x0..a_off + x1];
-            if chunk.iter().fold(i32::MIN, |acc, &m| acc.max(m)) <= low {
-                continue;
-            }
-            for x in x0..x1 {
+            let mut mask = match <&[i32; 16]>::try_from(chunk) {
+                // Fixed length: unrolled into vector compares and a move-mask.
+                Ok(c) => candidates16(c, low),
+                Err(_) => chunk
+                    .iter()
+                    .enumerate()
+                    .fold(0u32, |acc, (i, &m)| acc | (((m > low) as u32) << i)),
+            };
+            while mask != 0 {
+                let x = x0 + mask.trailing_zeros() as usize;
+                mask &= mask - 1;
                 let m = mags[a_off + x];
                 let (xs, ys) = (dx[x] as i32, dy[x] as i32);
                 let ax = xs.abs();
@@ -135,7 +143,7 @@ pub fn nms(img: &Gray8, low: i32, high: i32, l2: bool) -> (Vec<u8>, Vec<usize>) 
                 let before = horizontal * (a - 1) + vertical * p + diagonal * (p - s);
                 let after = horizontal * (a + 1) + vertical * n + diagonal * (n + s);
                 let (mb, ma) = (mags[before as usize], mags[after as usize]);
-                let keep = (m > low) & (m > mb) & ((m > ma) | ((diagonal == 0) & (m == ma)));
+                let keep = (m > mb) & ((m > ma) | ((diagonal == 0) & (m == ma)));
                 let state = keep as u8 * (1 + (m > high) as u8);
                 let i = row_start + x as usize;
                 map[i] = state;
@@ -146,6 +154,15 @@ pub fn nms(img: &Gray8, low: i32, high: i32, l2: bool) -> (Vec<u8>, Vec<usize>) 
         }
     }
     (map, strong)
+}
+
+#[inline]
+fn candidates16(c: &[i32; 16], low: i32) -> u32 {
+    let mut mask = 0u32;
+    for (i, &m) in c.iter().enumerate() {
+        mask |= ((m > low) as u32) << i;
+    }
+    mask
 }
 
 /// Promotes every WEAK pixel 8-connected to a STRONG one (`stack`: the STRONG pixels'
