@@ -1,7 +1,8 @@
 mod common;
 
+use birdseye::camera::{Distortion, Lens};
 use birdseye::frame::Rgba8;
-use birdseye::pipeline::{CpuFramePipeline, FrameSetup, GpuFramePipeline};
+use birdseye::pipeline::{CpuFramePipeline, EdgeSetup, FrameSetup, GpuFramePipeline};
 use birdseye::stages::warp::{four_point_homography, Border, WarpSpec};
 use birdseye::Error;
 
@@ -37,6 +38,7 @@ fn setup(read_back: bool) -> FrameSetup {
         blur_ksize: 5,
         blur_sigma: 0.0,
         read_back_bev: read_back,
+        edges: Some(EdgeSetup::lanes(360)),
     }
 }
 
@@ -122,4 +124,98 @@ fn invalid_setup_is_rejected() {
     let mut bad = setup(false);
     bad.warp.homography = [[0.0; 3]; 3];
     assert!(CpuFramePipeline::new(bad).is_err());
+}
+
+#[test]
+fn edges_lines_and_histogram_of_the_frame_match_the_cpu_twin_exactly() {
+    // An integer translation warps exactly on both sides, so everything after it (blur, Canny,
+    // Hough, histogram) must agree bit for bit.
+    let ctx = common::gpu();
+    let img = frame();
+    let mut s = setup(false);
+    s.warp = WarpSpec {
+        homography: [[1.0, 0.0, -320.0], [0.0, 1.0, -360.0], [0.0, 0.0, 1.0]],
+        ..s.warp
+    };
+    let mut cpu = CpuFramePipeline::new(s.clone()).unwrap();
+    let mut gpu = GpuFramePipeline::new(&ctx, s, 2).unwrap();
+    let expected = cpu.process(0, &img, None).unwrap();
+    let ours = gpu.process(0, &img, None).unwrap();
+    assert!(
+        expected.edge_count > 1000,
+        "{} edge pixels",
+        expected.edge_count
+    );
+    assert!(!expected.lines.is_empty());
+    assert_eq!(ours.edge_count, expected.edge_count);
+    assert_eq!(ours.histogram, expected.histogram);
+    assert_eq!(ours.lines, expected.lines);
+}
+
+#[test]
+fn bird_s_eye_histogram_finds_both_lane_bases() {
+    // Against OpenCV's chain (undistort, warpPerspective, blur, Canny): the lane bases in the
+    // histogram of its bird's-eye edges. Ours undistorts the raw frame in the same pass.
+    let ctx = common::gpu();
+    let camera: serde_json::Value =
+        birdseye::json::read_json(&common::opencv_ref("straight_lines1_pipeline.json")).unwrap();
+    let k: [[f64; 3]; 3] =
+        serde_json::from_value(camera["undistort"]["camera_matrix"].clone()).unwrap();
+    let d: Vec<f64> = serde_json::from_value(camera["undistort"]["dist"].clone()).unwrap();
+    let lens = Lens::new(k, Distortion::from_slice(&d).unwrap()).unwrap();
+    let src = [
+        [585.0, 455.0],
+        [705.0, 455.0],
+        [1130.0, 720.0],
+        [190.0, 720.0],
+    ];
+    let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
+    let s = FrameSetup {
+        src_width: 1280,
+        src_height: 720,
+        warp: WarpSpec {
+            homography: four_point_homography(&src, &dst).unwrap(),
+            out_width: 1280,
+            out_height: 720,
+            border: Border::Replicate,
+            lens: Some(lens),
+        },
+        blur_ksize: 5,
+        blur_sigma: 0.0,
+        read_back_bev: false,
+        edges: Some(EdgeSetup::lanes(720)),
+    };
+    let opencv_edges =
+        birdseye::Gray8::load(&common::opencv_ref("straight_lines1_bev_canny_50_150.png")).unwrap();
+    let opencv_hist = birdseye::stages::histogram::cpu::column_histogram(
+        &opencv_edges,
+        &birdseye::stages::histogram::HistogramParams::lower_half(720),
+    )
+    .unwrap();
+    let peak = |hist: &[u32], range: std::ops::Range<usize>| {
+        range
+            .max_by_key(|&x| (hist[x], std::cmp::Reverse(x)))
+            .unwrap()
+    };
+    let (cv_left, cv_right) = (peak(&opencv_hist, 0..640), peak(&opencv_hist, 640..1280));
+    let img = frame();
+    let mut cpu = CpuFramePipeline::new(s.clone()).unwrap();
+    let mut gpu = GpuFramePipeline::new(&ctx, s, 1).unwrap();
+    for out in [
+        cpu.process(0, &img, None).unwrap(),
+        gpu.process(0, &img, None).unwrap(),
+    ] {
+        let (left, right) = (
+            peak(&out.histogram, 0..640),
+            peak(&out.histogram, 640..1280),
+        );
+        assert!(
+            left.abs_diff(cv_left) <= 2,
+            "left lane base {left}, OpenCV's {cv_left}"
+        );
+        assert!(
+            right.abs_diff(cv_right) <= 2,
+            "right lane base {right}, OpenCV's {cv_right}"
+        );
+    }
 }

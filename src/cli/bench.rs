@@ -8,7 +8,7 @@ use std::time::Instant;
 use birdseye::camera::CameraFile;
 use birdseye::frame::Rgba8;
 use birdseye::gpu::{GpuContext, GpuImage, PixelFormat};
-use birdseye::pipeline::{CpuFramePipeline, FrameSetup, GpuFramePipeline};
+use birdseye::pipeline::{CpuFramePipeline, EdgeSetup, FrameSetup, GpuFramePipeline};
 use birdseye::stages::warp::{self, Border, WarpSpec};
 use birdseye::stages::{blur, gray};
 use birdseye::{Error, Result};
@@ -139,10 +139,11 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         blur_ksize: 5,
         blur_sigma: 0.0,
         read_back_bev: false,
+        edges: Some(EdgeSetup::lanes(h)),
     };
     let mut cpu_pipeline = CpuFramePipeline::new(setup.clone())?;
     rows.push(Row {
-        stage: "frame: gray + fused warp + blur".into(),
+        stage: "frame: warp+blur+canny+hough+hist".into(),
         cpu_ms: median_ms(runs, || drop(cpu_pipeline.process(0, &frame, None))),
         ..Default::default()
     });

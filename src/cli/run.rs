@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use birdseye::camera::CameraFile;
 use birdseye::frame::Rgba8;
-use birdseye::pipeline::{CpuFramePipeline, FrameOutput, FrameSetup, GpuFramePipeline};
+use birdseye::pipeline::{CpuFramePipeline, EdgeSetup, FrameOutput, FrameSetup, GpuFramePipeline};
 use birdseye::source::{FrameFailure, FrameSource, SourceFrame};
 use birdseye::stages::warp::{Border, WarpSpec};
 use birdseye::{Error, Result};
@@ -50,6 +50,12 @@ pub struct RunArgs {
     /// Frames on the GPU at once.
     #[arg(long, default_value_t = 3)]
     pub in_flight: usize,
+    /// Skip the edges, lines and lane-base histogram of the bird's-eye frames.
+    #[arg(long)]
+    pub no_edges: bool,
+    /// Write one JSON line per frame (edge count, lane bases, strongest lines) to this file.
+    #[arg(long)]
+    pub results: Option<PathBuf>,
     /// Fail (non-zero exit) when any frame failed.
     #[arg(long)]
     pub strict: bool,
@@ -119,6 +125,13 @@ pub fn run(args: RunArgs) -> Result<()> {
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
+    let mut results = match &args.results {
+        Some(path) => Some((
+            path.clone(),
+            std::io::BufWriter::new(std::fs::File::create(path).map_err(|e| Error::io(path, e))?),
+        )),
+        None => None,
+    };
     let ctx = args.backend.context()?;
     let backend_name = ctx
         .as_ref()
@@ -162,6 +175,7 @@ pub fn run(args: RunArgs) -> Result<()> {
                 blur_ksize: args.blur,
                 blur_sigma: 0.0,
                 read_back_bev: args.out.is_some(),
+                edges: (!args.no_edges).then(|| EdgeSetup::lanes(h)),
             };
             engine = Some(match &ctx {
                 Some(ctx) => Engine::Gpu(GpuFramePipeline::new(ctx, setup, args.in_flight)?),
@@ -187,13 +201,13 @@ pub fn run(args: RunArgs) -> Result<()> {
         };
         for out in outputs {
             frames_ok += 1;
-            save_output(args.out.as_deref(), &out)?;
+            save_output(args.out.as_deref(), &mut results, &out)?;
         }
     }
     if let Some(Engine::Gpu(gpu)) = engine.as_mut() {
         for out in gpu.finish()? {
             frames_ok += 1;
-            save_output(args.out.as_deref(), &out)?;
+            save_output(args.out.as_deref(), &mut results, &out)?;
         }
     }
     let seconds = started.elapsed().as_secs_f64();
@@ -235,9 +249,45 @@ fn process(engine: &mut Engine, index: u64, image: &Rgba8) -> Result<Vec<FrameOu
     }
 }
 
-fn save_output(dir: Option<&Path>, out: &FrameOutput) -> Result<()> {
+type ResultsFile = Option<(PathBuf, std::io::BufWriter<std::fs::File>)>;
+
+/// One line of `--results`: the frame's small outputs.
+#[derive(serde::Serialize)]
+struct FrameRecord<'a> {
+    index: u64,
+    edge_count: u32,
+    /// Bird's-eye columns of the histogram's strongest left and right peaks (lane bases).
+    lane_bases: [Option<usize>; 2],
+    lines: &'a [birdseye::stages::hough::HoughLine],
+}
+
+fn strongest(hist: &[u32], range: std::ops::Range<usize>) -> Option<usize> {
+    range
+        .filter(|&x| hist.get(x).is_some_and(|&c| c > 0))
+        .max_by_key(|&x| (hist[x], std::cmp::Reverse(x)))
+}
+
+fn save_output(dir: Option<&Path>, results: &mut ResultsFile, out: &FrameOutput) -> Result<()> {
     if let (Some(dir), Some(bev)) = (dir, &out.bev) {
         bev.save(&dir.join(format!("bev_{:06}.png", out.index)))?;
+    }
+    if let Some((path, file)) = results {
+        use std::io::Write;
+        let half = out.histogram.len() / 2;
+        let record = FrameRecord {
+            index: out.index,
+            edge_count: out.edge_count,
+            lane_bases: [
+                strongest(&out.histogram, 0..half),
+                strongest(&out.histogram, half..out.histogram.len()),
+            ],
+            lines: &out.lines[..out.lines.len().min(8)],
+        };
+        let line = serde_json::to_string(&record).map_err(|e| Error::Json {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
+        writeln!(file, "{line}").map_err(|e| Error::io(path.as_path(), e))?;
     }
     Ok(())
 }

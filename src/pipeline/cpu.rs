@@ -2,8 +2,8 @@ use super::{FrameOutput, FrameSetup};
 use crate::error::{Error, Result};
 use crate::frame::Rgba8;
 use crate::stages::blur::{self, Kernel};
-use crate::stages::gray;
 use crate::stages::warp::{self, WarpSpec};
+use crate::stages::{canny, edge_list, gray, histogram, hough};
 
 /// The CPU twin of [`super::GpuFramePipeline`]: same stages, same results.
 pub struct CpuFramePipeline {
@@ -37,10 +37,23 @@ impl CpuFramePipeline {
         let gray = gray::cpu::gray(frame);
         let bev = warp::cpu::warp_gray(&gray, &self.setup.warp)?;
         let blurred = blur::cpu::blur_with_kernel(&bev, &self.kernel);
-        Ok(FrameOutput {
+        let mut out = FrameOutput {
             index,
-            bev: self.setup.read_back_bev.then_some(blurred),
-        })
+            bev: None,
+            lines: Vec::new(),
+            histogram: Vec::new(),
+            edge_count: 0,
+        };
+        if let Some(e) = &self.setup.edges {
+            let edges = canny::cpu::canny(&blurred, &e.canny)?;
+            out.edge_count = edge_list::cpu::edge_points(&edges, None)?.len() as u32;
+            out.lines = hough::cpu::hough_lines(&edges, &e.hough)?;
+            out.histogram = histogram::cpu::column_histogram(&edges, &e.histogram)?;
+        }
+        if self.setup.read_back_bev {
+            out.bev = Some(blurred);
+        }
+        Ok(out)
     }
 }
 

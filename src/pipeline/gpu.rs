@@ -5,6 +5,7 @@ use crate::frame::Rgba8;
 use crate::gpu::buffers::{unpack_gray, GpuImage, PixelFormat};
 use crate::gpu::{GpuContext, GpuError};
 use crate::stages::blur::gpu::{BlurBinding, BlurStage};
+use crate::stages::edge_chain::{ChainParams, EdgeChain};
 use crate::stages::gray::gpu::{GrayBinding, GrayStage};
 use crate::stages::warp::gpu::{WarpBinding, WarpStage};
 use crate::stages::warp::WarpSpec;
@@ -20,6 +21,7 @@ struct Slot {
     warp_binding: WarpBinding,
     blur_binding: BlurBinding,
     staging: Option<wgpu::Buffer>,
+    edges: Option<EdgeChain>,
     pending: Option<Pending>,
 }
 
@@ -65,6 +67,20 @@ impl GpuFramePipeline {
                     mapped_at_creation: false,
                 })
             });
+            let edges = match &setup.edges {
+                Some(e) => Some(EdgeChain::on_image(
+                    ctx,
+                    &blurred,
+                    &ChainParams {
+                        blur: 1,
+                        canny: e.canny,
+                        hough: e.hough,
+                        histogram: e.histogram,
+                        roi: None,
+                    },
+                )?),
+                None => None,
+            };
             slots.push(Slot {
                 input,
                 _gray: gray_img,
@@ -74,6 +90,7 @@ impl GpuFramePipeline {
                 warp_binding,
                 blur_binding,
                 staging,
+                edges,
                 pending: None,
             });
         }
@@ -212,9 +229,21 @@ impl GpuFramePipeline {
             }
             _ => None,
         };
-        Ok(Some(FrameOutput {
+        let mut out = FrameOutput {
             index: pending.index,
             bev,
-        }))
+            lines: Vec::new(),
+            histogram: Vec::new(),
+            edge_count: 0,
+        };
+        // The edge chain iterates hysteresis to a fixed point with small readbacks, so it runs
+        // here, once the frame's bird's-eye image is complete.
+        if let Some(chain) = &slot.edges {
+            let result = chain.run(&self.ctx)?;
+            out.lines = result.lines;
+            out.histogram = result.histogram;
+            out.edge_count = result.edge_count;
+        }
+        Ok(Some(out))
     }
 }

@@ -1,4 +1,5 @@
-//! The per-frame pipeline: RGBA frame -> gray -> (undistort +) bird's-eye warp -> blur.
+//! The per-frame pipeline: RGBA frame -> gray -> (undistort +) bird's-eye warp -> blur, then
+//! optionally Canny -> edge list -> Hough peaks and the column histogram of the edges.
 //!
 //! [`GpuFramePipeline`] builds every pipeline and buffer once, keeps each frame on the device
 //! from stage to stage, writes only the per-frame uniforms (the warp's homography, e.g. from the
@@ -14,7 +15,33 @@ pub use gpu::GpuFramePipeline;
 use crate::error::Result;
 use crate::frame::{check_size, Gray8};
 use crate::stages::blur::Kernel;
+use crate::stages::canny::CannyParams;
+use crate::stages::histogram::HistogramParams;
+use crate::stages::hough::{HoughLine, HoughParams};
 use crate::stages::warp::WarpSpec;
+
+/// The edges-and-lines stages run on the blurred bird's-eye frame.
+#[derive(Clone, Debug)]
+pub struct EdgeSetup {
+    pub canny: CannyParams,
+    pub hough: HoughParams,
+    pub histogram: HistogramParams,
+}
+
+impl EdgeSetup {
+    /// Canny(50, 150), Hough (1 px, 1 degree, 100 votes, the 64 strongest lines) and the
+    /// histogram of the lower half: the lane search's usual start.
+    pub fn lanes(bev_height: u32) -> Self {
+        Self {
+            canny: CannyParams::default(),
+            hough: HoughParams {
+                max_lines: 64,
+                ..HoughParams::default()
+            },
+            histogram: HistogramParams::lower_half(bev_height),
+        }
+    }
+}
 
 /// What every frame of a batch goes through.
 #[derive(Clone, Debug)]
@@ -30,12 +57,23 @@ pub struct FrameSetup {
     pub blur_sigma: f64,
     /// Read back the (blurred) bird's-eye frame of every frame.
     pub read_back_bev: bool,
+    /// Edges, lines and histogram of the bird's-eye frame (small results, always read back).
+    pub edges: Option<EdgeSetup>,
 }
 
 impl FrameSetup {
     pub fn validate(&self) -> Result<Kernel> {
         check_size(self.src_width, self.src_height)?;
         self.warp.uniform(self.src_width, self.src_height, false)?;
+        if let Some(e) = &self.edges {
+            e.canny.integer_thresholds()?;
+            e.histogram.check(self.warp.out_height)?;
+            crate::stages::hough::HoughGrid::new(
+                self.warp.out_width,
+                self.warp.out_height,
+                &e.hough,
+            )?;
+        }
         Kernel::gaussian(self.blur_ksize, self.blur_sigma)
     }
 }
@@ -47,4 +85,10 @@ pub struct FrameOutput {
     pub index: u64,
     /// The blurred bird's-eye frame, when `read_back_bev` is set.
     pub bev: Option<Gray8>,
+    /// Hough lines of the bird's-eye edges, strongest first (with `edges`).
+    pub lines: Vec<HoughLine>,
+    /// Edge pixels per bird's-eye column over the histogram's rows (with `edges`).
+    pub histogram: Vec<u32>,
+    /// Edge pixels in the bird's-eye frame (with `edges`).
+    pub edge_count: u32,
 }
