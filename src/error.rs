@@ -41,6 +41,8 @@ pub enum Error {
     #[error("invalid matrix {name}: {reason}")]
     InvalidMatrix { name: &'static str, reason: String },
     #[error(transparent)]
+    Scene(#[from] crate::scene::SceneError),
+    #[error(transparent)]
     Gpu(#[from] crate::gpu::GpuError),
 }
 

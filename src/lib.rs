@@ -7,6 +7,7 @@ pub mod error;
 pub mod frame;
 pub mod gpu;
 pub mod json;
+pub mod scene;
 pub mod stages;
 
 pub use error::{Error, Result};
