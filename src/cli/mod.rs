@@ -3,6 +3,7 @@
 
 mod common;
 mod image_ops;
+mod scene;
 
 use clap::{Parser, Subcommand};
 
@@ -23,11 +24,22 @@ pub enum Command {
     Info(image_ops::InfoArgs),
     /// RGB(A) to 8-bit gray with OpenCV's weights.
     Gray(image_ops::GrayArgs),
+    /// Calibration from the scene: focal length, roll, tilt, pan from the vanishing points of
+    /// lane markings and vertical edges, plus the camera height (temporary name of
+    /// `calibrate vanishing`).
+    CalibrateVanishing(scene::VanishingArgs),
+    /// Metric measurements on the road: lane departure, distance to the vehicle ahead.
+    Measure(scene::MeasureArgs),
+    /// Render a synthetic road scene (or sequence with IMU CSV) with its ground truth.
+    Synth(scene::SynthArgs),
 }
 
 pub fn run(cli: Cli) -> birdseye::Result<()> {
     match cli.command {
         Command::Info(a) => image_ops::info(a),
         Command::Gray(a) => image_ops::gray(a),
+        Command::CalibrateVanishing(a) => scene::calibrate_vanishing(a),
+        Command::Measure(a) => scene::measure(a),
+        Command::Synth(a) => scene::synth(a),
     }
 }

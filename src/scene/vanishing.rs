@@ -86,7 +86,7 @@ pub fn intersect(a: &Segment, b: &Segment, kind: &'static str) -> Result<(f64, f
 /// minimizing `sum w_i (l_i · p)²` (smallest singular vector), on coordinates centred and scaled
 /// to the segments for conditioning, reweighted twice so that each line counts by how well its
 /// segment pins down a far point (`w = L² / (L² + 4 d²)`, L its length, d its distance to the
-/// point). `weights` (default: the segment lengths) multiply those.
+/// point). `weights` (default: all 1) multiply those.
 pub fn least_squares(
     segs: &[Segment],
     weights: Option<&[f64]>,
@@ -150,7 +150,7 @@ fn least_squares_subset(
         .collect::<Result<_>>()?;
     let base_w: Vec<f64> = idx
         .iter()
-        .map(|&i| weights.map_or(length(&segs[i]), |w| w[i]))
+        .map(|&i| weights.map_or(1.0, |w| w[i]))
         .collect();
 
     let solve = |w: &[f64]| -> Vector3<f64> {
