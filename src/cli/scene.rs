@@ -17,7 +17,11 @@ use super::common::parse_point;
 fn parse_quad(s: &str) -> std::result::Result<[f64; 4], String> {
     let v: Vec<f64> = s
         .split(',')
-        .map(|p| p.trim().parse::<f64>().map_err(|_| format!("bad number in {s:?}")))
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("bad number in {s:?}"))
+        })
         .collect::<std::result::Result<_, _>>()?;
     if v.len() != 4 {
         return Err(format!("expected four comma-separated numbers, got {s:?}"));
@@ -79,8 +83,18 @@ pub fn calibrate_vanishing(a: VanishingArgs) -> Result<()> {
 
     let (cal, size, report) = if let Some(path) = &a.lines {
         let lines: LineSet = birdseye::json::read_json(path)?;
-        let cal = vp_calibration::calibrate_lines(&lines, pp, a.height, known_focal, &Estimator::LeastSquares)?;
-        (cal, lines.image_size, serde_json::json!({"source": path, "road_lines": lines.road.len(), "vertical_lines": lines.vertical.len()}))
+        let cal = vp_calibration::calibrate_lines(
+            &lines,
+            pp,
+            a.height,
+            known_focal,
+            &Estimator::LeastSquares,
+        )?;
+        (
+            cal,
+            lines.image_size,
+            serde_json::json!({"source": path, "road_lines": lines.road.len(), "vertical_lines": lines.vertical.len()}),
+        )
     } else {
         let params = AutoParams::default();
         let mut frames = Vec::new();
@@ -88,17 +102,23 @@ pub fn calibrate_vanishing(a: VanishingArgs) -> Result<()> {
         for p in &a.auto {
             let g = Gray8::load(p)?;
             if size.is_some_and(|s| s != [g.width, g.height]) {
-                return Err(Error::param("--auto", format!("{} differs in size from the first frame", p.display())));
+                return Err(Error::param(
+                    "--auto",
+                    format!("{} differs in size from the first frame", p.display()),
+                ));
             }
             size = Some([g.width, g.height]);
-            let mut segs = auto::detect_segments(&g)?;
-            if let Some(l) = &intr_lens {
-                undistort_segments(l, &mut segs);
-            }
+            let segs = auto::detect_segments(&g, intr_lens.as_ref())?;
             frames.push((segs, [g.width, g.height]));
         }
         let size = size.ok_or_else(|| Error::param("--auto", "no images given"))?;
         let seq = auto::calibrate_sequence(&frames, pp, a.height, known_focal, &params)?;
+        println!(
+            "lines used: {} lane-like, {} near-vertical (over {} frames)",
+            seq.road_lines,
+            seq.vertical_lines,
+            frames.len()
+        );
         for (k, why) in &seq.failed {
             eprintln!("note: {}: {why}", a.auto[*k].display());
         }
@@ -107,11 +127,18 @@ pub fn calibrate_vanishing(a: VanishingArgs) -> Result<()> {
             "per frame ({} of {}): f {:.2} +/- {:.2} px, roll {:.4} +/- {:.4}, tilt {:.4} +/- {:.4}, pan {:.4} +/- {:.4} deg",
             s.frames, frames.len(), s.focal.mean, s.focal.std, s.roll_deg.mean, s.roll_deg.std, s.tilt_deg.mean, s.tilt_deg.std, s.pan_deg.mean, s.pan_deg.std
         );
-        (seq.pooled, size, serde_json::json!({"source": "auto", "frames": a.auto, "per_frame": seq.stats, "failed": seq.failed}))
+        (
+            seq.pooled,
+            size,
+            serde_json::json!({"source": "auto", "frames": a.auto, "per_frame": seq.stats, "failed": seq.failed}),
+        )
     };
     print_calibration(&cal);
     let [cx, cy] = cal.principal_point;
-    let lens = Lens::new([[cal.focal, 0.0, cx], [0.0, cal.focal, cy], [0.0, 0.0, 1.0]], dist)?;
+    let lens = Lens::new(
+        [[cal.focal, 0.0, cx], [0.0, cal.focal, cy], [0.0, 0.0, 1.0]],
+        dist,
+    )?;
     let cam = RoadCamera::new(lens, cal.pose)?;
     let mut file = cam.to_camera_file(Some(size));
     file.extra.insert(
@@ -119,14 +146,6 @@ pub fn calibrate_vanishing(a: VanishingArgs) -> Result<()> {
         serde_json::json!({"road_vp": cal.road_vp, "vertical_vp": cal.vertical_vp, "focal_known": known_focal.is_some(), "input": report}),
     );
     file.save(&a.output)
-}
-
-fn undistort_segments(l: &Lens, segs: &mut [[f64; 4]]) {
-    for s in segs {
-        let (a, b) = l.undistort_pixel(s[0], s[1]);
-        let (c, d) = l.undistort_pixel(s[2], s[3]);
-        *s = [a, b, c, d];
-    }
 }
 
 fn print_calibration(c: &Calibration) {
@@ -170,7 +189,13 @@ pub struct MeasureArgs {
 pub fn measure(a: MeasureArgs) -> Result<()> {
     let cam = RoadCamera::from_camera_file(&CameraFile::load(&a.camera)?)?;
     if let Some(l) = a.lane {
-        let r = measure::lane_departure(&cam, (l[0], l[1]), (l[2], l[3]), a.half_width, a.lateral_offset)?;
+        let r = measure::lane_departure(
+            &cam,
+            (l[0], l[1]),
+            (l[2], l[3]),
+            a.half_width,
+            a.lateral_offset,
+        )?;
         if a.json {
             println!("{}", serde_json::to_string_pretty(&r).unwrap_or_default());
         } else {
@@ -253,10 +278,21 @@ pub fn synth(a: SynthArgs) -> Result<()> {
     let (w, h) = (a.width, a.height);
     birdseye::frame::check_size(w, h)?;
     let lens = Lens::new(
-        [[a.focal, 0.0, (w as f64 - 1.0) / 2.0], [0.0, a.focal, (h as f64 - 1.0) / 2.0], [0.0, 0.0, 1.0]],
-        Distortion { k1: a.k1, k2: a.k2, ..Default::default() },
+        [
+            [a.focal, 0.0, (w as f64 - 1.0) / 2.0],
+            [0.0, a.focal, (h as f64 - 1.0) / 2.0],
+            [0.0, 0.0, 1.0],
+        ],
+        Distortion {
+            k1: a.k1,
+            k2: a.k2,
+            ..Default::default()
+        },
     )?;
-    let cam = RoadCamera::new(lens, Pose::from_degrees(a.roll_deg, a.tilt_deg, a.pan_deg, a.height_m))?;
+    let cam = RoadCamera::new(
+        lens,
+        Pose::from_degrees(a.roll_deg, a.tilt_deg, a.pan_deg, a.height_m),
+    )?;
     let mut scene = Scene::highway();
     scene.curvature = a.curvature;
     if a.vehicle_distance > 0.0 {
@@ -280,12 +316,26 @@ pub fn synth(a: SynthArgs) -> Result<()> {
             synth::render(&cam, &scene, &params)?.save_rgb(&a.out.join("image.png"))?;
             let truth = synth::truth(&cam, &scene, w, h)?;
             birdseye::json::write_json(&a.out.join("truth.json"), &truth)?;
-            cam.to_camera_file(Some([w, h])).save(&a.out.join("camera.json"))?;
-            println!("wrote {}/image.png, truth.json, camera.json", a.out.display());
+            cam.to_camera_file(Some([w, h]))
+                .save(&a.out.join("camera.json"))?;
+            println!(
+                "wrote {}/image.png, truth.json, camera.json",
+                a.out.display()
+            );
         }
         Some(n) => {
-            synth::write_sequence(&a.out, &cam, &scene, &params, n, a.fps, &Oscillation::default(), a.imu.then_some(a.imu_hz))?;
-            cam.to_camera_file(Some([w, h])).save(&a.out.join("camera.json"))?;
+            synth::write_sequence(
+                &a.out,
+                &cam,
+                &scene,
+                &params,
+                n,
+                a.fps,
+                &Oscillation::default(),
+                a.imu.then_some(a.imu_hz),
+            )?;
+            cam.to_camera_file(Some([w, h]))
+                .save(&a.out.join("camera.json"))?;
             println!("wrote {n} frames to {}", a.out.display());
         }
     }

@@ -160,6 +160,9 @@ pub struct AutoSequence {
     pub stats: CalibrationStats,
     /// Frames that failed, with the reason.
     pub failed: Vec<(usize, String)>,
+    /// Inlier lines pooled.
+    pub road_lines: usize,
+    pub vertical_lines: usize,
 }
 
 /// Calibrates each frame's segments, then pools the inlier lines of all frames.
@@ -201,5 +204,228 @@ pub fn calibrate_sequence(
         pooled,
         stats,
         failed,
+        road_lines: sets.iter().map(|s| s.road.len()).sum(),
+        vertical_lines: sets.iter().map(|s| s.vertical.len()).sum(),
     })
+}
+
+/// Settings of the crate's own segment detector for automatic mode.
+#[derive(Clone, Copy, Debug)]
+pub struct DetectParams {
+    pub blur_ksize: u32,
+    pub canny: crate::stages::canny::CannyParams,
+    pub segments: crate::stages::segments::SegmentParams,
+    /// Refit each segment to the edge pixels within this distance of it (0: keep Hough's).
+    pub refine_radius: f64,
+}
+
+impl Default for DetectParams {
+    fn default() -> Self {
+        let mut segments = crate::stages::segments::SegmentParams::default();
+        segments.hough.threshold = 40;
+        segments.min_length = 40.0;
+        segments.max_gap = 6.0;
+        Self {
+            blur_ksize: 5,
+            canny: crate::stages::canny::CannyParams {
+                low: 40.0,
+                high: 120.0,
+                l2: false,
+            },
+            segments,
+            refine_radius: 1.5,
+        }
+    }
+}
+
+/// The crate's segment detector: Gaussian blur, Canny, probabilistic Hough (OpenCV's
+/// `HoughLinesP`), then each segment refitted by total least squares to the edge pixels along
+/// it, since Hough's integer endpoints are too coarse for vanishing points. With a lens, the
+/// edge pixels are undistorted before the fit (a straight edge is curved in a distorted image),
+/// and the segments are returned in undistorted pixels.
+pub fn detect_segments(frame: &Gray8, lens: Option<&crate::camera::Lens>) -> Result<Vec<Segment>> {
+    detect_segments_with(frame, lens, &DetectParams::default())
+}
+
+pub fn detect_segments_with(
+    frame: &Gray8,
+    lens: Option<&crate::camera::Lens>,
+    p: &DetectParams,
+) -> Result<Vec<Segment>> {
+    let blurred = crate::stages::blur::cpu::gaussian_blur(frame, p.blur_ksize, 0.0)?;
+    let edges = crate::stages::canny::cpu::canny(&blurred, &p.canny)?;
+    let segs = crate::stages::segments::cpu::segments(&edges, &p.segments)?;
+    Ok(segs
+        .iter()
+        .map(|s| {
+            let seg = [s.x1 as f64, s.y1 as f64, s.x2 as f64, s.y2 as f64];
+            let undist = |x: f64, y: f64| match lens {
+                Some(l) => l.undistort_pixel(x, y),
+                None => (x, y),
+            };
+            let refined = if p.refine_radius > 0.0 {
+                refine_subpixel(&blurred, &seg, p.refine_radius, &undist)
+                    .or_else(|| refine_segment(&edges, &seg, p.refine_radius, &undist))
+            } else {
+                None
+            };
+            refined.unwrap_or_else(|| {
+                let (a, b) = undist(seg[0], seg[1]);
+                let (c, d) = undist(seg[2], seg[3]);
+                [a, b, c, d]
+            })
+        })
+        .collect())
+}
+
+/// Bilinear sample with clamping at the borders.
+fn bilinear(img: &Gray8, x: f64, y: f64) -> f64 {
+    let (w, h) = (img.width as usize, img.height as usize);
+    let x = x.clamp(0.0, (w - 1) as f64);
+    let y = y.clamp(0.0, (h - 1) as f64);
+    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+    let p = |xx: usize, yy: usize| img.data[yy * w + xx] as f64;
+    (p(x0, y0) * (1.0 - fx) + p(x1, y0) * fx) * (1.0 - fy)
+        + (p(x0, y1) * (1.0 - fx) + p(x1, y1) * fx) * fy
+}
+
+/// Sub-pixel refit of a segment: every pixel along it, the intensity derivative across the
+/// segment (on the blurred frame) is searched within `radius` for its extremum of the sign
+/// that dominates the segment, located to a fraction of a pixel by a parabola; the points are
+/// mapped by `map` (undistortion) and fitted by total least squares.
+pub fn refine_subpixel(
+    blurred: &Gray8,
+    s: &Segment,
+    radius: f64,
+    map: &dyn Fn(f64, f64) -> (f64, f64),
+) -> Option<Segment> {
+    let (dx, dy) = (s[2] - s[0], s[3] - s[1]);
+    let len = dx.hypot(dy);
+    if len < 8.0 {
+        return None;
+    }
+    let (tx, ty) = (dx / len, dy / len);
+    let (nx, ny) = (-ty, tx);
+    let deriv = |x: f64, y: f64| {
+        bilinear(blurred, x + 0.5 * nx, y + 0.5 * ny)
+            - bilinear(blurred, x - 0.5 * nx, y - 0.5 * ny)
+    };
+    let steps = (2.0 * radius + 1.0).ceil() as i64 * 2; // half-pixel steps over [-r-0.5, r+0.5]
+    let off = |k: i64| -0.5 * steps as f64 / 2.0 + 0.5 * k as f64;
+    // The sign of the edge: the strongest derivative at the middle of the segment.
+    let (mx, my) = (0.5 * (s[0] + s[2]), 0.5 * (s[1] + s[3]));
+    let mid = (0..=steps)
+        .map(|k| deriv(mx + nx * off(k), my + ny * off(k)))
+        .fold(0.0f64, |a, d| if d.abs() > a.abs() { d } else { a });
+    if mid.abs() < 2.0 {
+        return None;
+    }
+    let sign = mid.signum();
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    let n = len.floor() as i64;
+    for k in 2..=(n - 2) {
+        let (bx, by) = (s[0] + tx * k as f64, s[1] + ty * k as f64);
+        let vals: Vec<f64> = (0..=steps)
+            .map(|j| sign * deriv(bx + nx * off(j), by + ny * off(j)))
+            .collect();
+        let (jbest, &vbest) =
+            vals.iter()
+                .enumerate()
+                .fold((0, &f64::MIN), |a, b| if b.1 > a.1 { b } else { a });
+        if jbest == 0 || jbest == steps as usize || vbest < 0.5 * mid.abs() {
+            continue;
+        }
+        let (a, b, c) = (vals[jbest - 1], vbest, vals[jbest + 1]);
+        let denom = a - 2.0 * b + c;
+        let frac = if denom < 0.0 {
+            0.5 * (a - c) / denom
+        } else {
+            0.0
+        };
+        let o = off(jbest as i64) + 0.5 * frac.clamp(-1.0, 1.0);
+        pts.push(map(bx + nx * o, by + ny * o));
+    }
+    if (pts.len() as f64) < 0.6 * len.max(10.0) {
+        return None;
+    }
+    let np = pts.len() as f64;
+    let (sx, sy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (cx, cy) = (sx / np, sy / np);
+    let (mut cxx, mut cxy, mut cyy) = (0.0, 0.0, 0.0);
+    for p in &pts {
+        let (ex, ey) = (p.0 - cx, p.1 - cy);
+        cxx += ex * ex;
+        cxy += ex * ey;
+        cyy += ey * ey;
+    }
+    let theta = 0.5 * (2.0 * cxy).atan2(cxx - cyy);
+    let (ux, uy) = (theta.cos(), theta.sin());
+    let proj = |(x, y): (f64, f64)| {
+        let t = (x - cx) * ux + (y - cy) * uy;
+        [cx + t * ux, cy + t * uy]
+    };
+    let a = proj(map(s[0], s[1]));
+    let b = proj(map(s[2], s[3]));
+    Some([a[0], a[1], b[0], b[1]])
+}
+
+/// Total least squares line through the edge pixels within `radius` of a segment, each pixel
+/// mapped by `map` first (undistortion); the mapped endpoints are projected onto it. None when
+/// too few pixels support it.
+pub fn refine_segment(
+    edges: &Gray8,
+    s: &Segment,
+    radius: f64,
+    map: &dyn Fn(f64, f64) -> (f64, f64),
+) -> Option<Segment> {
+    let (dx, dy) = (s[2] - s[0], s[3] - s[1]);
+    let len = dx.hypot(dy);
+    if len < 2.0 {
+        return None;
+    }
+    let (tx, ty) = (dx / len, dy / len);
+    let (nx, ny) = (-ty, tx);
+    let r = radius.ceil() as i64;
+    let mut seen = std::collections::HashSet::new();
+    let (mut sx, mut sy, mut sxx, mut sxy, mut syy, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for k in 0..=len.ceil() as i64 {
+        let (bx, by) = (s[0] + tx * k as f64, s[1] + ty * k as f64);
+        for o in -r..=r {
+            let x = (bx + nx * o as f64).round() as i64;
+            let y = (by + ny * o as f64).round() as i64;
+            if x < 0 || y < 0 || x >= edges.width as i64 || y >= edges.height as i64 {
+                continue;
+            }
+            let off = ((x as f64 - s[0]) * nx + (y as f64 - s[1]) * ny).abs();
+            if off > radius || edges.get(x as u32, y as u32) == 0 || !seen.insert((x, y)) {
+                continue;
+            }
+            let (xf, yf) = map(x as f64, y as f64);
+            sx += xf;
+            sy += yf;
+            sxx += xf * xf;
+            sxy += xf * yf;
+            syy += yf * yf;
+            n += 1.0;
+        }
+    }
+    if n < 0.5 * len {
+        return None;
+    }
+    let (mx, my) = (sx / n, sy / n);
+    let (cxx, cxy, cyy) = (sxx / n - mx * mx, sxy / n - mx * my, syy / n - my * my);
+    // Principal direction of the 2x2 covariance.
+    let theta = 0.5 * (2.0 * cxy).atan2(cxx - cyy);
+    let (ux, uy) = (theta.cos(), theta.sin());
+    let proj = |x: f64, y: f64| {
+        let t = (x - mx) * ux + (y - my) * uy;
+        [mx + t * ux, my + t * uy]
+    };
+    let (x0, y0) = map(s[0], s[1]);
+    let (x1, y1) = map(s[2], s[3]);
+    let a = proj(x0, y0);
+    let b = proj(x1, y1);
+    Some([a[0], a[1], b[0], b[1]])
 }

@@ -148,10 +148,7 @@ fn least_squares_subset(
         .zip(idx)
         .map(|(s, &i)| line_of(s, kind, i))
         .collect::<Result<_>>()?;
-    let base_w: Vec<f64> = idx
-        .iter()
-        .map(|&i| weights.map_or(1.0, |w| w[i]))
-        .collect();
+    let base_w: Vec<f64> = idx.iter().map(|&i| weights.map_or(1.0, |w| w[i])).collect();
 
     let solve = |w: &[f64]| -> Vector3<f64> {
         let mut a = DMatrix::<f64>::zeros(lines.len(), 3);
