@@ -50,6 +50,11 @@ fn wide_camera_with_half_pixel_noise() {
     let frames = noisy_frames(&t, 0.5, 200, 11);
     let pooled = calibrate_pooled(&frames[..20], pp, HEIGHT, None, &LS).unwrap();
     let fe = (pooled.focal / cam.lens.fx() - 1.0).abs();
+    eprintln!(
+        "wide pooled 20: f {:+.3} %, angles {:?}",
+        100.0 * (pooled.focal / 650.0 - 1.0),
+        angle_errors(&pooled.pose, &cam.pose)
+    );
     assert!(fe < 0.005, "pooled f error {:.3} %", 100.0 * fe);
     for e in angle_errors(&pooled.pose, &cam.pose) {
         assert!(e.abs() < 0.05, "pooled angle error {e}");
@@ -59,6 +64,7 @@ fn wide_camera_with_half_pixel_noise() {
         .map(|l| calibrate_lines(l, pp, HEIGHT, None, &LS).unwrap())
         .collect();
     let s = statistics(&cals).unwrap();
+    eprintln!("wide per frame: {s:?}");
     assert_eq!(s.frames, 200);
     // Mean of 200 frames: unbiased to within the target; spread as in the note.
     assert!((s.focal.mean / 650.0 - 1.0).abs() < 0.005, "{:?}", s.focal);
@@ -83,6 +89,10 @@ fn paper_camera_with_half_pixel_noise_and_known_focal() {
     let pp = Some((cam.lens.cx(), cam.lens.cy()));
     let frames = noisy_frames(&t, 0.5, 100, 5);
     let pooled = calibrate_pooled(&frames[..20], pp, HEIGHT, Some(2244.18), &LS).unwrap();
+    eprintln!(
+        "paper pooled 20 (known f): angles {:?}",
+        angle_errors(&pooled.pose, &cam.pose)
+    );
     for e in angle_errors(&pooled.pose, &cam.pose) {
         assert!(e.abs() < 0.05, "pooled angle error {e}");
     }
@@ -91,6 +101,7 @@ fn paper_camera_with_half_pixel_noise_and_known_focal() {
         .map(|l| calibrate_lines(l, pp, HEIGHT, Some(2244.18), &LS).unwrap())
         .collect();
     let s = statistics(&cals).unwrap();
+    eprintln!("paper per frame (known f): {s:?}");
     for (m, truth, spread) in [
         (s.roll_deg, -1.899, 0.12),
         (s.tilt_deg, -0.672, 0.02),
@@ -119,6 +130,11 @@ fn errors_grow_linearly_with_noise() {
         (sq / 10.0).sqrt()
     };
     let (e1, e2) = (rms_f(0.5), rms_f(2.0));
+    eprintln!(
+        "wide pooled-20 f rms: {:.3} % at 0.5 px, {:.3} % at 2 px",
+        100.0 * e1,
+        100.0 * e2
+    );
     assert!(e1 < 0.005, "{e1}");
     let ratio = e2 / e1;
     assert!((2.5..6.0).contains(&ratio), "noise x4 gave error x{ratio}");

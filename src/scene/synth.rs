@@ -65,20 +65,20 @@ pub struct Scene {
 
 impl Scene {
     /// A three-lane road: solid left edge, dashed right boundary, solid far-right edge; poles on
-    /// both sides every 12 m; a car 20 m ahead in the lane.
+    /// both sides every 8 m (staggered); a car 20 m ahead in the lane.
     pub fn highway() -> Self {
         let mut poles = Vec::new();
-        for k in 1..=10 {
-            let y = 12.0 * k as f64;
+        for k in 1..=15 {
+            let y = 8.0 * k as f64;
             poles.push(Pole {
-                x: -6.5,
+                x: -4.5,
                 y,
                 radius: 0.08,
                 height: 6.0,
             });
             poles.push(Pole {
-                x: 9.0,
-                y: y + 6.0,
+                x: 8.0,
+                y: y + 4.0,
                 radius: 0.08,
                 height: 6.0,
             });

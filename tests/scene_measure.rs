@@ -1,0 +1,140 @@
+//! Lane departure (eq. 19) and distance to the vehicle ahead (eq. 20) on synthetic scenes:
+//! exact with the true camera, within 1 % with a camera calibrated from noisy lines.
+
+mod scene_common;
+
+use birdseye::camera::Lens;
+use birdseye::scene::measure::{self, Side};
+use birdseye::scene::synth::{self, Scene};
+use birdseye::scene::vp_calibration::{calibrate_pooled, Estimator};
+use birdseye::scene::RoadCamera;
+use scene_common::*;
+
+/// The camera calibrated from 20 frames of lines with 0.5 px noise (lens distortion and
+/// principal point known, as from a checkerboard; focal length from the scene unless given).
+fn calibrated(cam: &RoadCamera, w: u32, h: u32, known_focal: Option<f64>) -> RoadCamera {
+    let t = truth(cam, w, h);
+    let frames = noisy_frames(&t, 0.5, 20, 3);
+    let c = calibrate_pooled(
+        &frames,
+        Some((cam.lens.cx(), cam.lens.cy())),
+        HEIGHT,
+        known_focal,
+        &Estimator::LeastSquares,
+    )
+    .unwrap();
+    let mut k = cam.lens.k;
+    k[0][0] = c.focal;
+    k[1][1] = c.focal;
+    RoadCamera::new(Lens::new(k, cam.lens.dist).unwrap(), c.pose).unwrap()
+}
+
+/// Lane departure from two recorded pixels of a marking edge at road distances y1, y2.
+fn departure(
+    truth_cam: &RoadCamera,
+    est: &RoadCamera,
+    edge_x: f64,
+    y1: f64,
+    y2: f64,
+    half: f64,
+    off: f64,
+) -> measure::LaneDeparture {
+    let p1 = truth_cam.project_road(edge_x, y1).unwrap();
+    let p2 = truth_cam.project_road(edge_x, y2).unwrap();
+    measure::lane_departure(est, p1, p2, half, off).unwrap()
+}
+
+#[test]
+fn lane_departure_is_exact_with_the_true_camera() {
+    let cam = wide_camera();
+    // Inner edges of the left (x = -1.8) and right (x = 1.8) markings, 0.15 m wide.
+    for (edge, side) in [(-1.725, Side::Left), (1.725, Side::Right)] {
+        for off in [0.0, 0.3, -0.2] {
+            let d = departure(&cam, &cam, edge, 6.0, 25.0, 0.9, off);
+            let want = (edge + off).abs() - 0.9;
+            assert!(
+                (d.distance_m - want).abs() < 1e-6,
+                "{} vs {want}",
+                d.distance_m
+            );
+            assert_eq!(d.side, side);
+        }
+    }
+}
+
+#[test]
+fn lane_departure_within_one_percent_after_calibration() {
+    for (cam, w, h, known_f, ys) in [
+        (wide_camera(), 1280, 720, None, (6.0, 20.0)),
+        (paper_camera(), 640, 480, Some(2244.18), (20.0, 45.0)),
+    ] {
+        let est = calibrated(&cam, w, h, known_f);
+        for (edge, half) in [(-1.725f64, 0.9), (1.725, 0.9), (1.725, 0.6), (-1.725, 1.2)] {
+            let want = edge.abs() - half;
+            let d = departure(&cam, &est, edge, ys.0, ys.1, half, 0.0);
+            let rel = (d.distance_m - want).abs() / want;
+            eprintln!(
+                "lane {w}x{h} edge {edge} half {half}: {:.4} m vs {want:.4} ({:.3} %)",
+                d.distance_m,
+                100.0 * rel
+            );
+            assert!(
+                rel < 0.01,
+                "{w}x{h} edge {edge} half {half}: {} vs {want} ({:.2} %)",
+                d.distance_m,
+                100.0 * rel
+            );
+        }
+    }
+}
+
+#[test]
+fn lane_departure_from_a_lane_fit() {
+    let cam = wide_camera();
+    // x = b v + c through two ideal points of the inner edge (a straight lane, no distortion).
+    let pin = RoadCamera::pinhole(650.0, 639.5, 359.5, cam.pose).unwrap();
+    let (u1, v1) = pin.project_road(1.725, 7.0).unwrap();
+    let (u2, v2) = pin.project_road(1.725, 30.0).unwrap();
+    let b = (u2 - u1) / (v2 - v1);
+    let fit = [0.0, b, u1 - b * v1];
+    let d = measure::lane_departure_from_fit(&pin, fit, (700.0, 450.0), 0.9, 0.0).unwrap();
+    assert!((d.distance_m - 0.825).abs() < 1e-6, "{}", d.distance_m);
+}
+
+#[test]
+fn vehicle_distance_within_one_percent() {
+    for (cam, w, h, known_f, dists) in [
+        (wide_camera(), 1280, 720, None, [8.0, 15.0, 25.0]),
+        (paper_camera(), 640, 480, Some(2244.18), [20.0, 30.0, 45.0]),
+    ] {
+        let est = calibrated(&cam, w, h, known_f);
+        for d in dists {
+            for x in [0.0, 0.4] {
+                let mut scene = Scene::highway();
+                let v = scene.vehicle.as_mut().unwrap();
+                v.distance = d;
+                v.x = x;
+                let t = synth::truth(&cam, &scene, w, h).unwrap();
+                let vt = t.vehicle.unwrap();
+                let front = 1.5;
+                let want = vt.range_m - front;
+                // The true camera reads the box to within the box's own sampling.
+                let exact = measure::vehicle_distance(&cam, vt.bbox, front).unwrap();
+                assert!(
+                    (exact.distance_m - want).abs() / want < 0.002,
+                    "exact {} vs {want}",
+                    exact.distance_m
+                );
+                let m = measure::vehicle_distance(&est, vt.bbox, front).unwrap();
+                let rel = (m.distance_m - want).abs() / want;
+                eprintln!("vehicle {w}x{h} at {d} m, x {x}: {:.4} vs {want:.4} ({:.3} %, true camera {:.3} %)", m.distance_m, 100.0 * rel, 100.0 * (exact.distance_m - want).abs() / want);
+                assert!(
+                    rel < 0.01,
+                    "{w}x{h} at {d} m, x {x}: {} vs {want} ({:.2} %)",
+                    m.distance_m,
+                    100.0 * rel
+                );
+            }
+        }
+    }
+}
