@@ -83,7 +83,7 @@ fn lens_distortion_moves_things_where_a_real_lens_would() {
     // Poles near the image side: barrel distortion pulls them towards the centre by many
     // pixels; the pole is at the distorted pixel and not at the ideal one.
     let mut checked = 0;
-    for p in scene.poles.iter().filter(|p| p.x < 0.0 && p.y <= 24.0) {
+    for p in &scene.poles {
         let q = nalgebra::Vector3::new(p.x, p.y, 3.0);
         let (ui, vi) = cam.project_ideal(q).unwrap();
         let (u, v) = cam.lens.distort_pixel(ui, vi);
