@@ -54,6 +54,7 @@ impl Default for AutoParams {
                 iterations: 2000,
                 min_inliers: 3,
                 seed: 1,
+                weight_by_length: true,
             },
         }
     }
@@ -137,6 +138,23 @@ pub fn calibrate_segments(
     ));
     let calibration =
         vp_calibration::calibrate((rv.u, rv.v), (vv.u, vv.v), pp, height, known_focal)?;
+    // Detected lines can meet anywhere: refuse a focal length no road camera has (a horizontal
+    // field of view outside about 6 to 150 degrees).
+    let w = image_size[0].max(image_size[1]) as f64;
+    if calibration.focal < 0.13 * w || calibration.focal > 10.0 * w {
+        return Err(SceneError::param(
+            "focal length",
+            format!(
+                "{:.1} px from {} lane-like and {} near-vertical lines is implausible for a {}x{} image (field of view outside 6..150 degrees): too few real vertical edges?",
+                calibration.focal,
+                rv.inliers.len(),
+                vv.inliers.len(),
+                image_size[0],
+                image_size[1]
+            ),
+        )
+        .into());
+    }
     // Keep only the inlier lines, so a caller can pool them over frames.
     let inl = LineSet {
         image_size,
@@ -217,13 +235,20 @@ pub struct DetectParams {
     pub segments: crate::stages::segments::SegmentParams,
     /// Refit each segment to the edge pixels within this distance of it (0: keep Hough's).
     pub refine_radius: f64,
+    /// Hough breaks long edges into pieces; pieces whose endpoints lie within this distance
+    /// (pixels) of each other's line and whose directions agree within `merge_angle_deg` are
+    /// joined before the refit (one long fit pins a direction down far better than its pieces).
+    pub merge_distance: f64,
+    pub merge_angle_deg: f64,
+    /// Largest gap (pixels, along the line) bridged when joining pieces.
+    pub merge_gap: f64,
 }
 
 impl Default for DetectParams {
     fn default() -> Self {
         let mut segments = crate::stages::segments::SegmentParams::default();
-        segments.hough.threshold = 40;
-        segments.min_length = 40.0;
+        segments.hough.threshold = 25;
+        segments.min_length = 25.0;
         segments.max_gap = 6.0;
         Self {
             blur_ksize: 5,
@@ -234,6 +259,9 @@ impl Default for DetectParams {
             },
             segments,
             refine_radius: 1.5,
+            merge_distance: 1.5,
+            merge_angle_deg: 1.0,
+            merge_gap: 12.0,
         }
     }
 }
@@ -254,11 +282,19 @@ pub fn detect_segments_with(
 ) -> Result<Vec<Segment>> {
     let blurred = crate::stages::blur::cpu::gaussian_blur(frame, p.blur_ksize, 0.0)?;
     let edges = crate::stages::canny::cpu::canny(&blurred, &p.canny)?;
-    let segs = crate::stages::segments::cpu::segments(&edges, &p.segments)?;
-    Ok(segs
+    let raw: Vec<Segment> = crate::stages::segments::cpu::segments(&edges, &p.segments)?
         .iter()
-        .map(|s| {
-            let seg = [s.x1 as f64, s.y1 as f64, s.x2 as f64, s.y2 as f64];
+        .map(|s| [s.x1 as f64, s.y1 as f64, s.x2 as f64, s.y2 as f64])
+        .collect();
+    let merged = merge_collinear(
+        &raw,
+        p.merge_distance,
+        p.merge_angle_deg.to_radians(),
+        p.merge_gap,
+    );
+    Ok(merged
+        .iter()
+        .map(|&seg| {
             let undist = |x: f64, y: f64| match lens {
                 Some(l) => l.undistort_pixel(x, y),
                 None => (x, y),
@@ -276,6 +312,63 @@ pub fn detect_segments_with(
             })
         })
         .collect())
+}
+
+/// Joins collinear pieces: longest first, each later segment joins the first group whose line
+/// passes within `max_dist` of both its endpoints at an angle below `max_angle` and which it
+/// overlaps or continues (within `max_gap` along the line); a group spans
+/// the extreme projections of its members on the longest member's line.
+pub fn merge_collinear(
+    segs: &[Segment],
+    max_dist: f64,
+    max_angle: f64,
+    max_gap: f64,
+) -> Vec<Segment> {
+    let len = |s: &Segment| (s[2] - s[0]).hypot(s[3] - s[1]);
+    let mut order: Vec<usize> = (0..segs.len()).filter(|&i| len(&segs[i]) > 1e-9).collect();
+    order.sort_by(|&a, &b| len(&segs[b]).total_cmp(&len(&segs[a])));
+    // Each group: base point, unit direction, and the span [t0, t1] along it.
+    let mut groups: Vec<([f64; 2], [f64; 2], f64, f64)> = Vec::new();
+    for i in order {
+        let s = &segs[i];
+        let l = len(s);
+        let d = [(s[2] - s[0]) / l, (s[3] - s[1]) / l];
+        let mut joined = false;
+        for g in groups.iter_mut() {
+            let (o, u, t0, t1) = *g;
+            let cross = (u[0] * d[1] - u[1] * d[0]).abs();
+            if cross > max_angle.sin() {
+                continue;
+            }
+            let dist = |x: f64, y: f64| ((x - o[0]) * u[1] - (y - o[1]) * u[0]).abs();
+            if dist(s[0], s[1]) > max_dist || dist(s[2], s[3]) > max_dist {
+                continue;
+            }
+            let ta = (s[0] - o[0]) * u[0] + (s[1] - o[1]) * u[1];
+            let tb = (s[2] - o[0]) * u[0] + (s[3] - o[1]) * u[1];
+            // Only continuations: a collinear segment far along the line is another object.
+            if ta.min(tb) > t1 + max_gap || ta.max(tb) < t0 - max_gap {
+                continue;
+            }
+            *g = (o, u, t0.min(ta).min(tb), t1.max(ta).max(tb));
+            joined = true;
+            break;
+        }
+        if !joined {
+            groups.push(([s[0], s[1]], d, 0.0, l));
+        }
+    }
+    groups
+        .iter()
+        .map(|(o, u, t0, t1)| {
+            [
+                o[0] + t0 * u[0],
+                o[1] + t0 * u[1],
+                o[0] + t1 * u[0],
+                o[1] + t1 * u[1],
+            ]
+        })
+        .collect()
 }
 
 /// Bilinear sample with clamping at the borders.
@@ -347,7 +440,7 @@ pub fn refine_subpixel(
         let o = off(jbest as i64) + 0.5 * frac.clamp(-1.0, 1.0);
         pts.push(map(bx + nx * o, by + ny * o));
     }
-    if (pts.len() as f64) < 0.6 * len.max(10.0) {
+    if (pts.len() as f64) < 0.4 * len.max(10.0) {
         return None;
     }
     let np = pts.len() as f64;

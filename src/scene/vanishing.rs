@@ -212,6 +212,11 @@ pub struct RansacParams {
     pub iterations: usize,
     pub min_inliers: usize,
     pub seed: u64,
+    /// Weight each inlier by its length in the final least squares (on top of the geometric
+    /// reweighting): right for segments fitted to all their edge pixels, whose direction is
+    /// known the better the longer they are (variance ~ 1/L³); hand-marked lines, whose error
+    /// is in their two endpoints only, want `false`.
+    pub weight_by_length: bool,
 }
 
 impl Default for RansacParams {
@@ -221,6 +226,7 @@ impl Default for RansacParams {
             iterations: 1000,
             min_inliers: 2,
             seed: 1,
+            weight_by_length: false,
         }
     }
 }
@@ -298,11 +304,13 @@ pub fn ransac(
         }
         .into());
     }
-    let vp = least_squares_subset(segs, &idx, None, kind)?;
+    let lengths: Vec<f64> = segs.iter().map(length).collect();
+    let w = params.weight_by_length.then_some(lengths.as_slice());
+    let vp = least_squares_subset(segs, &idx, w, kind)?;
     let h = Vector3::new(vp.u, vp.v, 1.0);
     let (idx2, _) = inliers_of(&h);
     if idx2.len() >= 2 && idx2 != idx {
-        return least_squares_subset(segs, &idx2, None, kind);
+        return least_squares_subset(segs, &idx2, w, kind);
     }
     Ok(vp)
 }
