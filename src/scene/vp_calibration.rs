@@ -181,6 +181,14 @@ pub fn calibrate_pooled(
     known_focal: Option<f64>,
     est: &Estimator,
 ) -> Result<Calibration> {
+    // The cheapest mistake to name first.
+    if !(height.is_finite() && height > 0.0) {
+        return Err(SceneError::param(
+            "height",
+            format!("{height} m: must be a positive distance"),
+        )
+        .into());
+    }
     let first = frames.first().ok_or(SceneError::NoFrames)?;
     let [w, h] = first.image_size;
     if frames.iter().any(|f| f.image_size != first.image_size) {
