@@ -197,6 +197,15 @@ const POLE: [f64; 3] = [120.0, 124.0, 130.0];
 
 /// Renders the scene as the camera records it (distorted, noisy), RGBA.
 pub fn render(cam: &RoadCamera, scene: &Scene, params: &RenderParams) -> Result<Rgba8> {
+    render_impl(cam, scene, params, true)
+}
+
+fn render_impl(
+    cam: &RoadCamera,
+    scene: &Scene,
+    params: &RenderParams,
+    cull: bool,
+) -> Result<Rgba8> {
     check_size(params.width, params.height)?;
     scene.validate()?;
     if params.supersample == 0 || params.supersample > 16 {
@@ -211,19 +220,39 @@ pub fn render(cam: &RoadCamera, scene: &Scene, params: &RenderParams) -> Result<
     let corners: Vec<(f64, f64)> = (0..=h)
         .into_par_iter()
         .flat_map_iter(|j| {
+            let mut prev: Option<(f64, f64)> = None;
             (0..=w).map(move |i| {
                 let (u, v) = (i as f64 - 0.5, j as f64 - 0.5);
                 let yd = (v - l.cy()) / l.fy();
                 let xd = (u - l.cx() - l.skew() * yd) / l.fx();
-                l.dist.undistort(xd, yd)
+                let p = undistort_from(&l.dist, xd, yd, prev);
+                prev = Some(p);
+                p
             })
         })
         .collect();
     let rt = cam.rotation.transpose();
+    let mut boxes = object_boxes(cam, scene);
+    if !cull {
+        for b in boxes.iter_mut() {
+            (b.u0, b.u1, b.v0, b.v1) = (
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+            );
+        }
+    }
     let ss = params.supersample as usize;
     let inv = 1.0 / (ss * ss) as f64;
     let mut data = vec![0u8; 4 * w * h];
     data.par_chunks_mut(4 * w).enumerate().for_each(|(j, row)| {
+        // Objects whose image box meets this row; per pixel only those whose columns do too.
+        let row_objects: Vec<&ObjectBox> = boxes
+            .iter()
+            .filter(|b| b.v0 <= j as f64 && j as f64 <= b.v1)
+            .collect();
+        let mut here: Vec<Object> = Vec::with_capacity(row_objects.len());
         let mut rng = Rng::new(
             params
                 .noise_seed
@@ -235,6 +264,13 @@ pub fn render(cam: &RoadCamera, scene: &Scene, params: &RenderParams) -> Result<
             let c10 = corners[j * (w + 1) + i + 1];
             let c01 = corners[(j + 1) * (w + 1) + i];
             let c11 = corners[(j + 1) * (w + 1) + i + 1];
+            here.clear();
+            here.extend(
+                row_objects
+                    .iter()
+                    .filter(|b| b.u0 <= i as f64 && i as f64 <= b.u1)
+                    .map(|b| b.object),
+            );
             let mut acc = [0.0f64; 3];
             for sy in 0..ss {
                 let fy = (sy as f64 + 0.5) / ss as f64;
@@ -245,20 +281,22 @@ pub fn render(cam: &RoadCamera, scene: &Scene, params: &RenderParams) -> Result<
                     let y = (1.0 - fy) * ((1.0 - fx) * c00.1 + fx * c10.1)
                         + fy * ((1.0 - fx) * c01.1 + fx * c11.1);
                     let d = rt * Vector3::new(x, y, 1.0);
-                    let c = shade(scene, cam.pose.height, &d);
+                    let c = shade(scene, &here, cam.pose.height, &d);
                     acc[0] += c[0];
                     acc[1] += c[1];
                     acc[2] += c[2];
                 }
             }
             let px = &mut row[4 * i..4 * i + 4];
+            let noise = if params.noise_sigma > 0.0 {
+                let (a, b) = rng.normal_pair();
+                let (c, _) = rng.normal_pair();
+                [a, b, c].map(|n| params.noise_sigma * n)
+            } else {
+                [0.0; 3]
+            };
             for k in 0..3 {
-                let n = if params.noise_sigma > 0.0 {
-                    params.noise_sigma * rng.normal()
-                } else {
-                    0.0
-                };
-                px[k] = (acc[k] * inv + n).round().clamp(0.0, 255.0) as u8;
+                px[k] = (acc[k] * inv + noise[k]).round().clamp(0.0, 255.0) as u8;
             }
             px[3] = 255;
         }
@@ -266,8 +304,139 @@ pub fn render(cam: &RoadCamera, scene: &Scene, params: &RenderParams) -> Result<
     Rgba8::from_vec(params.width, params.height, data)
 }
 
-/// Colour seen along the road-frame ray `d` from the camera at (0, 0, h).
-fn shade(scene: &Scene, h: f64, d: &Vector3<f64>) -> [f64; 3] {
+/// Inverts the distortion by Newton's method started from a neighbour's solution (2 or 3
+/// steps instead of the 20 fixed-point ones), falling back to the fixed point when it fails.
+fn undistort_from(
+    d: &crate::camera::Distortion,
+    xd: f64,
+    yd: f64,
+    start: Option<(f64, f64)>,
+) -> (f64, f64) {
+    if d.is_zero() {
+        return (xd, yd);
+    }
+    let (mut x, mut y) = start.unwrap_or((xd, yd));
+    for _ in 0..8 {
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3));
+        let dr = d.k1 + r2 * (2.0 * d.k2 + 3.0 * r2 * d.k3);
+        let (fx, fy) = d.distort(x, y);
+        let (ex, ey) = (fx - xd, fy - yd);
+        if ex.abs() < 1e-13 && ey.abs() < 1e-13 {
+            return (x, y);
+        }
+        let a = radial + 2.0 * x * x * dr + 2.0 * d.p1 * y + 6.0 * d.p2 * x;
+        let b = 2.0 * x * y * dr + 2.0 * d.p1 * x + 2.0 * d.p2 * y;
+        let c = b;
+        let e = radial + 2.0 * y * y * dr + 6.0 * d.p1 * y + 2.0 * d.p2 * x;
+        let det = a * e - b * c;
+        if det.abs() < 1e-12 || !det.is_finite() {
+            break;
+        }
+        x -= (e * ex - b * ey) / det;
+        y -= (a * ey - c * ex) / det;
+    }
+    let (fx, fy) = d.distort(x, y);
+    if (fx - xd).abs() < 1e-10 && (fy - yd).abs() < 1e-10 {
+        (x, y)
+    } else {
+        d.undistort(xd, yd)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Object {
+    Pole(usize),
+    Vehicle,
+}
+
+/// Where an object can appear in the recorded image (pixels, with a safety margin), so each
+/// ray is tested against the few objects near its pixel only.
+#[derive(Clone, Copy, Debug)]
+struct ObjectBox {
+    object: Object,
+    u0: f64,
+    u1: f64,
+    v0: f64,
+    v1: f64,
+}
+
+fn bounding_box(cam: &RoadCamera, object: Object, pts: &[Vector3<f64>]) -> ObjectBox {
+    let all = ObjectBox {
+        object,
+        u0: f64::NEG_INFINITY,
+        u1: f64::INFINITY,
+        v0: f64::NEG_INFINITY,
+        v1: f64::INFINITY,
+    };
+    let mut b = ObjectBox {
+        object,
+        u0: f64::INFINITY,
+        u1: f64::NEG_INFINITY,
+        v0: f64::INFINITY,
+        v1: f64::NEG_INFINITY,
+    };
+    for p in pts {
+        // A point behind (or beside) the camera can map anywhere: test the object everywhere.
+        let Ok((ui, vi)) = cam.project_ideal(*p) else {
+            return all;
+        };
+        let (u, v) = cam.lens.distort_pixel(ui, vi);
+        if !(u.is_finite() && v.is_finite()) {
+            return all;
+        }
+        b.u0 = b.u0.min(u);
+        b.u1 = b.u1.max(u);
+        b.v0 = b.v0.min(v);
+        b.v1 = b.v1.max(v);
+    }
+    let m = 3.0;
+    ObjectBox {
+        u0: b.u0 - m,
+        u1: b.u1 + m,
+        v0: b.v0 - m,
+        v1: b.v1 + m,
+        ..b
+    }
+}
+
+fn object_boxes(cam: &RoadCamera, scene: &Scene) -> Vec<ObjectBox> {
+    let mut out = Vec::new();
+    for (k, p) in scene.poles.iter().enumerate() {
+        let mut pts = Vec::new();
+        for s in 0..=32 {
+            let z = p.height * s as f64 / 32.0;
+            for (dx, dy) in [(-1.0, 0.0), (1.0, 0.0), (0.0, -1.0), (0.0, 1.0)] {
+                pts.push(Vector3::new(p.x + dx * p.radius, p.y + dy * p.radius, z));
+            }
+        }
+        out.push(bounding_box(cam, Object::Pole(k), &pts));
+    }
+    if let Some(v) = &scene.vehicle {
+        let mut pts = Vec::new();
+        for a in 0..=8 {
+            for b in 0..=8 {
+                for c in 0..=8 {
+                    // The box's surface (a lattice over it is enough with the margin).
+                    if a % 8 != 0 && b % 8 != 0 && c % 8 != 0 {
+                        continue;
+                    }
+                    pts.push(Vector3::new(
+                        v.x - 0.5 * v.width + v.width * a as f64 / 8.0,
+                        v.distance + v.length * b as f64 / 8.0,
+                        v.height * c as f64 / 8.0,
+                    ));
+                }
+            }
+        }
+        out.push(bounding_box(cam, Object::Vehicle, &pts));
+    }
+    out
+}
+
+/// Colour seen along the road-frame ray `d` from the camera at (0, 0, h), testing only the
+/// given objects.
+fn shade(scene: &Scene, objects: &[Object], h: f64, d: &Vector3<f64>) -> [f64; 3] {
     let mut best_t = f64::INFINITY;
     let mut colour = sky(d);
     if d.z < 0.0 {
@@ -276,7 +445,11 @@ fn shade(scene: &Scene, h: f64, d: &Vector3<f64>) -> [f64; 3] {
         colour = ground(scene, t * d.x, t * d.y, t);
     }
     let hd2 = d.x * d.x + d.y * d.y;
-    for p in &scene.poles {
+    let poles = objects.iter().filter_map(|o| match o {
+        Object::Pole(k) => scene.poles.get(*k),
+        Object::Vehicle => None,
+    });
+    for p in poles {
         // Ray (t dx, t dy) against the circle |q - p| = r in the road plane.
         let b = d.x * p.x + d.y * p.y;
         let c = p.x * p.x + p.y * p.y - p.radius * p.radius;
@@ -299,7 +472,11 @@ fn shade(scene: &Scene, h: f64, d: &Vector3<f64>) -> [f64; 3] {
         let lit = 0.35 + 0.65 * (-0.6 * nx - 0.8 * ny).max(0.0);
         colour = [POLE[0] * lit, POLE[1] * lit, POLE[2] * lit];
     }
-    if let Some(v) = &scene.vehicle {
+    let vehicle = scene
+        .vehicle
+        .as_ref()
+        .filter(|_| objects.contains(&Object::Vehicle));
+    if let Some(v) = vehicle {
         if let Some((t, face)) = hit_box(v, h, d) {
             if t < best_t {
                 let k = match face {
@@ -769,4 +946,49 @@ pub fn write_sequence(
         super::imu_csv::write(&dir.join("imu.csv"), &samples)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::{Distortion, Lens};
+
+    fn cam() -> RoadCamera {
+        let lens = Lens::new(
+            [[160.0, 0.0, 159.5], [0.0, 160.0, 89.5], [0.0, 0.0, 1.0]],
+            Distortion {
+                k1: -0.3,
+                k2: 0.08,
+                p1: 0.001,
+                p2: -0.0005,
+                k3: 0.0,
+            },
+        )
+        .unwrap();
+        RoadCamera::new(lens, Pose::from_degrees(1.0, 5.0, -2.0, 1.3)).unwrap()
+    }
+
+    #[test]
+    fn culling_objects_by_image_box_changes_no_pixel() {
+        let p = RenderParams {
+            supersample: 2,
+            ..RenderParams::new(320, 180)
+        };
+        let a = render_impl(&cam(), &Scene::highway(), &p, true).unwrap();
+        let b = render_impl(&cam(), &Scene::highway(), &p, false).unwrap();
+        assert!(a == b);
+    }
+
+    #[test]
+    fn newton_undistortion_inverts_the_lens() {
+        let d = cam().lens.dist;
+        let mut prev = None;
+        for k in 0..50 {
+            let (x, y) = (-0.9 + 0.036 * k as f64, 0.5 - 0.01 * k as f64);
+            let (xd, yd) = d.distort(x, y);
+            let (xu, yu) = undistort_from(&d, xd, yd, prev);
+            prev = Some((xu, yu));
+            assert!((xu - x).abs() < 1e-11 && (yu - y).abs() < 1e-11, "{k}");
+        }
+    }
 }
