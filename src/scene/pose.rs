@@ -443,6 +443,37 @@ mod tests {
     }
 
     #[test]
+    fn imu_rotation_update_rebuilds_the_homography() {
+        // A pitch of the camera about its own x axis by d: R' = dR R, which for a camera with
+        // no roll is the same pose with tilt + d.
+        let base =
+            RoadCamera::pinhole(1000.0, 640.0, 360.0, Pose::from_degrees(0.0, 4.0, 1.5, 1.3))
+                .unwrap();
+        let d = 0.7f64.to_radians();
+        let dr = Matrix3::new(1.0, 0.0, 0.0, 0.0, d.cos(), -d.sin(), 0.0, d.sin(), d.cos());
+        let moved = RoadCamera::with_rotation(base.lens, dr * base.rotation, 1.3).unwrap();
+        let [r, t, p] = moved.pose.degrees();
+        assert!(
+            r.abs() < 1e-9 && (t - 4.7).abs() < 1e-9 && (p - 1.5).abs() < 1e-9,
+            "{r} {t} {p}"
+        );
+        let rect = RoadRect {
+            x0: -5.0,
+            x1: 5.0,
+            y0: 6.0,
+            y1: 40.0,
+        };
+        let h = moved.birds_eye_homography(rect, 200, 680).unwrap();
+        let (u, v) = moved.project_road(2.0, 20.0).unwrap();
+        let (i, j) = apply_homography(&h, u, v).unwrap();
+        assert!(
+            (i - 139.5).abs() < 1e-6 && (j - 399.5).abs() < 1e-6,
+            "{i} {j}"
+        );
+        assert!(RoadCamera::with_rotation(base.lens, 2.0 * base.rotation, 1.3).is_err());
+    }
+
+    #[test]
     fn above_horizon_is_an_error() {
         let c = cam();
         let e = c.unproject(640.0, 0.0).unwrap_err();
