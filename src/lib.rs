@@ -7,7 +7,9 @@ pub mod error;
 pub mod frame;
 pub mod gpu;
 pub mod json;
+pub mod pipeline;
 pub mod scene;
+pub mod source;
 pub mod stages;
 
 pub use error::{Error, Result};

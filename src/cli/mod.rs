@@ -1,8 +1,11 @@
 //! The `birdseye` command line. Each command's arguments and handler live in the module of its
 //! area (image stages, lines, calibration, scene); this file only dispatches.
 
+mod bench;
+mod builtin;
 mod common;
 mod image_ops;
+mod run;
 mod scene;
 
 use clap::{Parser, Subcommand};
@@ -20,6 +23,10 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// The batch job: frames -> gray -> undistort + bird's-eye warp -> blur, on the GPU.
+    Run(run::RunArgs),
+    /// Time every stage on the CPU twin and the GPU side by side (medians).
+    Bench(bench::BenchArgs),
     /// List every GPU adapter found and the one birdseye would use.
     Info(image_ops::InfoArgs),
     /// RGB(A) to 8-bit gray with OpenCV's weights.
@@ -32,14 +39,22 @@ pub enum Command {
     Measure(scene::MeasureArgs),
     /// Render a synthetic road scene (or sequence with IMU CSV) with its ground truth.
     Synth(scene::SynthArgs),
+    /// Gaussian blur like cv2.GaussianBlur.
+    Blur(image_ops::BlurArgs),
+    /// Perspective (bird's-eye) warp, optionally undistorting in the same pass.
+    Warp(image_ops::WarpArgs),
 }
 
 pub fn run(cli: Cli) -> birdseye::Result<()> {
     match cli.command {
+        Command::Run(a) => run::run(a),
+        Command::Bench(a) => bench::bench(a),
         Command::Info(a) => image_ops::info(a),
         Command::Gray(a) => image_ops::gray(a),
         Command::CalibrateVanishing(a) => scene::calibrate_vanishing(a),
         Command::Measure(a) => scene::measure(a),
         Command::Synth(a) => scene::synth(a),
+        Command::Blur(a) => image_ops::blur(a),
+        Command::Warp(a) => image_ops::warp(a),
     }
 }

@@ -7,6 +7,7 @@ pub mod edge_list;
 pub mod gray;
 pub mod hough;
 pub mod segments;
+pub mod warp;
 pub mod words;
 
 /// Every shader of the crate, by stage name, for validation and for the drivers.
@@ -14,4 +15,5 @@ pub const SHADERS: &[(&str, &str)] = &[
     ("gray", gray::SHADER),
     ("blur", blur::SHADER),
     ("canny", canny::SHADER),
+    ("warp", warp::SHADER),
 ];
