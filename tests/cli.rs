@@ -346,7 +346,15 @@ fn without_a_matching_adapter_auto_falls_back_to_the_cpu_and_gpu_fails_clearly()
     let out = dir.join("out.png");
     let run = |backend: &str| {
         Command::new(env!("CARGO_BIN_EXE_birdseye"))
-            .args(["blur", "--input", path_str(&input), "--output", path_str(&out), "--backend", backend])
+            .args([
+                "blur",
+                "--input",
+                path_str(&input),
+                "--output",
+                path_str(&out),
+                "--backend",
+                backend,
+            ])
             .env("BIRDSEYE_ADAPTER", "no-such-adapter")
             .output()
             .unwrap()
@@ -360,7 +368,8 @@ fn without_a_matching_adapter_auto_falls_back_to_the_cpu_and_gpu_fails_clearly()
         .collect();
     assert_eq!(notes.len(), 1, "one clear line: {notes:?}");
     assert!(notes[0].contains("running on the CPU"));
-    let reference = birdseye::Gray8::load(&common::opencv_ref("straight_lines1_blur5.png")).unwrap();
+    let reference =
+        birdseye::Gray8::load(&common::opencv_ref("straight_lines1_blur5.png")).unwrap();
     assert_eq!(birdseye::Gray8::load(&out).unwrap(), reference);
     assert_clean_failure(&run("gpu"), "no-such-adapter");
 }
