@@ -138,3 +138,65 @@ fn vehicle_distance_within_one_percent() {
         }
     }
 }
+
+#[test]
+fn lane_departure_from_a_birds_eye_fit() {
+    use birdseye::scene::pose::{apply_homography, RoadRect};
+    let cam = RoadCamera::pinhole(650.0, 639.5, 359.5, wide_camera().pose).unwrap();
+    let rect = RoadRect {
+        x0: -4.0,
+        x1: 4.0,
+        y0: 5.0,
+        y1: 30.0,
+    };
+    let bev = cam.birds_eye_homography(rect, 400, 1250).unwrap();
+    // The right marking's inner edge seen in the bird's-eye image: a vertical line x = const.
+    let pts: Vec<(f64, f64)> = [8.0, 20.0]
+        .iter()
+        .map(|&y| {
+            let (u, v) = cam.project_road(1.725, y).unwrap();
+            apply_homography(&bev, u, v).unwrap()
+        })
+        .collect();
+    let b = (pts[1].0 - pts[0].0) / (pts[1].1 - pts[0].1);
+    let fit = [0.0, b, pts[0].0 - b * pts[0].1];
+    let d = measure::lane_departure_from_birds_eye_fit(rect, (400, 1250), fit, 0.9, 0.0).unwrap();
+    assert!(
+        (d.distance_m - 0.825).abs() < 1e-9 && d.side == Side::Right,
+        "{d:?}"
+    );
+    // A curved lane (x = 1.725 + 0.001 Y² on the road): the distance at the car is still 0.825.
+    let sy = 25.0 / 1250.0;
+    let j = |y: f64| (30.0 - y) / sy - 0.5;
+    let i = |x: f64| (x + 4.0) / 0.02 - 0.5;
+    // In bird's-eye pixels: x_road = 1.725 + 0.001 (30 - (j + 0.5) sy)²
+    let (j1, j2, j3) = (j(6.0), j(15.0), j(28.0));
+    let xs = [6.0, 15.0, 28.0].map(|y: f64| i(1.725 + 0.001 * y * y));
+    // Quadratic through the three points (Lagrange).
+    let l = |k: usize| -> [f64; 3] {
+        let js = [j1, j2, j3];
+        let (a, b) = match k {
+            0 => (js[1], js[2]),
+            1 => (js[0], js[2]),
+            _ => (js[0], js[1]),
+        };
+        let den = (js[k] - a) * (js[k] - b);
+        [1.0 / den, -(a + b) / den, a * b / den]
+    };
+    let mut fit = [0.0; 3];
+    for k in 0..3 {
+        for m in 0..3 {
+            fit[m] += xs[k] * l(k)[m];
+        }
+    }
+    let d = measure::lane_departure_from_birds_eye_fit(rect, (400, 1250), fit, 0.9, 0.0).unwrap();
+    assert!((d.distance_m - 0.825).abs() < 1e-9, "{d:?}");
+    assert!(measure::lane_departure_from_birds_eye_fit(
+        rect,
+        (400, 1250),
+        [f64::NAN, 0.0, 0.0],
+        0.9,
+        0.0
+    )
+    .is_err());
+}

@@ -96,6 +96,53 @@ pub fn lane_departure_from_fit(
     )
 }
 
+/// Lane departure from a lane fitted in a bird's-eye image (`x = a y² + b y + c` in that
+/// image's pixels, the form the usual lane pipeline fits), given the road rectangle and size the
+/// bird's-eye image covers (see [`RoadCamera::birds_eye_homography`]). The marking's lateral
+/// position is taken at the car (road Y = 0, the fit extended down to it), so a curved lane
+/// gives the distance where the car is; `road_line` is the tangent there.
+pub fn lane_departure_from_birds_eye_fit(
+    rect: super::pose::RoadRect,
+    size: (u32, u32),
+    fit: [f64; 3],
+    half_width: f64,
+    lateral_offset: f64,
+) -> Result<LaneDeparture> {
+    rect.validate()?;
+    crate::frame::check_size(size.0, size.1)?;
+    for v in fit {
+        finite("lane fit", v)?;
+    }
+    finite("half width", half_width)?;
+    finite("lateral offset", lateral_offset)?;
+    if half_width < 0.0 {
+        return Err(SceneError::param("half width", "must not be negative").into());
+    }
+    let sx = (rect.x1 - rect.x0) / size.0 as f64;
+    let sy = (rect.y1 - rect.y0) / size.1 as f64;
+    // Bird's-eye row of road Y = 0, and the fit's column and slope there.
+    let j = rect.y1 / sy - 0.5;
+    let i = fit[0] * j * j + fit[1] * j + fit[2];
+    let di_dj = 2.0 * fit[0] * j + fit[1];
+    let x = rect.x0 + (i + 0.5) * sx;
+    // dX/dY = (di/dj) sx / (-sy): the tangent's direction on the road.
+    let (tx, ty) = (-di_dj * sx / sy, 1.0);
+    let n = tx.hypot(ty);
+    let (a, b) = (ty / n, -tx / n);
+    let c = -(a * x);
+    let centre = (a * -lateral_offset + c).abs();
+    Ok(LaneDeparture {
+        distance_m: centre - half_width,
+        centre_distance_m: centre,
+        side: if x < -lateral_offset {
+            Side::Left
+        } else {
+            Side::Right
+        },
+        road_line: [a, b, c],
+    })
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct VehicleDistance {
     /// From the host car's front to the vehicle ahead, metres.
