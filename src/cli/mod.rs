@@ -5,6 +5,7 @@ mod bench;
 mod builtin;
 mod common;
 mod image_ops;
+mod lines;
 mod run;
 mod scene;
 
@@ -43,6 +44,10 @@ pub enum Command {
     Blur(image_ops::BlurArgs),
     /// Perspective (bird's-eye) warp, optionally undistorting in the same pass.
     Warp(image_ops::WarpArgs),
+    /// Canny edge map like cv2.Canny (after a Gaussian blur unless --blur 0).
+    Edges(lines::EdgesArgs),
+    /// Hough lines (cv2.HoughLines) and segments (cv2.HoughLinesP) to JSON, with an overlay.
+    Lines(lines::LinesArgs),
 }
 
 pub fn run(cli: Cli) -> birdseye::Result<()> {
@@ -56,5 +61,7 @@ pub fn run(cli: Cli) -> birdseye::Result<()> {
         Command::Synth(a) => scene::synth(a),
         Command::Blur(a) => image_ops::blur(a),
         Command::Warp(a) => image_ops::warp(a),
+        Command::Edges(a) => lines::edges(a),
+        Command::Lines(a) => lines::lines(a),
     }
 }

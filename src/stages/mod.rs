@@ -3,8 +3,10 @@
 
 pub mod blur;
 pub mod canny;
+pub mod edge_chain;
 pub mod edge_list;
 pub mod gray;
+pub mod histogram;
 pub mod hough;
 pub mod segments;
 pub mod warp;
@@ -14,6 +16,9 @@ pub mod words;
 pub const SHADERS: &[(&str, &str)] = &[
     ("gray", gray::SHADER),
     ("blur", blur::SHADER),
-    ("canny", canny::SHADER),
     ("warp", warp::SHADER),
+    ("canny", canny::SHADER),
+    ("edge_list", edge_list::SHADER),
+    ("hough", hough::SHADER),
+    ("histogram", histogram::SHADER),
 ];
