@@ -184,9 +184,9 @@ fn lane_departure_from_a_birds_eye_fit() {
         [1.0 / den, -(a + b) / den, a * b / den]
     };
     let mut fit = [0.0; 3];
-    for k in 0..3 {
-        for m in 0..3 {
-            fit[m] += xs[k] * l(k)[m];
+    for (k, xk) in xs.iter().enumerate() {
+        for (f, lk) in fit.iter_mut().zip(l(k)) {
+            *f += xk * lk;
         }
     }
     let d = measure::lane_departure_from_birds_eye_fit(rect, (400, 1250), fit, 0.9, 0.0).unwrap();

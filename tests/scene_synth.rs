@@ -165,10 +165,12 @@ fn sequence_with_imu_csv() {
         &small,
         &Scene::highway(),
         &params,
-        4,
-        10.0,
-        &osc,
-        Some(100.0),
+        &synth::SequenceSpec {
+            frames: 4,
+            fps: 10.0,
+            oscillation: osc,
+            imu_hz: Some(100.0),
+        },
     )
     .unwrap();
     let imu = imu_csv::read(&dir.join("imu.csv")).unwrap();

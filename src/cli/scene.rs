@@ -329,10 +329,12 @@ pub fn synth(a: SynthArgs) -> Result<()> {
                 &cam,
                 &scene,
                 &params,
-                n,
-                a.fps,
-                &Oscillation::default(),
-                a.imu.then_some(a.imu_hz),
+                &synth::SequenceSpec {
+                    frames: n,
+                    fps: a.fps,
+                    oscillation: Oscillation::default(),
+                    imu_hz: a.imu.then_some(a.imu_hz),
+                },
             )?;
             cam.to_camera_file(Some([w, h]))
                 .save(&a.out.join("camera.json"))?;

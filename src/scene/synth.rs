@@ -893,18 +893,30 @@ impl Oscillation {
     }
 }
 
-/// Renders `frames` frames at `fps` into `dir` (`frame_0000.png`, `truth_0000.json`) and, with
-/// `imu_hz`, `imu.csv` sampled at that rate over the same time span.
+/// A sequence to render: `frames` frames at `fps`, the camera shaking by `oscillation`, and
+/// with `imu_hz` an `imu.csv` sampled at that rate over the same time span.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SequenceSpec {
+    pub frames: usize,
+    pub fps: f64,
+    pub oscillation: Oscillation,
+    pub imu_hz: Option<f64>,
+}
+
+/// Renders a sequence into `dir` (`frame_0000.png`, `truth_0000.json`, optionally `imu.csv`).
 pub fn write_sequence(
     dir: &Path,
     cam: &RoadCamera,
     scene: &Scene,
     params: &RenderParams,
-    frames: usize,
-    fps: f64,
-    osc: &Oscillation,
-    imu_hz: Option<f64>,
+    seq: &SequenceSpec,
 ) -> Result<()> {
+    let SequenceSpec {
+        frames,
+        fps,
+        oscillation: osc,
+        imu_hz,
+    } = *seq;
     if frames == 0 {
         return Err(Error::param("frames", "must be at least 1"));
     }
