@@ -226,7 +226,9 @@ pub fn measure(a: MeasureArgs) -> Result<()> {
 
 #[derive(clap::Args, Debug)]
 pub struct SynthArgs {
-    /// Output folder (image.png + truth.json, or frame_NNNN.png + truth_NNNN.json).
+    /// Output folder: image.png, truth.json, lines.json (the truth's marking edges and pole
+    /// axes, undistorted pixels) and camera.json; with --frames, frame_NNNN.png and
+    /// truth_NNNN.json (and imu.csv).
     #[arg(long)]
     pub out: PathBuf,
     #[arg(long, default_value_t = 1280)]
@@ -316,10 +318,12 @@ pub fn synth(a: SynthArgs) -> Result<()> {
             synth::render(&cam, &scene, &params)?.save_rgb(&a.out.join("image.png"))?;
             let truth = synth::truth(&cam, &scene, w, h)?;
             birdseye::json::write_json(&a.out.join("truth.json"), &truth)?;
+            // The lines a user would mark, ready for `calibrate vanishing --lines`.
+            birdseye::json::write_json(&a.out.join("lines.json"), &truth.line_set())?;
             cam.to_camera_file(Some([w, h]))
                 .save(&a.out.join("camera.json"))?;
             println!(
-                "wrote {}/image.png, truth.json, camera.json",
+                "wrote {}/image.png, truth.json, lines.json, camera.json",
                 a.out.display()
             );
         }
