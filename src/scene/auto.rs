@@ -131,13 +131,14 @@ pub fn calibrate_segments(
     let lines = classify(segs, image_size, p);
     let est = Estimator::Ransac(p.ransac);
     let rv = vp_calibration::vanishing_point(&lines.road, &est, "lane-like")?;
-    let vv = vp_calibration::vanishing_point(&lines.vertical, &est, "near-vertical")?;
     let pp = principal_point.unwrap_or((
         (image_size[0] as f64 - 1.0) / 2.0,
         (image_size[1] as f64 - 1.0) / 2.0,
     ));
-    let calibration =
-        vp_calibration::calibrate((rv.u, rv.v), (vv.u, vv.v), pp, height, known_focal)?;
+    let vertical_vp = vp_calibration::vanishing_point(&lines.vertical, &est, "near-vertical");
+    let vv =
+        vp_calibration::vertical_point(&lines.vertical, &est, "near-vertical", pp, known_focal)?;
+    let calibration = vp_calibration::calibrate((rv.u, rv.v), vv, pp, height, known_focal)?;
     // Detected lines can meet anywhere: refuse a focal length no road camera has (a horizontal
     // field of view outside about 6 to 150 degrees).
     let w = image_size[0].max(image_size[1]) as f64;
@@ -148,7 +149,7 @@ pub fn calibrate_segments(
                 "{:.1} px from {} lane-like and {} near-vertical lines is implausible for a {}x{} image (field of view outside 6..150 degrees): too few real vertical edges?",
                 calibration.focal,
                 rv.inliers.len(),
-                vv.inliers.len(),
+                vertical_vp.as_ref().map_or(lines.vertical.len(), |v| v.inliers.len()),
                 image_size[0],
                 image_size[1]
             ),
@@ -159,7 +160,10 @@ pub fn calibrate_segments(
     let inl = LineSet {
         image_size,
         road: rv.inliers.iter().map(|&i| lines.road[i]).collect(),
-        vertical: vv.inliers.iter().map(|&i| lines.vertical[i]).collect(),
+        vertical: match &vertical_vp {
+            Ok(v) => v.inliers.iter().map(|&i| lines.vertical[i]).collect(),
+            Err(_) => lines.vertical.clone(),
+        },
     };
     Ok(AutoFrame {
         calibration,

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use super::pose::{Pose, RoadCamera};
 use super::vanishing::{self, RansacParams, Segment, VanishingPoint};
 use super::{finite, SceneError};
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// Hand-marked (or detected) lines of one frame: `lines.json`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -213,8 +213,44 @@ pub fn calibrate_pooled(
         .flat_map(|f| f.vertical.iter().copied())
         .collect();
     let rv = vanishing_point(&road, est, "road")?;
-    let vv = vanishing_point(&vertical, est, "vertical")?;
-    calibrate((rv.u, rv.v), (vv.u, vv.v), pp, height, known_focal)
+    let vv = vertical_point(&vertical, est, "vertical", pp, known_focal)?;
+    calibrate((rv.u, rv.v), vv, pp, height, known_focal)
+}
+
+/// The vertical vanishing point; with the focal length known, lines that are parallel in the
+/// image (a level camera) are accepted too: only the direction is needed then, and the point is
+/// placed at a numerically infinite distance along the lines' mean direction.
+pub fn vertical_point(
+    segs: &[Segment],
+    est: &Estimator,
+    kind: &'static str,
+    principal_point: (f64, f64),
+    known_focal: Option<f64>,
+) -> Result<(f64, f64)> {
+    match vanishing_point(segs, est, kind) {
+        Ok(v) => Ok((v.u, v.v)),
+        Err(Error::Scene(SceneError::ParallelLines { .. })) if known_focal.is_some() => {
+            let (mut dx, mut dy) = (0.0, 0.0);
+            for s in segs {
+                // Every direction pointing up the image, weighted by its length.
+                let (mut x, mut y) = (s[2] - s[0], s[3] - s[1]);
+                if y > 0.0 {
+                    (x, y) = (-x, -y);
+                }
+                dx += x;
+                dy += y;
+            }
+            let n = dx.hypot(dy);
+            if !(n > 0.0) {
+                return Err(SceneError::DegenerateLine { kind, index: 0 }.into());
+            }
+            Ok((
+                principal_point.0 + 1e12 * dx / n,
+                principal_point.1 + 1e12 * dy / n,
+            ))
+        }
+        Err(e) => Err(e),
+    }
 }
 
 /// Mean and standard deviation of a parameter over frames.
