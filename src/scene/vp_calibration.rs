@@ -241,7 +241,7 @@ pub fn vertical_point(
                 dy += y;
             }
             let n = dx.hypot(dy);
-            if !(n > 0.0) {
+            if n.is_nan() || n <= 0.0 {
                 return Err(SceneError::DegenerateLine { kind, index: 0 }.into());
             }
             Ok((
