@@ -373,3 +373,45 @@ fn without_a_matching_adapter_auto_falls_back_to_the_cpu_and_gpu_fails_clearly()
     assert_eq!(birdseye::Gray8::load(&out).unwrap(), reference);
     assert_clean_failure(&run("gpu"), "no-such-adapter");
 }
+
+#[test]
+fn run_with_a_posed_camera_file_gives_a_metric_birds_eye_view() {
+    // synth writes a frame and the camera.json (K, distortion, roll/tilt/pan, height) it was
+    // rendered with; run then warps to the road rectangle -6..6 m across, 5..35 m ahead.
+    let dir = scratch("metric");
+    let o = birdseye(&["synth", "--out", path_str(&dir)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let results = dir.join("results.jsonl");
+    let o = birdseye(&[
+        "run",
+        "--input",
+        path_str(&dir.join("image.png")),
+        "--camera",
+        path_str(&dir.join("camera.json")),
+        "--road",
+        "-6,6,5,35",
+        "--size",
+        "1280x720",
+        "--results",
+        path_str(&results),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = std::fs::read_to_string(&results).unwrap();
+    let record: serde_json::Value = serde_json::from_str(line.lines().next().unwrap()).unwrap();
+    // The left marking (x = -1.8 m, 0.15 m wide) spans columns 439.5..455.5 of 1280.
+    let left = record["lane_bases"][0].as_f64().unwrap();
+    assert!(
+        (439.0..=456.0).contains(&left),
+        "left lane base at column {left}"
+    );
+    let o = birdseye(&[
+        "run",
+        "--input",
+        path_str(&dir.join("image.png")),
+        "--camera",
+        path_str(&dir.join("camera.json")),
+        "--road",
+        "-6,6,-5,35",
+    ]);
+    assert_clean_failure(&o, "road");
+}

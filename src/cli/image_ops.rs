@@ -96,10 +96,10 @@ pub struct WarpArgs {
     #[arg(long, conflicts_with_all = ["src", "dst"])]
     pub homography: Option<PathBuf>,
     /// Four source points x,y (with --dst: the exact four-point homography).
-    #[arg(long, num_args = 4, value_parser = parse_point, requires = "dst")]
+    #[arg(long, num_args = 4, value_parser = parse_point, requires = "dst", allow_hyphen_values = true)]
     pub src: Option<Vec<[f64; 2]>>,
     /// Four destination points x,y.
-    #[arg(long, num_args = 4, value_parser = parse_point, requires = "src")]
+    #[arg(long, num_args = 4, value_parser = parse_point, requires = "src", allow_hyphen_values = true)]
     pub dst: Option<Vec<[f64; 2]>>,
     /// Output size WxH (default: the input's).
     #[arg(long, value_parser = parse_size)]

@@ -8,6 +8,7 @@ use std::time::Instant;
 use birdseye::camera::CameraFile;
 use birdseye::frame::Rgba8;
 use birdseye::pipeline::{CpuFramePipeline, EdgeSetup, FrameOutput, FrameSetup, GpuFramePipeline};
+use birdseye::scene::pose::{to_rows, RoadCamera, RoadRect};
 use birdseye::source::{FrameFailure, FrameSource, SourceFrame};
 use birdseye::stages::warp::{Border, WarpSpec};
 use birdseye::{Error, Result};
@@ -28,13 +29,18 @@ pub struct RunArgs {
     /// JSON file {"H": ...}: source pixel to bird's-eye pixel.
     #[arg(long, conflicts_with_all = ["src", "dst"])]
     pub homography: Option<PathBuf>,
-    #[arg(long, num_args = 4, value_parser = parse_point, requires = "dst")]
+    #[arg(long, num_args = 4, value_parser = parse_point, requires = "dst", allow_hyphen_values = true)]
     pub src: Option<Vec<[f64; 2]>>,
-    #[arg(long, num_args = 4, value_parser = parse_point, requires = "src")]
+    #[arg(long, num_args = 4, value_parser = parse_point, requires = "src", allow_hyphen_values = true)]
     pub dst: Option<Vec<[f64; 2]>>,
     /// camera.json: undistort in the same pass as the warp.
     #[arg(long)]
     pub camera: Option<PathBuf>,
+    /// Road rectangle x0,x1,y0,y1 in metres (x right, y ahead) for a metric bird's-eye view
+    /// from a camera file with a pose (roll_deg, tilt_deg, pan_deg, height_m), when no
+    /// homography is given.
+    #[arg(long, value_parser = parse_road, default_value = "-6,6,5,35", allow_hyphen_values = true)]
+    pub road: RoadRect,
     /// Bird's-eye size WxH (default: the input frame's).
     #[arg(long, value_parser = parse_size)]
     pub size: Option<[u32; 2]>,
@@ -105,11 +111,24 @@ pub fn run(args: RunArgs) -> Result<()> {
             Box::new(FrameSource::open(&args.input)?)
         };
     let no_homography = args.homography.is_none() && args.src.is_none();
-    let homography = if builtin && no_homography {
+    let camera_file = args.camera.as_deref().map(CameraFile::load).transpose()?;
+    let posed = camera_file
+        .as_ref()
+        .filter(|f| f.extra.contains_key("tilt_deg"));
+    let homography = if builtin && no_homography && camera_file.is_none() {
         let [w, h] = args
             .size
             .unwrap_or([super::builtin::WIDTH, super::builtin::HEIGHT]);
         super::builtin::bev_homography(w, h)?
+    } else if let (true, Some(file)) = (no_homography, posed) {
+        let [w, h] = args.size.or(file.image_size).ok_or_else(|| {
+            Error::param(
+                "--size",
+                "give the bird's-eye size (the camera file has no image_size)",
+            )
+        })?;
+        let camera = RoadCamera::from_camera_file(file)?;
+        to_rows(&camera.birds_eye_homography(args.road, w, h)?)
     } else {
         homography_from_args(
             args.homography.as_deref(),
@@ -117,8 +136,8 @@ pub fn run(args: RunArgs) -> Result<()> {
             args.dst.as_deref(),
         )?
     };
-    let lens = match &args.camera {
-        Some(path) => Some(CameraFile::load(path)?.lens()?),
+    let lens = match &camera_file {
+        Some(file) => Some(file.lens()?),
         None if builtin => Some(super::builtin::lens()?),
         None => None,
     };
@@ -290,4 +309,19 @@ fn save_output(dir: Option<&Path>, results: &mut ResultsFile, out: &FrameOutput)
         writeln!(file, "{line}").map_err(|e| Error::io(path.as_path(), e))?;
     }
     Ok(())
+}
+
+fn parse_road(s: &str) -> std::result::Result<RoadRect, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("bad number in {s:?}"))
+        })
+        .collect::<std::result::Result<_, _>>()?;
+    match v.as_slice() {
+        &[x0, x1, y0, y1] => Ok(RoadRect { x0, x1, y0, y1 }),
+        _ => Err(format!("expected x0,x1,y0,y1 in metres, got {s:?}")),
+    }
 }
