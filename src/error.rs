@@ -42,6 +42,8 @@ pub enum Error {
     InvalidMatrix { name: &'static str, reason: String },
     #[error(transparent)]
     Gpu(#[from] crate::gpu::GpuError),
+    #[error(transparent)]
+    Calib(#[from] crate::calib::CalibError),
 }
 
 impl Error {
