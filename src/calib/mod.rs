@@ -8,6 +8,7 @@
 //! points (i, j, 0) * square with i along the pattern's width (fastest), j along its height.
 
 pub mod chessboard;
+pub mod dataset;
 pub mod files;
 pub mod homography;
 pub mod intrinsics;
