@@ -291,3 +291,38 @@ pub fn calibrate_camera(
         iterations: sol.iterations,
     })
 }
+
+/// Refines one view's pose with the lens fixed (OpenCV's solvePnP iterative refinement).
+pub fn refine_pose(lens: &Lens, pose: &Pose, view: &View) -> Result<Pose> {
+    struct One<'a> {
+        intr: Intrinsics,
+        view: &'a View,
+    }
+    impl Problem for One<'_> {
+        fn n_params(&self) -> usize {
+            6
+        }
+        fn evaluate(&self, p: &[f64], sink: &mut Sink<'_>) -> bool {
+            let frame = PoseFrame::new(&pose_at(p, 0));
+            let mut d = [(0usize, 0.0, 0.0); 6];
+            for (x, obs) in self.view.object.iter().zip(&self.view.image) {
+                let Some(j) = project_jacobian(&self.intr, &frame, x) else {
+                    return false;
+                };
+                for k in 0..6 {
+                    d[k] = (k, j.d_pose[0][k], j.d_pose[1][k]);
+                }
+                sink([j.uv[0] - obs[0], j.uv[1] - obs[1]], &d);
+            }
+            true
+        }
+    }
+    let problem = One {
+        intr: Intrinsics::from_lens(lens),
+        view,
+    };
+    let mut p = pose.rvec.to_vec();
+    p.extend_from_slice(&pose.t);
+    let sol = lm::solve(&problem, p, &[true; 6], 30)?;
+    Ok(pose_at(&sol.params, 0))
+}

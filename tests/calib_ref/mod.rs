@@ -85,3 +85,4 @@ pub fn udacity() -> RefCalibration {
         images,
     }
 }
+pub mod synth;
