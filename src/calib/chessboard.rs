@@ -72,6 +72,10 @@ pub struct DetectParams {
     pub subpix: SubPixParams,
     /// Candidates whose response is below this fraction of the strongest are dropped.
     pub relative_threshold: f32,
+    /// How much of each outer square (in squares, extrapolated) must lie inside the image.
+    /// 0.2 rejects what OpenCV rejects on the Udacity set (see `outer_squares_cut`); 0 only
+    /// asks that every corner's refinement window fits (enough for a homography).
+    pub outer_square_fraction: f64,
 }
 
 impl Default for DetectParams {
@@ -79,6 +83,7 @@ impl Default for DetectParams {
         Self {
             subpix: SubPixParams::default(),
             relative_threshold: 0.08,
+            outer_square_fraction: 0.2,
         }
     }
 }
@@ -111,7 +116,7 @@ pub fn find_chessboard_coarse(
     for &s in scales {
         let work = if s == 2 { half(img) } else { img.clone() };
         let cands = candidates(&work, s, params.relative_threshold);
-        match find_grid(img, &cands, pattern, margin) {
+        match find_grid(img, &cands, pattern, margin, params.outer_square_fraction) {
             Ok(c) => return Ok(c),
             // The board was seen at this scale: full resolution would not see more of it.
             Err(r @ Rejection::CutOff { .. }) => return Err(r),
@@ -447,19 +452,20 @@ fn cells_consistent(p: &[Vec<[f64; 2]>]) -> bool {
     true
 }
 
-/// At least a quarter of each outer square (extrapolated one step beyond the inner grid)
-/// must lie inside the image, and every corner's refinement window too. OpenCV accepts
-/// boards whose outer squares are clipped a little (calibration2 and 3 of the Udacity set)
-/// but not boards whose edge corners touch the image border (calibration4).
-fn outer_squares_cut(p: &[Vec<[f64; 2]>], w: u32, h: u32, margin: f64) -> Option<&'static str> {
+/// At least a fifth of each outer square (extrapolated one step beyond the inner grid) must
+/// lie inside the image, and every corner's refinement window too. OpenCV accepts boards
+/// whose outer squares are clipped (calibration2 and 3 of the Udacity set keep 0.56 of a
+/// square) but not boards whose edge corners touch the image border (calibration4: 0.08).
+fn outer_squares_cut(
+    p: &[Vec<[f64; 2]>],
+    w: u32,
+    h: u32,
+    margin: f64,
+    visible: f64,
+) -> Option<&'static str> {
     let (rows, cols) = (p.len(), p[0].len());
-    const VISIBLE: f64 = 0.25;
-    let out = |a: [f64; 2], b: [f64; 2]| {
-        [
-            a[0] + VISIBLE * (a[0] - b[0]),
-            a[1] + VISIBLE * (a[1] - b[1]),
-        ]
-    };
+    let k = visible;
+    let out = |a: [f64; 2], b: [f64; 2]| [a[0] + k * (a[0] - b[0]), a[1] + k * (a[1] - b[1])];
     let mut outer = Vec::new();
     for r in 0..rows {
         outer.push(out(p[r][0], p[r][1]));
@@ -473,8 +479,8 @@ fn outer_squares_cut(p: &[Vec<[f64; 2]>], w: u32, h: u32, margin: f64) -> Option
         for (c, dc) in [(0, 1), (cols - 1, cols - 2)] {
             let a = p[r][c];
             let d = [
-                a[0] + VISIBLE * ((a[0] - p[r][dc][0]) + (a[0] - p[dr][c][0])),
-                a[1] + VISIBLE * ((a[1] - p[r][dc][1]) + (a[1] - p[dr][c][1])),
+                a[0] + k * ((a[0] - p[r][dc][0]) + (a[0] - p[dr][c][0])),
+                a[1] + k * ((a[1] - p[r][dc][1]) + (a[1] - p[dr][c][1])),
             ];
             outer.push(d);
         }
@@ -575,6 +581,7 @@ fn find_grid(
     pts: &[Candidate],
     pattern: Pattern,
     margin: f64,
+    visible: f64,
 ) -> Result<Vec<[f64; 2]>, Rejection> {
     if pts.len() < 4 {
         return Err(Rejection::NoBoard);
@@ -627,7 +634,7 @@ fn find_grid(
                     &mut used,
                     limit,
                 );
-                match accept(img, pts, &g, pattern, margin) {
+                match accept(img, pts, &g, pattern, margin, visible) {
                     Ok(corners) => return Ok(corners),
                     // The whole grid was found: other seeds would find the same board.
                     Err(r @ Rejection::CutOff { .. }) => return Err(r),
@@ -648,6 +655,7 @@ fn accept(
     g: &Grid,
     pattern: Pattern,
     margin: f64,
+    visible: f64,
 ) -> Result<Vec<[f64; 2]>, Rejection> {
     let (gr, gc) = (g.len(), g[0].len());
     let fits = |c: usize, r: usize| c == pattern.cols && r == pattern.rows;
@@ -678,7 +686,7 @@ fn accept(
     if !cells_consistent(&p) {
         return Err(Rejection::NotChessboard);
     }
-    if let Some(edge) = outer_squares_cut(&p, img.width, img.height, margin) {
+    if let Some(edge) = outer_squares_cut(&p, img.width, img.height, margin, visible) {
         return Err(Rejection::CutOff { edge });
     }
     let values = cell_values(img, &p);
@@ -715,4 +723,24 @@ fn order(mut p: Vec<Vec<[f64; 2]>>, pattern: Pattern, values: &[Vec<f64>]) -> Ve
         }
     }
     p.into_iter().flatten().collect()
+}
+
+/// The homography from one photo of a board to another (e.g. a perspective view to a
+/// top-down view): the pattern is found in both and its corners matched by index.
+pub fn homography_between(
+    src: &Gray8,
+    dst: &Gray8,
+    pattern: Pattern,
+    ransac_threshold: Option<f64>,
+    params: &DetectParams,
+) -> super::Result<super::homography::HomographyFit> {
+    let a = find_chessboard(src, pattern, params).map_err(|r| super::CalibError::Board {
+        image: "source image".into(),
+        reason: r.to_string(),
+    })?;
+    let b = find_chessboard(dst, pattern, params).map_err(|r| super::CalibError::Board {
+        image: "destination image".into(),
+        reason: r.to_string(),
+    })?;
+    super::homography::find_homography(&a, &b, ransac_threshold)
 }

@@ -427,6 +427,34 @@ fn ransac(src: &[[f64; 2]], dst: &[[f64; 2]], thr: f64) -> Result<Vec<bool>> {
             Some((c, s, _)) => count > *c || (count == *c && sse < *s),
         };
         if better {
+            // Local optimization: refit on the consensus set and recount while it grows.
+            for _ in 0..4 {
+                let (s_in, d_in): (Vec<[f64; 2]>, Vec<[f64; 2]>) = (0..n)
+                    .filter(|&i| mask[i])
+                    .map(|i| (src[i], dst[i]))
+                    .unzip();
+                let Ok(hm) = dlt(&s_in, &d_in) else { break };
+                let h2 = refine(&from_matrix(&hm), &s_in, &d_in);
+                let mut m2 = vec![false; n];
+                let (mut c2, mut e2) = (0, 0.0);
+                for i in 0..n {
+                    let e = sq_error(&h2, src[i], dst[i]);
+                    if e <= thr2 {
+                        m2[i] = true;
+                        c2 += 1;
+                        e2 += e;
+                    }
+                }
+                if c2 > count || (c2 == count && e2 < sse) {
+                    mask = m2;
+                    count = c2;
+                    sse = e2;
+                } else {
+                    break;
+                }
+            }
+        }
+        if better {
             let eps = 1.0 - count as f64 / n as f64;
             let denom = (1.0 - (1.0 - eps).powi(4)).ln();
             if denom < 0.0 {
