@@ -14,6 +14,7 @@ pub mod homography;
 pub mod intrinsics;
 pub mod lm;
 pub mod model;
+pub mod overlay;
 pub mod stereo;
 pub mod subpix;
 pub mod zhang;
