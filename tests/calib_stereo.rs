@@ -309,3 +309,59 @@ fn left_and_right_lists_must_pair_up() {
         "{e}"
     );
 }
+
+#[test]
+fn rectification_matches_opencv_5_1() {
+    // Reference: cv2.stereoRectify(K1, D1, K2, D2, (800, 600), R, T,
+    // flags=CALIB_ZERO_DISPARITY, alpha=a) run once with opencv-python-headless 5.1.0 on the
+    // true rig of this file (lenses(), truth()); OpenCV computes in float32 in places, hence
+    // the 1e-4 tolerance.
+    let (l, r) = lenses();
+    let (rt, tt) = truth();
+    let s = birdseye::calib::stereo::StereoCalibration {
+        left: l,
+        right: r,
+        image_size: SIZE,
+        r: std::array::from_fn(|i| std::array::from_fn(|j| rt[(i, j)])),
+        t: [tt.x, tt.y, tt.z],
+        e: [[0.0; 3]; 3],
+        f: [[0.0; 3]; 3],
+        rms: 0.0,
+        per_view_rms: vec![],
+        left_poses: vec![],
+    };
+    let cases: [(f64, f64, [i64; 4], [i64; 4]); 4] = [
+        (-1.0, 711.0, [0, 0, 797, 600], [0, 0, 800, 600]),
+        (0.0, 714.214070862061, [0, 0, 799, 600], [0, 0, 800, 600]),
+        (
+            1.0,
+            580.4148416414798,
+            [42, 54, 688, 496],
+            [78, 49, 697, 506],
+        ),
+        (
+            0.5,
+            647.3144562517704,
+            [0, 25, 765, 553],
+            [37, 20, 763, 565],
+        ),
+    ];
+    for (alpha, f, roi1, roi2) in cases {
+        let x = stereo_rectify(&s, alpha).unwrap();
+        assert!(
+            (x.p1[0][0] - f).abs() < 1e-4,
+            "alpha {alpha}: f {} vs {f}",
+            x.p1[0][0]
+        );
+        assert!(
+            (x.p1[0][2] - 431.7817687988281).abs() < 1e-4,
+            "alpha {alpha}: cx"
+        );
+        assert!(
+            (x.p1[1][2] - 300.39288330078125).abs() < 1e-4,
+            "alpha {alpha}: cy"
+        );
+        assert_eq!(x.roi1, roi1, "alpha {alpha}");
+        assert_eq!(x.roi2, roi2, "alpha {alpha}");
+    }
+}

@@ -302,8 +302,39 @@ pub fn undistort_point_rect(
     [v.x / v.z, v.y / v.z]
 }
 
+/// cv::undistortPoints as stereoRectify calls it: OpenCV's default of five fixed-point
+/// iterations (not converged near strongly distorted borders, which sets the outer rectangle
+/// and so alpha = 1's scale; matching it keeps P1/P2 equal to OpenCV's).
+fn undistort_point_rect_cv(
+    lens: &Lens,
+    r: &Matrix3<f64>,
+    p: &Matrix3<f64>,
+    uv: [f64; 2],
+) -> [f64; 2] {
+    let yd = (uv[1] - lens.cy()) / lens.fy();
+    let xd = (uv[0] - lens.cx() - lens.skew() * yd) / lens.fx();
+    let d = lens.dist;
+    let (mut x, mut y) = (xd, yd);
+    for _ in 0..5 {
+        let r2 = x * x + y * y;
+        let icdist = 1.0 / (1.0 + ((d.k3 * r2 + d.k2) * r2 + d.k1) * r2);
+        if icdist < 0.0 {
+            x = xd;
+            y = yd;
+            break;
+        }
+        let dx = 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x);
+        let dy = d.p1 * (r2 + 2.0 * y * y) + 2.0 * d.p2 * x * y;
+        x = (xd - dx) * icdist;
+        y = (yd - dy) * icdist;
+    }
+    let v = p * (r * Vector3::new(x, y, 1.0));
+    [v.x / v.z, v.y / v.z]
+}
+
 /// Inner (inscribed) and outer (bounding) rectangles of the undistorted-rectified image
-/// border, sampled on a 9x9 grid like OpenCV's icvGetRectangles: [x, y, w, h].
+/// border, sampled like OpenCV 5.1's getUndistortRectangles (the border points of a 9x9 grid
+/// over (size - 1), corners included): [x, y, w, h].
 fn rectangles(
     lens: &Lens,
     r: &Matrix3<f64>,
@@ -311,15 +342,16 @@ fn rectangles(
     size: [u32; 2],
 ) -> ([f64; 4], [f64; 4]) {
     const N: usize = 9;
+    let step_x = (size[0] as f64 - 1.0) / (N - 1) as f64;
+    let step_y = (size[1] as f64 - 1.0) / (N - 1) as f64;
     let (mut ix0, mut ix1, mut iy0, mut iy1) = (f64::MIN, f64::MAX, f64::MIN, f64::MAX);
     let (mut ox0, mut ox1, mut oy0, mut oy1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for y in 0..N {
         for x in 0..N {
-            let src = [
-                x as f64 * size[0] as f64 / (N - 1) as f64,
-                y as f64 * size[1] as f64 / (N - 1) as f64,
-            ];
-            let q = undistort_point_rect(lens, r, p, src);
+            if !(x == 0 || x == N - 1 || y == 0 || y == N - 1) {
+                continue;
+            }
+            let q = undistort_point_rect_cv(lens, r, p, [x as f64 * step_x, y as f64 * step_y]);
             ox0 = ox0.min(q[0]);
             ox1 = ox1.max(q[0]);
             oy0 = oy0.min(q[1]);
@@ -344,7 +376,8 @@ fn rectangles(
     )
 }
 
-/// `stereoRectify` with CALIB_ZERO_DISPARITY. `alpha` -1 keeps OpenCV's default scaling, 0
+/// `stereoRectify` with CALIB_ZERO_DISPARITY, as OpenCV 4.9+ and 5.x compute it (R1, R2,
+/// P1, P2, Q and the valid regions agree with cv2 5.1.0 to 1e-5, see tests/calib_stereo.rs). `alpha` -1 keeps OpenCV's default scaling, 0
 /// crops to valid pixels only, 1 keeps every source pixel; values between blend.
 pub fn stereo_rectify(s: &StereoCalibration, alpha: f64) -> Result<Rectification> {
     if !alpha.is_finite() || !(alpha == -1.0 || (0.0..=1.0).contains(&alpha)) {
@@ -379,15 +412,12 @@ pub fn stereo_rectify(s: &StereoCalibration, alpha: f64) -> Result<Rectification
     let t_new = r2 * tv;
 
     let lenses = [&s.left, &s.right];
-    let mut fc_new = f64::MAX;
-    for lens in lenses {
-        let mut fc = if idx == 0 { lens.fy() } else { lens.fx() };
-        let dk1 = lens.dist.k1;
-        if dk1 < 0.0 {
-            fc *= 1.0 + dk1 * (nx * nx + ny * ny) / (4.0 * fc * fc);
-        }
-        fc_new = fc_new.min(fc);
-    }
+    // The mean focal length across the baseline's normal (OpenCV 4.9+ / 5.x).
+    let fc_new = if idx == 0 {
+        0.5 * (s.left.fy() + s.right.fy())
+    } else {
+        0.5 * (s.left.fx() + s.right.fx())
+    };
     let rs = [r1, r2];
     let mut cc = [[0.0; 2]; 2];
     for k in 0..2 {
@@ -400,7 +430,7 @@ pub fn stereo_rectify(s: &StereoCalibration, alpha: f64) -> Result<Rectification
         let a = Matrix3::new(fc_new, 0.0, 0.0, 0.0, fc_new, 0.0, 0.0, 0.0, 1.0);
         let mut avg = [0.0; 2];
         for p in corners {
-            let q = undistort_point_rect(lenses[k], &rs[k], &a, p);
+            let q = undistort_point_rect_cv(lenses[k], &rs[k], &a, p);
             avg[0] += q[0] / 4.0;
             avg[1] += q[1] / 4.0;
         }
@@ -419,14 +449,14 @@ pub fn stereo_rectify(s: &StereoCalibration, alpha: f64) -> Result<Rectification
         let s0 = |inner: &[f64; 4], cx: f64, cy: f64| {
             (cx / (cx - inner[0]))
                 .max(cy / (cy - inner[1]))
-                .max((nx - cx) / (inner[0] + inner[2] - cx))
-                .max((ny - cy) / (inner[1] + inner[3] - cy))
+                .max((nx - 1.0 - cx) / (inner[0] + inner[2] - cx))
+                .max((ny - 1.0 - cy) / (inner[1] + inner[3] - cy))
         };
         let s1 = |outer: &[f64; 4], cx: f64, cy: f64| {
             (cx / (cx - outer[0]))
                 .min(cy / (cy - outer[1]))
-                .min((nx - cx) / (outer[0] + outer[2] - cx))
-                .min((ny - cy) / (outer[1] + outer[3] - cy))
+                .min((nx - 1.0 - cx) / (outer[0] + outer[2] - cx))
+                .min((ny - 1.0 - cy) / (outer[1] + outer[3] - cy))
         };
         let a0 = s0(&inner1, cx1, cy1).max(s0(&inner2, cx2, cy2));
         let a1 = s1(&outer1, cx1, cy1).min(s1(&outer2, cx2, cy2));
