@@ -85,16 +85,68 @@ pub fn load_camera(path: &Path) -> Result<(Lens, Option<[u32; 2]>)> {
     if ext == "yml" || ext == "yaml" {
         return read_camera_yaml(path);
     }
-    let f = CameraFile::load(path)?;
-    let lens = f
-        .lens()
-        .map_err(|e| file_err(path, "camera_matrix/dist_coeffs", e.to_string()))?;
-    if let Some(s) = f.image_size {
-        if s[0] == 0 || s[1] == 0 {
-            return Err(file_err(path, "image_size", format!("{s:?}: zero size")));
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Json {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    check_json_fields(&v, path)?;
+    let f: CameraFile = serde_json::from_value(v).map_err(|e| Error::Json {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let lens = f.lens().map_err(|e| {
+        let field = if e.to_string().contains("dist_coeffs") {
+            "dist_coeffs"
+        } else {
+            "camera_matrix"
+        };
+        file_err(path, field, e.to_string())
+    })?;
+    Ok((lens, f.image_size))
+}
+
+/// Shape and type checks that name the field (serde's messages only give a column).
+fn check_json_fields(v: &serde_json::Value, path: &Path) -> Result<()> {
+    let numbers = |x: &serde_json::Value| x.as_array().map(|a| a.iter().all(|n| n.is_number()));
+    let Some(obj) = v.as_object() else {
+        return Err(file_err(path, "(top level)", "expected a JSON object"));
+    };
+    match obj.get("camera_matrix").and_then(|m| m.as_array()) {
+        Some(rows)
+            if rows.len() == 3
+                && rows.iter().all(|r| {
+                    r.as_array().is_some_and(|c| c.len() == 3) && numbers(r) == Some(true)
+                }) => {}
+        Some(_) => {
+            return Err(file_err(
+                path,
+                "camera_matrix",
+                "expected 3 rows of 3 numbers",
+            ))
+        }
+        None => return Err(file_err(path, "camera_matrix", "missing or not a list")),
+    }
+    match obj.get("dist_coeffs") {
+        Some(d) if numbers(d) == Some(true) => {}
+        Some(_) => return Err(file_err(path, "dist_coeffs", "expected a list of numbers")),
+        None => return Err(file_err(path, "dist_coeffs", "missing")),
+    }
+    if let Some(s) = obj.get("image_size") {
+        let ok = s.as_array().is_some_and(|a| {
+            a.len() == 2
+                && a.iter()
+                    .all(|n| n.as_u64().is_some_and(|x| x > 0 && x <= u32::MAX as u64))
+        });
+        if !ok {
+            return Err(file_err(
+                path,
+                "image_size",
+                "expected [width, height], positive integers",
+            ));
         }
     }
-    Ok((lens, f.image_size))
+    Ok(())
 }
 
 // ---------------------------------------------------------------- FileStorage YAML

@@ -139,11 +139,11 @@ pub struct HomographyArgs {
     pub dst_image: Option<PathBuf>,
     #[arg(long, value_parser = parse_pattern)]
     pub pattern: Option<Pattern>,
-    /// Source points x,y ...
-    #[arg(long, num_args = 1.., value_parser = parse_point, requires = "dst", allow_hyphen_values = true)]
+    /// Source points x,y ... (a negative first coordinate needs the --src=-5,3 form).
+    #[arg(long, num_args = 1.., value_parser = parse_point, requires = "dst")]
     pub src: Vec<[f64; 2]>,
     /// Destination points x,y ... (same count and order).
-    #[arg(long, num_args = 1.., value_parser = parse_point, requires = "src", allow_hyphen_values = true)]
+    #[arg(long, num_args = 1.., value_parser = parse_point, requires = "src")]
     pub dst: Vec<[f64; 2]>,
     /// RANSAC inlier threshold in pixels; 0 fits all pairs by least squares.
     #[arg(long, default_value_t = 3.0)]

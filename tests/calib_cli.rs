@@ -1,0 +1,298 @@
+//! The calibrate and homography commands end to end, and their answers to bad input: a clear
+//! error naming the image or field, never a panic.
+
+mod common;
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use birdseye::Gray8;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_birdseye"))
+}
+
+fn cal(n: u32) -> String {
+    common::data_dir()
+        .join(format!(
+            "udacity_advanced_lane_lines/camera_cal/calibration{n}.jpg"
+        ))
+        .display()
+        .to_string()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("birdseye_calib_cli_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn run(args: &[&str]) -> (Output, String, String) {
+    let out = bin().args(args).output().unwrap();
+    let so = String::from_utf8_lossy(&out.stdout).into_owned();
+    let se = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!se.contains("panicked"), "panic: {se}");
+    (out, so, se)
+}
+
+#[test]
+fn chessboard_writes_camera_files_and_reports_rejections() {
+    let json = tmp("cam.json");
+    let yml = tmp("cam.yml");
+    let ov = tmp("overlays");
+    let road =
+        common::data_dir().join("udacity_advanced_lane_lines/test_images/straight_lines1.jpg");
+    let imgs = [
+        cal(2),
+        cal(3),
+        cal(4),
+        cal(6),
+        cal(7),
+        cal(8),
+        road.display().to_string(),
+    ];
+    let mut args = vec![
+        "calibrate",
+        "chessboard",
+        "--pattern",
+        "9x6",
+        "--square",
+        "0.025",
+    ];
+    args.extend(imgs.iter().map(|s| s.as_str()));
+    args.extend([
+        "-o",
+        json.to_str().unwrap(),
+        "--yaml",
+        yml.to_str().unwrap(),
+        "--overlays",
+        ov.to_str().unwrap(),
+    ]);
+    let (out, so, se) = run(&args);
+    assert!(out.status.success(), "{so}\n{se}");
+    assert!(so.contains("used 5 of 7 images"), "{so}");
+    assert!(
+        so.contains("rejected calibration4.jpg") && so.contains("not visible"),
+        "{so}"
+    );
+    assert!(so.contains("rejected straight_lines1.jpg"), "{so}");
+    assert!(
+        so.contains("calibration7.jpg (1281x721) used as 1280x720"),
+        "{so}"
+    );
+    let (lens, size) = birdseye::calib::files::load_camera(&json).unwrap();
+    assert_eq!(size, Some([1280, 720]));
+    let (ly, _) = birdseye::calib::files::load_camera(&yml).unwrap();
+    assert!((lens.fx() - ly.fx()).abs() < 1e-9);
+    assert!(ov.join("calibration2_corners.png").is_file());
+}
+
+#[test]
+fn fewer_than_three_usable_views_is_an_error() {
+    let out_path = tmp("few.json");
+    let (out, _, se) = run(&[
+        "calibrate",
+        "chessboard",
+        "--pattern",
+        "9x6",
+        &cal(1),
+        &cal(4),
+        &cal(2),
+        "-o",
+        out_path.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(se.contains("only 1 usable view"), "{se}");
+    assert!(!out_path.exists());
+}
+
+#[test]
+fn mixed_image_sizes_name_the_image() {
+    let full = Gray8::load(std::path::Path::new(&cal(2))).unwrap();
+    let w = 640;
+    let small: Vec<u8> = (0..480).flat_map(|y| full.row(y)[..w].to_vec()).collect();
+    let odd = tmp("small_640x480.png");
+    Gray8::from_vec(640, 480, small)
+        .unwrap()
+        .save(&odd)
+        .unwrap();
+    let (out, _, se) = run(&[
+        "calibrate",
+        "chessboard",
+        "--pattern",
+        "9x6",
+        &cal(2),
+        &cal(3),
+        &cal(6),
+        odd.to_str().unwrap(),
+        "-o",
+        tmp("mixed.json").to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        se.contains("small_640x480.png") && se.contains("640x480") && se.contains("1280x720"),
+        "{se}"
+    );
+}
+
+#[test]
+fn stereo_lists_of_different_lengths() {
+    let (out, _, se) = run(&[
+        "calibrate",
+        "stereo",
+        "--pattern",
+        "9x6",
+        "--left",
+        &cal(2),
+        &cal(3),
+        "--right",
+        &cal(6),
+        "-o",
+        tmp("st.json").to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(se.contains("2 left image(s) but 1 right image(s)"), "{se}");
+}
+
+#[test]
+fn stereo_with_a_malformed_camera_file_names_the_field() {
+    let bad = tmp("bad_left.json");
+    std::fs::write(
+        &bad,
+        r#"{"camera_matrix": [[1000, 0, 640], [0, 1000, 360], [0, 0, 1]], "dist_coeffs": ["x"]}"#,
+    )
+    .unwrap();
+    let good = tmp("good_right.json");
+    std::fs::write(&good, r#"{"camera_matrix": [[1000, 0, 640], [0, 1000, 360], [0, 0, 1]], "dist_coeffs": [0, 0, 0, 0, 0]}"#).unwrap();
+    let (out, _, se) = run(&[
+        "calibrate",
+        "stereo",
+        "--pattern",
+        "9x6",
+        "--left",
+        &cal(2),
+        &cal(3),
+        &cal(6),
+        "--right",
+        &cal(2),
+        &cal(3),
+        &cal(6),
+        "--left-camera",
+        bad.to_str().unwrap(),
+        "--right-camera",
+        good.to_str().unwrap(),
+        "-o",
+        tmp("st2.json").to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        se.contains("bad_left.json") && se.contains("dist_coeffs"),
+        "{se}"
+    );
+}
+
+#[test]
+fn homography_from_points_and_degenerate_points() {
+    let h = tmp("H.json");
+    let (out, so, se) = run(&[
+        "homography",
+        "--src",
+        "0,0",
+        "100,0",
+        "100,100",
+        "0,100",
+        "--dst",
+        "10,10",
+        "210,20",
+        "200,220",
+        "5,200",
+        "-o",
+        h.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{so}{se}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&h).unwrap()).unwrap();
+    let hm: Vec<Vec<f64>> = serde_json::from_value(v["H"].clone()).unwrap();
+    let p = birdseye::calib::homography::apply(
+        &[
+            [hm[0][0], hm[0][1], hm[0][2]],
+            [hm[1][0], hm[1][1], hm[1][2]],
+            [hm[2][0], hm[2][1], hm[2][2]],
+        ],
+        [100.0, 100.0],
+    )
+    .unwrap();
+    assert!((p[0] - 200.0).abs() < 1e-6 && (p[1] - 220.0).abs() < 1e-6);
+
+    let (out, _, se) = run(&[
+        "homography",
+        "--src",
+        "0,0",
+        "1,1",
+        "2,2",
+        "3,3",
+        "--dst",
+        "0,0",
+        "1,0",
+        "1,1",
+        "0,1",
+        "-o",
+        tmp("H2.json").to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(se.contains("collinear"), "{se}");
+    let (out, _, se) = run(&[
+        "homography",
+        "--src",
+        "0,0",
+        "0,0",
+        "1,1",
+        "1,1",
+        "--dst",
+        "0,0",
+        "1,0",
+        "1,1",
+        "0,1",
+        "-o",
+        tmp("H3.json").to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(se.contains("distinct"), "{se}");
+    let (out, _, se) = run(&[
+        "homography",
+        "--src",
+        "0,0",
+        "1,0",
+        "1,1",
+        "0,1",
+        "--dst",
+        "0,0",
+        "1,0",
+        "1,1",
+        "-o",
+        tmp("H4.json").to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        se.contains("4 source points but 3 destination points"),
+        "{se}"
+    );
+}
+
+#[test]
+fn homography_from_two_photos_names_the_photo_without_a_board() {
+    let road =
+        common::data_dir().join("udacity_advanced_lane_lines/test_images/straight_lines1.jpg");
+    let (out, _, se) = run(&[
+        "homography",
+        "--src-image",
+        &cal(2),
+        "--dst-image",
+        road.to_str().unwrap(),
+        "--pattern",
+        "9x6",
+        "-o",
+        tmp("H5.json").to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(se.contains("straight_lines1.jpg"), "{se}");
+}
