@@ -75,7 +75,10 @@ fn chessboard_writes_camera_files_and_reports_rejections() {
         so.contains("rejected calibration4.jpg") && so.contains("not visible"),
         "{so}"
     );
-    assert!(so.contains("rejected straight_lines1.jpg"), "{so}");
+    assert!(
+        so.contains("rejected straight_lines1.jpg: no chessboard found"),
+        "{so}"
+    );
     assert!(
         so.contains("calibration7.jpg (1281x721) used as 1280x720"),
         "{so}"
@@ -295,4 +298,117 @@ fn homography_from_two_photos_names_the_photo_without_a_board() {
     ]);
     assert!(!out.status.success());
     assert!(se.contains("straight_lines1.jpg"), "{se}");
+}
+
+#[path = "calib_ref/synth.rs"]
+mod synth;
+
+#[test]
+fn stereo_end_to_end_on_rendered_pairs() {
+    use birdseye::calib::model::{rodrigues, Pose};
+    use birdseye::calib::Pattern;
+    use birdseye::camera::{CameraFile, Distortion, Lens};
+    use nalgebra::Vector3;
+
+    let size = [640u32, 480u32];
+    let pattern = Pattern::new(9, 6).unwrap();
+    let square = 0.03;
+    let ll = Lens::new(
+        [[560.0, 0.0, 322.0], [0.0, 559.0, 238.0], [0.0, 0.0, 1.0]],
+        Distortion {
+            k1: -0.15,
+            k2: 0.02,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let rl = Lens::new(
+        [[550.0, 0.0, 318.0], [0.0, 551.0, 243.0], [0.0, 0.0, 1.0]],
+        Distortion {
+            k1: -0.12,
+            k2: 0.01,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let r = rodrigues(&[0.01, -0.03, 0.005]);
+    let t = Vector3::new(-0.1, 0.002, 0.001);
+    let (mut left, mut right) = (Vec::new(), Vec::new());
+    for (i, rv) in [
+        [0.3, 0.1, 0.0],
+        [-0.3, 0.2, 0.1],
+        [0.1, -0.35, -0.1],
+        [-0.2, -0.2, 0.2],
+        [0.35, 0.3, -0.2],
+    ]
+    .iter()
+    .enumerate()
+    {
+        let rb = rodrigues(rv);
+        let c = rb * Vector3::new(4.0 * square, 2.5 * square, 0.0);
+        let tb = Vector3::new(-0.05, 0.0, 0.75) - c;
+        let pl = Pose {
+            rvec: *rv,
+            t: [tb.x, tb.y, tb.z],
+        };
+        let pr = Pose::from_rt(&(r * pl.rotation()), &(r * tb + t));
+        let (lp, rp) = (tmp(&format!("left{i}.png")), tmp(&format!("right{i}.png")));
+        synth::render_board(&ll, &pl, pattern, square, size, 3 + i as u64)
+            .save(&lp)
+            .unwrap();
+        synth::render_board(&rl, &pr, pattern, square, size, 30 + i as u64)
+            .save(&rp)
+            .unwrap();
+        left.push(lp.display().to_string());
+        right.push(rp.display().to_string());
+    }
+    let (lc, rc) = (tmp("left_cam.json"), tmp("right_cam.yml"));
+    CameraFile::from_lens(&ll, Some(size)).save(&lc).unwrap();
+    birdseye::calib::files::write_camera_yaml(&rc, &rl, Some(size), None).unwrap();
+    let (out_json, out_yml) = (tmp("stereo.json"), tmp("stereo.yml"));
+    let mut args = vec![
+        "calibrate",
+        "stereo",
+        "--pattern",
+        "9x6",
+        "--square",
+        "0.03",
+        "--alpha",
+        "0",
+        "--left",
+    ];
+    args.extend(left.iter().map(|s| s.as_str()));
+    args.push("--right");
+    args.extend(right.iter().map(|s| s.as_str()));
+    args.extend([
+        "--left-camera",
+        lc.to_str().unwrap(),
+        "--right-camera",
+        rc.to_str().unwrap(),
+    ]);
+    args.extend([
+        "-o",
+        out_json.to_str().unwrap(),
+        "--yaml",
+        out_yml.to_str().unwrap(),
+    ]);
+    let (out, so, se) = run(&args);
+    assert!(out.status.success(), "{so}\n{se}");
+    assert!(so.contains("used 5 of 5 pairs"), "{so}");
+    let f = birdseye::calib::files::StereoFile::load(&out_json).unwrap();
+    let t_err = ((f.T[0] - t.x).powi(2) + (f.T[1] - t.y).powi(2) + (f.T[2] - t.z).powi(2)).sqrt()
+        / t.norm();
+    assert!(t_err < 0.005, "T {:?}", f.T);
+    let rf = nalgebra::Matrix3::from_fn(|i, j| f.R[i][j]);
+    let ang = (((rf * r.transpose()).trace() - 1.0) / 2.0)
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees();
+    assert!(ang < 0.05, "R off by {ang} deg");
+    // alpha 0: valid pixels only, so the valid region is (nearly) the whole image.
+    assert!(f.roi1[2] >= 638 && f.roi1[3] >= 478, "{:?}", f.roi1);
+    let (l2, r2, r_yaml, t_yaml) = birdseye::calib::files::read_stereo_yaml(&out_yml).unwrap();
+    assert_eq!(l2.k, ll.k);
+    assert!((r2.fx() - rl.fx()).abs() < 1e-9);
+    assert!((r_yaml[0][1] - f.R[0][1]).abs() < 1e-12 && (t_yaml[0] - f.T[0]).abs() < 1e-12);
 }

@@ -670,8 +670,12 @@ fn accept(
         } else {
             (pattern.rows, pattern.cols)
         };
+        // A few stray X-junctions are not a board.
+        let board_like = r >= 3 && c * r * 3 >= pattern.count();
         return Err(if c >= pc && r >= pr {
             Rejection::TooLarge { cols: c, rows: r }
+        } else if !board_like {
+            Rejection::NoBoard
         } else {
             Rejection::Partial {
                 cols: gc.max(gr),

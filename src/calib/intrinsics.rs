@@ -122,6 +122,10 @@ impl Problem for MonoProblem<'_> {
         N_INTRINSICS + 6 * self.views.len()
     }
 
+    fn structure(&self) -> (usize, usize) {
+        (N_INTRINSICS, 6)
+    }
+
     fn evaluate(&self, p: &[f64], sink: &mut Sink<'_>) -> bool {
         let intr = self.intrinsics(p);
         let mut d = [(0usize, 0.0, 0.0); N_INTRINSICS + 6];
@@ -231,10 +235,14 @@ pub fn calibrate_camera(
         aspect: opts.fix_aspect_ratio,
     };
     let n = problem.n_params();
-    // Poses alone first (OpenCV refines each view's extrinsics before the joint run).
-    let mut mask = vec![true; n];
-    mask[..N_INTRINSICS].iter_mut().for_each(|m| *m = false);
-    let params = lm::solve(&problem, params, &mask, 20)?.params;
+    // Each pose alone first (OpenCV refines every view's extrinsics before the joint run).
+    let lens0 = problem.intrinsics(&params).lens();
+    for (i, v) in views.iter().enumerate() {
+        let off = N_INTRINSICS + 6 * i;
+        let p = refine_pose(&lens0, &pose_at(&params, off), v)?;
+        params[off..off + 3].copy_from_slice(&p.rvec);
+        params[off + 3..off + 6].copy_from_slice(&p.t);
+    }
 
     let mut mask = vec![true; n];
     if opts.fix_aspect_ratio.is_some() {
@@ -267,7 +275,7 @@ pub fn calibrate_camera(
         .zip(&poses)
         .map(|(v, p)| view_rms(&lens, p, v))
         .collect();
-    let sd = sol.std_devs(n);
+    let sd = &sol.std_devs;
     let mut std_dev_intrinsics = [0.0; N_INTRINSICS];
     std_dev_intrinsics.copy_from_slice(&sd[..N_INTRINSICS]);
     if let Some(a) = opts.fix_aspect_ratio {
@@ -301,6 +309,9 @@ pub fn refine_pose(lens: &Lens, pose: &Pose, view: &View) -> Result<Pose> {
     impl Problem for One<'_> {
         fn n_params(&self) -> usize {
             6
+        }
+        fn structure(&self) -> (usize, usize) {
+            (6, 0)
         }
         fn evaluate(&self, p: &[f64], sink: &mut Sink<'_>) -> bool {
             let frame = PoseFrame::new(&pose_at(p, 0));

@@ -67,6 +67,10 @@ impl Problem for StereoProblem<'_> {
         OFF_POSES + 6 * self.left.len()
     }
 
+    fn structure(&self) -> (usize, usize) {
+        (OFF_POSES, 6)
+    }
+
     fn evaluate(&self, p: &[f64], sink: &mut Sink<'_>) -> bool {
         let il = intr_at(p, 0);
         let ir = intr_at(p, N_INTRINSICS);
