@@ -55,3 +55,48 @@ fn reproduces_opencv_from_its_corners() {
         assert!(rel(*a, *b) < 1e-3, "std dev {i}: {a} vs {b}");
     }
 }
+
+#[test]
+fn fixing_parameters_holds_them() {
+    let (r, views) = opencv_views();
+    let free = calibrate_camera(&views, [1280, 720], &Options::default()).unwrap();
+    let opts = Options {
+        fix_aspect_ratio: Some(1.0),
+        fix_principal_point: true,
+        fix_k3: true,
+        zero_tangent: true,
+        ..Default::default()
+    };
+    let c = calibrate_camera(&views, [1280, 720], &opts).unwrap();
+    let k = c.lens.k;
+    assert_eq!(k[0][0], k[1][1], "aspect ratio 1");
+    assert_eq!(
+        (k[0][2], k[1][2]),
+        (639.5, 359.5),
+        "principal point at the centre"
+    );
+    let d = c.lens.dist;
+    assert_eq!((d.p1, d.p2, d.k3), (0.0, 0.0, 0.0));
+    assert_eq!(c.std_dev_intrinsics[2], 0.0);
+    assert_eq!(c.std_dev_intrinsics[8], 0.0);
+    // Fewer free parameters fit no better, and still close (OpenCV's fit is 1.003 px).
+    assert!(c.rms >= free.rms && c.rms < r.rms + 0.5, "rms {}", c.rms);
+    assert!((k[0][0] - r.k[0][0]).abs() / r.k[0][0] < 0.02);
+}
+
+#[test]
+fn too_few_views_and_bad_points_are_errors() {
+    let (_, views) = opencv_views();
+    let e = calibrate_camera(&views[..2], [1280, 720], &Options::default()).unwrap_err();
+    assert!(e.to_string().contains("only 2 usable view"), "{e}");
+    let mut short = views.clone();
+    short[3].image.pop();
+    let e = calibrate_camera(&short, [1280, 720], &Options::default()).unwrap_err();
+    assert!(e.to_string().contains("view 3"), "{e}");
+    let mut nan = views.clone();
+    nan[1].image[5][0] = f64::NAN;
+    let e = calibrate_camera(&nan, [1280, 720], &Options::default()).unwrap_err();
+    assert!(e.to_string().contains("view 1"), "{e}");
+    let e = calibrate_camera(&views, [0, 720], &Options::default()).unwrap_err();
+    assert!(e.to_string().contains("image size"), "{e}");
+}

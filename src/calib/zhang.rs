@@ -185,3 +185,52 @@ pub fn initial_pose(lens: &Lens, object: &[[f64; 3]], image: &[[f64; 2]]) -> Res
     }
     Ok(Pose::from_rt(&r, &(h3 * scale)))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calib::model::{project, rodrigues, Intrinsics};
+    use crate::calib::Pattern;
+
+    #[test]
+    fn closed_form_recovers_k_from_exact_views() {
+        let lens = Lens {
+            k: [[800.0, 0.0, 330.0], [0.0, 790.0, 245.0], [0.0, 0.0, 1.0]],
+            dist: Default::default(),
+        };
+        let intr = Intrinsics::from_lens(&lens);
+        let obj = Pattern::new(9, 6).unwrap().object_points(1.0);
+        let hs: Vec<Matrix3<f64>> = [
+            [0.4, 0.1, 0.0],
+            [-0.3, 0.35, 0.1],
+            [0.2, -0.4, -0.2],
+            [-0.35, -0.2, 0.3],
+        ]
+        .iter()
+        .map(|rv| {
+            let r = rodrigues(rv);
+            let t = Vector3::new(-4.0, -2.5, 14.0) - r * Vector3::new(0.0, 0.0, 0.0);
+            let pose = Pose::from_rt(&r, &t);
+            let img: Vec<[f64; 2]> = obj
+                .iter()
+                .map(|x| project(&intr, &pose, x).unwrap())
+                .collect();
+            board_homography(&obj, &img).unwrap()
+        })
+        .collect();
+        let k = zhang(&hs).unwrap();
+        for (got, want) in [
+            (k[(0, 0)], 800.0),
+            (k[(1, 1)], 790.0),
+            (k[(0, 2)], 330.0),
+            (k[(1, 2)], 245.0),
+        ] {
+            assert!((got - want).abs() < 1e-6 * want, "{got} vs {want}");
+        }
+        let k2 = initial_camera_matrix(&hs, [660, 490]).unwrap();
+        assert!(
+            (k2[(0, 2)] - 330.0).abs() < 1e-6,
+            "closed form kept when plausible"
+        );
+    }
+}
