@@ -1,5 +1,5 @@
-//! Chessboard detection of the 20 Udacity photos (OpenCV: 478 ms total, findChessboardCorners
-//! + cornerSubPix, one thread) and calibration of the 17 views (OpenCV calibrateCamera:
+//! Chessboard detection of the 20 Udacity photos (OpenCV: 478 ms total for
+//! findChessboardCorners and cornerSubPix, one thread) and calibration of the 17 views (OpenCV calibrateCamera:
 //! 19 ms, one thread). Single thread; images decoded to gray before timing.
 //!
 //! cargo bench --bench calibration

@@ -412,3 +412,34 @@ fn stereo_end_to_end_on_rendered_pairs() {
     assert!((r2.fx() - rl.fx()).abs() < 1e-9);
     assert!((r_yaml[0][1] - f.R[0][1]).abs() < 1e-12 && (t_yaml[0] - f.T[0]).abs() < 1e-12);
 }
+
+#[test]
+fn stereo_camera_file_of_another_size_names_the_field() {
+    let cam = tmp("cam_800x600.json");
+    std::fs::write(&cam, r#"{"camera_matrix": [[1000, 0, 400], [0, 1000, 300], [0, 0, 1]], "dist_coeffs": [0, 0, 0, 0, 0], "image_size": [800, 600]}"#).unwrap();
+    let (out, _, se) = run(&[
+        "calibrate",
+        "stereo",
+        "--pattern",
+        "9x6",
+        "--left",
+        &cal(2),
+        &cal(3),
+        &cal(6),
+        "--right",
+        &cal(2),
+        &cal(3),
+        &cal(6),
+        "--left-camera",
+        cam.to_str().unwrap(),
+        "--right-camera",
+        cam.to_str().unwrap(),
+        "-o",
+        tmp("st3.json").to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        se.contains("cam_800x600.json") && se.contains("image_size") && se.contains("1280x720"),
+        "{se}"
+    );
+}

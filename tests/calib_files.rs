@@ -129,7 +129,7 @@ fn reads_what_opencv_writes() {
     let (l, size) = load_camera(&path).unwrap();
     assert_eq!(size, Some([1280, 720]));
     assert_eq!(l.fx(), 1156.45);
-    assert_eq!(l.cy(), 389.19999999999999);
+    assert_eq!(l.cy(), 389.2); // written by OpenCV as 389.19999999999999
     assert_eq!(l.dist.k1, -0.2466);
     assert_eq!(l.dist.k3, 0.01067);
 }

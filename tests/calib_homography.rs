@@ -1,5 +1,6 @@
 //! Homographies against OpenCV's findHomography on calibration2.jpg, from two photos of one
 //! board, and on degenerate input.
+#![allow(clippy::needless_range_loop)]
 
 mod calib_ref;
 mod common;

@@ -1,4 +1,5 @@
 //! Intrinsic calibration fed with OpenCV's own corners must reproduce OpenCV's result.
+#![allow(clippy::needless_range_loop)]
 
 mod common;
 

@@ -541,8 +541,11 @@ impl StereoFile {
     }
 }
 
+/// Left lens, right lens, R and T of a stereo FileStorage YAML.
+pub type StereoYaml = (Lens, Lens, [[f64; 3]; 3], [f64; 3]);
+
 /// Reads the left and right lenses of a stereo FileStorage YAML (M1, D1, M2, D2) with R, T.
-pub fn read_stereo_yaml(path: &Path) -> Result<(Lens, Lens, [[f64; 3]; 3], [f64; 3])> {
+pub fn read_stereo_yaml(path: &Path) -> Result<StereoYaml> {
     let m = read_yaml(path)?;
     let l = lens_from_yaml(&m, path, "M1", "D1")?;
     let r = lens_from_yaml(&m, path, "M2", "D2")?;

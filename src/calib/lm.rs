@@ -197,7 +197,7 @@ pub fn solve(
     let (mut ns, blk) = problem.structure();
     if blk == 0 {
         ns = n_params;
-    } else if blk != B || (n_params - ns) % B != 0 {
+    } else if blk != B || !(n_params - ns).is_multiple_of(B) {
         return Err(CalibError::Numerical(
             "unsupported problem structure".into(),
         ));

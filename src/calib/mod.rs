@@ -7,6 +7,9 @@
 //! Conventions are OpenCV's (see `camera.rs`): pixel centres at integer coordinates, board
 //! points (i, j, 0) * square with i along the pattern's width (fastest), j along its height.
 
+// Numeric code indexes several arrays with one loop variable; iterators would hide that.
+#![allow(clippy::needless_range_loop)]
+
 pub mod chessboard;
 pub mod dataset;
 pub mod files;

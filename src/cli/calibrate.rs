@@ -326,7 +326,28 @@ fn stereo(a: StereoArgs) -> Result<()> {
         .into());
     }
     let (left, right) = match (&a.left_camera, &a.right_camera) {
-        (Some(lp), Some(rp)) => (load_camera(lp)?.0, load_camera(rp)?.0),
+        (Some(lp), Some(rp)) => {
+            let mut lenses = Vec::new();
+            for p in [lp, rp] {
+                let (lens, cam_size) = load_camera(p)?;
+                if let Some(cs) = cam_size {
+                    let slack = birdseye::calib::dataset::SIZE_SLACK;
+                    if cs[0].abs_diff(size[0]) > slack || cs[1].abs_diff(size[1]) > slack {
+                        return Err(CalibError::File {
+                            path: p.display().to_string(),
+                            field: "image_size".into(),
+                            reason: format!(
+                                "{}x{} but the photos are {}x{}",
+                                cs[0], cs[1], size[0], size[1]
+                            ),
+                        }
+                        .into());
+                    }
+                }
+                lenses.push(lens);
+            }
+            (lenses[0], lenses[1])
+        }
         _ => {
             // Each camera from all of its own views, then the pairs.
             let own = |d: &[ImageDetection]| -> Vec<View> {
