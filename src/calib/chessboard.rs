@@ -95,8 +95,52 @@ pub fn find_chessboard(
     params: &DetectParams,
 ) -> Result<Vec<[f64; 2]>, Rejection> {
     let mut corners = find_chessboard_coarse(img, pattern, params)?;
-    corner_subpix(img, &mut corners, &params.subpix);
+    // cornerSubPix with a window reaching the next corner converges on the wrong edges (on a
+    // rendered board with 13 px squares OpenCV's 11 gives 1.6 px mean error, up to 8 px), so
+    // small squares get a window of at most 0.62 times the distance to the nearest grid
+    // neighbour (0.22 px mean there). Squares of 18 px and more, as in every Udacity photo,
+    // keep OpenCV's window.
+    let halves = adaptive_half_windows(&corners, pattern, params.subpix.half_window);
+    let mut sizes: Vec<usize> = halves.clone();
+    sizes.sort_unstable();
+    sizes.dedup();
+    for w in sizes {
+        let idx: Vec<usize> = (0..corners.len()).filter(|&i| halves[i] == w).collect();
+        let mut group: Vec<[f64; 2]> = idx.iter().map(|&i| corners[i]).collect();
+        let sp = SubPixParams {
+            half_window: w,
+            ..params.subpix
+        };
+        corner_subpix(img, &mut group, &sp);
+        for (k, &i) in idx.iter().enumerate() {
+            corners[i] = group[k];
+        }
+    }
     Ok(corners)
+}
+
+fn adaptive_half_windows(c: &[[f64; 2]], pattern: Pattern, max: usize) -> Vec<usize> {
+    let (cols, rows) = (pattern.cols, pattern.rows);
+    (0..c.len())
+        .map(|i| {
+            let (r, k) = (i / cols, i % cols);
+            let mut s = f64::MAX;
+            let mut near = |j: usize| s = s.min(dist(c[i], c[j]));
+            if k > 0 {
+                near(i - 1);
+            }
+            if k + 1 < cols {
+                near(i + 1);
+            }
+            if r > 0 {
+                near(i - cols);
+            }
+            if r + 1 < rows {
+                near(i + cols);
+            }
+            ((0.62 * s).floor() as usize).clamp(2, max.max(2))
+        })
+        .collect()
 }
 
 /// As [`find_chessboard`] without the final `cornerSubPix` step (positions to ~1 px).
