@@ -220,3 +220,49 @@ fn a_wrong_pattern_size_is_never_returned() {
     let t = find_chessboard(&img, Pattern::new(6, 9).unwrap(), &DetectParams::default()).unwrap();
     assert_eq!(t.len(), 54);
 }
+
+/// Rendered boards with known corners: order follows the board through rotations, and small
+/// squares keep subpixel accuracy (the refinement window shrinks with the squares).
+#[test]
+fn rendered_boards_rotated_and_small() {
+    use birdseye::calib::model::{project, rodrigues, Intrinsics, Pose};
+    use birdseye::camera::{Distortion, Lens};
+    use nalgebra::Vector3;
+    let lens = Lens::new(
+        [[700.0, 0.0, 320.0], [0.0, 700.0, 240.0], [0.0, 0.0, 1.0]],
+        Distortion {
+            k1: -0.2,
+            k2: 0.05,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let sq = 0.03;
+    let obj = pattern().object_points(sq);
+    // (tilt, distance, allowed mean error): 13 px squares at 1.6 m.
+    let cases = [
+        ([0.2, 0.1, 0.0], 0.55, 0.3),
+        ([0.2, 0.1, 0.0], 1.6, 0.35),
+        ([0.0, 0.0, 0.785], 0.8, 0.3),
+        ([0.0, 0.0, 1.57], 0.8, 0.3),
+        ([0.0, 0.0, 3.14], 0.8, 0.3),
+        ([0.9, 0.0, 0.0], 0.7, 0.3),
+    ];
+    for (rv, z, tol) in cases {
+        let r = rodrigues(&rv);
+        let t = Vector3::new(0.0, 0.0, z) - r * Vector3::new(4.0 * sq, 2.5 * sq, 0.0);
+        let pose = Pose {
+            rvec: rv,
+            t: [t.x, t.y, t.z],
+        };
+        let img = calib_ref::synth::render_board(&lens, &pose, pattern(), sq, [640, 480], 5);
+        let truth: Vec<[f64; 2]> = obj
+            .iter()
+            .map(|x| project(&Intrinsics::from_lens(&lens), &pose, x).unwrap())
+            .collect();
+        let c = find_chessboard(&img, pattern(), &DetectParams::default())
+            .unwrap_or_else(|e| panic!("{rv:?} at {z} m: {e}"));
+        let mean = c.iter().zip(&truth).map(|(a, b)| dist(*a, *b)).sum::<f64>() / 54.0;
+        assert!(mean < tol, "{rv:?} at {z} m: mean error {mean} px");
+    }
+}
