@@ -151,6 +151,20 @@ impl Problem for MonoProblem<'_> {
         }
         true
     }
+
+    fn cost(&self, p: &[f64]) -> Option<f64> {
+        let intr = self.intrinsics(p);
+        let mut sse = 0.0;
+        for (vi, view) in self.views.iter().enumerate() {
+            let pose = pose_at(p, N_INTRINSICS + 6 * vi);
+            let (r, t) = (pose.rotation(), Vector3::from(pose.t));
+            for (x, obs) in view.object.iter().zip(&view.image) {
+                let uv = super::model::project_camera_point(&intr, &(r * Vector3::from(*x) + t))?;
+                sse += (uv[0] - obs[0]).powi(2) + (uv[1] - obs[1]).powi(2);
+            }
+        }
+        Some(sse)
+    }
 }
 
 /// Per-view RMS of the reprojection error.

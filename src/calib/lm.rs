@@ -19,6 +19,12 @@ pub trait Problem {
     fn structure(&self) -> (usize, usize);
     /// Emits every residual; `false` when the parameters are invalid (a point behind a camera).
     fn evaluate(&self, params: &[f64], sink: &mut Sink<'_>) -> bool;
+    /// Sum of squared residuals (problems may skip the Jacobians here).
+    fn cost(&self, params: &[f64]) -> Option<f64> {
+        let mut sse = 0.0;
+        self.evaluate(params, &mut |e, _| sse += e[0] * e[0] + e[1] * e[1])
+            .then_some(sse)
+    }
 }
 
 pub struct Solution {
@@ -180,10 +186,7 @@ fn step(
 }
 
 fn cost(problem: &dyn Problem, params: &[f64]) -> Option<f64> {
-    let mut sse = 0.0;
-    problem
-        .evaluate(params, &mut |e, _| sse += e[0] * e[0] + e[1] * e[1])
-        .then_some(sse)
+    problem.cost(params)
 }
 
 /// Minimizes the squared pixel errors over the parameters where `free` is true.
