@@ -247,6 +247,8 @@ fn rendered_boards_rotated_and_small() {
         ([0.0, 0.0, 1.57], 0.8, 0.3),
         ([0.0, 0.0, 3.14], 0.8, 0.3),
         ([0.9, 0.0, 0.0], 0.7, 0.3),
+        // 8 px squares: found with the small ring.
+        ([0.1, 0.1, 0.0], 2.5, 0.5),
     ];
     for (rv, z, tol) in cases {
         let r = rodrigues(&rv);
@@ -263,6 +265,7 @@ fn rendered_boards_rotated_and_small() {
         let c = find_chessboard(&img, pattern(), &DetectParams::default())
             .unwrap_or_else(|e| panic!("{rv:?} at {z} m: {e}"));
         let mean = c.iter().zip(&truth).map(|(a, b)| dist(*a, *b)).sum::<f64>() / 54.0;
+        eprintln!("{rv:?} at {z} m: mean error {mean:.3} px");
         assert!(mean < tol, "{rv:?} at {z} m: mean error {mean} px");
     }
 }

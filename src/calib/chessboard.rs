@@ -149,18 +149,35 @@ pub fn find_chessboard_coarse(
     pattern: Pattern,
     params: &DetectParams,
 ) -> Result<Vec<[f64; 2]>, Rejection> {
-    let scales: &[usize] = if img.width >= 640 && img.height >= 360 {
-        &[2, 1]
+    // (downscale, ring): the half-size search first, then full resolution, then a smaller
+    // ring for squares of 7 to 12 px.
+    let scales: &[(usize, &Ring)] = if img.width >= 640 && img.height >= 360 {
+        &[(2, &RING), (1, &RING), (1, &RING3)]
     } else {
-        &[1]
+        &[(1, &RING), (1, &RING3)]
     };
     // Corners must keep their refinement window inside the image.
     let margin = params.subpix.half_window as f64 + 1.0;
     let mut worst = Rejection::NoBoard;
-    for &s in scales {
+    let mut seen_spacing = 0.0f64;
+    for &(s, ring) in scales {
+        // Squares already seen bigger than the small ring's range: it would find nothing more.
+        if ring.1 == 3
+            && (seen_spacing > 14.0
+                || !matches!(worst, Rejection::NoBoard | Rejection::Partial { .. }))
+        {
+            break;
+        }
         let work = if s == 2 { half(img) } else { img.clone() };
-        let cands = candidates(&work, s, params.relative_threshold);
-        match find_grid(img, &cands, pattern, margin, params.outer_square_fraction) {
+        let cands = candidates(&work, s, ring, params.relative_threshold);
+        match find_grid(
+            img,
+            &cands,
+            pattern,
+            margin,
+            params.outer_square_fraction,
+            &mut seen_spacing,
+        ) {
             Ok(c) => return Ok(c),
             // The board was seen at this scale: full resolution would not see more of it.
             Err(r @ Rejection::CutOff { .. }) => return Err(r),
@@ -207,7 +224,33 @@ fn half(img: &Gray8) -> Gray8 {
     }
 }
 
-const RING: [(isize, isize); 16] = [
+type Ring = ([(isize, isize); 16], usize);
+
+/// Radius 5 (ChESS's ring) and radius 3 (for small squares), with their radius.
+const RING: Ring = (RING5, 5);
+const RING3: Ring = (
+    [
+        (3, 0),
+        (3, 1),
+        (2, 2),
+        (1, 3),
+        (0, 3),
+        (-1, 3),
+        (-2, 2),
+        (-3, 1),
+        (-3, 0),
+        (-3, -1),
+        (-2, -2),
+        (-1, -3),
+        (0, -3),
+        (1, -3),
+        (2, -2),
+        (3, -1),
+    ],
+    3,
+);
+
+const RING5: [(isize, isize); 16] = [
     (5, 0),
     (5, 2),
     (4, 4),
@@ -228,15 +271,22 @@ const RING: [(isize, isize); 16] = [
 
 /// ChESS response: high where four alternating sectors meet (an X-junction), negative on
 /// edges, blobs and L/T-junctions.
-fn chess_response(img: &Gray8) -> Vec<f32> {
+fn chess_response(img: &Gray8, ring: &Ring) -> Vec<f32> {
+    match ring.1 {
+        3 => chess_response_r::<3>(img, &ring.0),
+        _ => chess_response_r::<5>(img, &ring.0),
+    }
+}
+
+/// The radius as a constant lets the compiler drop the bounds checks of the inner loop.
+fn chess_response_r<const R: usize>(img: &Gray8, ring: &[(isize, isize); 16]) -> Vec<f32> {
     let w = img.width as usize;
     let h = img.height as usize;
     let mut out = vec![0f32; w * h];
-    const R: usize = 5;
-    if w <= 2 * R || h <= 2 * R {
+    if w <= 2 * R + 2 || h <= 2 * R + 2 {
         return out;
     }
-    let offs: Vec<isize> = RING.iter().map(|&(dx, dy)| dy * w as isize + dx).collect();
+    let offs: [isize; 16] = std::array::from_fn(|k| ring[k].1 * w as isize + ring[k].0);
     let d = &img.data;
     for y in R..h - R {
         for x in R..w - R {
@@ -275,8 +325,8 @@ struct Candidate {
 }
 
 /// Local maxima of the response, in full-resolution pixel coordinates, strongest first.
-fn candidates(work: &Gray8, scale: usize, rel: f32) -> Vec<Candidate> {
-    let r = chess_response(work);
+fn candidates(work: &Gray8, scale: usize, ring: &Ring, rel: f32) -> Vec<Candidate> {
+    let r = chess_response(work, ring);
     let w = work.width as usize;
     let h = work.height as usize;
     let max = r.iter().copied().fold(0f32, f32::max);
@@ -626,6 +676,7 @@ fn find_grid(
     pattern: Pattern,
     margin: f64,
     visible: f64,
+    seen_spacing: &mut f64,
 ) -> Result<Vec<[f64; 2]>, Rejection> {
     if pts.len() < 4 {
         return Err(Rejection::NoBoard);
@@ -635,7 +686,13 @@ fn find_grid(
     let mut worst = Rejection::NoBoard;
     let mut used = vec![false; pts.len()];
     let n_seeds = pts.len().min(60);
+    // Corners of a failed grid that held half the pattern or more: seeding there again would
+    // regrow the same (partial) board.
+    let mut covered = vec![false; pts.len()];
     for seed in 0..n_seeds {
+        if covered[seed] {
+            continue;
+        }
         let c = pts[seed].p;
         // Nearest neighbours of the seed.
         let mut near: Vec<(usize, f64)> = (0..pts.len())
@@ -683,6 +740,12 @@ fn find_grid(
                     // The whole grid was found: other seeds would find the same board.
                     Err(r @ Rejection::CutOff { .. }) => return Err(r),
                     Err(r) => worst = more_informative(worst, r),
+                }
+                if 2 * g.len() * g[0].len() >= pattern.count() {
+                    g.iter().flatten().for_each(|&i| covered[i] = true);
+                    let step = dist(pts[g[0][0]].p, pts[g[0][1]].p)
+                        .min(dist(pts[g[0][0]].p, pts[g[1][0]].p));
+                    *seen_spacing = seen_spacing.max(step);
                 }
                 if tried >= 2 {
                     break 'seed;
