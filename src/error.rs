@@ -44,6 +44,8 @@ pub enum Error {
     Scene(#[from] crate::scene::SceneError),
     #[error(transparent)]
     Gpu(#[from] crate::gpu::GpuError),
+    #[error(transparent)]
+    Calib(#[from] crate::calib::CalibError),
 }
 
 impl Error {

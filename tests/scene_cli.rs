@@ -66,7 +66,8 @@ fn synth_calibrate_measure() {
     birdseye::json::write_json(&lines_path, &lines).unwrap();
     let cam_path = dir.join("camera_est.json");
     let (ok, out) = birdseye(&[
-        "calibrate-vanishing",
+        "calibrate",
+        "vanishing",
         "--lines",
         lines_path.to_str().unwrap(),
         "--height",
@@ -131,7 +132,8 @@ fn cli_errors_name_the_problem() {
     std::fs::write(&lines, r#"{"image_size":[640,480],"road":[[0,400,300,200]],"vertical":[[10,0,10,400],[600,0,601,400]]}"#).unwrap();
     let out_path = dir.join("c.json");
     let (ok, out) = birdseye(&[
-        "calibrate-vanishing",
+        "calibrate",
+        "vanishing",
         "--lines",
         lines.to_str().unwrap(),
         "--height",
@@ -141,7 +143,8 @@ fn cli_errors_name_the_problem() {
     ]);
     assert!(!ok && out.contains("at least 2 road lines"), "{out}");
     let (ok, out) = birdseye(&[
-        "calibrate-vanishing",
+        "calibrate",
+        "vanishing",
         "--lines",
         lines.to_str().unwrap(),
         "--height",
@@ -151,7 +154,8 @@ fn cli_errors_name_the_problem() {
     ]);
     assert!(!ok && out.contains("height"), "{out}");
     let (ok, out) = birdseye(&[
-        "calibrate-vanishing",
+        "calibrate",
+        "vanishing",
         "--lines",
         "/nonexistent/l.json",
         "--height",

@@ -3,6 +3,7 @@
 
 mod bench;
 mod builtin;
+mod calibrate;
 mod common;
 mod image_ops;
 mod lines;
@@ -24,7 +25,8 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// The batch job: frames -> gray -> undistort + bird's-eye warp -> blur, on the GPU.
+    /// The batch job: frames -> gray -> undistort + bird's-eye warp -> blur -> edges, lines and
+    /// lane-base histogram, on the GPU.
     Run(run::RunArgs),
     /// Time every stage on the CPU twin and the GPU side by side (medians).
     Bench(bench::BenchArgs),
@@ -32,10 +34,6 @@ pub enum Command {
     Info(image_ops::InfoArgs),
     /// RGB(A) to 8-bit gray with OpenCV's weights.
     Gray(image_ops::GrayArgs),
-    /// Calibration from the scene: focal length, roll, tilt, pan from the vanishing points of
-    /// lane markings and vertical edges, plus the camera height (temporary name of
-    /// `calibrate vanishing`).
-    CalibrateVanishing(scene::VanishingArgs),
     /// Metric measurements on the road: lane departure, distance to the vehicle ahead.
     Measure(scene::MeasureArgs),
     /// Render a synthetic road scene (or sequence with IMU CSV) with its ground truth.
@@ -48,6 +46,10 @@ pub enum Command {
     Edges(lines::EdgesArgs),
     /// Hough lines (cv2.HoughLines) and segments (cv2.HoughLinesP) to JSON, with an overlay.
     Lines(lines::LinesArgs),
+    /// Camera calibration: chessboard intrinsics, stereo, vanishing points of the scene.
+    Calibrate(calibrate::CalibrateArgs),
+    /// Homography from point pairs or from two photos of one chessboard.
+    Homography(calibrate::HomographyArgs),
 }
 
 pub fn run(cli: Cli) -> birdseye::Result<()> {
@@ -56,12 +58,13 @@ pub fn run(cli: Cli) -> birdseye::Result<()> {
         Command::Bench(a) => bench::bench(a),
         Command::Info(a) => image_ops::info(a),
         Command::Gray(a) => image_ops::gray(a),
-        Command::CalibrateVanishing(a) => scene::calibrate_vanishing(a),
         Command::Measure(a) => scene::measure(a),
         Command::Synth(a) => scene::synth(a),
         Command::Blur(a) => image_ops::blur(a),
         Command::Warp(a) => image_ops::warp(a),
         Command::Edges(a) => lines::edges(a),
         Command::Lines(a) => lines::lines(a),
+        Command::Calibrate(a) => calibrate::calibrate(a),
+        Command::Homography(a) => calibrate::homography(a),
     }
 }

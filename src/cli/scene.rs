@@ -1,4 +1,4 @@
-//! `calibrate-vanishing` (to become `calibrate vanishing`), `measure` and `synth`: calibration
+//! `calibrate vanishing`, `measure` and `synth`: calibration
 //! from the scene, metric measurements on the road, and synthetic scenes with ground truth.
 
 use std::path::PathBuf;
