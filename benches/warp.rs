@@ -16,7 +16,7 @@ fn specs() -> Vec<(&'static str, WarpSpec)> {
         [190.0, 720.0],
     ];
     let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
-    let h = warp::four_point_homography(&src, &dst).unwrap();
+    let h = birdseye::calib::homography::four_point(&src, &dst).unwrap();
     let lens = Lens::new(
         [
             [1156.4576, 0.0, 671.3197],

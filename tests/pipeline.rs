@@ -1,9 +1,10 @@
 mod common;
 
+use birdseye::calib::homography::four_point as four_point_homography;
 use birdseye::camera::{Distortion, Lens};
 use birdseye::frame::Rgba8;
 use birdseye::pipeline::{CpuFramePipeline, EdgeSetup, FrameSetup, GpuFramePipeline};
-use birdseye::stages::warp::{four_point_homography, Border, WarpSpec};
+use birdseye::stages::warp::{Border, WarpSpec};
 use birdseye::Error;
 
 fn frame() -> Rgba8 {

@@ -257,3 +257,26 @@ fn bad_warp_specs_are_errors_not_panics() {
     }
     assert!(warp::invert_homography(&IDENTITY, "H").is_ok());
 }
+
+#[test]
+fn four_point_homography_reproduces_opencv_bev_matrix() {
+    let p = pipeline();
+    let src = [
+        [585.0, 455.0],
+        [705.0, 455.0],
+        [1130.0, 720.0],
+        [190.0, 720.0],
+    ];
+    let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
+    let h = birdseye::calib::homography::four_point(&src, &dst).unwrap();
+    for r in 0..3 {
+        for c in 0..3 {
+            let expected = p.bev.h[r][c];
+            assert!(
+                (h[r][c] - expected).abs() < 1e-9 * expected.abs().max(1.0),
+                "H[{r}][{c}] = {} vs OpenCV's {expected}",
+                h[r][c]
+            );
+        }
+    }
+}

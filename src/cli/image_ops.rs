@@ -140,7 +140,7 @@ pub fn homography_from_args(
             let d: [[f64; 2]; 4] = d
                 .try_into()
                 .map_err(|_| Error::param("--dst", "needs exactly four points"))?;
-            stages::warp::four_point_homography(&s, &d)
+            Ok(birdseye::calib::homography::four_point(&s, &d)?)
         }
         _ => Err(Error::param(
             "homography",

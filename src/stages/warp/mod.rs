@@ -153,94 +153,12 @@ impl WarpSpec {
     }
 }
 
-/// The exact homography that maps four source points to four destination points
-/// (`cv2.getPerspectiveTransform`).
-pub fn four_point_homography(src: &[[f64; 2]; 4], dst: &[[f64; 2]; 4]) -> Result<[[f64; 3]; 3]> {
-    let mut a = nalgebra::SMatrix::<f64, 8, 8>::zeros();
-    let mut b = nalgebra::SVector::<f64, 8>::zeros();
-    for i in 0..4 {
-        let [x, y] = src[i];
-        let [u, v] = dst[i];
-        if ![x, y, u, v].iter().all(|c| c.is_finite()) {
-            return Err(Error::param("points", "NaN or infinite coordinate"));
-        }
-        a.set_row(
-            i,
-            &nalgebra::SMatrix::<f64, 1, 8>::from_row_slice(&[
-                x,
-                y,
-                1.0,
-                0.0,
-                0.0,
-                0.0,
-                -x * u,
-                -y * u,
-            ]),
-        );
-        a.set_row(
-            i + 4,
-            &nalgebra::SMatrix::<f64, 1, 8>::from_row_slice(&[
-                0.0,
-                0.0,
-                0.0,
-                x,
-                y,
-                1.0,
-                -x * v,
-                -y * v,
-            ]),
-        );
-        b[i] = u;
-        b[i + 4] = v;
-    }
-    let h = a
-        .lu()
-        .solve(&b)
-        .filter(|h| h.iter().all(|v| v.is_finite()))
-        .ok_or_else(|| {
-            Error::param(
-                "points",
-                "degenerate: three of the four points are collinear or repeated",
-            )
-        })?;
-    let m = [[h[0], h[1], h[2]], [h[3], h[4], h[5]], [h[6], h[7], 1.0]];
-    invert_homography(&m, "four-point homography")
-        .map_err(|_| Error::param("points", "degenerate: the mapping is singular"))?;
-    Ok(m)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn four_point_reproduces_opencv_bev_matrix() {
-        let src = [
-            [585.0, 455.0],
-            [705.0, 455.0],
-            [1130.0, 720.0],
-            [190.0, 720.0],
-        ];
-        let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
-        let h = four_point_homography(&src, &dst).unwrap();
-        // cv2.getPerspectiveTransform on the same points (straight_lines1_pipeline.json).
-        let opencv = [
-            [-0.4969235276882508, -1.5095224142982704, 947.7175505420449],
-            [-8.048625679406444e-16, -1.98300615294462, 902.2677995898024],
-            [-9.503559641640498e-19, -0.002402578376794606, 1.0],
-        ];
-        for r in 0..3 {
-            for c in 0..3 {
-                assert!((h[r][c] - opencv[r][c]).abs() < 1e-9 * opencv[r][c].abs().max(1.0));
-            }
-        }
-    }
-
-    #[test]
     fn degenerate_and_invalid_matrices_are_errors() {
-        let collinear = [[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]];
-        let dst = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
-        assert!(four_point_homography(&collinear, &dst).is_err());
         let singular = [[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]];
         assert!(invert_homography(&singular, "H").is_err());
         let nan = [[f64::NAN, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
