@@ -1,7 +1,7 @@
 //! Arguments shared by every command: backend choice and small parsers.
 
 use birdseye::gpu::GpuContext;
-use birdseye::Result;
+use birdseye::{Error, Result};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Backend {
@@ -74,4 +74,52 @@ pub fn parse_size(s: &str) -> std::result::Result<[u32; 2], String> {
         .parse()
         .map_err(|_| format!("bad height in {s:?}"))?;
     Ok([w, h])
+}
+
+/// `--homography H.json` or `--src` / `--dst` four point pairs.
+#[derive(clap::Args, Debug, Clone)]
+pub struct HomographyArg {
+    /// JSON file {"H": [[...],[...],[...]]}: source pixel to output pixel, row-major.
+    #[arg(long, conflicts_with_all = ["src", "dst"])]
+    pub homography: Option<std::path::PathBuf>,
+    /// Four source points x,y (with --dst: the exact four-point homography).
+    #[arg(long, num_args = 4, value_parser = parse_point, requires = "dst", allow_hyphen_values = true)]
+    pub src: Option<Vec<[f64; 2]>>,
+    /// Four destination points x,y.
+    #[arg(long, num_args = 4, value_parser = parse_point, requires = "src", allow_hyphen_values = true)]
+    pub dst: Option<Vec<[f64; 2]>>,
+}
+
+#[derive(serde::Deserialize, serde::Serialize)]
+pub struct HomographyFile {
+    #[serde(rename = "H")]
+    pub h: [[f64; 3]; 3],
+}
+
+impl HomographyArg {
+    pub fn is_given(&self) -> bool {
+        self.homography.is_some() || self.src.is_some()
+    }
+
+    /// The homography the arguments name.
+    pub fn resolve(&self) -> Result<[[f64; 3]; 3]> {
+        match (&self.homography, &self.src, &self.dst) {
+            (Some(path), _, _) => Ok(birdseye::json::read_json::<HomographyFile>(path)?.h),
+            (None, Some(s), Some(d)) => {
+                let s: &[[f64; 2]; 4] = s
+                    .as_slice()
+                    .try_into()
+                    .map_err(|_| Error::param("--src", "needs exactly four points"))?;
+                let d: &[[f64; 2]; 4] = d
+                    .as_slice()
+                    .try_into()
+                    .map_err(|_| Error::param("--dst", "needs exactly four points"))?;
+                Ok(birdseye::calib::homography::four_point(s, d)?)
+            }
+            _ => Err(Error::param(
+                "homography",
+                "give --homography H.json or --src x,y x,y x,y x,y --dst x,y x,y x,y x,y",
+            )),
+        }
+    }
 }

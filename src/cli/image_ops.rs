@@ -9,7 +9,7 @@ use birdseye::stages;
 use birdseye::stages::warp::{Border, WarpSpec};
 use birdseye::{Error, Result};
 
-use super::common::{parse_point, parse_size, BackendArg};
+use super::common::{parse_size, BackendArg, HomographyArg};
 
 #[derive(clap::Args, Debug)]
 pub struct InfoArgs {
@@ -92,15 +92,8 @@ pub struct WarpArgs {
     pub input: PathBuf,
     #[arg(long)]
     pub output: PathBuf,
-    /// JSON file {"H": [[...],[...],[...]]}: source pixel to output pixel, row-major.
-    #[arg(long, conflicts_with_all = ["src", "dst"])]
-    pub homography: Option<PathBuf>,
-    /// Four source points x,y (with --dst: the exact four-point homography).
-    #[arg(long, num_args = 4, value_parser = parse_point, requires = "dst", allow_hyphen_values = true)]
-    pub src: Option<Vec<[f64; 2]>>,
-    /// Four destination points x,y.
-    #[arg(long, num_args = 4, value_parser = parse_point, requires = "src", allow_hyphen_values = true)]
-    pub dst: Option<Vec<[f64; 2]>>,
+    #[command(flatten)]
+    pub homography: HomographyArg,
     /// Output size WxH (default: the input's).
     #[arg(long, value_parser = parse_size)]
     pub size: Option<[u32; 2]>,
@@ -117,36 +110,6 @@ pub struct WarpArgs {
     pub gray: bool,
     #[command(flatten)]
     pub backend: BackendArg,
-}
-
-#[derive(serde::Deserialize, serde::Serialize)]
-pub struct HomographyFile {
-    #[serde(rename = "H")]
-    pub h: [[f64; 3]; 3],
-}
-
-/// The homography named by `--homography FILE` or `--src/--dst`.
-pub fn homography_from_args(
-    file: Option<&std::path::Path>,
-    src: Option<&[[f64; 2]]>,
-    dst: Option<&[[f64; 2]]>,
-) -> Result<[[f64; 3]; 3]> {
-    match (file, src, dst) {
-        (Some(path), _, _) => Ok(birdseye::json::read_json::<HomographyFile>(path)?.h),
-        (None, Some(s), Some(d)) => {
-            let s: [[f64; 2]; 4] = s
-                .try_into()
-                .map_err(|_| Error::param("--src", "needs exactly four points"))?;
-            let d: [[f64; 2]; 4] = d
-                .try_into()
-                .map_err(|_| Error::param("--dst", "needs exactly four points"))?;
-            Ok(birdseye::calib::homography::four_point(&s, &d)?)
-        }
-        _ => Err(Error::param(
-            "homography",
-            "give --homography H.json or --src x,y x,y x,y x,y --dst x,y x,y x,y x,y",
-        )),
-    }
 }
 
 fn parse_border(arg: BorderArg, value: &str) -> Result<Border> {
@@ -166,11 +129,7 @@ fn parse_border(arg: BorderArg, value: &str) -> Result<Border> {
 }
 
 pub fn warp(args: WarpArgs) -> Result<()> {
-    let homography = homography_from_args(
-        args.homography.as_deref(),
-        args.src.as_deref(),
-        args.dst.as_deref(),
-    )?;
+    let homography = args.homography.resolve()?;
     let lens = match &args.camera {
         Some(path) => Some(CameraFile::load(path)?.lens()?),
         None => None,

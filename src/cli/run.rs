@@ -13,8 +13,7 @@ use birdseye::source::{FrameFailure, FrameSource, SourceFrame};
 use birdseye::stages::warp::{Border, WarpSpec};
 use birdseye::{Error, Result};
 
-use super::common::{parse_point, parse_size, BackendArg};
-use super::image_ops::homography_from_args;
+use super::common::{parse_size, BackendArg, HomographyArg};
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
@@ -26,13 +25,9 @@ pub struct RunArgs {
     /// How many frames of the built-in input to run.
     #[arg(long, default_value_t = 30)]
     pub builtin_frames: u64,
-    /// JSON file {"H": ...}: source pixel to bird's-eye pixel.
-    #[arg(long, conflicts_with_all = ["src", "dst"])]
-    pub homography: Option<PathBuf>,
-    #[arg(long, num_args = 4, value_parser = parse_point, requires = "dst", allow_hyphen_values = true)]
-    pub src: Option<Vec<[f64; 2]>>,
-    #[arg(long, num_args = 4, value_parser = parse_point, requires = "src", allow_hyphen_values = true)]
-    pub dst: Option<Vec<[f64; 2]>>,
+    /// Source pixel to bird's-eye pixel.
+    #[command(flatten)]
+    pub homography: HomographyArg,
     /// camera.json: undistort in the same pass as the warp.
     #[arg(long)]
     pub camera: Option<PathBuf>,
@@ -110,7 +105,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         } else {
             Box::new(FrameSource::open(&args.input)?)
         };
-    let no_homography = args.homography.is_none() && args.src.is_none();
+    let no_homography = !args.homography.is_given();
     let camera_file = args.camera.as_deref().map(CameraFile::load).transpose()?;
     let posed = camera_file
         .as_ref()
@@ -130,11 +125,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         let camera = RoadCamera::from_camera_file(file)?;
         to_rows(&camera.birds_eye_homography(args.road, w, h)?)
     } else {
-        homography_from_args(
-            args.homography.as_deref(),
-            args.src.as_deref(),
-            args.dst.as_deref(),
-        )?
+        args.homography.resolve()?
     };
     let lens = match &camera_file {
         Some(file) => Some(file.lens()?),

@@ -26,13 +26,7 @@ impl CpuFramePipeline {
     ) -> Result<FrameOutput> {
         check_frame(&self.setup, frame)?;
         if let Some(w) = warp {
-            if (w.out_width, w.out_height)
-                != (self.setup.warp.out_width, self.setup.warp.out_height)
-            {
-                return Err(Error::param("warp update", "cannot change the output size"));
-            }
-            w.uniform(frame.width, frame.height, false)?;
-            self.setup.warp = w.clone();
+            self.setup.update_warp(w)?;
         }
         let gray = gray::cpu::gray(frame);
         let bev = warp::cpu::warp_gray(&gray, &self.setup.warp)?;

@@ -1,6 +1,6 @@
 use super::cpu::check_frame;
 use super::{FrameOutput, FrameSetup};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::frame::Rgba8;
 use crate::gpu::buffers::{unpack_gray, GpuImage, PixelFormat};
 use crate::gpu::{GpuContext, GpuError};
@@ -120,13 +120,7 @@ impl GpuFramePipeline {
     ) -> Result<Option<FrameOutput>> {
         check_frame(&self.setup, frame)?;
         if let Some(w) = warp {
-            if (w.out_width, w.out_height)
-                != (self.setup.warp.out_width, self.setup.warp.out_height)
-            {
-                return Err(Error::param("warp update", "cannot change the output size"));
-            }
-            w.uniform(frame.width, frame.height, false)?;
-            self.setup.warp = w.clone();
+            self.setup.update_warp(w)?;
         }
         let slot_index = self.next;
         self.next = (self.next + 1) % self.slots.len();

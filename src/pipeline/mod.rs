@@ -62,6 +62,19 @@ pub struct FrameSetup {
 }
 
 impl FrameSetup {
+    /// Takes a per-frame warp update (e.g. from the IMU): same output size, valid matrix.
+    pub fn update_warp(&mut self, warp: &WarpSpec) -> Result<()> {
+        if (warp.out_width, warp.out_height) != (self.warp.out_width, self.warp.out_height) {
+            return Err(crate::error::Error::param(
+                "warp update",
+                "cannot change the output size",
+            ));
+        }
+        warp.uniform(self.src_width, self.src_height, false)?;
+        self.warp = warp.clone();
+        Ok(())
+    }
+
     pub fn validate(&self) -> Result<Kernel> {
         check_size(self.src_width, self.src_height)?;
         self.warp.uniform(self.src_width, self.src_height, false)?;
