@@ -10,6 +10,7 @@ pub mod gpu;
 pub mod json;
 pub mod pipeline;
 pub mod scene;
+mod simd;
 pub mod source;
 pub mod stages;
 

@@ -8,6 +8,7 @@ pub fn gaussian_blur(src: &Gray8, ksize: u32, sigma: f64) -> Result<Gray8> {
     Ok(blur_with_kernel(src, &kernel))
 }
 
+crate::simd::avx2_dispatch! {
 pub fn blur_with_kernel(src: &Gray8, kernel: &Kernel) -> Gray8 {
     let w = src.width as usize;
     let h = src.height as usize;
@@ -42,7 +43,7 @@ pub fn blur_with_kernel(src: &Gray8, kernel: &Kernel) -> Gray8 {
         acc.fill(1 << 15);
         for (j, &k) in taps.iter().enumerate() {
             let sy = reflect_101(y as i64 + j as i64 - r as i64, h as i64);
-            // Both factors are 16-bit: the widening multiply vectorizes even on plain SSE2.
+            // Both factors are 16-bit: a widening multiply, which vectorizes well.
             for (a, &v) in acc.iter_mut().zip(&horizontal[sy * w..(sy + 1) * w]) {
                 *a += k as u32 * v as u32;
             }
@@ -56,4 +57,5 @@ pub fn blur_with_kernel(src: &Gray8, kernel: &Kernel) -> Gray8 {
         height: src.height,
         data,
     }
+}
 }

@@ -7,6 +7,7 @@ pub fn luma(r: u8, g: u8, b: u8) -> u8 {
         >> SHIFT) as u8
 }
 
+crate::simd::avx2_dispatch! {
 pub fn gray(img: &Rgba8) -> Gray8 {
     let mut data = vec![0u8; img.width as usize * img.height as usize];
     for (out, p) in data.iter_mut().zip(img.data.chunks_exact(4)) {
@@ -17,4 +18,5 @@ pub fn gray(img: &Rgba8) -> Gray8 {
         height: img.height,
         data,
     }
+}
 }

@@ -72,6 +72,7 @@ pub fn warp_gray(src: &Gray8, spec: &WarpSpec) -> Result<Gray8> {
     Ok(warp_gray_with(src, &u))
 }
 
+crate::simd::avx2_dispatch! {
 pub fn warp_gray_with(src: &Gray8, u: &WarpUniform) -> Gray8 {
     let (sw, sh) = (u.src_width as i32, u.src_height as i32);
     let border = (u.border_value & 0xff) as f32;
@@ -129,6 +130,7 @@ pub fn warp_gray_with(src: &Gray8, u: &WarpUniform) -> Gray8 {
         data,
     }
 }
+}
 
 /// RGBA warp of `src` by `spec` (each channel interpolated alike).
 pub fn warp_rgba(src: &Rgba8, spec: &WarpSpec) -> Result<Rgba8> {
@@ -136,6 +138,7 @@ pub fn warp_rgba(src: &Rgba8, spec: &WarpSpec) -> Result<Rgba8> {
     Ok(warp_rgba_with(src, &u))
 }
 
+crate::simd::avx2_dispatch! {
 pub fn warp_rgba_with(src: &Rgba8, u: &WarpUniform) -> Rgba8 {
     let (sw, sh) = (u.src_width as i32, u.src_height as i32);
     let border = u.border_value.to_le_bytes();
@@ -173,6 +176,7 @@ pub fn warp_rgba_with(src: &Rgba8, u: &WarpUniform) -> Rgba8 {
         height: u.dst_height,
         data,
     }
+}
 }
 
 /// Round half to even, like WGSL's `round` and `cvRound`. Adding and removing 2^23 leaves
