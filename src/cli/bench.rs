@@ -10,10 +10,12 @@ use birdseye::frame::Rgba8;
 use birdseye::gpu::{GpuContext, GpuImage, PixelFormat};
 use birdseye::pipeline::{CpuFramePipeline, EdgeSetup, FrameSetup, GpuFramePipeline};
 use birdseye::stages::warp::{self, Border, WarpSpec};
-use birdseye::stages::{blur, gray};
+use birdseye::stages::canny::CannyParams;
+use birdseye::stages::hough::HoughParams;
+use birdseye::stages::{blur, canny, edge_list, gray, hough};
 use birdseye::{Error, Result};
 
-use super::common::BackendArg;
+use super::common::{BackendArg, HomographyArg};
 
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
@@ -23,6 +25,9 @@ pub struct BenchArgs {
     /// camera.json for the fused undistortion (default: the built-in lens).
     #[arg(long)]
     pub camera: Option<PathBuf>,
+    /// Bird's-eye homography to time (default: the built-in camera's road rectangle).
+    #[command(flatten)]
+    pub homography: HomographyArg,
     /// Repetitions per measurement (the median is reported).
     #[arg(long, default_value_t = 30)]
     pub runs: usize,
@@ -88,7 +93,11 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let gray_frame = gray::cpu::gray(&frame);
     let kernel = blur::Kernel::gaussian(5, 0.0)?;
     let bev = WarpSpec {
-        homography: super::builtin::bev_homography(w, h)?,
+        homography: if args.homography.is_given() {
+            args.homography.resolve()?
+        } else {
+            super::builtin::bev_homography(w, h)?
+        },
         out_width: w,
         out_height: h,
         border: Border::Constant([0, 0, 0, 255]),
@@ -132,6 +141,25 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             ..Default::default()
         },
     ];
+    let blurred = blur::cpu::blur_with_kernel(&gray_frame, &kernel);
+    let canny_params = CannyParams::default();
+    let edges = canny::cpu::canny(&blurred, &canny_params)?;
+    let hough_params = HoughParams {
+        max_lines: 4096,
+        ..HoughParams::default()
+    };
+    rows.push(Row {
+        stage: "canny 50/150 (blurred frame)".into(),
+        cpu_ms: median_ms(runs, || drop(canny::cpu::canny(&blurred, &canny_params))),
+        opencv_ms: opencv_median(&timings, "Canny_50_150_gray"),
+        ..Default::default()
+    });
+    rows.push(Row {
+        stage: "hough lines (its edges)".into(),
+        cpu_ms: median_ms(runs, || drop(hough::cpu::hough_lines(&edges, &hough_params))),
+        opencv_ms: opencv_median(&timings, "HoughLines_rho1_theta1deg_thr100"),
+        ..Default::default()
+    });
     let setup = FrameSetup {
         src_width: w,
         src_height: h,
@@ -157,6 +185,15 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             &kernel,
             &bev,
             &fused,
+            runs,
+        )?;
+        edge_rows(
+            ctx,
+            &mut rows[4..6],
+            &blurred,
+            &edges,
+            &canny_params,
+            &hough_params,
             runs,
         )?;
         let mut gpu_pipeline = GpuFramePipeline::new(ctx, setup, 3)?;
@@ -261,5 +298,48 @@ fn gpu_rows(
         rows[row].gpu_kernel_ms = Some(k);
         rows[row].gpu_download_ms = Some(download);
     }
+    Ok(())
+}
+
+/// GPU rows for Canny (upload, the whole hysteresis loop, download) and Hough (voting and
+/// peaks on a resident edge list; only the peaks come back).
+fn edge_rows(
+    ctx: &GpuContext,
+    rows: &mut [Row],
+    blurred: &birdseye::Gray8,
+    edges: &birdseye::Gray8,
+    canny_params: &CannyParams,
+    hough_params: &HoughParams,
+    runs: usize,
+) -> Result<()> {
+    let (w, h) = (blurred.width, blurred.height);
+    let src = GpuImage::upload_gray(ctx, "blurred", blurred)?;
+    let edge_img = GpuImage::new(ctx, "edges", PixelFormat::Gray8, w, h)?;
+    let canny_stage = canny::gpu::CannyStage::new(ctx);
+    let cb = canny_stage.bind(ctx, &src, &edge_img, canny_params)?;
+    let upload = median_ms(runs, || {
+        let _ = src.write_gray(ctx, blurred);
+        ctx.queue.submit([]);
+        let _ = ctx.wait();
+    });
+    let canny_k = median_ms(runs, || drop(canny_stage.run(ctx, &cb)));
+    let download = median_ms(runs, || drop(edge_img.download_gray(ctx)));
+    rows[0].gpu_upload_ms = Some(upload);
+    rows[0].gpu_kernel_ms = Some(canny_k);
+    rows[0].gpu_download_ms = Some(download);
+
+    let edge_src = GpuImage::upload_gray(ctx, "edges in", edges)?;
+    let list_stage = edge_list::gpu::EdgeListStage::new(ctx);
+    let list = list_stage.bind(ctx, &edge_src, None)?;
+    list_stage.run(ctx, &list);
+    let hough_stage = hough::gpu::HoughStage::new(ctx);
+    let hb = hough_stage.bind(ctx, &list, w, h, hough_params)?;
+    let hough_k = median_ms(runs, || {
+        ctx.run_pass("bench hough", |pass| hough_stage.record(pass, &hb));
+        let _ = ctx.wait();
+    });
+    let peaks = median_ms(runs, || drop(hb.read_lines(ctx)));
+    rows[1].gpu_kernel_ms = Some(hough_k);
+    rows[1].gpu_download_ms = Some(peaks);
     Ok(())
 }
