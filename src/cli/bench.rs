@@ -9,9 +9,9 @@ use birdseye::camera::CameraFile;
 use birdseye::frame::Rgba8;
 use birdseye::gpu::{GpuContext, GpuImage, PixelFormat};
 use birdseye::pipeline::{CpuFramePipeline, EdgeSetup, FrameSetup, GpuFramePipeline};
-use birdseye::stages::warp::{self, Border, WarpSpec};
 use birdseye::stages::canny::CannyParams;
 use birdseye::stages::hough::HoughParams;
+use birdseye::stages::warp::{self, Border, WarpSpec};
 use birdseye::stages::{blur, canny, edge_list, gray, hough};
 use birdseye::{Error, Result};
 
@@ -156,7 +156,9 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     });
     rows.push(Row {
         stage: "hough lines (its edges)".into(),
-        cpu_ms: median_ms(runs, || drop(hough::cpu::hough_lines(&edges, &hough_params))),
+        cpu_ms: median_ms(runs, || {
+            drop(hough::cpu::hough_lines(&edges, &hough_params))
+        }),
         opencv_ms: opencv_median(&timings, "HoughLines_rho1_theta1deg_thr100"),
         ..Default::default()
     });

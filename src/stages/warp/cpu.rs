@@ -89,29 +89,39 @@ pub fn warp_gray_with(src: &Gray8, u: &WarpUniform) -> Gray8 {
             border
         }
     };
-    let mut data = vec![0u8; u.dst_width as usize * u.dst_height as usize];
-    let mut xs = vec![0.0f32; u.dst_width as usize];
-    let mut ys = vec![0.0f32; u.dst_width as usize];
-    // Interior positions (all four taps inside) take the fast path: no border logic, and
-    // truncation equals floor there because the position is non-negative.
+    let n = u.dst_width as usize;
+    let mut data = vec![0u8; n * u.dst_height as usize];
+    let (mut xs, mut ys) = (vec![0.0f32; n], vec![0.0f32; n]);
+    // Per row: positions (vectorized), then integer corners and fractions (vectorized), then
+    // the gather and interpolation (scalar), then the rounding (vectorized).
+    let (mut corner, mut fx, mut fy) = (vec![0u32; n], vec![0.0f32; n], vec![0.0f32; n]);
+    let mut values = vec![0.0f32; n];
     let (max_x, max_y) = ((sw - 1) as f32, (sh - 1) as f32);
     let stride = sw as usize;
-    for (y, row) in data.chunks_exact_mut(u.dst_width as usize).enumerate() {
+    for (y, row) in data.chunks_exact_mut(n).enumerate() {
         row_positions(u, 0, y as u32, &mut xs, &mut ys);
-        for ((out, &sx), &sy) in row.iter_mut().zip(&xs).zip(&ys) {
+        let all_interior = row_corners(&xs, &ys, max_x, max_y, stride, &mut corner, &mut fx, &mut fy);
+        for i in 0..n {
+            let c = corner[i] as usize;
+            let (Some(top), Some(bottom)) = (texels.get(c..c + 2), texels.get(c + stride..c + stride + 2))
+            else {
+                continue;
+            };
+            let (ax, ay) = (fx[i], fy[i]);
+            let t = top[0] as f32 * (1.0 - ax) + top[1] as f32 * ax;
+            let b = bottom[0] as f32 * (1.0 - ax) + bottom[1] as f32 * ax;
+            values[i] = t * (1.0 - ay) + b * ay;
+        }
+        for (out, &v) in row.iter_mut().zip(&values) {
+            *out = quantize(v);
+        }
+        if all_interior {
+            continue;
+        }
+        // Positions near or past the image edge: the border rule, pixel by pixel.
+        for (x, out) in row.iter_mut().enumerate() {
+            let (sx, sy) = (xs[x], ys[x]);
             if sx >= 0.0 && sy >= 0.0 && sx < max_x && sy < max_y {
-                // i32 conversions: f32 <-> usize has no single SSE2 instruction.
-                let (x0, y0) = (sx as i32, sy as i32);
-                let (ax, ay) = (sx - x0 as f32, sy - y0 as f32);
-                let i = y0 as usize * stride + x0 as usize;
-                let (Some(top), Some(bottom)) =
-                    (texels.get(i..i + 2), texels.get(i + stride..i + stride + 2))
-                else {
-                    continue;
-                };
-                let t = top[0] as f32 * (1.0 - ax) + top[1] as f32 * ax;
-                let b = bottom[0] as f32 * (1.0 - ax) + bottom[1] as f32 * ax;
-                *out = quantize(t * (1.0 - ay) + b * ay);
                 continue;
             }
             *out = match taps(u, sx, sy) {
@@ -130,6 +140,44 @@ pub fn warp_gray_with(src: &Gray8, u: &WarpUniform) -> Gray8 {
         data,
     }
 }
+}
+
+/// Top-left source index and bilinear fractions of each position of a row, for positions whose
+/// four taps are all inside the image (others get index 0, and the caller redoes them with the
+/// border rule). Returns whether every position was interior. Branch-free, so it vectorizes.
+#[inline(always)]
+fn row_corners(
+    xs: &[f32],
+    ys: &[f32],
+    max_x: f32,
+    max_y: f32,
+    stride: usize,
+    corner: &mut [u32],
+    fx: &mut [f32],
+    fy: &mut [f32],
+) -> bool {
+    let mut all_interior = true;
+    for i in 0..xs
+        .len()
+        .min(ys.len())
+        .min(corner.len())
+        .min(fx.len())
+        .min(fy.len())
+    {
+        let (sx, sy) = (xs[i], ys[i]);
+        // `&`, not `&&`: no branches, so the loop vectorizes.
+        let interior = (sx >= 0.0) & (sy >= 0.0) & (sx < max_x) & (sy < max_y);
+        all_interior &= interior;
+        let (sx, sy) = if interior { (sx, sy) } else { (0.0, 0.0) };
+        // Truncation is floor here: the position is non-negative. `as` would add NaN and
+        // range checks that keep this loop scalar.
+        // SAFETY: sx and sy are finite and in [0, 16384) (interior test, or set to 0).
+        let (x0, y0): (i32, i32) = unsafe { (sx.to_int_unchecked(), sy.to_int_unchecked()) };
+        fx[i] = sx - x0 as f32;
+        fy[i] = sy - y0 as f32;
+        corner[i] = (y0 as u32) * stride as u32 + x0 as u32;
+    }
+    all_interior
 }
 
 /// RGBA warp of `src` by `spec` (each channel interpolated alike).
@@ -152,12 +200,38 @@ pub fn warp_rgba_with(src: &Rgba8, u: &WarpUniform) -> Rgba8 {
             border[c] as f32
         }
     };
-    let mut data = vec![0u8; 4 * u.dst_width as usize * u.dst_height as usize];
-    let mut xs = vec![0.0f32; u.dst_width as usize];
-    let mut ys = vec![0.0f32; u.dst_width as usize];
-    for (y, row) in data.chunks_exact_mut(4 * u.dst_width as usize).enumerate() {
+    let n = u.dst_width as usize;
+    let mut data = vec![0u8; 4 * n * u.dst_height as usize];
+    let (mut xs, mut ys) = (vec![0.0f32; n], vec![0.0f32; n]);
+    let (mut corner, mut fx, mut fy) = (vec![0u32; n], vec![0.0f32; n], vec![0.0f32; n]);
+    let (max_x, max_y) = ((sw - 1) as f32, (sh - 1) as f32);
+    let stride = 4 * sw as usize;
+    for (y, row) in data.chunks_exact_mut(4 * n).enumerate() {
         row_positions(u, 0, y as u32, &mut xs, &mut ys);
+        let all_interior =
+            row_corners(&xs, &ys, max_x, max_y, sw as usize, &mut corner, &mut fx, &mut fy);
+        for (i, out) in row.chunks_exact_mut(4).enumerate() {
+            let c = 4 * corner[i] as usize;
+            let (Some(top), Some(bottom)) =
+                (src.data.get(c..c + 8), src.data.get(c + stride..c + stride + 8))
+            else {
+                continue;
+            };
+            let (ax, ay) = (fx[i], fy[i]);
+            for (k, o) in out.iter_mut().enumerate() {
+                let t = top[k] as f32 * (1.0 - ax) + top[k + 4] as f32 * ax;
+                let b = bottom[k] as f32 * (1.0 - ax) + bottom[k + 4] as f32 * ax;
+                *o = quantize(t * (1.0 - ay) + b * ay);
+            }
+        }
+        if all_interior {
+            continue;
+        }
+        // Positions near or past the image edge: the border rule, pixel by pixel.
         for ((out, &sx), &sy) in row.chunks_exact_mut(4).zip(&xs).zip(&ys) {
+            if (sx >= 0.0) & (sy >= 0.0) & (sx < max_x) & (sy < max_y) {
+                continue;
+            }
             match taps(u, sx, sy) {
                 None => out.copy_from_slice(&if replicate { [0, 0, 0, 255] } else { border }),
                 Some((x0, y0, ax, ay)) => {
@@ -179,13 +253,13 @@ pub fn warp_rgba_with(src: &Rgba8, u: &WarpUniform) -> Rgba8 {
 }
 }
 
-/// Round half to even, like WGSL's `round` and `cvRound`. Adding and removing 2^23 leaves
-/// the nearest integer under the default rounding mode; it is exact for 0 <= v < 2^23 and,
-/// unlike `round_ties_even`, needs no libm call on x86-64's baseline (SSE2 has no roundss).
+/// Round half to even, like WGSL's `round` and `cvRound`. For 0 <= v <= 255, v + 2^23 lands on
+/// the nearest integer (default rounding mode) and its low mantissa bits are that integer: no
+/// libm call (SSE2 has no roundss) and no saturating conversion, so loops over it vectorize.
 #[inline(always)]
 fn quantize(v: f32) -> u8 {
     const MAGIC: f32 = 8_388_608.0;
-    ((v.clamp(0.0, 255.0) + MAGIC) - MAGIC) as i32 as u8
+    ((v.clamp(0.0, 255.0) + MAGIC).to_bits() & 0xff) as u8
 }
 
 /// `floor` for |v| < 2^31 without a libm call (truncate, then step down for negatives).
