@@ -147,7 +147,8 @@ fn from_two_photos_of_one_board() {
     .unwrap();
     let undistorted = RectifyWarp::undistort(&lens, &lens.k, [1280, 720])
         .unwrap()
-        .remap_gray(&photo);
+        .remap_gray(&photo)
+        .unwrap();
     let top = Gray8::load(&common::opencv_ref(
         "calibration2_homography_warp_1000x700.png",
     ))

@@ -283,8 +283,14 @@ fn rectified_warp_aligns_rendered_images() {
     );
     let il = render_board(&ll, pl, pattern, SQUARE, SIZE, 7);
     let ir = render_board(&rl, &pr, pattern, SQUARE, SIZE, 8);
-    let ol = RectifyWarp::left(&s, &rect).unwrap().remap_gray(&il);
-    let or = RectifyWarp::right(&s, &rect).unwrap().remap_gray(&ir);
+    let ol = RectifyWarp::left(&s, &rect)
+        .unwrap()
+        .remap_gray(&il)
+        .unwrap();
+    let or = RectifyWarp::right(&s, &rect)
+        .unwrap()
+        .remap_gray(&ir)
+        .unwrap();
     let cl = find_chessboard(&ol, pattern, &DetectParams::default()).unwrap();
     let cr = find_chessboard(&or, pattern, &DetectParams::default()).unwrap();
     let d: Vec<f64> = cl
@@ -363,5 +369,39 @@ fn rectification_matches_opencv_5_1() {
         );
         assert_eq!(x.roi1, roi1, "alpha {alpha}");
         assert_eq!(x.roi2, roi2, "alpha {alpha}");
+    }
+}
+
+#[test]
+fn rectifying_warp_runs_on_the_warp_stage_with_the_same_mapping() {
+    use birdseye::stages::warp::{cpu::source_position, Border};
+    let lens = Lens::new(
+        [
+            [1156.46, 0.0, 671.32],
+            [0.0, 1151.27, 389.22],
+            [0.0, 0.0, 1.0],
+        ],
+        Distortion::from_slice(&[-0.2467, -0.0254, -0.00067, 0.000134, 0.01067]).unwrap(),
+    )
+    .unwrap();
+    let tilt = 0.02f64;
+    let r = [
+        [1.0, 0.0, 0.0],
+        [0.0, tilt.cos(), -tilt.sin()],
+        [0.0, tilt.sin(), tilt.cos()],
+    ];
+    let new_k = [[1000.0, 0.0, 640.0], [0.0, 1000.0, 360.0], [0.0, 0.0, 1.0]];
+    let rect = RectifyWarp::new(&lens, &r, &new_k, [1280, 720]).unwrap();
+    let spec = rect.warp_spec(Border::Replicate).unwrap();
+    let uniform = spec.uniform(1280, 720, false).unwrap();
+    for v in (0..720).step_by(71) {
+        for u in (0..1280).step_by(97) {
+            let [ex, ey] = rect.map(u as f64, v as f64).unwrap();
+            let (sx, sy) = source_position(&uniform, u, v).unwrap();
+            assert!(
+                (sx as f64 - ex).abs() < 0.01 && (sy as f64 - ey).abs() < 0.01,
+                "({u}, {v}): warp stage samples ({sx}, {sy}), the rectification map ({ex}, {ey})"
+            );
+        }
     }
 }

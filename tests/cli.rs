@@ -415,3 +415,69 @@ fn run_with_a_posed_camera_file_gives_a_metric_birds_eye_view() {
     ]);
     assert_clean_failure(&o, "road");
 }
+
+#[test]
+fn run_streams_a_video_through_ffmpeg() {
+    // CI installs ffmpeg (.ci/run); a missing ffmpeg is a failure here, not a skip.
+    let dir = scratch("video");
+    let video = dir.join("drive.mp4");
+    let made = Command::new("ffmpeg")
+        .args(["-v", "error", "-y", "-loop", "1", "-i"])
+        .arg(common::opencv_ref("straight_lines1_decoded_bgr.png"))
+        .args([
+            "-frames:v",
+            "6",
+            "-c:v",
+            "mpeg4",
+            "-q:v",
+            "2",
+            "-pix_fmt",
+            "yuv420p",
+        ])
+        .arg(&video)
+        .status()
+        .expect("ffmpeg is needed for the video test (apt-get install ffmpeg)");
+    assert!(made.success());
+    let summary = dir.join("summary.json");
+    let mut args = vec![
+        "run",
+        "--input",
+        path_str(&video),
+        "--summary",
+        path_str(&summary),
+        "--backend",
+        "cpu",
+        "--src",
+    ];
+    args.extend(BEV_SRC);
+    args.push("--dst");
+    args.extend(BEV_DST);
+    let o = birdseye(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(s["frames_ok"], 6, "{s}");
+    assert_eq!(s["frames_failed"], 0, "{s}");
+    // A file that claims to be a video but is not: one clear failure, then the summary.
+    let fake = dir.join("fake.mp4");
+    std::fs::write(&fake, b"not a video").unwrap();
+    let o = birdseye(&[
+        "run",
+        "--input",
+        path_str(&fake),
+        "--homography",
+        path_str(&dir.join("none.json")),
+    ]);
+    assert_clean_failure(&o, "none.json");
+    let identity = dir.join("identity.json");
+    std::fs::write(&identity, r#"{"H": [[1,0,0],[0,1,0],[0,0,1]]}"#).unwrap();
+    let o = birdseye(&[
+        "run",
+        "--input",
+        path_str(&fake),
+        "--homography",
+        path_str(&identity),
+    ]);
+    assert_clean_failure(&o, "no frame could be processed");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("fake.mp4"));
+}

@@ -14,6 +14,7 @@ use super::zhang::initial_pose;
 use super::{CalibError, Result};
 use crate::camera::Lens;
 use crate::frame::Gray8;
+use crate::stages::warp::{Border, WarpSpec};
 
 pub type Mat3 = [[f64; 3]; 3];
 
@@ -573,36 +574,30 @@ impl RectifyWarp {
         ])
     }
 
-    /// CPU bilinear remap of a gray image (0 outside the source).
-    pub fn remap_gray(&self, src: &Gray8) -> Gray8 {
-        let (w, h) = (self.size[0] as usize, self.size[1] as usize);
-        let mut data = vec![0u8; w * h];
-        let (sw, sh) = (src.width as f64, src.height as f64);
-        for y in 0..h {
-            for x in 0..w {
-                let Some([sx, sy]) = self.map(x as f64, y as f64) else {
-                    continue;
-                };
-                if sx < 0.0 || sy < 0.0 || sx > sw - 1.0 || sy > sh - 1.0 {
-                    continue;
-                }
-                let (x0, y0) = (sx.floor() as usize, sy.floor() as usize);
-                let x1 = (x0 + 1).min(src.width as usize - 1);
-                let y1 = (y0 + 1).min(src.height as usize - 1);
-                let (fx, fy) = (sx - x0 as f64, sy - y0 as f64);
-                let g = |xx: usize, yy: usize| src.data[yy * src.width as usize + xx] as f64;
-                let v = g(x0, y0) * (1.0 - fx) * (1.0 - fy)
-                    + g(x1, y0) * fx * (1.0 - fy)
-                    + g(x0, y1) * (1.0 - fx) * fy
-                    + g(x1, y1) * fx * fy;
-                data[y * w + x] = v.round().clamp(0.0, 255.0) as u8;
-            }
-        }
-        Gray8 {
-            width: self.size[0],
-            height: self.size[1],
-            data,
-        }
+    /// The same warp as a [`WarpSpec`] for the warp stage (GPU or its CPU twin): the
+    /// homography maps the undistorted source pixel K·(x/w, y/w) to the output pixel, and the
+    /// lens distorts in the same pass.
+    pub fn warp_spec(&self, border: Border) -> crate::Result<WarpSpec> {
+        let k = Matrix3::from_fn(|r, c| self.lens.k[r][c]);
+        let out_to_src = k * to_mat(&self.out_to_normalized);
+        let homography = out_to_src.try_inverse().ok_or_else(|| {
+            crate::Error::from(CalibError::Numerical(
+                "singular rectification matrix".into(),
+            ))
+        })?;
+        Ok(WarpSpec {
+            homography: to_arr(&homography),
+            out_width: self.size[0],
+            out_height: self.size[1],
+            border,
+            lens: Some(self.lens),
+        })
+    }
+
+    /// Undistorts and rectifies a gray image on the CPU (black outside the source), through
+    /// the warp stage's CPU twin.
+    pub fn remap_gray(&self, src: &Gray8) -> crate::Result<Gray8> {
+        crate::stages::warp::cpu::warp_gray(src, &self.warp_spec(Border::Constant([0, 0, 0, 255]))?)
     }
 }
 

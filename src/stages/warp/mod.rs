@@ -79,12 +79,13 @@ pub fn invert_homography(h: &[[f64; 3]; 3], name: &'static str) -> Result<[[f64;
     if h.iter().flatten().any(|v| !v.is_finite()) {
         return Err(Error::matrix(name, "NaN or infinite entry"));
     }
-    let m = nalgebra::Matrix3::from_fn(|r, c| h[r][c]);
-    let scale = m.norm();
+    // glam is column-major: build from the transpose of the row-major input.
+    let m = glam::DMat3::from_cols_array_2d(h).transpose();
+    let scale = h.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
     if scale == 0.0 {
         return Err(Error::matrix(name, "all entries are zero"));
     }
-    let normalized = m / scale;
+    let normalized = m * (1.0 / scale);
     let det = normalized.determinant();
     if det.abs() < 1e-12 {
         return Err(Error::matrix(
@@ -92,13 +93,8 @@ pub fn invert_homography(h: &[[f64; 3]; 3], name: &'static str) -> Result<[[f64;
             format!("singular (normalized determinant {det:.3e})"),
         ));
     }
-    let inv = normalized
-        .try_inverse()
-        .ok_or_else(|| Error::matrix(name, "singular"))?
-        / scale;
-    Ok(std::array::from_fn(|r| {
-        std::array::from_fn(|c| inv[(r, c)])
-    }))
+    let inv = normalized.inverse() * (1.0 / scale);
+    Ok(inv.transpose().to_cols_array_2d())
 }
 
 impl WarpSpec {
