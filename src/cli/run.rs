@@ -220,6 +220,10 @@ pub fn run(args: RunArgs) -> Result<()> {
             save_output(args.out.as_deref(), &mut results, &out)?;
         }
     }
+    if let Some((path, file)) = results.as_mut() {
+        use std::io::Write;
+        file.flush().map_err(|e| Error::io(path.as_path(), e))?;
+    }
     let seconds = started.elapsed().as_secs_f64();
     failures.sort_by_key(|f| f.index);
     let summary = Summary {
