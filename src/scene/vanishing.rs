@@ -96,20 +96,26 @@ pub fn least_squares(
     least_squares_subset(segs, &all, weights, kind)
 }
 
+/// A vanishing point needs at least two lines of its kind.
+pub(crate) fn require_two_lines(count: usize, kind: &'static str) -> Result<()> {
+    if count < 2 {
+        return Err(SceneError::TooFewLines {
+            kind,
+            needed: 2,
+            got: count,
+        }
+        .into());
+    }
+    Ok(())
+}
+
 fn least_squares_subset(
     segs: &[Segment],
     idx: &[usize],
     weights: Option<&[f64]>,
     kind: &'static str,
 ) -> Result<VanishingPoint> {
-    if idx.len() < 2 {
-        return Err(SceneError::TooFewLines {
-            kind,
-            needed: 2,
-            got: idx.len(),
-        }
-        .into());
-    }
+    require_two_lines(idx.len(), kind)?;
     if let Some(w) = weights {
         if w.len() != segs.len() || w.iter().any(|v| !v.is_finite() || *v < 0.0) {
             return Err(SceneError::param(
@@ -239,14 +245,7 @@ pub fn ransac(
     params: &RansacParams,
     kind: &'static str,
 ) -> Result<VanishingPoint> {
-    if segs.len() < 2 {
-        return Err(SceneError::TooFewLines {
-            kind,
-            needed: 2,
-            got: segs.len(),
-        }
-        .into());
-    }
+    require_two_lines(segs.len(), kind)?;
     if !(params.max_angle > 0.0 && params.max_angle.is_finite()) {
         return Err(SceneError::param("RANSAC max_angle", "must be a positive angle").into());
     }

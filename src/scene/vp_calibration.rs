@@ -139,14 +139,7 @@ pub fn vanishing_point(
     est: &Estimator,
     kind: &'static str,
 ) -> Result<VanishingPoint> {
-    if segs.len() < 2 {
-        return Err(SceneError::TooFewLines {
-            kind,
-            needed: 2,
-            got: segs.len(),
-        }
-        .into());
-    }
+    super::vanishing::require_two_lines(segs.len(), kind)?;
     match est {
         Estimator::LeastSquares => vanishing::least_squares(segs, None, kind),
         Estimator::Ransac(p) => vanishing::ransac(segs, p, kind),
