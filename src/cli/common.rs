@@ -60,6 +60,25 @@ pub fn parse_point(s: &str) -> std::result::Result<[f64; 2], String> {
     Ok([x, y])
 }
 
+/// Parses four comma-separated finite numbers.
+pub fn parse_quad(s: &str) -> std::result::Result<[f64; 4], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("bad number in {s:?}"))
+        })
+        .collect::<std::result::Result<_, _>>()?;
+    if v.len() != 4 {
+        return Err(format!("expected four comma-separated numbers, got {s:?}"));
+    }
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(format!("non-finite value in {s:?}"));
+    }
+    Ok([v[0], v[1], v[2], v[3]])
+}
+
 /// Parses `WxH`.
 pub fn parse_size(s: &str) -> std::result::Result<[u32; 2], String> {
     let (w, h) = s

@@ -13,7 +13,7 @@ use birdseye::source::{FrameFailure, FrameSource, SourceFrame};
 use birdseye::stages::warp::{Border, WarpSpec};
 use birdseye::{Error, Result};
 
-use super::common::{parse_size, BackendArg, HomographyArg};
+use super::common::{parse_quad, parse_size, BackendArg, HomographyArg};
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
@@ -307,16 +307,6 @@ fn save_output(dir: Option<&Path>, results: &mut ResultsFile, out: &FrameOutput)
 }
 
 fn parse_road(s: &str) -> std::result::Result<RoadRect, String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|p| {
-            p.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("bad number in {s:?}"))
-        })
-        .collect::<std::result::Result<_, _>>()?;
-    match v.as_slice() {
-        &[x0, x1, y0, y1] => Ok(RoadRect { x0, x1, y0, y1 }),
-        _ => Err(format!("expected x0,x1,y0,y1 in metres, got {s:?}")),
-    }
+    let [x0, x1, y0, y1] = parse_quad(s)?;
+    Ok(RoadRect { x0, x1, y0, y1 })
 }

@@ -12,25 +12,7 @@ use birdseye::scene::vp_calibration::{self, Calibration, Estimator, LineSet};
 use birdseye::scene::{Pose, RoadCamera};
 use birdseye::{Error, Result};
 
-use super::common::parse_point;
-
-fn parse_quad(s: &str) -> std::result::Result<[f64; 4], String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|p| {
-            p.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("bad number in {s:?}"))
-        })
-        .collect::<std::result::Result<_, _>>()?;
-    if v.len() != 4 {
-        return Err(format!("expected four comma-separated numbers, got {s:?}"));
-    }
-    if v.iter().any(|x| !x.is_finite()) {
-        return Err(format!("non-finite value in {s:?}"));
-    }
-    Ok([v[0], v[1], v[2], v[3]])
-}
+use super::common::{parse_point, parse_quad};
 
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["lines", "auto"])))]
