@@ -38,6 +38,19 @@ impl Pose {
         }
     }
 
+    /// The validated pose whose rotation is `rotation` (see [`Pose::angles_from_rotation`]).
+    pub fn from_rotation(rotation: &Matrix3<f64>, height: f64) -> Result<Self> {
+        let (roll, tilt, pan) = Pose::angles_from_rotation(rotation);
+        let pose = Pose {
+            roll,
+            tilt,
+            pan,
+            height,
+        };
+        pose.validate()?;
+        Ok(pose)
+    }
+
     pub fn degrees(&self) -> [f64; 3] {
         [
             self.roll.to_degrees(),
@@ -121,14 +134,7 @@ impl RoadCamera {
         {
             return Err(Error::matrix("rotation", "not a rotation matrix"));
         }
-        let (roll, tilt, pan) = Pose::angles_from_rotation(&rotation);
-        let pose = Pose {
-            roll,
-            tilt,
-            pan,
-            height,
-        };
-        pose.validate()?;
+        let pose = Pose::from_rotation(&rotation, height)?;
         Ok(Self {
             lens,
             pose,

@@ -107,14 +107,7 @@ pub fn calibrate(
     rot.set_column(0, &x);
     rot.set_column(1, &r);
     rot.set_column(2, &n);
-    let (roll, tilt, pan) = Pose::angles_from_rotation(&rot);
-    let pose = Pose {
-        roll,
-        tilt,
-        pan,
-        height,
-    };
-    pose.validate()?;
+    let pose = Pose::from_rotation(&rot, height)?;
     Ok(Calibration {
         focal: f,
         principal_point: [principal_point.0, principal_point.1],
