@@ -1,31 +1,19 @@
 //! Shared bench inputs: the real 1280x720 road frame, and the GPU context.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
 use std::time::Duration;
 
 use birdseye::frame::Rgba8;
 use birdseye::gpu::GpuContext;
 
-pub fn data_dir() -> PathBuf {
-    let dir = std::env::var_os("BIRDSEYE_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
-    assert!(
-        dir.join("opencv_ref").is_dir(),
-        "benches need the reference data at {}",
-        dir.display()
-    );
-    dir
-}
+// The tests' helpers: the reference data folder (fails loudly when missing) and the GPU.
+#[path = "../../tests/common/mod.rs"]
+mod test_common;
+pub use test_common::{data_dir, gpu};
 
 /// OpenCV's decoded straight_lines1 frame, 1280x720.
 pub fn road_frame() -> Rgba8 {
     Rgba8::load(&data_dir().join("opencv_ref/straight_lines1_decoded_bgr.png")).expect("frame")
-}
-
-pub fn gpu() -> GpuContext {
-    GpuContext::new().expect("benches need a GPU adapter (lavapipe is fine for a smoke run)")
 }
 
 pub fn config() -> criterion::Criterion {
