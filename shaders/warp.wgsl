@@ -80,6 +80,20 @@ fn inside_taps(s: vec3<f32>) -> bool {
     return s.z > 0.0 && s.x > -1.0 && s.x < w && s.y > -1.0 && s.y < h;
 }
 
+// Bilinear taps of a position: top-left corner and fractions.
+struct Taps {
+    x0: i32,
+    y0: i32,
+    ax: f32,
+    ay: f32,
+}
+
+fn taps_of(s: vec3<f32>) -> Taps {
+    let x0f = floor(s.x);
+    let y0f = floor(s.y);
+    return Taps(i32(x0f), i32(y0f), s.x - x0f, s.y - y0f);
+}
+
 // Source texel index after the border rule; -1 for "use the border value".
 fn texel_index(x: i32, y: i32) -> i32 {
     let w = i32(params.src_width);
@@ -148,15 +162,10 @@ fn warp_gray(@builtin(global_invocation_id) id: vec3<u32>) {
         let s = clamp_position(source_position(x, y));
         var value = outside_gray();
         if (inside_taps(s)) {
-            let x0f = floor(s.x);
-            let y0f = floor(s.y);
-            let ax = s.x - x0f;
-            let ay = s.y - y0f;
-            let x0 = i32(x0f);
-            let y0 = i32(y0f);
-            let top = gray_texel(x0, y0) * (1.0 - ax) + gray_texel(x0 + 1, y0) * ax;
-            let bottom = gray_texel(x0, y0 + 1) * (1.0 - ax) + gray_texel(x0 + 1, y0 + 1) * ax;
-            value = quantize(top * (1.0 - ay) + bottom * ay);
+            let t = taps_of(s);
+            let top = gray_texel(t.x0, t.y0) * (1.0 - t.ax) + gray_texel(t.x0 + 1, t.y0) * t.ax;
+            let bottom = gray_texel(t.x0, t.y0 + 1) * (1.0 - t.ax) + gray_texel(t.x0 + 1, t.y0 + 1) * t.ax;
+            value = quantize(top * (1.0 - t.ay) + bottom * t.ay);
         }
         packed = packed | (value << (8u * k));
     }
@@ -176,15 +185,10 @@ fn warp_rgba(@builtin(global_invocation_id) id: vec3<u32>) {
         out = 0xff000000u;
     }
     if (inside_taps(s)) {
-        let x0f = floor(s.x);
-        let y0f = floor(s.y);
-        let ax = s.x - x0f;
-        let ay = s.y - y0f;
-        let x0 = i32(x0f);
-        let y0 = i32(y0f);
-        let top = rgba_texel(x0, y0) * (1.0 - ax) + rgba_texel(x0 + 1, y0) * ax;
-        let bottom = rgba_texel(x0, y0 + 1) * (1.0 - ax) + rgba_texel(x0 + 1, y0 + 1) * ax;
-        let v = top * (1.0 - ay) + bottom * ay;
+        let t = taps_of(s);
+        let top = rgba_texel(t.x0, t.y0) * (1.0 - t.ax) + rgba_texel(t.x0 + 1, t.y0) * t.ax;
+        let bottom = rgba_texel(t.x0, t.y0 + 1) * (1.0 - t.ax) + rgba_texel(t.x0 + 1, t.y0 + 1) * t.ax;
+        let v = top * (1.0 - t.ay) + bottom * t.ay;
         out = quantize(v.x) | (quantize(v.y) << 8u) | (quantize(v.z) << 16u) | (quantize(v.w) << 24u);
     }
     dst[y * params.dst_stride + x] = out;
