@@ -68,10 +68,20 @@ impl Distortion {
 
     /// Inverts [`distort`](Self::distort) by fixed-point iteration, as cv::undistortPoints does.
     pub fn undistort(&self, xd: f64, yd: f64) -> (f64, f64) {
+        self.undistort_iterations(xd, yd, 20)
+    }
+
+    /// cv::undistortPoints' fixed-point iteration with a given count (OpenCV's own default is
+    /// 5, which stereoRectify relies on); like OpenCV it gives up, returning the distorted
+    /// point, where the radial factor turns negative.
+    pub fn undistort_iterations(&self, xd: f64, yd: f64, iterations: usize) -> (f64, f64) {
         let (mut x, mut y) = (xd, yd);
-        for _ in 0..20 {
+        for _ in 0..iterations {
             let r2 = x * x + y * y;
             let icdist = 1.0 / (1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3)));
+            if icdist < 0.0 {
+                return (xd, yd);
+            }
             let dx = 2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x);
             let dy = self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y;
             x = (xd - dx) * icdist;

@@ -300,39 +300,22 @@ pub fn undistort_point_rect(
     p: &Matrix3<f64>,
     uv: [f64; 2],
 ) -> [f64; 2] {
-    let yd = (uv[1] - lens.cy()) / lens.fy();
-    let xd = (uv[0] - lens.cx() - lens.skew() * yd) / lens.fx();
-    let (x, y) = lens.dist.undistort(xd, yd);
-    let v = p * (r * Vector3::new(x, y, 1.0));
-    [v.x / v.z, v.y / v.z]
+    undistort_point_rect_iterations(lens, r, p, uv, 20)
 }
 
-/// cv::undistortPoints as stereoRectify calls it: OpenCV's default of five fixed-point
-/// iterations (not converged near strongly distorted borders, which sets the outer rectangle
-/// and so alpha = 1's scale; matching it keeps P1/P2 equal to OpenCV's).
-fn undistort_point_rect_cv(
+/// The same with a given iteration count. stereoRectify calls cv::undistortPoints with its
+/// default of five (not converged near strongly distorted borders, which sets the outer
+/// rectangle and so alpha = 1's scale; matching it keeps P1/P2 equal to OpenCV's).
+fn undistort_point_rect_iterations(
     lens: &Lens,
     r: &Matrix3<f64>,
     p: &Matrix3<f64>,
     uv: [f64; 2],
+    iterations: usize,
 ) -> [f64; 2] {
     let yd = (uv[1] - lens.cy()) / lens.fy();
     let xd = (uv[0] - lens.cx() - lens.skew() * yd) / lens.fx();
-    let d = lens.dist;
-    let (mut x, mut y) = (xd, yd);
-    for _ in 0..5 {
-        let r2 = x * x + y * y;
-        let icdist = 1.0 / (1.0 + ((d.k3 * r2 + d.k2) * r2 + d.k1) * r2);
-        if icdist < 0.0 {
-            x = xd;
-            y = yd;
-            break;
-        }
-        let dx = 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x);
-        let dy = d.p1 * (r2 + 2.0 * y * y) + 2.0 * d.p2 * x * y;
-        x = (xd - dx) * icdist;
-        y = (yd - dy) * icdist;
-    }
+    let (x, y) = lens.dist.undistort_iterations(xd, yd, iterations);
     let v = p * (r * Vector3::new(x, y, 1.0));
     [v.x / v.z, v.y / v.z]
 }
@@ -356,7 +339,13 @@ fn rectangles(
             if !(x == 0 || x == N - 1 || y == 0 || y == N - 1) {
                 continue;
             }
-            let q = undistort_point_rect_cv(lens, r, p, [x as f64 * step_x, y as f64 * step_y]);
+            let q = undistort_point_rect_iterations(
+                lens,
+                r,
+                p,
+                [x as f64 * step_x, y as f64 * step_y],
+                5,
+            );
             ox0 = ox0.min(q[0]);
             ox1 = ox1.max(q[0]);
             oy0 = oy0.min(q[1]);
@@ -435,7 +424,7 @@ pub fn stereo_rectify(s: &StereoCalibration, alpha: f64) -> Result<Rectification
         let a = Matrix3::new(fc_new, 0.0, 0.0, 0.0, fc_new, 0.0, 0.0, 0.0, 1.0);
         let mut avg = [0.0; 2];
         for p in corners {
-            let q = undistort_point_rect_cv(lenses[k], &rs[k], &a, p);
+            let q = undistort_point_rect_iterations(lenses[k], &rs[k], &a, p, 5);
             avg[0] += q[0] / 4.0;
             avg[1] += q[1] / 4.0;
         }
