@@ -61,14 +61,8 @@ fn bench(c: &mut Criterion) {
             ctx.wait().unwrap();
         })
     });
-    timing::report(&ctx, "canny sobel + nms", 10, |pass| {
-        stage.record_candidates(pass, &binding)
-    });
-    timing::report(&ctx, "canny one hysteresis dispatch", 10, |pass| {
-        stage.record_hysteresis(pass, &binding, 1)
-    });
-    timing::report(&ctx, "canny finalize", 10, |pass| {
-        stage.record_finalize(pass, &binding)
+    timing::report(&ctx, "canny whole stage (one pass)", 10, |pass| {
+        stage.record(pass, &binding)
     });
     group.bench_function("gpu_download", |b| {
         b.iter(|| edges.download_gray(&ctx).unwrap())

@@ -6,11 +6,10 @@ mod common;
 mod timing;
 
 use birdseye::frame::Gray8;
-use birdseye::stages::edge_chain::{ChainParams, EdgeChain};
+use birdseye::stages::histogram;
 use birdseye::stages::histogram::HistogramParams;
 use birdseye::stages::hough::{self, HoughParams};
 use birdseye::stages::segments::{self, SegmentParams};
-use birdseye::stages::{canny, edge_list, gray, histogram};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn bench(c: &mut Criterion) {
@@ -58,41 +57,6 @@ fn bench(c: &mut Criterion) {
     });
     group.bench_function("gpu_download_edge_list", |b| {
         b.iter(|| run.list.download(&ctx).unwrap())
-    });
-    group.finish();
-
-    let frame = gray::cpu::gray(&common::road_frame());
-    let chain_params = ChainParams {
-        blur: 5,
-        canny: canny::CannyParams::default(),
-        hough: params,
-        histogram: HistogramParams::lower_half(frame.height),
-        roi: None,
-    };
-    let chain = EdgeChain::new(&ctx, frame.width, frame.height, &chain_params).unwrap();
-    let out = chain.process(&ctx, &frame).unwrap();
-    eprintln!(
-        "chain: {} edges, {} lines, {} hysteresis rounds, {} bytes read back per frame",
-        out.edge_count,
-        out.lines.len(),
-        out.hysteresis_rounds,
-        out.readback_bytes
-    );
-    let mut group = c.benchmark_group("edge_chain_1280x720");
-    group.bench_function("gpu_frame", |b| {
-        b.iter(|| chain.process(&ctx, &frame).unwrap())
-    });
-    group.bench_function("cpu_frame", |b| {
-        b.iter(|| {
-            let blurred = birdseye::stages::blur::cpu::gaussian_blur(&frame, 5, 0.0).unwrap();
-            let e = canny::cpu::canny(&blurred, &chain_params.canny).unwrap();
-            let points = edge_list::cpu::edge_points(&e, None).unwrap();
-            let grid = hough::HoughGrid::new(e.width, e.height, &params).unwrap();
-            let acc = hough::cpu::accumulate(&grid, &points);
-            let lines = hough::cpu::lines(&grid, &acc, params.threshold, params.max_lines);
-            let h = histogram::cpu::column_histogram(&e, &chain_params.histogram).unwrap();
-            (lines, h)
-        })
     });
     group.finish();
 }

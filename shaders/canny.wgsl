@@ -4,8 +4,13 @@
 //              writes the state map (0 none, 1 weak, 2 strong, one byte a pixel)
 //   hysteresis four words an invocation, 64x64 pixels a workgroup: promotes weak pixels next to
 //              strong ones inside the tile until nothing changes, then publishes the tile;
-//              the host repeats it until a dispatch changes nothing (a fixed point equals
-//              OpenCV's stack-based result: every weak pixel 8-connected to a strong one)
+//              it is dispatched indirectly, again and again, until a dispatch changes nothing
+//              (a fixed point equals OpenCV's stack-based result: every weak pixel
+//              8-connected to a strong one)
+//   hysteresis_start, hysteresis_control  one invocation each, between the hysteresis
+//              dispatches: the control kernel turns the next dispatches into empty ones once a
+//              dispatch changed nothing, so the whole loop is recorded up front and runs
+//              without a host round trip; `control` tells the host whether it settled
 //   finalize   state 2 -> 255, else 0, into a packed gray edge image
 
 struct Params {
@@ -15,8 +20,8 @@ struct Params {
     low: i32,
     high: i32,
     l2: u32,
-    _pad0: u32,
-    _pad1: u32,
+    tiles_x: u32, // hysteresis workgroups a row
+    tiles_y: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -24,7 +29,11 @@ struct Params {
 @group(0) @binding(2) var<storage, read_write> grad: array<u32>;
 @group(0) @binding(3) var<storage, read_write> state: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read_write> dst: array<u32>;
-@group(0) @binding(5) var<storage, read_write> changed: array<atomic<u32>>;
+// control[0]: words changed by the running dispatch; [1]: dispatches that ran; [2]: 1 once a
+// dispatch changed nothing (the fixed point).
+@group(0) @binding(5) var<storage, read_write> control: array<atomic<u32>>;
+// Indirect dispatch arguments of the hysteresis kernel (x, y, z workgroups).
+@group(0) @binding(6) var<storage, read_write> hysteresis_args: array<u32>;
 
 const TG22: i32 = 13573;
 const WEAK: u32 = 1u;
@@ -244,7 +253,7 @@ fn hysteresis(
         if (inside[j] && final_word != original[j]) {
             // Only this invocation ever writes this word after nms, so a store is safe.
             atomicStore(&state[(wid.y * TH + ty) * params.stride + gwx], final_word);
-            atomicAdd(&changed[0], 1u);
+            atomicAdd(&control[0], 1u);
         }
     }
 }
@@ -263,4 +272,41 @@ fn finalize(@builtin(global_invocation_id) id: vec3<u32>) {
         }
     }
     dst[i] = word;
+}
+
+// Arms the hysteresis loop: the first dispatch runs over every tile. `resume` keeps the count
+// of dispatches that already ran (the host continues a loop that did not settle).
+fn arm(resume: bool) {
+    hysteresis_args[0] = params.tiles_x;
+    hysteresis_args[1] = params.tiles_y;
+    hysteresis_args[2] = 1u;
+    atomicStore(&control[0], 0u);
+    if (!resume) {
+        atomicStore(&control[1], 0u);
+    }
+    atomicStore(&control[2], 0u);
+}
+
+@compute @workgroup_size(1, 1, 1)
+fn hysteresis_start() {
+    arm(false);
+}
+
+@compute @workgroup_size(1, 1, 1)
+fn hysteresis_resume() {
+    arm(true);
+}
+
+// After each hysteresis dispatch: once one changed nothing, the rest become empty dispatches.
+@compute @workgroup_size(1, 1, 1)
+fn hysteresis_control() {
+    if (hysteresis_args[0] == 0u) {
+        return;
+    }
+    atomicAdd(&control[1], 1u);
+    if (atomicExchange(&control[0], 0u) == 0u) {
+        hysteresis_args[0] = 0u;
+        hysteresis_args[1] = 0u;
+        atomicStore(&control[2], 1u);
+    }
 }

@@ -2,12 +2,14 @@
 //! footage. Pixel stages run as WGSL compute shaders (`shaders/<stage>.wgsl`, driven by
 //! `stages::<stage>::gpu`), each with a CPU twin of the same semantics (`stages::<stage>::cpu`).
 
+pub mod bench;
 pub mod calib;
 pub mod camera;
 pub mod error;
 pub mod frame;
 pub mod gpu;
 pub mod json;
+pub mod overlay;
 pub mod pipeline;
 pub mod scene;
 mod simd;

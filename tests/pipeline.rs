@@ -3,7 +3,9 @@ mod common;
 use birdseye::calib::homography::four_point as four_point_homography;
 use birdseye::camera::{Distortion, Lens};
 use birdseye::frame::Rgba8;
-use birdseye::pipeline::{CpuFramePipeline, EdgeSetup, FrameSetup, GpuFramePipeline};
+use birdseye::pipeline::{
+    lane_bases, Backend, CpuFramePipeline, EdgeConfig, FrameConfig, FramePipeline, GpuFramePipeline,
+};
 use birdseye::stages::warp::{Border, WarpSpec};
 use birdseye::Error;
 
@@ -31,15 +33,15 @@ fn spec_for(frame: u64) -> WarpSpec {
     }
 }
 
-fn setup(read_back: bool) -> FrameSetup {
-    FrameSetup {
+fn config(read_back: bool) -> FrameConfig {
+    FrameConfig {
         src_width: 1280,
         src_height: 720,
         warp: spec_for(0),
         blur_ksize: 5,
         blur_sigma: 0.0,
         read_back_bev: read_back,
-        edges: Some(EdgeSetup::lanes(360)),
+        edges: Some(EdgeConfig::lanes(360)),
     }
 }
 
@@ -47,8 +49,8 @@ fn setup(read_back: bool) -> FrameSetup {
 fn gpu_pipeline_with_frames_in_flight_matches_cpu_twin() {
     let ctx = common::gpu();
     let img = frame();
-    let mut cpu = CpuFramePipeline::new(setup(true)).unwrap();
-    let mut gpu = GpuFramePipeline::new(&ctx, setup(true), 3).unwrap();
+    let mut cpu = CpuFramePipeline::new(config(true)).unwrap();
+    let mut gpu = GpuFramePipeline::new(&ctx, config(true), 3).unwrap();
     let mut gpu_outputs = Vec::new();
     for i in 0..5 {
         let spec = spec_for(i);
@@ -85,7 +87,7 @@ fn gpu_pipeline_with_frames_in_flight_matches_cpu_twin() {
 #[test]
 fn pipeline_reads_back_no_image_unless_asked() {
     let ctx = common::gpu();
-    let mut gpu = GpuFramePipeline::new(&ctx, setup(false), 2).unwrap();
+    let mut gpu = GpuFramePipeline::new(&ctx, config(false), 2).unwrap();
     let out = gpu.process(7, &frame(), None).unwrap();
     assert_eq!(out.index, 7);
     assert!(out.bev.is_none());
@@ -94,8 +96,8 @@ fn pipeline_reads_back_no_image_unless_asked() {
 #[test]
 fn a_bad_frame_is_an_error_and_the_batch_goes_on() {
     let ctx = common::gpu();
-    let mut gpu = GpuFramePipeline::new(&ctx, setup(true), 2).unwrap();
-    let mut cpu = CpuFramePipeline::new(setup(true)).unwrap();
+    let mut gpu = GpuFramePipeline::new(&ctx, config(true), 2).unwrap();
+    let mut cpu = CpuFramePipeline::new(config(true)).unwrap();
     let small = Rgba8::from_vec(64, 32, vec![0; 64 * 32 * 4]).unwrap();
     assert!(matches!(
         gpu.submit(0, &small, None),
@@ -118,11 +120,11 @@ fn a_bad_frame_is_an_error_and_the_batch_goes_on() {
 #[test]
 fn invalid_setup_is_rejected() {
     let ctx = common::gpu();
-    let mut bad = setup(false);
+    let mut bad = config(false);
     bad.blur_ksize = 4;
     assert!(GpuFramePipeline::new(&ctx, bad.clone(), 1).is_err());
     assert!(CpuFramePipeline::new(bad).is_err());
-    let mut bad = setup(false);
+    let mut bad = config(false);
     bad.warp.homography = [[0.0; 3]; 3];
     assert!(CpuFramePipeline::new(bad).is_err());
 }
@@ -133,7 +135,7 @@ fn edges_lines_and_histogram_of_the_frame_match_the_cpu_twin_exactly() {
     // Hough, histogram) must agree bit for bit.
     let ctx = common::gpu();
     let img = frame();
-    let mut s = setup(false);
+    let mut s = config(false);
     s.warp = WarpSpec {
         homography: [[1.0, 0.0, -320.0], [0.0, 1.0, -360.0], [0.0, 0.0, 1.0]],
         ..s.warp
@@ -171,7 +173,7 @@ fn bird_s_eye_histogram_finds_both_lane_bases() {
         [190.0, 720.0],
     ];
     let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
-    let s = FrameSetup {
+    let s = FrameConfig {
         src_width: 1280,
         src_height: 720,
         warp: WarpSpec {
@@ -184,7 +186,7 @@ fn bird_s_eye_histogram_finds_both_lane_bases() {
         blur_ksize: 5,
         blur_sigma: 0.0,
         read_back_bev: false,
-        edges: Some(EdgeSetup::lanes(720)),
+        edges: Some(EdgeConfig::lanes(720)),
     };
     let opencv_edges =
         birdseye::Gray8::load(&common::opencv_ref("straight_lines1_bev_canny_50_150.png")).unwrap();
@@ -193,12 +195,7 @@ fn bird_s_eye_histogram_finds_both_lane_bases() {
         &birdseye::stages::histogram::HistogramParams::lower_half(720),
     )
     .unwrap();
-    let peak = |hist: &[u32], range: std::ops::Range<usize>| {
-        range
-            .max_by_key(|&x| (hist[x], std::cmp::Reverse(x)))
-            .unwrap()
-    };
-    let (cv_left, cv_right) = (peak(&opencv_hist, 0..640), peak(&opencv_hist, 640..1280));
+    let [cv_left, cv_right] = lane_bases(&opencv_hist).map(Option::unwrap);
     let img = frame();
     let mut cpu = CpuFramePipeline::new(s.clone()).unwrap();
     let mut gpu = GpuFramePipeline::new(&ctx, s, 1).unwrap();
@@ -206,10 +203,7 @@ fn bird_s_eye_histogram_finds_both_lane_bases() {
         cpu.process(0, &img, None).unwrap(),
         gpu.process(0, &img, None).unwrap(),
     ] {
-        let (left, right) = (
-            peak(&out.histogram, 0..640),
-            peak(&out.histogram, 640..1280),
-        );
+        let [left, right] = out.lane_bases().map(Option::unwrap);
         assert!(
             left.abs_diff(cv_left) <= 2,
             "left lane base {left}, OpenCV's {cv_left}"
@@ -219,4 +213,66 @@ fn bird_s_eye_histogram_finds_both_lane_bases() {
             "right lane base {right}, OpenCV's {cv_right}"
         );
     }
+}
+
+#[test]
+fn compute_pipelines_are_built_once_whatever_the_frames_in_flight() {
+    let ctx = common::gpu();
+    let built = |in_flight| {
+        let before = ctx.pipelines_built();
+        let pipeline = GpuFramePipeline::new(&ctx, config(false), in_flight).unwrap();
+        drop(pipeline);
+        ctx.pipelines_built() - before
+    };
+    let one = built(1);
+    assert!(
+        one >= 10,
+        "{one} pipelines for gray, warp, blur and the edge stages"
+    );
+    assert_eq!(built(3), one);
+    assert_eq!(built(8), one);
+}
+
+#[test]
+fn one_device_wait_per_frame_and_small_readback() {
+    let ctx = common::gpu();
+    let img = frame();
+    let mut gpu = GpuFramePipeline::new(&ctx, config(false), 3).unwrap();
+    let mut outputs = Vec::new();
+    for i in 0..9 {
+        outputs.extend(gpu.submit(i, &img, Some(&spec_for(i))).unwrap());
+    }
+    outputs.extend(gpu.finish().unwrap());
+    assert_eq!(outputs.len(), 9);
+    let stats = gpu.stats();
+    assert_eq!(stats.frames, 9);
+    assert_eq!(stats.resumed_frames, 0, "real frames settle in one pass");
+    assert_eq!(stats.device_waits, 9, "one wait per frame");
+    assert!(
+        gpu.readback_bytes() <= 64 * 1024,
+        "{} bytes a frame",
+        gpu.readback_bytes()
+    );
+}
+
+#[test]
+fn frame_pipeline_gives_the_same_results_on_both_backends() {
+    let ctx = common::gpu();
+    let img = frame();
+    // An exact (integer translation) warp, so every stage after it agrees bit for bit.
+    let mut s = config(false);
+    s.warp.homography = [[1.0, 0.0, -320.0], [0.0, 1.0, -360.0], [0.0, 0.0, 1.0]];
+    let run = |backend: &Backend| {
+        let mut p = FramePipeline::new(backend, s.clone(), 3).unwrap();
+        let mut out = Vec::new();
+        for i in 0..4 {
+            out.extend(p.submit(i, &img, None).unwrap());
+        }
+        out.extend(p.finish().unwrap());
+        out
+    };
+    let cpu = run(&Backend::Cpu);
+    let gpu = run(&Backend::Gpu(ctx));
+    assert_eq!(cpu.len(), 4);
+    assert_eq!(cpu, gpu);
 }

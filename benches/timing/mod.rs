@@ -2,8 +2,7 @@
 //! next to the wall-clock figures that include submission and wait.
 #![allow(dead_code)]
 
-use birdseye::gpu::buffers::map_and_read;
-use birdseye::gpu::GpuContext;
+use birdseye::gpu::{GpuContext, Readback};
 
 /// Milliseconds between the start and the end of one compute pass recorded by `f`, or `None`
 /// without timestamp support.
@@ -23,12 +22,7 @@ pub fn pass_ms(ctx: &GpuContext, f: impl FnOnce(&mut wgpu::ComputePass<'_>)) -> 
         usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
         mapped_at_creation: false,
     });
-    let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("bench timestamps staging"),
-        size: 16,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
+    let mut staging = Readback::new(ctx, "bench timestamps staging", 16);
     let mut encoder = ctx
         .device
         .create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -46,9 +40,9 @@ pub fn pass_ms(ctx: &GpuContext, f: impl FnOnce(&mut wgpu::ComputePass<'_>)) -> 
         f(&mut pass);
     }
     encoder.resolve_query_set(&set, 0..2, &resolve, 0);
-    encoder.copy_buffer_to_buffer(&resolve, 0, &staging, 0, 16);
-    ctx.queue.submit([encoder.finish()]);
-    let bytes = map_and_read(ctx, &staging).ok()?;
+    staging.copy(&mut encoder, &resolve, 0, 0, 16);
+    staging.request(ctx.queue.submit([encoder.finish()]));
+    let bytes = staging.read(ctx, |b| b.to_vec()).ok()?;
     let t: Vec<u64> = bytes
         .chunks_exact(8)
         .map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8])))

@@ -19,6 +19,7 @@ pub mod lm;
 pub mod model;
 pub mod overlay;
 pub mod stereo;
+pub mod stereo_set;
 pub mod subpix;
 pub mod zhang;
 

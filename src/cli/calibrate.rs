@@ -3,14 +3,12 @@
 use std::path::{Path, PathBuf};
 
 use birdseye::calib::chessboard::{homography_between, DetectParams};
-use birdseye::calib::dataset::{
-    calibrate_detections, detect_images, set_image_size, ImageDetection,
-};
+use birdseye::calib::dataset::{calibrate_detections, detect_images, ImageDetection};
 use birdseye::calib::files::{camera_file, load_camera, write_camera_yaml, StereoFile};
 use birdseye::calib::homography::find_homography;
-use birdseye::calib::intrinsics::{calibrate_camera, Options, View};
+use birdseye::calib::intrinsics::Options;
 use birdseye::calib::overlay::draw_corners;
-use birdseye::calib::stereo::{stereo_calibrate, stereo_rectify};
+use birdseye::calib::stereo_set::{calibrate_stereo_detections, StereoLenses};
 use birdseye::calib::{CalibError, Pattern};
 use birdseye::frame::{Gray8, Rgba8};
 use birdseye::{Error, Result};
@@ -286,94 +284,43 @@ fn stereo(a: StereoArgs) -> Result<()> {
         }
         .into());
     }
+    let lenses = match (&a.left_camera, &a.right_camera) {
+        (Some(lp), Some(rp)) => {
+            let (l, ls) = load_camera(lp)?;
+            let (r, rs) = load_camera(rp)?;
+            StereoLenses::Given([(lp.clone(), l, ls), (rp.clone(), r, rs)])
+        }
+        _ => StereoLenses::Calibrate(a.lens.options()),
+    };
     let all: Vec<PathBuf> = a.left.iter().chain(&a.right).cloned().collect();
     let det = detect_with_progress(&all, &a.board)?;
     let (left_det, right_det) = det.split_at(a.left.len());
-    let sizes: Vec<(String, [u32; 2])> = det.iter().map(|d| (d.name(), d.size)).collect();
-    let (size, adjusted) = set_image_size(&sizes)?;
-    for s in &adjusted {
+    let set = calibrate_stereo_detections(
+        left_det,
+        right_det,
+        a.board.pattern,
+        a.board.square,
+        &lenses,
+        a.refine_intrinsics,
+        a.alpha,
+    )?;
+    for s in &set.size_adjusted {
         println!(
             "  size: {s} used as {}x{} (crop-equivalent)",
-            size[0], size[1]
+            set.image_size[0], set.image_size[1]
         );
     }
-    let object = a.board.pattern.object_points(a.board.square);
-    let view = |c: &Vec<[f64; 2]>| View {
-        object: object.clone(),
-        image: c.clone(),
-    };
-    let mut lv = Vec::new();
-    let mut rv = Vec::new();
-    for (l, r) in left_det.iter().zip(right_det) {
-        match (&l.corners, &r.corners) {
-            (Ok(cl), Ok(cr)) => {
-                lv.push(view(cl));
-                rv.push(view(cr));
-            }
-            (Err(e), _) => println!(
-                "  rejected pair {} / {}: left: {e}",
-                short(&l.path),
-                short(&r.path)
-            ),
-            (_, Err(e)) => println!(
-                "  rejected pair {} / {}: right: {e}",
-                short(&l.path),
-                short(&r.path)
-            ),
-        }
+    for (l, r, reason) in &set.rejected {
+        println!("  rejected pair {} / {}: {reason}", short(l), short(r));
     }
-    if lv.len() < 3 {
-        return Err(CalibError::TooFewViews {
-            usable: lv.len(),
-            needed: 3,
-        }
-        .into());
+    if let Some([l, r]) = set.camera_rms {
+        println!("left camera RMS {l:.4} px, right camera RMS {r:.4} px");
     }
-    let (left, right) = match (&a.left_camera, &a.right_camera) {
-        (Some(lp), Some(rp)) => {
-            let mut lenses = Vec::new();
-            for p in [lp, rp] {
-                let (lens, cam_size) = load_camera(p)?;
-                if let Some(cs) = cam_size {
-                    let slack = birdseye::calib::dataset::SIZE_SLACK;
-                    if cs[0].abs_diff(size[0]) > slack || cs[1].abs_diff(size[1]) > slack {
-                        return Err(CalibError::File {
-                            path: p.display().to_string(),
-                            field: "image_size".into(),
-                            reason: format!(
-                                "{}x{} but the photos are {}x{}",
-                                cs[0], cs[1], size[0], size[1]
-                            ),
-                        }
-                        .into());
-                    }
-                }
-                lenses.push(lens);
-            }
-            (lenses[0], lenses[1])
-        }
-        _ => {
-            // Each camera from all of its own views, then the pairs.
-            let own = |d: &[ImageDetection]| -> Vec<View> {
-                d.iter()
-                    .filter_map(|x| x.corners.as_ref().ok().map(view))
-                    .collect()
-            };
-            let opts = a.lens.options();
-            let cl = calibrate_camera(&own(left_det), size, &opts)?;
-            let cr = calibrate_camera(&own(right_det), size, &opts)?;
-            println!(
-                "left camera RMS {:.4} px, right camera RMS {:.4} px",
-                cl.rms, cr.rms
-            );
-            (cl.lens, cr.lens)
-        }
-    };
-    let s = stereo_calibrate(&lv, &rv, &left, &right, size, !a.refine_intrinsics)?;
-    let rect = stereo_rectify(&s, a.alpha)?;
+    let s = &set.stereo;
+    let rect = &set.rectification;
     println!(
         "used {} of {} pairs; stereo RMS {:.4} px",
-        lv.len(),
+        set.pairs_used,
         a.left.len(),
         s.rms
     );
@@ -387,7 +334,7 @@ fn stereo(a: StereoArgs) -> Result<()> {
         (s.t[0] * s.t[0] + s.t[1] * s.t[1] + s.t[2] * s.t[2]).sqrt()
     );
     println!("valid regions: left {:?}, right {:?}", rect.roi1, rect.roi2);
-    let file = StereoFile::new(&s, &rect, a.alpha)?;
+    let file = StereoFile::new(s, rect, a.alpha)?;
     file.save(&a.output)?;
     println!("wrote {}", a.output.display());
     if let Some(y) = &a.yaml {

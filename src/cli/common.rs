@@ -1,13 +1,15 @@
 //! Arguments shared by every command: backend choice and small parsers.
 
-use birdseye::gpu::GpuContext;
+use birdseye::pipeline::{Backend, BackendChoice};
 use birdseye::{Error, Result};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Backend {
-    /// GPU when an adapter exists, else the CPU twins.
+pub enum BackendFlag {
+    /// A real GPU when one exists, else the CPU twins (also when the only adapter is a
+    /// software rasterizer such as lavapipe, where the twins are faster).
     #[default]
     Auto,
+    /// A GPU adapter, software ones included.
     Gpu,
     Cpu,
 }
@@ -15,28 +17,27 @@ pub enum Backend {
 #[derive(clap::Args, Debug, Clone)]
 pub struct BackendArg {
     /// Where the pixel stages run.
-    #[arg(long, value_enum, default_value_t = Backend::Auto, env = "BIRDSEYE_BACKEND")]
-    pub backend: Backend,
+    #[arg(long, value_enum, default_value_t = BackendFlag::Auto, env = "BIRDSEYE_BACKEND")]
+    pub backend: BackendFlag,
     /// GPU adapter to use: `gpu`, `cpu` (a software one such as lavapipe) or part of its name.
     #[arg(long, env = "BIRDSEYE_ADAPTER")]
     pub adapter: Option<String>,
 }
 
 impl BackendArg {
-    /// The GPU context to use, or `None` for the CPU path. With `auto` and no adapter, says so
-    /// in one line and goes on with the CPU.
-    pub fn context(&self) -> Result<Option<GpuContext>> {
-        match self.backend {
-            Backend::Cpu => Ok(None),
-            Backend::Gpu => Ok(Some(GpuContext::with_adapter(self.adapter.as_deref())?)),
-            Backend::Auto => match GpuContext::with_adapter(self.adapter.as_deref()) {
-                Ok(ctx) => Ok(Some(ctx)),
-                Err(e) => {
-                    eprintln!("note: {e}; running on the CPU");
-                    Ok(None)
-                }
-            },
+    /// The backend the flags ask for; the library's note (e.g. falling back to the CPU) is
+    /// printed in one line.
+    pub fn backend(&self) -> Result<Backend> {
+        let choice = match self.backend {
+            BackendFlag::Auto => BackendChoice::Auto,
+            BackendFlag::Gpu => BackendChoice::Gpu,
+            BackendFlag::Cpu => BackendChoice::Cpu,
+        };
+        let (backend, note) = Backend::choose(choice, self.adapter.as_deref())?;
+        if let Some(note) = note {
+            eprintln!("{note}");
         }
+        Ok(backend)
     }
 }
 
@@ -118,6 +119,15 @@ pub struct HomographyFile {
 impl HomographyArg {
     pub fn is_given(&self) -> bool {
         self.homography.is_some() || self.src.is_some()
+    }
+
+    /// The homography the arguments name, if they name one.
+    pub fn given(&self) -> Result<Option<[[f64; 3]; 3]>> {
+        if self.is_given() {
+            self.resolve().map(Some)
+        } else {
+            Ok(None)
+        }
     }
 
     /// The homography the arguments name.

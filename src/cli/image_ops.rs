@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use birdseye::camera::CameraFile;
 use birdseye::frame::{Gray8, Rgba8};
 use birdseye::gpu;
-use birdseye::stages;
+use birdseye::pipeline::Backend;
 use birdseye::stages::warp::{Border, WarpSpec};
 use birdseye::{Error, Result};
 
@@ -27,9 +27,9 @@ pub fn info(args: InfoArgs) -> Result<()> {
             println!("  {a}");
         }
     }
-    match args.backend.context()? {
-        Some(ctx) => println!("using: {}", ctx.adapter),
-        None => println!("using: CPU twins (no GPU context)"),
+    match args.backend.backend()? {
+        Backend::Gpu(ctx) => println!("using: {}", ctx.adapter),
+        Backend::Cpu => println!("using: CPU twins"),
     }
     Ok(())
 }
@@ -46,11 +46,7 @@ pub struct GrayArgs {
 
 pub fn gray(args: GrayArgs) -> Result<()> {
     let img = Rgba8::load(&args.input)?;
-    let out = match args.backend.context()? {
-        Some(ctx) => stages::gray::gpu::gray(&ctx, &img)?,
-        None => stages::gray::cpu::gray(&img),
-    };
-    out.save(&args.output)
+    args.backend.backend()?.gray(&img)?.save(&args.output)
 }
 
 #[derive(clap::Args, Debug)]
@@ -71,13 +67,12 @@ pub struct BlurArgs {
 
 pub fn blur(args: BlurArgs) -> Result<()> {
     // Validate before touching the GPU, so a bad kernel is reported the same on both paths.
-    stages::blur::Kernel::gaussian(args.ksize, args.sigma)?;
+    birdseye::stages::blur::Kernel::gaussian(args.ksize, args.sigma)?;
     let img = Gray8::load(&args.input)?;
-    let out = match args.backend.context()? {
-        Some(ctx) => stages::blur::gpu::gaussian_blur(&ctx, &img, args.ksize, args.sigma)?,
-        None => stages::blur::cpu::gaussian_blur(&img, args.ksize, args.sigma)?,
-    };
-    out.save(&args.output)
+    args.backend
+        .backend()?
+        .blur(&img, args.ksize, args.sigma)?
+        .save(&args.output)
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -129,7 +124,12 @@ fn parse_border(arg: BorderArg, value: &str) -> Result<Border> {
 }
 
 pub fn warp(args: WarpArgs) -> Result<()> {
-    let homography = args.homography.resolve()?;
+    // With only a camera file, the warp is the pure undistortion (identity homography).
+    let homography = match (args.homography.given()?, &args.camera) {
+        (Some(h), _) => h,
+        (None, Some(_)) => [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        (None, None) => args.homography.resolve()?,
+    };
     let lens = match &args.camera {
         Some(path) => Some(CameraFile::load(path)?.lens()?),
         None => None,
@@ -146,19 +146,11 @@ pub fn warp(args: WarpArgs) -> Result<()> {
     };
     // Validate on the host first: the same error whatever the backend.
     spec.uniform(img.width, img.height, !args.gray)?;
-    let ctx = args.backend.context()?;
+    let backend = args.backend.backend()?;
     if args.gray {
-        let gray = stages::gray::cpu::gray(&img);
-        let out = match &ctx {
-            Some(ctx) => stages::warp::gpu::warp_gray(ctx, &gray, &spec)?,
-            None => stages::warp::cpu::warp_gray(&gray, &spec)?,
-        };
-        out.save(&args.output)
+        let gray = Backend::Cpu.gray(&img)?;
+        backend.warp_gray(&gray, &spec)?.save(&args.output)
     } else {
-        let out = match &ctx {
-            Some(ctx) => stages::warp::gpu::warp_rgba(ctx, &img, &spec)?,
-            None => stages::warp::cpu::warp_rgba(&img, &spec)?,
-        };
-        out.save_rgb(&args.output)
+        backend.warp_rgba(&img, &spec)?.save_rgb(&args.output)
     }
 }

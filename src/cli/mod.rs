@@ -2,7 +2,6 @@
 //! area (image stages, lines, calibration, scene); this file only dispatches.
 
 mod bench;
-mod builtin;
 mod calibrate;
 mod common;
 mod image_ops;

@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use birdseye::camera::CameraFile;
-use birdseye::frame::Rgba8;
-use birdseye::pipeline::{CpuFramePipeline, EdgeSetup, FrameOutput, FrameSetup, GpuFramePipeline};
-use birdseye::scene::pose::{to_rows, RoadCamera, RoadRect};
+use birdseye::pipeline::view::birds_eye_homography;
+use birdseye::pipeline::{EdgeConfig, FrameConfig, FrameOutput, FramePipeline};
+use birdseye::scene::builtin;
+use birdseye::scene::pose::RoadRect;
 use birdseye::source::{FrameFailure, FrameSource, SourceFrame};
 use birdseye::stages::warp::{Border, WarpSpec};
 use birdseye::{Error, Result};
@@ -64,11 +65,6 @@ pub struct RunArgs {
     pub backend: BackendArg,
 }
 
-enum Engine {
-    Cpu(CpuFramePipeline),
-    Gpu(GpuFramePipeline),
-}
-
 #[derive(serde::Serialize)]
 struct Summary {
     backend: String,
@@ -94,7 +90,7 @@ pub fn run(args: RunArgs) -> Result<()> {
                 "input: the built-in road frame, {} times (give --input for your own footage)",
                 args.builtin_frames
             );
-            let image = super::builtin::frame()?;
+            let image = builtin::frame()?;
             Box::new((0..args.builtin_frames).map(move |index| {
                 Ok(SourceFrame {
                     index,
@@ -105,31 +101,17 @@ pub fn run(args: RunArgs) -> Result<()> {
         } else {
             Box::new(FrameSource::open(&args.input)?)
         };
-    let no_homography = !args.homography.is_given();
+    let given = args.homography.given()?;
     let camera_file = args.camera.as_deref().map(CameraFile::load).transpose()?;
-    let posed = camera_file
-        .as_ref()
-        .filter(|f| f.extra.contains_key("tilt_deg"));
-    let homography = if builtin && no_homography && camera_file.is_none() {
-        let [w, h] = args
-            .size
-            .unwrap_or([super::builtin::WIDTH, super::builtin::HEIGHT]);
-        super::builtin::bev_homography(w, h)?
-    } else if let (true, Some(file)) = (no_homography, posed) {
-        let [w, h] = args.size.or(file.image_size).ok_or_else(|| {
-            Error::param(
-                "--size",
-                "give the bird's-eye size (the camera file has no image_size)",
-            )
-        })?;
-        let camera = RoadCamera::from_camera_file(file)?;
-        to_rows(&camera.birds_eye_homography(args.road, w, h)?)
+    let homography = if builtin && given.is_none() && camera_file.is_none() {
+        let [w, h] = args.size.unwrap_or([builtin::WIDTH, builtin::HEIGHT]);
+        builtin::bev_homography(w, h)?
     } else {
-        args.homography.resolve()?
+        birds_eye_homography(given, camera_file.as_ref(), args.road, args.size)?
     };
     let lens = match &camera_file {
         Some(file) => Some(file.lens()?),
-        None if builtin => Some(super::builtin::lens()?),
+        None if builtin => Some(builtin::lens()?),
         None => None,
     };
     if let Some(dir) = &args.out {
@@ -142,16 +124,13 @@ pub fn run(args: RunArgs) -> Result<()> {
         )),
         None => None,
     };
-    let ctx = args.backend.context()?;
-    let backend_name = ctx
-        .as_ref()
-        .map(|c| format!("gpu: {}", c.adapter))
-        .unwrap_or_else(|| "cpu".into());
+    let backend = args.backend.backend()?;
+    let backend_name = backend.describe();
     eprintln!("backend: {backend_name}");
 
     let mut failures: Vec<FailureRecord> = Vec::new();
     let mut frames_ok = 0u64;
-    let mut engine: Option<Engine> = None;
+    let mut engine: Option<FramePipeline> = None;
     let started = Instant::now();
     let record_failure = |f: FrameFailure, failures: &mut Vec<FailureRecord>| {
         eprintln!("frame {} ({}): {}", f.index, f.name, f.error);
@@ -172,7 +151,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         };
         if engine.is_none() {
             let [w, h] = args.size.unwrap_or([frame.image.width, frame.image.height]);
-            let setup = FrameSetup {
+            let config = FrameConfig {
                 src_width: frame.image.width,
                 src_height: frame.image.height,
                 warp: WarpSpec {
@@ -185,17 +164,14 @@ pub fn run(args: RunArgs) -> Result<()> {
                 blur_ksize: args.blur,
                 blur_sigma: 0.0,
                 read_back_bev: args.out.is_some(),
-                edges: (!args.no_edges).then(|| EdgeSetup::lanes(h)),
+                edges: (!args.no_edges).then(|| EdgeConfig::lanes(h)),
             };
-            engine = Some(match &ctx {
-                Some(ctx) => Engine::Gpu(GpuFramePipeline::new(ctx, setup, args.in_flight)?),
-                None => Engine::Cpu(CpuFramePipeline::new(setup)?),
-            });
+            engine = Some(FramePipeline::new(&backend, config, args.in_flight)?);
         }
         let Some(engine) = engine.as_mut() else {
             continue;
         };
-        let outputs = match process(engine, frame.index, &frame.image) {
+        let outputs = match engine.submit(frame.index, &frame.image, None) {
             Ok(o) => o,
             Err(error) => {
                 record_failure(
@@ -214,8 +190,8 @@ pub fn run(args: RunArgs) -> Result<()> {
             save_output(args.out.as_deref(), &mut results, &out)?;
         }
     }
-    if let Some(Engine::Gpu(gpu)) = engine.as_mut() {
-        for out in gpu.finish()? {
+    if let Some(engine) = engine.as_mut() {
+        for out in engine.finish()? {
             frames_ok += 1;
             save_output(args.out.as_deref(), &mut results, &out)?;
         }
@@ -256,13 +232,6 @@ pub fn run(args: RunArgs) -> Result<()> {
     Ok(())
 }
 
-fn process(engine: &mut Engine, index: u64, image: &Rgba8) -> Result<Vec<FrameOutput>> {
-    match engine {
-        Engine::Cpu(cpu) => Ok(vec![cpu.process(index, image, None)?]),
-        Engine::Gpu(gpu) => Ok(gpu.submit(index, image, None)?.into_iter().collect()),
-    }
-}
-
 type ResultsFile = Option<(PathBuf, std::io::BufWriter<std::fs::File>)>;
 
 /// One line of `--results`: the frame's small outputs.
@@ -275,26 +244,16 @@ struct FrameRecord<'a> {
     lines: &'a [birdseye::stages::hough::HoughLine],
 }
 
-fn strongest(hist: &[u32], range: std::ops::Range<usize>) -> Option<usize> {
-    range
-        .filter(|&x| hist.get(x).is_some_and(|&c| c > 0))
-        .max_by_key(|&x| (hist[x], std::cmp::Reverse(x)))
-}
-
 fn save_output(dir: Option<&Path>, results: &mut ResultsFile, out: &FrameOutput) -> Result<()> {
     if let (Some(dir), Some(bev)) = (dir, &out.bev) {
         bev.save(&dir.join(format!("bev_{:06}.png", out.index)))?;
     }
     if let Some((path, file)) = results {
         use std::io::Write;
-        let half = out.histogram.len() / 2;
         let record = FrameRecord {
             index: out.index,
             edge_count: out.edge_count,
-            lane_bases: [
-                strongest(&out.histogram, 0..half),
-                strongest(&out.histogram, half..out.histogram.len()),
-            ],
+            lane_bases: out.lane_bases(),
             lines: &out.lines[..out.lines.len().min(8)],
         };
         let line = serde_json::to_string(&record).map_err(|e| Error::Json {

@@ -7,7 +7,7 @@
 
 use wgpu::util::DeviceExt;
 
-use super::{GpuContext, GpuError};
+use super::{GpuContext, GpuError, Readback};
 use crate::frame::{Gray8, Rgba8};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -60,12 +60,7 @@ impl GpuImage {
     ) -> Result<Self, GpuError> {
         let size = Self::byte_len(format, width, height);
         ctx.check_buffer_size("image buffer", size)?;
-        let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size,
-            usage: STORAGE_USAGE,
-            mapped_at_creation: false,
-        });
+        let buffer = storage_buffer(ctx, label, size);
         Ok(Self {
             buffer,
             width,
@@ -113,61 +108,57 @@ impl GpuImage {
         })
     }
 
-    /// Overwrites an existing image of the same size (the per-frame upload in batch mode).
-    pub fn write_gray(&self, ctx: &GpuContext, img: &Gray8) -> Result<(), GpuError> {
-        if self.format != PixelFormat::Gray8 || img.width != self.width || img.height != self.height
-        {
-            return Err(GpuError::Validation(format!(
-                "gray {}x{} written into a {:?} {}x{} buffer",
-                img.width, img.height, self.format, self.width, self.height
-            )));
+    /// Refuses a host image whose format or size differs from this buffer's.
+    fn check_host(&self, format: PixelFormat, width: u32, height: u32) -> crate::Result<()> {
+        if self.format != format || width != self.width || height != self.height {
+            return Err(crate::Error::param(
+                "GPU image",
+                format!(
+                    "a {format:?} {width}x{height} image does not fit a {:?} {}x{} buffer",
+                    self.format, self.width, self.height
+                ),
+            ));
         }
-        ctx.queue.write_buffer(&self.buffer, 0, &pack_gray(img));
         Ok(())
     }
 
-    pub fn write_rgba(&self, ctx: &GpuContext, img: &Rgba8) -> Result<(), GpuError> {
-        if self.format != PixelFormat::Rgba8 || img.width != self.width || img.height != self.height
-        {
-            return Err(GpuError::Validation(format!(
-                "RGBA {}x{} written into a {:?} {}x{} buffer",
-                img.width, img.height, self.format, self.width, self.height
-            )));
+    /// Overwrites an existing image of the same size (the per-frame upload in batch mode).
+    /// Rows that are already whole words go up as they are, without a packed copy.
+    pub fn write_gray(&self, ctx: &GpuContext, img: &Gray8) -> crate::Result<()> {
+        self.check_host(PixelFormat::Gray8, img.width, img.height)?;
+        if img.width % 4 == 0 {
+            ctx.queue.write_buffer(&self.buffer, 0, &img.data);
+        } else {
+            ctx.queue.write_buffer(&self.buffer, 0, &pack_gray(img));
         }
+        Ok(())
+    }
+
+    pub fn write_rgba(&self, ctx: &GpuContext, img: &Rgba8) -> crate::Result<()> {
+        self.check_host(PixelFormat::Rgba8, img.width, img.height)?;
         ctx.queue.write_buffer(&self.buffer, 0, &img.data);
         Ok(())
     }
 
-    pub fn download_gray(&self, ctx: &GpuContext) -> Result<Gray8, GpuError> {
-        if self.format != PixelFormat::Gray8 {
-            return Err(GpuError::Validation(
-                "download_gray on an RGBA image".into(),
-            ));
-        }
-        let words = read_buffer(
-            ctx,
-            &self.buffer,
-            0,
-            Self::byte_len(self.format, self.width, self.height),
-        )?;
+    pub fn download_gray(&self, ctx: &GpuContext) -> crate::Result<Gray8> {
+        self.check_host(PixelFormat::Gray8, self.width, self.height)?;
+        let words = read_buffer(ctx, &self.buffer, 0, self.byte_size())?;
         Ok(unpack_gray(&words, self.width, self.height))
     }
 
-    pub fn download_rgba(&self, ctx: &GpuContext) -> Result<Rgba8, GpuError> {
-        if self.format != PixelFormat::Rgba8 {
-            return Err(GpuError::Validation("download_rgba on a gray image".into()));
-        }
-        let data = read_buffer(
-            ctx,
-            &self.buffer,
-            0,
-            Self::byte_len(self.format, self.width, self.height),
-        )?;
+    pub fn download_rgba(&self, ctx: &GpuContext) -> crate::Result<Rgba8> {
+        self.check_host(PixelFormat::Rgba8, self.width, self.height)?;
+        let data = read_buffer(ctx, &self.buffer, 0, self.byte_size())?;
         Ok(Rgba8 {
             width: self.width,
             height: self.height,
             data,
         })
+    }
+
+    /// Bytes of the device buffer.
+    pub fn byte_size(&self) -> u64 {
+        Self::byte_len(self.format, self.width, self.height)
     }
 }
 
@@ -204,46 +195,30 @@ pub fn unpack_gray(bytes: &[u8], width: u32, height: u32) -> Gray8 {
     }
 }
 
-/// Copies `len` bytes from `offset` of a device buffer back to the host (blocking).
+/// Copies `len` bytes from `offset` of a device buffer back to the host, blocking: for one-shot
+/// operations and tests. Per-frame work uses a persistent [`Readback`] instead.
 pub fn read_buffer(
     ctx: &GpuContext,
     buffer: &wgpu::Buffer,
     offset: u64,
     len: u64,
 ) -> Result<Vec<u8>, GpuError> {
-    let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("readback"),
-        size: len,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    let mut encoder = ctx
-        .device
-        .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("readback"),
-        });
-    encoder.copy_buffer_to_buffer(buffer, offset, &staging, 0, len);
-    ctx.queue.submit([encoder.finish()]);
-    map_and_read(ctx, &staging)
+    let mut readback = Readback::new(ctx, "readback", len);
+    let mut encoder = ctx.encoder("readback");
+    readback.copy(&mut encoder, buffer, offset, 0, len);
+    let submission = ctx.queue.submit([encoder.finish()]);
+    readback.request(submission);
+    readback.read(ctx, |bytes| bytes.to_vec())
 }
 
-/// Maps a MAP_READ buffer whose copy has been submitted, and returns its bytes.
-pub fn map_and_read(ctx: &GpuContext, staging: &wgpu::Buffer) -> Result<Vec<u8>, GpuError> {
-    let slice = staging.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    ctx.wait()?;
-    rx.recv()
-        .map_err(|e| GpuError::Readback(e.to_string()))?
-        .map_err(|e| GpuError::Readback(e.to_string()))?;
-    let data = slice
-        .get_mapped_range()
-        .map_err(|e| GpuError::Readback(e.to_string()))?
-        .to_vec();
-    staging.unmap();
-    Ok(data)
+/// A storage buffer of `size` bytes (at least one word: wgpu refuses empty bindings), zeroed.
+pub fn storage_buffer(ctx: &GpuContext, label: &str, size: u64) -> wgpu::Buffer {
+    ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(4),
+        usage: STORAGE_USAGE,
+        mapped_at_creation: false,
+    })
 }
 
 /// A uniform buffer initialised from a plain-old-data value.
@@ -262,4 +237,18 @@ pub fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
         binding,
         resource: buffer.as_entire_binding(),
     }
+}
+
+/// The bind group of group 0 of `pipeline` (automatic layout) with whole-buffer entries.
+pub fn bind_group(
+    ctx: &GpuContext,
+    label: &str,
+    pipeline: &wgpu::ComputePipeline,
+    entries: &[wgpu::BindGroupEntry<'_>],
+) -> wgpu::BindGroup {
+    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout: &pipeline.get_bind_group_layout(0),
+        entries,
+    })
 }

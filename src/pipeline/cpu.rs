@@ -1,4 +1,4 @@
-use super::{FrameOutput, FrameSetup};
+use super::{FrameConfig, FrameOutput};
 use crate::error::{Error, Result};
 use crate::frame::Rgba8;
 use crate::stages::blur::{self, Kernel};
@@ -6,15 +6,16 @@ use crate::stages::warp::{self, WarpSpec};
 use crate::stages::{canny, edge_list, gray, histogram, hough};
 
 /// The CPU twin of [`super::GpuFramePipeline`]: same stages, same results.
+#[derive(Debug)]
 pub struct CpuFramePipeline {
-    setup: FrameSetup,
+    config: FrameConfig,
     kernel: Kernel,
 }
 
 impl CpuFramePipeline {
-    pub fn new(setup: FrameSetup) -> Result<Self> {
-        let kernel = setup.validate()?;
-        Ok(Self { setup, kernel })
+    pub fn new(config: FrameConfig) -> Result<Self> {
+        let kernel = config.validate()?;
+        Ok(Self { config, kernel })
     }
 
     /// Processes one frame; `warp` replaces the homography from this frame on.
@@ -24,38 +25,35 @@ impl CpuFramePipeline {
         frame: &Rgba8,
         warp: Option<&WarpSpec>,
     ) -> Result<FrameOutput> {
-        check_frame(&self.setup, frame)?;
+        check_frame(&self.config, frame)?;
         if let Some(w) = warp {
-            self.setup.update_warp(w)?;
+            self.config.update_warp(w)?;
         }
         let gray = gray::cpu::gray(frame);
-        let bev = warp::cpu::warp_gray(&gray, &self.setup.warp)?;
+        let bev = warp::cpu::warp_gray(&gray, &self.config.warp)?;
         let blurred = blur::cpu::blur_with_kernel(&bev, &self.kernel);
-        let mut out = FrameOutput {
-            index,
-            bev: None,
-            lines: Vec::new(),
-            histogram: Vec::new(),
-            edge_count: 0,
-        };
-        if let Some(e) = &self.setup.edges {
+        let mut out = FrameOutput::empty(index);
+        if let Some(e) = &self.config.edges {
             let edges = canny::cpu::canny(&blurred, &e.canny)?;
-            out.edge_count = edge_list::cpu::edge_points(&edges, None)?.len() as u32;
-            out.lines = hough::cpu::hough_lines(&edges, &e.hough)?;
+            let points = edge_list::cpu::edge_points(&edges, e.roi.as_ref())?;
+            out.edge_count = points.len() as u32;
+            let grid = hough::HoughGrid::new(edges.width, edges.height, &e.hough)?;
+            let accum = hough::cpu::accumulate(&grid, &points);
+            out.lines = hough::cpu::lines(&grid, &accum, e.hough.threshold, e.hough.max_lines);
             out.histogram = histogram::cpu::column_histogram(&edges, &e.histogram)?;
         }
-        if self.setup.read_back_bev {
+        if self.config.read_back_bev {
             out.bev = Some(blurred);
         }
         Ok(out)
     }
 }
 
-pub(super) fn check_frame(setup: &FrameSetup, frame: &Rgba8) -> Result<()> {
-    if (frame.width, frame.height) != (setup.src_width, setup.src_height) {
+pub(super) fn check_frame(config: &FrameConfig, frame: &Rgba8) -> Result<()> {
+    if (frame.width, frame.height) != (config.src_width, config.src_height) {
         return Err(Error::SizeMismatch {
-            expected_width: setup.src_width,
-            expected_height: setup.src_height,
+            expected_width: config.src_width,
+            expected_height: config.src_height,
             width: frame.width,
             height: frame.height,
         });

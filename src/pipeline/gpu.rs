@@ -1,17 +1,22 @@
+//! The GPU frame pipeline. Every pipeline (compute pipeline object) is built once per
+//! [`GpuFramePipeline`]; each of the `in_flight` slots owns its buffers, bindings and one
+//! persistent readback. A frame is one submission (upload, every stage, the copies of its
+//! small results) and one wait, for that submission only, when its slot comes round again or at
+//! [`GpuFramePipeline::finish`]: frames n+1.. are encoded and queued while frame n runs.
+
 use super::cpu::check_frame;
-use super::{FrameOutput, FrameSetup};
+use super::edges::{EdgeBindings, EdgeStages};
+use super::{FrameConfig, FrameOutput};
 use crate::error::Result;
 use crate::frame::Rgba8;
-use crate::gpu::buffers::{unpack_gray, GpuImage, PixelFormat};
-use crate::gpu::{GpuContext, GpuError};
+use crate::gpu::buffers::unpack_gray;
+use crate::gpu::{GpuContext, GpuImage, PixelFormat, Readback};
 use crate::stages::blur::gpu::{BlurBinding, BlurStage};
-use crate::stages::edge_chain::{ChainParams, EdgeChain};
 use crate::stages::gray::gpu::{GrayBinding, GrayStage};
 use crate::stages::warp::gpu::{WarpBinding, WarpStage};
 use crate::stages::warp::WarpSpec;
 
-/// One frame's worth of device buffers and bindings; the pipeline rotates through several so
-/// that frame n+1 is uploaded and encoded while frame n is still running.
+/// One frame's worth of device buffers, bindings and readback.
 struct Slot {
     input: GpuImage,
     _gray: GpuImage,
@@ -20,68 +25,81 @@ struct Slot {
     gray_binding: GrayBinding,
     warp_binding: WarpBinding,
     blur_binding: BlurBinding,
-    staging: Option<wgpu::Buffer>,
-    edges: Option<EdgeChain>,
-    pending: Option<Pending>,
+    edges: Option<EdgeBindings>,
+    readback: Readback,
+    /// Where the bird's-eye image starts in the readback (with `read_back_bev`).
+    bev_offset: u64,
+    /// The frame index this slot is working on.
+    pending: Option<u64>,
 }
 
-struct Pending {
-    index: u64,
-    submission: wgpu::SubmissionIndex,
-    mapped: Option<std::sync::mpsc::Receiver<std::result::Result<(), wgpu::BufferAsyncError>>>,
+/// Counters a caller (or a bench) can read: how often the host waited for the device.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GpuPipelineStats {
+    pub frames: u64,
+    pub device_waits: u64,
+    /// Frames whose hysteresis needed more than one pass (each adds a wait).
+    pub resumed_frames: u64,
 }
 
 pub struct GpuFramePipeline {
     ctx: GpuContext,
-    setup: FrameSetup,
+    config: FrameConfig,
     gray: GrayStage,
     warp: WarpStage,
     blur: BlurStage,
+    edges: Option<EdgeStages>,
     slots: Vec<Slot>,
     next: usize,
+    stats: GpuPipelineStats,
+}
+
+impl std::fmt::Debug for GpuFramePipeline {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuFramePipeline")
+            .field("adapter", &self.ctx.adapter.name)
+            .field("in_flight", &self.slots.len())
+            .field("stats", &self.stats)
+            .finish()
+    }
 }
 
 impl GpuFramePipeline {
     /// `in_flight`: how many frames may be on the device at once (1 = fully synchronous).
-    pub fn new(ctx: &GpuContext, setup: FrameSetup, in_flight: usize) -> Result<Self> {
-        let kernel = setup.validate()?;
+    pub fn new(ctx: &GpuContext, config: FrameConfig, in_flight: usize) -> Result<Self> {
+        let kernel = config.validate()?;
+        if in_flight == 0 {
+            return Err(crate::Error::param("in-flight", "must be at least 1"));
+        }
         let gray = GrayStage::new(ctx);
         let warp = WarpStage::new(ctx);
         let blur = BlurStage::new(ctx);
-        let (w, h) = (setup.src_width, setup.src_height);
-        let (bw, bh) = (setup.warp.out_width, setup.warp.out_height);
-        let mut slots = Vec::new();
-        for _ in 0..in_flight.max(1) {
+        let edges = config.edges.as_ref().map(|_| EdgeStages::new(ctx));
+        let (w, h) = (config.src_width, config.src_height);
+        let (bw, bh) = (config.warp.out_width, config.warp.out_height);
+        let mut slots = Vec::with_capacity(in_flight);
+        for _ in 0..in_flight {
             let input = GpuImage::new(ctx, "frame", PixelFormat::Rgba8, w, h)?;
             let gray_img = GpuImage::new(ctx, "gray", PixelFormat::Gray8, w, h)?;
             let bev = GpuImage::new(ctx, "bev", PixelFormat::Gray8, bw, bh)?;
             let blurred = GpuImage::new(ctx, "bev blurred", PixelFormat::Gray8, bw, bh)?;
             let gray_binding = gray.bind(ctx, &input, &gray_img)?;
-            let warp_binding = warp.bind(ctx, &gray_img, &bev, &setup.warp)?;
+            let warp_binding = warp.bind(ctx, &gray_img, &bev, &config.warp)?;
             let blur_binding = blur.bind(ctx, &bev, &blurred, &kernel)?;
-            let staging = setup.read_back_bev.then(|| {
-                ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("bev readback"),
-                    size: GpuImage::byte_len(PixelFormat::Gray8, bw, bh),
-                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                })
-            });
-            let edges = match &setup.edges {
-                Some(e) => Some(EdgeChain::on_image(
-                    ctx,
-                    &blurred,
-                    &ChainParams {
-                        blur: 1,
-                        canny: e.canny,
-                        hough: e.hough,
-                        histogram: e.histogram,
-                        roi: None,
-                    },
-                )?),
-                None => None,
+            let edge_bindings = match (&edges, &config.edges) {
+                (Some(stages), Some(e)) => Some(stages.bind(ctx, &blurred, e, 0)?),
+                _ => None,
+            };
+            let edge_bytes = edge_bindings.as_ref().map_or(0, |e| e.readback_bytes());
+            let bev_offset = edge_bytes.next_multiple_of(4);
+            let bev_bytes = if config.read_back_bev {
+                blurred.byte_size()
+            } else {
+                0
             };
             slots.push(Slot {
+                readback: Readback::new(ctx, "frame results", bev_offset + bev_bytes),
+                bev_offset,
                 input,
                 _gray: gray_img,
                 _bev: bev,
@@ -89,24 +107,38 @@ impl GpuFramePipeline {
                 gray_binding,
                 warp_binding,
                 blur_binding,
-                staging,
-                edges,
+                edges: edge_bindings,
                 pending: None,
             });
         }
         Ok(Self {
             ctx: ctx.clone(),
-            setup,
+            config,
             gray,
             warp,
             blur,
+            edges,
             slots,
             next: 0,
+            stats: GpuPipelineStats::default(),
         })
     }
 
     pub fn in_flight(&self) -> usize {
         self.slots.len()
+    }
+
+    pub fn stats(&self) -> GpuPipelineStats {
+        self.stats
+    }
+
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    /// Bytes one frame reads back (its small results, plus the bird's-eye image if asked).
+    pub fn readback_bytes(&self) -> u64 {
+        self.slots.first().map_or(0, |s| s.readback.size())
     }
 
     /// Uploads frame `index` and queues its stages. Returns the output of the frame that used
@@ -118,9 +150,9 @@ impl GpuFramePipeline {
         frame: &Rgba8,
         warp: Option<&WarpSpec>,
     ) -> Result<Option<FrameOutput>> {
-        check_frame(&self.setup, frame)?;
+        check_frame(&self.config, frame)?;
         if let Some(w) = warp {
-            self.setup.update_warp(w)?;
+            self.config.update_warp(w)?;
         }
         let slot_index = self.next;
         self.next = (self.next + 1) % self.slots.len();
@@ -128,15 +160,12 @@ impl GpuFramePipeline {
 
         let slot = &mut self.slots[slot_index];
         slot.input.write_rgba(&self.ctx, frame)?;
-        // Every slot holds its own uniform: update it whenever this frame's spec differs from
-        // what the slot last ran with (cheap: one 128-byte write).
-        slot.warp_binding.update(&self.ctx, &self.setup.warp)?;
-        let mut encoder = self
-            .ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("frame"),
-            });
+        // Every slot holds its own uniform; one 128-byte write when the homography moves.
+        slot.warp_binding.update(&self.ctx, &self.config.warp)?;
+        let mut encoder = self.ctx.encoder("frame");
+        if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
+            stages.reset(&mut encoder, b);
+        }
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("frame stages"),
@@ -145,23 +174,26 @@ impl GpuFramePipeline {
             self.gray.record(&mut pass, &slot.gray_binding);
             self.warp.record(&mut pass, &slot.warp_binding);
             self.blur.record(&mut pass, &slot.blur_binding);
+            if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
+                stages.record(&mut pass, b);
+            }
         }
-        if let Some(staging) = &slot.staging {
-            encoder.copy_buffer_to_buffer(&slot.blurred.buffer, 0, staging, 0, staging.size());
+        if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
+            stages.copy_results(&mut encoder, b, &slot.readback);
         }
-        let submission = self.ctx.queue.submit([encoder.finish()]);
-        let mapped = slot.staging.as_ref().map(|staging| {
-            let (tx, rx) = std::sync::mpsc::channel();
-            staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
-                let _ = tx.send(r);
-            });
-            rx
-        });
-        slot.pending = Some(Pending {
-            index,
-            submission,
-            mapped,
-        });
+        if self.config.read_back_bev {
+            slot.readback.copy(
+                &mut encoder,
+                &slot.blurred.buffer,
+                0,
+                slot.bev_offset,
+                slot.blurred.byte_size(),
+            );
+        }
+        slot.readback
+            .request(self.ctx.queue.submit([encoder.finish()]));
+        slot.pending = Some(index);
+        self.stats.frames += 1;
         Ok(previous)
     }
 
@@ -189,55 +221,67 @@ impl GpuFramePipeline {
         outputs
             .into_iter()
             .find(|o| o.index == index)
-            .ok_or_else(|| GpuError::Readback("frame output missing".into()).into())
+            .ok_or_else(|| crate::Error::param("frame", "its output did not come back"))
     }
 
+    /// Waits for the slot's frame (its own submission only) and decodes its results.
     fn collect(&mut self, slot_index: usize) -> Result<Option<FrameOutput>> {
+        let (width, height) = (self.config.warp.out_width, self.config.warp.out_height);
+        let read_bev = self.config.read_back_bev;
         let slot = &mut self.slots[slot_index];
-        let Some(pending) = slot.pending.take() else {
+        let Some(index) = slot.pending.take() else {
             return Ok(None);
         };
-        self.ctx
-            .device
-            .poll(wgpu::PollType::Wait {
-                submission_index: Some(pending.submission),
-                timeout: None,
-            })
-            .map_err(|e| GpuError::Poll(e.to_string()))?;
-        let bev = match (&slot.staging, pending.mapped) {
-            (Some(staging), Some(rx)) => {
-                rx.recv()
-                    .map_err(|e| GpuError::Readback(e.to_string()))?
-                    .map_err(|e| GpuError::Readback(e.to_string()))?;
-                let bytes = staging
-                    .slice(..)
-                    .get_mapped_range()
-                    .map_err(|e| GpuError::Readback(e.to_string()))?
-                    .to_vec();
-                staging.unmap();
-                Some(unpack_gray(
-                    &bytes,
-                    self.setup.warp.out_width,
-                    self.setup.warp.out_height,
-                ))
+        loop {
+            let edges = slot.edges.as_ref();
+            let bev_offset = slot.bev_offset as usize;
+            self.stats.device_waits += 1;
+            let (edge_results, bev) = slot.readback.read(&self.ctx, |bytes| {
+                let edges = edges.map(|e| e.parse(bytes)).transpose();
+                let bev = read_bev.then(|| unpack_gray(&bytes[bev_offset..], width, height));
+                (edges, bev)
+            })?;
+            let edge_results = edge_results?;
+            match (&edge_results, &self.edges, &slot.edges) {
+                // The rare frame whose hysteresis needs more dispatches than one pass holds.
+                (Some(r), Some(stages), Some(b)) if !r.hysteresis.settled => {
+                    if r.hysteresis.dispatches >= crate::stages::canny::gpu::MAX_DISPATCHES {
+                        return Err(crate::gpu::GpuError::HysteresisDiverged {
+                            rounds: r.hysteresis.dispatches,
+                        }
+                        .into());
+                    }
+                    self.stats.resumed_frames += 1;
+                    let mut encoder = self.ctx.encoder("frame resume");
+                    stages.reset(&mut encoder, b);
+                    {
+                        let mut pass = encoder.begin_compute_pass(&Default::default());
+                        stages.record_resume(&mut pass, b);
+                    }
+                    stages.copy_results(&mut encoder, b, &slot.readback);
+                    if read_bev {
+                        slot.readback.copy(
+                            &mut encoder,
+                            &slot.blurred.buffer,
+                            0,
+                            slot.bev_offset,
+                            slot.blurred.byte_size(),
+                        );
+                    }
+                    slot.readback
+                        .request(self.ctx.queue.submit([encoder.finish()]));
+                }
+                _ => {
+                    let mut out = FrameOutput::empty(index);
+                    out.bev = bev;
+                    if let Some(r) = edge_results {
+                        out.lines = r.lines;
+                        out.histogram = r.histogram;
+                        out.edge_count = r.edge_count;
+                    }
+                    return Ok(Some(out));
+                }
             }
-            _ => None,
-        };
-        let mut out = FrameOutput {
-            index: pending.index,
-            bev,
-            lines: Vec::new(),
-            histogram: Vec::new(),
-            edge_count: 0,
-        };
-        // The edge chain iterates hysteresis to a fixed point with small readbacks, so it runs
-        // here, once the frame's bird's-eye image is complete.
-        if let Some(chain) = &slot.edges {
-            let result = chain.run(&self.ctx)?;
-            out.lines = result.lines;
-            out.histogram = result.histogram;
-            out.edge_count = result.edge_count;
         }
-        Ok(Some(out))
     }
 }

@@ -1,34 +1,45 @@
-//! The per-frame pipeline: RGBA frame -> gray -> (undistort +) bird's-eye warp -> blur, then
-//! optionally Canny -> edge list -> Hough peaks and the column histogram of the edges.
+//! Orchestration: the per-frame pipeline and the one-shot operations, on either backend.
 //!
-//! [`GpuFramePipeline`] builds every pipeline and buffer once, keeps each frame on the device
-//! from stage to stage, writes only the per-frame uniforms (the warp's homography, e.g. from the
-//! IMU), keeps several frames in flight, and reads back a full image only when asked.
-//! [`CpuFramePipeline`] is its twin: the same stages on the host, the same results.
+//! A frame goes RGBA -> gray -> (undistort +) bird's-eye warp -> blur, then optionally
+//! Canny -> edge list -> Hough peaks and the column histogram of the edges (see
+//! `docs/architecture.md` for one frame's timeline). [`FramePipeline`] is the entry point: built
+//! from a [`Backend`], it runs [`GpuFramePipeline`] (every pipeline and buffer created once,
+//! frames resident on the device, several in flight, one wait per frame) or its twin
+//! [`CpuFramePipeline`] (the same stages on the host, the same results). The one-shot
+//! operations (`gray`, `blur`, `warp`, `edges`, `lines`) are methods of [`Backend`] in `ops`.
 
+mod backend;
 pub mod cpu;
+pub mod edges;
 pub mod gpu;
+mod ops;
+pub mod view;
 
+pub use backend::{Backend, BackendChoice};
 pub use cpu::CpuFramePipeline;
-pub use gpu::GpuFramePipeline;
+pub use gpu::{GpuFramePipeline, GpuPipelineStats};
+pub use ops::LinesConfig;
 
 use crate::error::Result;
-use crate::frame::{check_size, Gray8};
+use crate::frame::{check_size, Gray8, Rgba8};
 use crate::stages::blur::Kernel;
 use crate::stages::canny::CannyParams;
+use crate::stages::edge_list::Roi;
 use crate::stages::histogram::HistogramParams;
 use crate::stages::hough::{HoughLine, HoughParams};
 use crate::stages::warp::WarpSpec;
 
 /// The edges-and-lines stages run on the blurred bird's-eye frame.
 #[derive(Clone, Debug)]
-pub struct EdgeSetup {
+pub struct EdgeConfig {
     pub canny: CannyParams,
     pub hough: HoughParams,
     pub histogram: HistogramParams,
+    /// Only edges inside it are listed, voted and counted.
+    pub roi: Option<Roi>,
 }
 
-impl EdgeSetup {
+impl EdgeConfig {
     /// Canny(50, 150), Hough (1 px, 1 degree, 100 votes, the 64 strongest lines) and the
     /// histogram of the lower half: the lane search's usual start.
     pub fn lanes(bev_height: u32) -> Self {
@@ -39,29 +50,30 @@ impl EdgeSetup {
                 ..HoughParams::default()
             },
             histogram: HistogramParams::lower_half(bev_height),
+            roi: None,
         }
     }
 }
 
 /// What every frame of a batch goes through.
 #[derive(Clone, Debug)]
-pub struct FrameSetup {
+pub struct FrameConfig {
     /// Input frame size: every frame of a batch must have it.
     pub src_width: u32,
     pub src_height: u32,
     /// The bird's-eye warp (and the lens to undistort with); per-frame updates may change
     /// the homography but not the output size.
     pub warp: WarpSpec,
-    /// Gaussian blur of the bird's-eye frame (ksize 1 disables it).
+    /// Gaussian blur of the bird's-eye frame (ksize 1: none).
     pub blur_ksize: u32,
     pub blur_sigma: f64,
     /// Read back the (blurred) bird's-eye frame of every frame.
     pub read_back_bev: bool,
     /// Edges, lines and histogram of the bird's-eye frame (small results, always read back).
-    pub edges: Option<EdgeSetup>,
+    pub edges: Option<EdgeConfig>,
 }
 
-impl FrameSetup {
+impl FrameConfig {
     /// Takes a per-frame warp update (e.g. from the IMU): same output size, valid matrix.
     pub fn update_warp(&mut self, warp: &WarpSpec) -> Result<()> {
         if (warp.out_width, warp.out_height) != (self.warp.out_width, self.warp.out_height) {
@@ -81,6 +93,9 @@ impl FrameSetup {
         if let Some(e) = &self.edges {
             e.canny.integer_thresholds()?;
             e.histogram.check(self.warp.out_height)?;
+            if let Some(roi) = &e.roi {
+                roi.check(self.warp.out_width, self.warp.out_height)?;
+            }
             crate::stages::hough::HoughGrid::new(
                 self.warp.out_width,
                 self.warp.out_height,
@@ -104,4 +119,87 @@ pub struct FrameOutput {
     pub histogram: Vec<u32>,
     /// Edge pixels in the bird's-eye frame (with `edges`).
     pub edge_count: u32,
+}
+
+impl FrameOutput {
+    pub(crate) fn empty(index: u64) -> Self {
+        Self {
+            index,
+            bev: None,
+            lines: Vec::new(),
+            histogram: Vec::new(),
+            edge_count: 0,
+        }
+    }
+
+    /// The bird's-eye columns of the histogram's strongest peak in the left and in the right
+    /// half (the lane search's starting points), `None` where a half has no edge.
+    pub fn lane_bases(&self) -> [Option<usize>; 2] {
+        lane_bases(&self.histogram)
+    }
+}
+
+/// The strongest column of each half of a column histogram (ties: the leftmost).
+pub fn lane_bases(histogram: &[u32]) -> [Option<usize>; 2] {
+    let strongest = |range: std::ops::Range<usize>| {
+        range
+            .filter(|&x| histogram[x] > 0)
+            .max_by_key(|&x| (histogram[x], std::cmp::Reverse(x)))
+    };
+    let half = histogram.len() / 2;
+    [strongest(0..half), strongest(half..histogram.len())]
+}
+
+/// The frame pipeline on the backend it was built for.
+#[derive(Debug)]
+pub enum FramePipeline {
+    Cpu(CpuFramePipeline),
+    Gpu(Box<GpuFramePipeline>),
+}
+
+impl FramePipeline {
+    /// `in_flight`: frames on the device at once (the CPU path runs one at a time).
+    pub fn new(backend: &Backend, config: FrameConfig, in_flight: usize) -> Result<Self> {
+        Ok(match backend {
+            Backend::Cpu => FramePipeline::Cpu(CpuFramePipeline::new(config)?),
+            Backend::Gpu(ctx) => {
+                FramePipeline::Gpu(Box::new(GpuFramePipeline::new(ctx, config, in_flight)?))
+            }
+        })
+    }
+
+    /// Queues frame `index` (with a new homography from this frame on, if given) and returns
+    /// the outputs that are complete now, in submission order.
+    pub fn submit(
+        &mut self,
+        index: u64,
+        frame: &Rgba8,
+        warp: Option<&WarpSpec>,
+    ) -> Result<Vec<FrameOutput>> {
+        match self {
+            FramePipeline::Cpu(cpu) => Ok(vec![cpu.process(index, frame, warp)?]),
+            FramePipeline::Gpu(gpu) => Ok(gpu.submit(index, frame, warp)?.into_iter().collect()),
+        }
+    }
+
+    /// The outputs of every frame still in flight, in submission order.
+    pub fn finish(&mut self) -> Result<Vec<FrameOutput>> {
+        match self {
+            FramePipeline::Cpu(_) => Ok(Vec::new()),
+            FramePipeline::Gpu(gpu) => gpu.finish(),
+        }
+    }
+
+    /// One frame, synchronously.
+    pub fn process(
+        &mut self,
+        index: u64,
+        frame: &Rgba8,
+        warp: Option<&WarpSpec>,
+    ) -> Result<FrameOutput> {
+        match self {
+            FramePipeline::Cpu(cpu) => cpu.process(index, frame, warp),
+            FramePipeline::Gpu(gpu) => gpu.process(index, frame, warp),
+        }
+    }
 }

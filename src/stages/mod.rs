@@ -3,7 +3,6 @@
 
 pub mod blur;
 pub mod canny;
-pub mod edge_chain;
 pub mod edge_list;
 pub mod gray;
 pub mod histogram;

@@ -1,8 +1,9 @@
 use super::Kernel;
 use crate::error::Result;
 use crate::frame::Gray8;
-use crate::gpu::buffers::{entry, uniform_buffer, STORAGE_USAGE};
-use crate::gpu::{groups, GpuContext, GpuError, GpuImage, PixelFormat};
+use crate::gpu::{
+    bind_group, entry, groups, storage_buffer, uniform_buffer, GpuContext, GpuImage, PixelFormat,
+};
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -44,10 +45,11 @@ impl BlurStage {
         src: &GpuImage,
         dst: &GpuImage,
         kernel: &Kernel,
-    ) -> Result<BlurBinding, GpuError> {
+    ) -> Result<BlurBinding> {
         if src.format != PixelFormat::Gray8 || !src.same_shape(dst) {
-            return Err(GpuError::Validation(
-                "blur: needs gray source and destination of the same size".into(),
+            return Err(crate::Error::param(
+                "blur images",
+                "needs a gray source and destination of the same size",
             ));
         }
         let mut taps = [0u32; 16];
@@ -61,23 +63,20 @@ impl BlurStage {
         };
         let sums_size = 2 * GpuImage::byte_len(PixelFormat::Gray8, src.width, src.height);
         ctx.check_buffer_size("blur intermediate", sums_size)?;
-        let sums = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("blur sums"),
-            size: sums_size,
-            usage: STORAGE_USAGE,
-            mapped_at_creation: false,
-        });
+        let sums = storage_buffer(ctx, "blur sums", sums_size);
         let uniform = uniform_buffer(ctx, "blur params", &params);
-        let horizontal = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("blur horizontal"),
-            layout: &self.horizontal.get_bind_group_layout(0),
-            entries: &[entry(0, &uniform), entry(1, &src.buffer), entry(2, &sums)],
-        });
-        let vertical = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("blur vertical"),
-            layout: &self.vertical.get_bind_group_layout(0),
-            entries: &[entry(0, &uniform), entry(2, &sums), entry(3, &dst.buffer)],
-        });
+        let horizontal = bind_group(
+            ctx,
+            "blur horizontal",
+            &self.horizontal,
+            &[entry(0, &uniform), entry(1, &src.buffer), entry(2, &sums)],
+        );
+        let vertical = bind_group(
+            ctx,
+            "blur vertical",
+            &self.vertical,
+            &[entry(0, &uniform), entry(2, &sums), entry(3, &dst.buffer)],
+        );
         Ok(BlurBinding {
             horizontal,
             vertical,
@@ -105,5 +104,5 @@ pub fn gaussian_blur(ctx: &GpuContext, img: &Gray8, ksize: u32, sigma: f64) -> R
     let dst = GpuImage::new(ctx, "blur dst", PixelFormat::Gray8, img.width, img.height)?;
     let binding = stage.bind(ctx, &src, &dst, &kernel)?;
     ctx.run_pass("blur", |pass| stage.record(pass, &binding));
-    Ok(dst.download_gray(ctx)?)
+    dst.download_gray(ctx)
 }

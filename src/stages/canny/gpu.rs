@@ -1,11 +1,17 @@
-//! GPU driver of the Canny stage. Intermediates (gradients, state map) stay on the device;
-//! hysteresis runs to its fixed point with a 4-byte change counter read back per round.
+//! GPU driver of the Canny stage. Intermediates (gradients, state map) stay on the device.
+//! Hysteresis is recorded as a fixed run of indirect dispatches with a one-invocation control
+//! kernel after each: once a dispatch changes nothing the remaining ones are empty, so a frame
+//! needs no host round trip. The 12-byte [`HysteresisStatus`] says whether the loop settled;
+//! the rare frame that needs more dispatches is resumed by the host ([`CannyStage::record_resume`]).
 
 use super::CannyParams;
 use crate::error::Result;
 use crate::frame::Gray8;
-use crate::gpu::buffers::{map_and_read, uniform_buffer, STORAGE_USAGE};
-use crate::gpu::{groups, GpuContext, GpuError, GpuImage, PixelFormat};
+use crate::gpu::buffers::STORAGE_USAGE;
+use crate::gpu::{
+    bind_group, entry, groups, storage_buffer, uniform_buffer, GpuContext, GpuError, GpuImage,
+    PixelFormat, Readback,
+};
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -16,19 +22,49 @@ struct Params {
     low: i32,
     high: i32,
     l2: u32,
-    _pad: [u32; 2],
+    tiles_x: u32,
+    tiles_y: u32,
 }
 
-/// Hysteresis dispatches recorded per round trip; the last one of a round is the one whose
-/// change count decides whether another round is needed.
-pub const DISPATCHES_PER_ROUND: u32 = 4;
-/// Safety stop (a fixed point is reached long before on real images).
-pub const MAX_ROUNDS: u32 = 4096;
+/// Hysteresis dispatches recorded per frame. Real frames settle in a few (each dispatch runs
+/// every 64x64 tile to its own fixed point); dispatches after the fixed point are empty.
+pub const DISPATCHES_PER_FRAME: u32 = 16;
+/// Safety stop for the host-resumed loop (a fixed point is reached long before on real images).
+pub const MAX_DISPATCHES: u32 = 4096;
+/// Bytes of the hysteresis status a frame reads back.
+pub const STATUS_BYTES: u64 = 12;
+
+/// How the hysteresis loop of one frame ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct HysteresisStatus {
+    /// Dispatches that ran (empty ones after the fixed point not counted).
+    pub dispatches: u32,
+    /// A dispatch changed nothing: the edge map is final.
+    pub settled: bool,
+}
+
+impl HysteresisStatus {
+    /// Decodes the 12 bytes copied by [`CannyStage::copy_status`].
+    pub fn from_bytes(bytes: &[u8]) -> Self {
+        let word = |i: usize| {
+            bytes
+                .get(4 * i..4 * i + 4)
+                .map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        };
+        Self {
+            dispatches: word(1),
+            settled: word(2) != 0,
+        }
+    }
+}
 
 pub struct CannyStage {
     sobel: wgpu::ComputePipeline,
     nms: wgpu::ComputePipeline,
     hysteresis: wgpu::ComputePipeline,
+    start: wgpu::ComputePipeline,
+    resume: wgpu::ComputePipeline,
+    control: wgpu::ComputePipeline,
     finalize: wgpu::ComputePipeline,
 }
 
@@ -37,20 +73,15 @@ pub struct CannyBinding {
     sobel: wgpu::BindGroup,
     nms: wgpu::BindGroup,
     hysteresis: wgpu::BindGroup,
+    start: wgpu::BindGroup,
+    resume: wgpu::BindGroup,
+    control: wgpu::BindGroup,
     finalize: wgpu::BindGroup,
     pixel_groups: [u32; 2],
     word_groups: [u32; 2],
-    tile_groups: [u32; 2],
-    changed: wgpu::Buffer,
-    staging: wgpu::Buffer,
-    _buffers: [wgpu::Buffer; 2],
-}
-
-fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry {
-        binding,
-        resource: buffer.as_entire_binding(),
-    }
+    status: wgpu::Buffer,
+    args: wgpu::Buffer,
+    _buffers: [wgpu::Buffer; 3],
 }
 
 impl CannyStage {
@@ -60,6 +91,13 @@ impl CannyStage {
             sobel: ctx.compute_pipeline("canny sobel", &module, "sobel"),
             nms: ctx.compute_pipeline("canny nms", &module, "nms"),
             hysteresis: ctx.compute_pipeline("canny hysteresis", &module, "hysteresis"),
+            start: ctx.compute_pipeline("canny hysteresis start", &module, "hysteresis_start"),
+            resume: ctx.compute_pipeline("canny hysteresis resume", &module, "hysteresis_resume"),
+            control: ctx.compute_pipeline(
+                "canny hysteresis control",
+                &module,
+                "hysteresis_control",
+            ),
             finalize: ctx.compute_pipeline("canny finalize", &module, "finalize"),
         }
     }
@@ -74,141 +112,159 @@ impl CannyStage {
     ) -> Result<CannyBinding> {
         let (low, high) = params.integer_thresholds()?;
         if src.format != PixelFormat::Gray8 || !src.same_shape(dst) {
-            return Err(GpuError::Validation(
-                "canny: needs gray source and destination of the same size".into(),
-            )
-            .into());
+            return Err(crate::Error::param(
+                "canny images",
+                "needs a gray source and destination of the same size",
+            ));
         }
         let grad_size = src.width as u64 * src.height as u64 * 4;
         ctx.check_buffer_size("canny gradients", grad_size)?;
         let state_size = GpuImage::byte_len(PixelFormat::Gray8, src.width, src.height);
-        let make = |label, size| {
-            ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size,
-                usage: STORAGE_USAGE,
-                mapped_at_creation: false,
-            })
-        };
-        let grad = make("canny gradients", grad_size);
-        let state = make("canny state", state_size);
-        let changed = make("canny changed", 4);
-        let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("canny changed readback"),
-            size: 4,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        let grad = storage_buffer(ctx, "canny gradients", grad_size);
+        let state = storage_buffer(ctx, "canny state", state_size);
+        let status = storage_buffer(ctx, "canny hysteresis status", STATUS_BYTES);
+        let args = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("canny hysteresis dispatch"),
+            size: 12,
+            usage: STORAGE_USAGE | wgpu::BufferUsages::INDIRECT,
             mapped_at_creation: false,
         });
+        let stride = src.stride_words();
         let p = Params {
             width: src.width,
             height: src.height,
-            stride: src.stride_words(),
+            stride,
             low,
             high,
             l2: params.l2 as u32,
-            _pad: [0; 2],
+            tiles_x: groups(stride, 16),
+            tiles_y: groups(src.height, 64),
         };
         let uniform = uniform_buffer(ctx, "canny params", &p);
-        let group = |label, pipeline: &wgpu::ComputePipeline, entries: &[wgpu::BindGroupEntry]| {
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(label),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries,
-            })
-        };
+        let arm = [entry(0, &uniform), entry(5, &status), entry(6, &args)];
         Ok(CannyBinding {
-            sobel: group(
+            sobel: bind_group(
+                ctx,
                 "canny sobel",
                 &self.sobel,
                 &[entry(0, &uniform), entry(1, &src.buffer), entry(2, &grad)],
             ),
-            nms: group(
+            nms: bind_group(
+                ctx,
                 "canny nms",
                 &self.nms,
                 &[entry(0, &uniform), entry(2, &grad), entry(3, &state)],
             ),
-            hysteresis: group(
+            hysteresis: bind_group(
+                ctx,
                 "canny hysteresis",
                 &self.hysteresis,
-                &[entry(0, &uniform), entry(3, &state), entry(5, &changed)],
+                &[entry(0, &uniform), entry(3, &state), entry(5, &status)],
             ),
-            finalize: group(
+            start: bind_group(ctx, "canny hysteresis start", &self.start, &arm),
+            resume: bind_group(ctx, "canny hysteresis resume", &self.resume, &arm),
+            control: bind_group(
+                ctx,
+                "canny hysteresis control",
+                &self.control,
+                &[entry(5, &status), entry(6, &args)],
+            ),
+            finalize: bind_group(
+                ctx,
                 "canny finalize",
                 &self.finalize,
                 &[entry(0, &uniform), entry(3, &state), entry(4, &dst.buffer)],
             ),
             pixel_groups: [groups(src.width, 64), groups(src.height, 4)],
-            word_groups: [groups(p.stride, 64), groups(src.height, 4)],
-            tile_groups: [groups(p.stride, 16), groups(src.height, 64)],
-            changed,
-            staging,
-            _buffers: [grad, state],
+            word_groups: [groups(stride, 64), groups(src.height, 4)],
+            status,
+            args,
+            _buffers: [grad, state, uniform],
         })
     }
 
-    /// Sobel, NMS and thresholds: the state map before hysteresis.
-    pub fn record_candidates(&self, pass: &mut wgpu::ComputePass<'_>, b: &CannyBinding) {
+    /// The whole stage for one frame: Sobel, NMS and thresholds, [`DISPATCHES_PER_FRAME`]
+    /// hysteresis dispatches (empty after the fixed point), the edge map.
+    pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, b: &CannyBinding) {
         pass.set_pipeline(&self.sobel);
         pass.set_bind_group(0, &b.sobel, &[]);
         pass.dispatch_workgroups(b.pixel_groups[0], b.pixel_groups[1], 1);
         pass.set_pipeline(&self.nms);
         pass.set_bind_group(0, &b.nms, &[]);
         pass.dispatch_workgroups(b.word_groups[0], b.word_groups[1], 1);
+        self.record_hysteresis(pass, b, &self.start, &b.start);
     }
 
-    /// `n` hysteresis propagation dispatches.
-    pub fn record_hysteresis(&self, pass: &mut wgpu::ComputePass<'_>, b: &CannyBinding, n: u32) {
-        pass.set_pipeline(&self.hysteresis);
-        pass.set_bind_group(0, &b.hysteresis, &[]);
-        for _ in 0..n {
-            pass.dispatch_workgroups(b.tile_groups[0], b.tile_groups[1], 1);
+    /// More hysteresis dispatches after a frame whose status did not settle, then the edge map
+    /// again (the stages after Canny must be recorded again too).
+    pub fn record_resume(&self, pass: &mut wgpu::ComputePass<'_>, b: &CannyBinding) {
+        self.record_hysteresis(pass, b, &self.resume, &b.resume);
+    }
+
+    fn record_hysteresis(
+        &self,
+        pass: &mut wgpu::ComputePass<'_>,
+        b: &CannyBinding,
+        arm: &wgpu::ComputePipeline,
+        arm_group: &wgpu::BindGroup,
+    ) {
+        pass.set_pipeline(arm);
+        pass.set_bind_group(0, arm_group, &[]);
+        pass.dispatch_workgroups(1, 1, 1);
+        for _ in 0..DISPATCHES_PER_FRAME {
+            pass.set_pipeline(&self.hysteresis);
+            pass.set_bind_group(0, &b.hysteresis, &[]);
+            pass.dispatch_workgroups_indirect(&b.args, 0);
+            pass.set_pipeline(&self.control);
+            pass.set_bind_group(0, &b.control, &[]);
+            pass.dispatch_workgroups(1, 1, 1);
         }
-    }
-
-    pub fn record_finalize(&self, pass: &mut wgpu::ComputePass<'_>, b: &CannyBinding) {
         pass.set_pipeline(&self.finalize);
         pass.set_bind_group(0, &b.finalize, &[]);
         pass.dispatch_workgroups(b.word_groups[0], b.word_groups[1], 1);
     }
 
-    /// Runs the whole stage (after whatever was submitted before it): candidates, hysteresis
-    /// rounds until the last dispatch of a round changes nothing, then the edge map. Returns
-    /// the number of rounds (each reads back 4 bytes).
-    pub fn run(&self, ctx: &GpuContext, b: &CannyBinding) -> Result<u32> {
-        ctx.run_pass("canny candidates", |pass| self.record_candidates(pass, b));
-        let mut rounds = 0;
+    /// Copies the hysteresis status ([`STATUS_BYTES`]) into `readback` at `offset`.
+    pub fn copy_status(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        b: &CannyBinding,
+        readback: &Readback,
+        offset: u64,
+    ) {
+        readback.copy(encoder, &b.status, 0, offset, STATUS_BYTES);
+    }
+
+    /// Runs the stage on its own (after whatever was submitted before it) until the edge map
+    /// is final: one submission, and more only for a frame that needs over
+    /// [`DISPATCHES_PER_FRAME`] dispatches.
+    pub fn run(&self, ctx: &GpuContext, b: &CannyBinding) -> Result<HysteresisStatus> {
+        let mut readback = Readback::new(ctx, "canny status", STATUS_BYTES);
+        let mut resume = false;
         loop {
-            rounds += 1;
-            let mut encoder = ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("canny hysteresis"),
-                });
+            let mut encoder = ctx.encoder("canny");
             {
                 let mut pass = encoder.begin_compute_pass(&Default::default());
-                self.record_hysteresis(&mut pass, b, DISPATCHES_PER_ROUND - 1);
+                if resume {
+                    self.record_resume(&mut pass, b);
+                } else {
+                    self.record(&mut pass, b);
+                }
             }
-            encoder.clear_buffer(&b.changed, 0, None);
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                self.record_hysteresis(&mut pass, b, 1);
+            self.copy_status(&mut encoder, b, &readback, 0);
+            readback.request(ctx.queue.submit([encoder.finish()]));
+            let status = readback.read(ctx, HysteresisStatus::from_bytes)?;
+            if status.settled {
+                return Ok(status);
             }
-            encoder.copy_buffer_to_buffer(&b.changed, 0, &b.staging, 0, 4);
-            ctx.queue.submit([encoder.finish()]);
-            let bytes = map_and_read(ctx, &b.staging)?;
-            let changes = crate::stages::words::first_u32(&bytes);
-            if changes == 0 {
-                break;
-            }
-            if rounds >= MAX_ROUNDS {
-                return Err(GpuError::Validation(format!(
-                    "canny hysteresis did not settle in {MAX_ROUNDS} rounds"
-                ))
+            if status.dispatches >= MAX_DISPATCHES {
+                return Err(GpuError::HysteresisDiverged {
+                    rounds: status.dispatches,
+                }
                 .into());
             }
+            resume = true;
         }
-        ctx.run_pass("canny finalize", |pass| self.record_finalize(pass, b));
-        Ok(rounds)
     }
 }
 
@@ -219,5 +275,5 @@ pub fn canny(ctx: &GpuContext, img: &Gray8, params: &CannyParams) -> Result<Gray
     let dst = GpuImage::new(ctx, "canny dst", PixelFormat::Gray8, img.width, img.height)?;
     let binding = stage.bind(ctx, &src, &dst, params)?;
     stage.run(ctx, &binding)?;
-    Ok(dst.download_gray(ctx)?)
+    dst.download_gray(ctx)
 }

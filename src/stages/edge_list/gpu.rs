@@ -4,8 +4,11 @@
 use super::Roi;
 use crate::error::Result;
 use crate::frame::Gray8;
-use crate::gpu::buffers::{read_buffer, uniform_buffer, STORAGE_USAGE};
-use crate::gpu::{groups, GpuContext, GpuError, GpuImage, PixelFormat};
+use crate::gpu::buffers::read_buffer;
+use crate::gpu::{
+    bind_group, entry, groups, storage_buffer, uniform_buffer, GpuContext, GpuImage, PixelFormat,
+    Readback,
+};
 use crate::stages::words::{first_u32, u32s};
 
 #[repr(C)]
@@ -51,7 +54,10 @@ impl EdgeListStage {
         roi: Option<&Roi>,
     ) -> Result<EdgeListBinding> {
         if edges.format != PixelFormat::Gray8 {
-            return Err(GpuError::Validation("edge_list: needs a gray edge map".into()).into());
+            return Err(crate::Error::param(
+                "edge list image",
+                "needs a gray edge map",
+            ));
         }
         if let Some(r) = roi {
             r.check(edges.width, edges.height)?;
@@ -73,7 +79,7 @@ impl EdgeListStage {
                 p.has_mask = 1;
                 GpuImage::upload_gray(ctx, "edge_list roi mask", m)?.buffer
             }
-            None => storage(ctx, "edge_list no mask", 4),
+            None => storage_buffer(ctx, "edge_list no mask", 4),
         };
         if let Some(r) = roi {
             p.n_rects = r.rects.len() as u32;
@@ -81,20 +87,21 @@ impl EdgeListStage {
                 *dst = [r.x0, r.y0, r.x1, r.y1];
             }
         }
-        let points = storage(ctx, "edge list", capacity as u64 * 4);
-        let count = storage(ctx, "edge count", 4);
+        let points = storage_buffer(ctx, "edge list", capacity as u64 * 4);
+        let count = storage_buffer(ctx, "edge count", 4);
         let uniform = uniform_buffer(ctx, "edge_list params", &p);
-        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("edge_list"),
-            layout: &self.pipeline.get_bind_group_layout(0),
-            entries: &[
+        let bind_group = bind_group(
+            ctx,
+            "edge_list",
+            &self.pipeline,
+            &[
                 entry(0, &uniform),
                 entry(1, &edges.buffer),
                 entry(2, &mask),
                 entry(3, &count),
                 entry(4, &points),
             ],
-        });
+        );
         Ok(EdgeListBinding {
             bind_group,
             workgroups: [groups(p.stride, 64), groups(edges.height, 4)],
@@ -118,11 +125,7 @@ impl EdgeListStage {
 
     /// Clears the counter and compacts (one submission).
     pub fn run(&self, ctx: &GpuContext, binding: &EdgeListBinding) {
-        let mut encoder = ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("edge_list"),
-            });
+        let mut encoder = ctx.encoder("edge_list");
         self.reset(&mut encoder, binding);
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
@@ -133,6 +136,11 @@ impl EdgeListStage {
 }
 
 impl EdgeListBinding {
+    /// Copies the 4-byte count into `readback` at `offset` (in the frame's own submission).
+    pub fn copy_count(&self, encoder: &mut wgpu::CommandEncoder, readback: &Readback, offset: u64) {
+        readback.copy(encoder, &self.count, 0, offset, 4);
+    }
+
     /// The number of listed pixels (4 bytes read back).
     pub fn read_count(&self, ctx: &GpuContext) -> Result<u32> {
         Ok(first_u32(&read_buffer(ctx, &self.count, 0, 4)?))
@@ -147,22 +155,6 @@ impl EdgeListBinding {
         let mut points = u32s(&read_buffer(ctx, &self.points, 0, n as u64 * 4)?);
         points.sort_unstable_by_key(|&p| (p >> 16, p & 0xffff));
         Ok(points)
-    }
-}
-
-pub(crate) fn storage(ctx: &GpuContext, label: &str, size: u64) -> wgpu::Buffer {
-    ctx.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some(label),
-        size: size.max(4),
-        usage: STORAGE_USAGE,
-        mapped_at_creation: false,
-    })
-}
-
-pub(crate) fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry {
-        binding,
-        resource: buffer.as_entire_binding(),
     }
 }
 

@@ -1,5 +1,5 @@
-use crate::gpu::buffers::uniform_buffer;
-use crate::gpu::{groups, GpuContext, GpuError, GpuImage, PixelFormat};
+use crate::error::Result;
+use crate::gpu::{bind_group, entry, groups, uniform_buffer, GpuContext, GpuImage, PixelFormat};
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -30,19 +30,15 @@ impl GrayStage {
     }
 
     /// Binds an RGBA source to a gray destination of the same size.
-    pub fn bind(
-        &self,
-        ctx: &GpuContext,
-        src: &GpuImage,
-        dst: &GpuImage,
-    ) -> Result<GrayBinding, GpuError> {
+    pub fn bind(&self, ctx: &GpuContext, src: &GpuImage, dst: &GpuImage) -> Result<GrayBinding> {
         if src.format != PixelFormat::Rgba8
             || dst.format != PixelFormat::Gray8
             || src.width != dst.width
             || src.height != dst.height
         {
-            return Err(GpuError::Validation(
-                "gray: needs an RGBA source and a gray destination of the same size".into(),
+            return Err(crate::Error::param(
+                "gray images",
+                "needs an RGBA source and a gray destination of the same size",
             ));
         }
         let params = Params {
@@ -52,24 +48,16 @@ impl GrayStage {
             _pad: 0,
         };
         let uniform = uniform_buffer(ctx, "gray params", &params);
-        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("gray"),
-            layout: &self.pipeline.get_bind_group_layout(0),
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: uniform.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: src.buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: dst.buffer.as_entire_binding(),
-                },
+        let bind_group = bind_group(
+            ctx,
+            "gray",
+            &self.pipeline,
+            &[
+                entry(0, &uniform),
+                entry(1, &src.buffer),
+                entry(2, &dst.buffer),
             ],
-        });
+        );
         Ok(GrayBinding {
             bind_group,
             workgroups: [groups(params.out_stride, 64), groups(src.height, 4)],
@@ -84,7 +72,7 @@ impl GrayStage {
 }
 
 /// One-shot convenience: upload, convert, download.
-pub fn gray(ctx: &GpuContext, img: &crate::frame::Rgba8) -> Result<crate::frame::Gray8, GpuError> {
+pub fn gray(ctx: &GpuContext, img: &crate::frame::Rgba8) -> Result<crate::frame::Gray8> {
     let stage = GrayStage::new(ctx);
     let src = GpuImage::upload_rgba(ctx, "gray src", img)?;
     let dst = GpuImage::new(ctx, "gray dst", PixelFormat::Gray8, img.width, img.height)?;

@@ -3,9 +3,11 @@
 use super::HistogramParams;
 use crate::error::Result;
 use crate::frame::Gray8;
-use crate::gpu::buffers::{read_buffer, uniform_buffer};
-use crate::gpu::{groups, GpuContext, GpuError, GpuImage, PixelFormat};
-use crate::stages::edge_list::gpu::{entry, storage};
+use crate::gpu::buffers::read_buffer;
+use crate::gpu::{
+    bind_group, entry, groups, storage_buffer, uniform_buffer, GpuContext, GpuImage, PixelFormat,
+    Readback,
+};
 use crate::stages::words::u32s;
 
 #[repr(C)]
@@ -45,7 +47,7 @@ impl HistogramStage {
         params: &HistogramParams,
     ) -> Result<HistogramBinding> {
         if src.format != PixelFormat::Gray8 {
-            return Err(GpuError::Validation("histogram: needs a gray image".into()).into());
+            return Err(crate::Error::param("histogram image", "needs a gray image"));
         }
         params.check(src.height)?;
         let p = Params {
@@ -57,12 +59,13 @@ impl HistogramStage {
             _pad: [0; 3],
         };
         let uniform = uniform_buffer(ctx, "histogram params", &p);
-        let counts = storage(ctx, "histogram counts", src.width as u64 * 4);
-        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("histogram"),
-            layout: &self.pipeline.get_bind_group_layout(0),
-            entries: &[entry(0, &uniform), entry(1, &src.buffer), entry(2, &counts)],
-        });
+        let counts = storage_buffer(ctx, "histogram counts", src.width as u64 * 4);
+        let bind_group = bind_group(
+            ctx,
+            "histogram",
+            &self.pipeline,
+            &[entry(0, &uniform), entry(1, &src.buffer), entry(2, &counts)],
+        );
         Ok(HistogramBinding {
             bind_group,
             workgroups: groups(src.width, 64),
@@ -81,6 +84,16 @@ impl HistogramStage {
 impl HistogramBinding {
     pub fn readback_bytes(&self) -> u64 {
         self.width as u64 * 4
+    }
+
+    /// Copies the counts into `readback` at `offset` (in the frame's own submission).
+    pub fn copy_counts(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        readback: &Readback,
+        offset: u64,
+    ) {
+        readback.copy(encoder, &self.counts, 0, offset, self.readback_bytes());
     }
 
     pub fn read(&self, ctx: &GpuContext) -> Result<Vec<u32>> {

@@ -5,9 +5,12 @@
 use super::{HoughGrid, HoughLine, HoughParams};
 use crate::error::{Error, Result};
 use crate::frame::Gray8;
-use crate::gpu::buffers::{read_buffer, uniform_buffer};
-use crate::gpu::{groups, GpuContext, GpuError, GpuImage};
-use crate::stages::edge_list::gpu::{entry, storage, EdgeListBinding, EdgeListStage};
+use crate::gpu::buffers::read_buffer;
+use crate::gpu::{
+    bind_group, entry, groups, storage_buffer, uniform_buffer, GpuContext, GpuError, GpuImage,
+    Readback,
+};
+use crate::stages::edge_list::gpu::{EdgeListBinding, EdgeListStage};
 use crate::stages::words::u32s;
 use wgpu::util::DeviceExt;
 
@@ -117,21 +120,17 @@ impl HoughStage {
                 contents: bytemuck::cast_slice(&table),
                 usage: wgpu::BufferUsages::STORAGE,
             });
-        let accum = storage(ctx, "hough accumulator", cells * 4);
+        let accum = storage_buffer(ctx, "hough accumulator", cells * 4);
         let indirect = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("hough indirect"),
             size: 12,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
             mapped_at_creation: false,
         });
-        let cand = storage(ctx, "hough candidates", CANDIDATE_CAPACITY as u64 * 4);
-        let result = storage(ctx, "hough result", 4 + 8 * k as u64);
+        let cand = storage_buffer(ctx, "hough candidates", CANDIDATE_CAPACITY as u64 * 4);
+        let result = storage_buffer(ctx, "hough result", 4 + 8 * k as u64);
         let group = |pipeline: &wgpu::ComputePipeline, entries: &[wgpu::BindGroupEntry]| {
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("hough"),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries,
-            })
+            bind_group(ctx, "hough", pipeline, entries)
         };
         let groups_ = BindGroups {
             clear: group(
@@ -210,9 +209,33 @@ impl HoughBinding {
         4 + 8 * self.k as u64
     }
 
+    /// Copies the peaks into `readback` at `offset` (in the frame's own submission).
+    pub fn copy_result(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        readback: &Readback,
+        offset: u64,
+    ) {
+        readback.copy(encoder, &self.result, 0, offset, self.readback_bytes());
+    }
+
     /// The peaks `(accumulator index, votes)`, strongest first (one read-back).
     pub fn read_peaks(&self, ctx: &GpuContext) -> Result<Vec<(usize, u32)>> {
-        let words = u32s(&read_buffer(ctx, &self.result, 0, self.readback_bytes())?);
+        let bytes = read_buffer(ctx, &self.result, 0, self.readback_bytes())?;
+        self.parse_peaks(&bytes)
+    }
+
+    /// The lines from the bytes [`Self::copy_result`] copied.
+    pub fn parse_lines(&self, bytes: &[u8]) -> Result<Vec<HoughLine>> {
+        Ok(self
+            .parse_peaks(bytes)?
+            .into_iter()
+            .map(|(i, v)| self.grid.line(i, v))
+            .collect())
+    }
+
+    fn parse_peaks(&self, bytes: &[u8]) -> Result<Vec<(usize, u32)>> {
+        let words = u32s(bytes);
         let found = words.first().copied().unwrap_or(0);
         if found > CANDIDATE_CAPACITY {
             return Err(Error::param(
@@ -238,11 +261,8 @@ impl HoughBinding {
     }
 
     pub fn read_lines(&self, ctx: &GpuContext) -> Result<Vec<HoughLine>> {
-        Ok(self
-            .read_peaks(ctx)?
-            .into_iter()
-            .map(|(i, v)| self.grid.line(i, v))
-            .collect())
+        let bytes = read_buffer(ctx, &self.result, 0, self.readback_bytes())?;
+        self.parse_lines(&bytes)
     }
 
     /// The whole accumulator (parity tests only; it is megabytes).

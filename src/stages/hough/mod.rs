@@ -14,6 +14,8 @@
 pub mod cpu;
 pub mod gpu;
 
+pub use gpu::GPU_MAX_LINES;
+
 use crate::error::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../../shaders/hough.wgsl");

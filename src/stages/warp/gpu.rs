@@ -1,8 +1,7 @@
 use super::{WarpSpec, WarpUniform};
 use crate::error::Result;
 use crate::frame::{Gray8, Rgba8};
-use crate::gpu::buffers::{entry, uniform_buffer};
-use crate::gpu::{groups, GpuContext, GpuError, GpuImage, PixelFormat};
+use crate::gpu::{bind_group, entry, groups, uniform_buffer, GpuContext, GpuImage, PixelFormat};
 
 /// GPU driver of the warp stage. A [`WarpBinding`] owns the uniform buffer, so each frame's
 /// new homography (IMU update) is one `write_buffer` of [`WarpUniform`], not a new pipeline.
@@ -39,30 +38,34 @@ impl WarpStage {
         spec: &WarpSpec,
     ) -> Result<WarpBinding> {
         if src.format != dst.format {
-            return Err(
-                GpuError::Validation("warp: source and destination formats differ".into()).into(),
-            );
+            return Err(crate::Error::param(
+                "warp images",
+                "source and destination formats differ",
+            ));
         }
         let rgba = src.format == PixelFormat::Rgba8;
         let uniform_value = spec.uniform(src.width, src.height, rgba)?;
         if uniform_value.dst_width != dst.width || uniform_value.dst_height != dst.height {
-            return Err(GpuError::Validation(format!(
-                "warp: output {}x{} bound to a {}x{} buffer",
-                spec.out_width, spec.out_height, dst.width, dst.height
-            ))
-            .into());
+            return Err(crate::Error::param(
+                "warp images",
+                format!(
+                    "output {}x{} bound to a {}x{} buffer",
+                    spec.out_width, spec.out_height, dst.width, dst.height
+                ),
+            ));
         }
         let uniform = uniform_buffer(ctx, "warp params", &uniform_value);
         let pipeline = if rgba { &self.rgba } else { &self.gray };
-        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("warp"),
-            layout: &pipeline.get_bind_group_layout(0),
-            entries: &[
+        let bind_group = bind_group(
+            ctx,
+            "warp",
+            pipeline,
+            &[
                 entry(0, &uniform),
                 entry(1, &src.buffer),
                 entry(2, &dst.buffer),
             ],
-        });
+        );
         let workgroups = if rgba {
             [groups(dst.width, 16), groups(dst.height, 16)]
         } else {
@@ -93,10 +96,10 @@ impl WarpBinding {
     /// Replaces the homography (and lens, border) for the next frames: one uniform write.
     pub fn update(&self, ctx: &GpuContext, spec: &WarpSpec) -> Result<()> {
         if [spec.out_width, spec.out_height] != self.dst_size {
-            return Err(GpuError::Validation(
-                "warp: a per-frame update cannot change the output size".into(),
-            )
-            .into());
+            return Err(crate::Error::param(
+                "warp update",
+                "a per-frame update cannot change the output size",
+            ));
         }
         let value: WarpUniform = spec.uniform(
             self.src_size[0],
@@ -123,7 +126,7 @@ pub fn warp_gray(ctx: &GpuContext, img: &Gray8, spec: &WarpSpec) -> Result<Gray8
     )?;
     let binding = stage.bind(ctx, &src, &dst, spec)?;
     ctx.run_pass("warp", |pass| stage.record(pass, &binding));
-    Ok(dst.download_gray(ctx)?)
+    dst.download_gray(ctx)
 }
 
 /// One-shot RGBA warp: upload, warp, download.
@@ -140,5 +143,5 @@ pub fn warp_rgba(ctx: &GpuContext, img: &Rgba8, spec: &WarpSpec) -> Result<Rgba8
     )?;
     let binding = stage.bind(ctx, &src, &dst, spec)?;
     ctx.run_pass("warp", |pass| stage.record(pass, &binding));
-    Ok(dst.download_rgba(ctx)?)
+    dst.download_rgba(ctx)
 }

@@ -1,11 +1,11 @@
 //! The built-in default input: the synthetic highway scene (`scene::synth`) seen by a known
 //! dash camera, so `birdseye run` and `birdseye bench` work on a fresh machine with no data.
 
-use birdseye::camera::{Distortion, Lens};
-use birdseye::frame::Rgba8;
-use birdseye::scene::pose::{to_rows, Pose, RoadCamera, RoadRect};
-use birdseye::scene::synth::{render, RenderParams, Scene};
-use birdseye::Result;
+use super::pose::{to_rows, Pose, RoadCamera, RoadRect};
+use super::synth::{render, RenderParams, Scene};
+use crate::camera::{Distortion, Lens};
+use crate::error::Result;
+use crate::frame::Rgba8;
 
 pub const WIDTH: u32 = 1280;
 pub const HEIGHT: u32 = 720;

@@ -1,0 +1,590 @@
+//! `birdseye bench` as a library: every stage and the whole frame pipeline timed on each
+//! backend in one run, medians with their spread, GPU time split into upload / kernel /
+//! download, frames per second at several frames in flight, and a digest of every stage's
+//! output on every backend, checked equal during the run (a fast wrong answer is caught, not
+//! timed). Every error inside a timed closure is propagated.
+
+use std::time::Instant;
+
+use crate::camera::Lens;
+use crate::error::{Error, Result};
+use crate::frame::{Gray8, Rgba8};
+use crate::gpu::{GpuContext, GpuImage, PixelFormat};
+use crate::pipeline::{Backend, EdgeConfig, FrameConfig, FrameOutput, FramePipeline};
+use crate::stages::blur::Kernel;
+use crate::stages::canny::CannyParams;
+use crate::stages::hough::HoughParams;
+use crate::stages::segments::SegmentParams;
+use crate::stages::warp::{Border, WarpSpec};
+use crate::stages::{blur, canny, edge_list, gray, hough, segments, warp};
+
+/// Most repetitions one measurement may take (bounded: `--runs` is user input).
+pub const MAX_RUNS: usize = 10_000;
+
+/// What to time.
+#[derive(Clone, Debug)]
+pub struct BenchConfig {
+    pub frame: Rgba8,
+    pub lens: Lens,
+    /// Undistorted source pixel -> bird's-eye pixel; the bird's-eye view has the frame's size.
+    pub homography: [[f64; 3]; 3],
+    /// Repetitions per measurement (the median is reported).
+    pub runs: usize,
+    /// Frames in flight for the whole-pipeline rows (the CPU path runs one at a time).
+    pub in_flight: Vec<usize>,
+}
+
+/// A median and its spread over the runs, in milliseconds.
+#[derive(Clone, Copy, Debug, serde::Serialize, PartialEq)]
+pub struct Timing {
+    pub median_ms: f64,
+    pub p10_ms: f64,
+    pub p90_ms: f64,
+}
+
+/// One stage on one backend.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct StageRow {
+    pub stage: String,
+    pub backend: String,
+    /// The whole one-shot call (upload, kernel, download on the GPU).
+    pub total: Timing,
+    pub upload: Option<Timing>,
+    pub kernel: Option<Timing>,
+    pub download: Option<Timing>,
+    /// FNV-1a of the stage's output: equal across backends (checked).
+    pub digest: String,
+}
+
+/// The whole frame pipeline on one backend at one number of frames in flight.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PipelineRow {
+    pub backend: String,
+    pub in_flight: usize,
+    pub frames: usize,
+    pub ms_per_frame: f64,
+    pub frames_per_second: f64,
+    /// Host waits for the device per frame (GPU).
+    pub device_waits_per_frame: Option<f64>,
+    /// Bytes uploaded and read back per frame.
+    pub upload_bytes: u64,
+    pub readback_bytes: Option<u64>,
+    pub digest: String,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BenchReport {
+    pub width: u32,
+    pub height: u32,
+    pub runs: usize,
+    pub cpu: String,
+    pub backends: Vec<String>,
+    /// A software rasterizer (lavapipe, llvmpipe): its times are a CPU emulation's.
+    pub software_gpu: bool,
+    pub stages: Vec<StageRow>,
+    pub pipeline: Vec<PipelineRow>,
+}
+
+impl BenchConfig {
+    pub fn check(&self) -> Result<()> {
+        if self.runs == 0 || self.runs > MAX_RUNS {
+            return Err(Error::param(
+                "runs",
+                format!("{} (allowed 1..={MAX_RUNS})", self.runs),
+            ));
+        }
+        if self.in_flight.is_empty() || self.in_flight.iter().any(|&n| n == 0 || n > 64) {
+            return Err(Error::param(
+                "in-flight",
+                format!("{:?} (each 1..=64)", self.in_flight),
+            ));
+        }
+        Ok(())
+    }
+}
+
+fn timing(mut ms: Vec<f64>) -> Timing {
+    ms.sort_by(f64::total_cmp);
+    let at = |q: f64| ms[((ms.len() - 1) as f64 * q).round() as usize];
+    Timing {
+        median_ms: at(0.5),
+        p10_ms: at(0.1),
+        p90_ms: at(0.9),
+    }
+}
+
+/// Runs `f` once to warm up, then `runs` times; the first error stops the measurement.
+fn measure(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<Timing> {
+    f()?;
+    let mut ms = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        let start = Instant::now();
+        f()?;
+        ms.push(start.elapsed().as_secs_f64() * 1e3);
+    }
+    Ok(timing(ms))
+}
+
+/// FNV-1a, 64 bits, as hex: a cheap fingerprint of a stage's output.
+pub fn digest(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+fn output_digest(outputs: &[FrameOutput]) -> String {
+    let mut bytes = Vec::new();
+    for o in outputs {
+        bytes.extend_from_slice(&o.edge_count.to_le_bytes());
+        for c in &o.histogram {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+        for l in &o.lines {
+            bytes.extend_from_slice(&l.rho.to_le_bytes());
+            bytes.extend_from_slice(&l.theta.to_le_bytes());
+            bytes.extend_from_slice(&l.votes.to_le_bytes());
+        }
+    }
+    digest(&bytes)
+}
+
+/// The CPU's model name (from /proc/cpuinfo where there is one).
+pub fn cpu_name() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|v| v.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+struct Inputs {
+    frame: Rgba8,
+    gray: Gray8,
+    blurred: Gray8,
+    edges: Gray8,
+    kernel: Kernel,
+    bev: WarpSpec,
+    fused: WarpSpec,
+    canny: CannyParams,
+    hough: HoughParams,
+    segments: SegmentParams,
+}
+
+/// Times every stage and the pipeline on each backend, checking that their outputs agree.
+pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
+    config.check()?;
+    let (w, h) = (config.frame.width, config.frame.height);
+    let bev = WarpSpec {
+        homography: config.homography,
+        out_width: w,
+        out_height: h,
+        border: Border::Constant([0, 0, 0, 255]),
+        lens: None,
+    };
+    bev.uniform(w, h, true)?;
+    let gray_frame = gray::cpu::gray(&config.frame);
+    let kernel = Kernel::gaussian(5, 0.0)?;
+    let blurred = blur::cpu::blur_with_kernel(&gray_frame, &kernel);
+    let canny_params = CannyParams::default();
+    let hough_params = HoughParams {
+        max_lines: hough::gpu::GPU_MAX_LINES,
+        ..HoughParams::default()
+    };
+    let inputs = Inputs {
+        frame: config.frame.clone(),
+        edges: canny::cpu::canny(&blurred, &canny_params)?,
+        gray: gray_frame,
+        blurred,
+        kernel,
+        fused: WarpSpec {
+            lens: Some(config.lens),
+            ..bev.clone()
+        },
+        bev,
+        canny: canny_params,
+        hough: hough_params,
+        segments: SegmentParams {
+            hough: HoughParams {
+                threshold: 50,
+                ..HoughParams::default()
+            },
+            min_length: 50.0,
+            max_gap: 10.0,
+        },
+    };
+    let mut stages = Vec::new();
+    let mut pipeline = Vec::new();
+    for backend in backends {
+        match backend {
+            Backend::Cpu => stages.extend(cpu_rows(&inputs, config.runs)?),
+            Backend::Gpu(ctx) => stages.extend(gpu_rows(ctx, &inputs, config.runs)?),
+        }
+        for &in_flight in &config.in_flight {
+            if matches!(backend, Backend::Cpu) && in_flight != config.in_flight[0] {
+                continue; // the CPU path has no frames in flight
+            }
+            pipeline.push(pipeline_row(backend, &inputs, config.runs, in_flight)?);
+        }
+    }
+    check_digests(&stages, &pipeline)?;
+    Ok(BenchReport {
+        width: w,
+        height: h,
+        runs: config.runs,
+        cpu: cpu_name(),
+        backends: backends.iter().map(Backend::describe).collect(),
+        software_gpu: backends
+            .iter()
+            .any(|b| b.gpu().is_some_and(|c| c.adapter.software)),
+        stages,
+        pipeline,
+    })
+}
+
+/// Every stage (and the pipeline) must give the same digest on every backend.
+fn check_digests(stages: &[StageRow], pipeline: &[PipelineRow]) -> Result<()> {
+    for row in stages {
+        if let Some(other) = stages
+            .iter()
+            .find(|o| o.stage == row.stage && o.digest != row.digest)
+        {
+            return Err(Error::param(
+                "bench",
+                format!(
+                    "stage {:?} gives different outputs on {} ({}) and {} ({})",
+                    row.stage, row.backend, row.digest, other.backend, other.digest
+                ),
+            ));
+        }
+    }
+    if let Some(first) = pipeline.first() {
+        if let Some(other) = pipeline.iter().find(|p| p.digest != first.digest) {
+            return Err(Error::param(
+                "bench",
+                format!(
+                    "the frame pipeline gives different outputs on {} and {} (in flight {})",
+                    first.backend, other.backend, other.in_flight
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn cpu_row(stage: &str, total: Timing, digest: String) -> StageRow {
+    StageRow {
+        stage: stage.into(),
+        backend: "cpu".into(),
+        total,
+        upload: None,
+        kernel: None,
+        download: None,
+        digest,
+    }
+}
+
+fn cpu_rows(i: &Inputs, runs: usize) -> Result<Vec<StageRow>> {
+    let mut rows = Vec::new();
+    let mut out = Gray8::new(1, 1)?;
+    let t = measure(runs, || {
+        out = gray::cpu::gray(&i.frame);
+        Ok(())
+    })?;
+    rows.push(cpu_row("gray", t, digest(&out.data)));
+    let t = measure(runs, || {
+        out = blur::cpu::blur_with_kernel(&i.gray, &i.kernel);
+        Ok(())
+    })?;
+    rows.push(cpu_row("blur 5x5", t, digest(&out.data)));
+    let t = measure(runs, || {
+        out = warp::cpu::warp_gray(&i.gray, &i.bev)?;
+        Ok(())
+    })?;
+    rows.push(cpu_row("warp gray", t, digest(&out.data)));
+    let mut rgba = i.frame.clone();
+    let t = measure(runs, || {
+        rgba = warp::cpu::warp_rgba(&i.frame, &i.bev)?;
+        Ok(())
+    })?;
+    rows.push(cpu_row("warp rgba", t, digest(&rgba.data)));
+    let t = measure(runs, || {
+        out = warp::cpu::warp_gray(&i.gray, &i.fused)?;
+        Ok(())
+    })?;
+    rows.push(cpu_row("undistort + warp gray", t, digest(&out.data)));
+    let t = measure(runs, || {
+        out = canny::cpu::canny(&i.blurred, &i.canny)?;
+        Ok(())
+    })?;
+    rows.push(cpu_row("canny 50/150", t, digest(&out.data)));
+    let mut lines = Vec::new();
+    let t = measure(runs, || {
+        lines = hough::cpu::hough_lines(&i.edges, &i.hough)?;
+        Ok(())
+    })?;
+    rows.push(cpu_row("hough lines", t, lines_digest(&lines)));
+    let mut segs = Vec::new();
+    let t = measure(runs, || {
+        segs = segments::cpu::segments(&i.edges, &i.segments)?;
+        Ok(())
+    })?;
+    rows.push(cpu_row("hough segments", t, segments_digest(&segs)));
+    Ok(rows)
+}
+
+fn lines_digest(lines: &[hough::HoughLine]) -> String {
+    let bytes: Vec<u8> = lines
+        .iter()
+        .flat_map(|l| {
+            [
+                l.rho.to_le_bytes(),
+                l.theta.to_le_bytes(),
+                l.votes.to_le_bytes(),
+            ]
+            .concat()
+        })
+        .collect();
+    digest(&bytes)
+}
+
+fn segments_digest(segs: &[segments::Segment]) -> String {
+    let bytes: Vec<u8> = segs
+        .iter()
+        .flat_map(|s| [s.x1, s.y1, s.x2, s.y2].map(f32::to_le_bytes).concat())
+        .collect();
+    digest(&bytes)
+}
+
+/// GPU rows: the one-shot total, and apart the upload, the kernel (recorded on resident
+/// buffers, submitted and waited for) and the download.
+fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> {
+    let backend = format!("gpu: {}", ctx.adapter.name);
+    let (w, h) = (i.frame.width, i.frame.height);
+    let rgba = GpuImage::upload_rgba(ctx, "bench rgba", &i.frame)?;
+    let g = GpuImage::upload_gray(ctx, "bench gray", &i.gray)?;
+    let out = GpuImage::new(ctx, "bench out", PixelFormat::Gray8, w, h)?;
+    let rgba_out = GpuImage::new(ctx, "bench rgba out", PixelFormat::Rgba8, w, h)?;
+    let upload_rgba = measure(runs, || {
+        rgba.write_rgba(ctx, &i.frame)?;
+        ctx.queue.submit([]);
+        Ok(ctx.wait()?)
+    })?;
+    let upload_gray = measure(runs, || {
+        g.write_gray(ctx, &i.gray)?;
+        ctx.queue.submit([]);
+        Ok(ctx.wait()?)
+    })?;
+    let download_gray = measure(runs, || out.download_gray(ctx).map(drop))?;
+    let download_rgba = measure(runs, || rgba_out.download_rgba(ctx).map(drop))?;
+    let kernel = |record: &dyn Fn(&mut wgpu::ComputePass<'_>)| {
+        measure(runs, || {
+            let s = ctx.run_pass("bench", record);
+            Ok(ctx.wait_for(Some(s))?)
+        })
+    };
+    let row = |stage: &str, total, up, k, down, digest| StageRow {
+        stage: stage.into(),
+        backend: backend.clone(),
+        total,
+        upload: Some(up),
+        kernel: Some(k),
+        download: Some(down),
+        digest,
+    };
+    let mut rows = Vec::new();
+
+    let stage = gray::gpu::GrayStage::new(ctx);
+    let b = stage.bind(ctx, &rgba, &out)?;
+    let k = kernel(&|p| stage.record(p, &b))?;
+    let mut res = Gray8::new(1, 1)?;
+    let total = measure(runs, || {
+        res = gray::gpu::gray(ctx, &i.frame)?;
+        Ok(())
+    })?;
+    rows.push(row(
+        "gray",
+        total,
+        upload_rgba,
+        k,
+        download_gray,
+        digest(&res.data),
+    ));
+
+    let stage = blur::gpu::BlurStage::new(ctx);
+    let b = stage.bind(ctx, &g, &out, &i.kernel)?;
+    let k = kernel(&|p| stage.record(p, &b))?;
+    let total = measure(runs, || {
+        res = blur::gpu::gaussian_blur(ctx, &i.gray, 5, 0.0)?;
+        Ok(())
+    })?;
+    rows.push(row(
+        "blur 5x5",
+        total,
+        upload_gray,
+        k,
+        download_gray,
+        digest(&res.data),
+    ));
+
+    let stage = warp::gpu::WarpStage::new(ctx);
+    for (name, spec) in [("warp gray", &i.bev), ("undistort + warp gray", &i.fused)] {
+        let b = stage.bind(ctx, &g, &out, spec)?;
+        let k = kernel(&|p| stage.record(p, &b))?;
+        let total = measure(runs, || {
+            res = warp::gpu::warp_gray(ctx, &i.gray, spec)?;
+            Ok(())
+        })?;
+        rows.push(row(
+            name,
+            total,
+            upload_gray,
+            k,
+            download_gray,
+            digest(&res.data),
+        ));
+    }
+    let b = stage.bind(ctx, &rgba, &rgba_out, &i.bev)?;
+    let k = kernel(&|p| stage.record(p, &b))?;
+    let mut res_rgba = i.frame.clone();
+    let total = measure(runs, || {
+        res_rgba = warp::gpu::warp_rgba(ctx, &i.frame, &i.bev)?;
+        Ok(())
+    })?;
+    rows.push(row(
+        "warp rgba",
+        total,
+        upload_rgba,
+        k,
+        download_rgba,
+        digest(&res_rgba.data),
+    ));
+
+    let blurred = GpuImage::upload_gray(ctx, "bench blurred", &i.blurred)?;
+    let stage = canny::gpu::CannyStage::new(ctx);
+    let b = stage.bind(ctx, &blurred, &out, &i.canny)?;
+    let k = measure(runs, || stage.run(ctx, &b).map(drop))?;
+    let total = measure(runs, || {
+        res = canny::gpu::canny(ctx, &i.blurred, &i.canny)?;
+        Ok(())
+    })?;
+    rows.push(row(
+        "canny 50/150",
+        total,
+        upload_gray,
+        k,
+        download_gray,
+        digest(&res.data),
+    ));
+
+    let edges = GpuImage::upload_gray(ctx, "bench edges", &i.edges)?;
+    let list_stage = edge_list::gpu::EdgeListStage::new(ctx);
+    let list = list_stage.bind(ctx, &edges, None)?;
+    let stage = hough::gpu::HoughStage::new(ctx);
+    let b = stage.bind(ctx, &list, w, h, &i.hough)?;
+    let k = measure(runs, || {
+        list_stage.run(ctx, &list);
+        let s = ctx.run_pass("bench hough", |p| stage.record(p, &b));
+        Ok(ctx.wait_for(Some(s))?)
+    })?;
+    let peaks = measure(runs, || b.read_lines(ctx).map(drop))?;
+    let mut lines = Vec::new();
+    let total = measure(runs, || {
+        lines = hough::gpu::hough_lines(ctx, &i.edges, &i.hough)?;
+        Ok(())
+    })?;
+    rows.push(row(
+        "hough lines",
+        total,
+        upload_gray,
+        k,
+        peaks,
+        lines_digest(&lines),
+    ));
+
+    let mut segs = Vec::new();
+    let total = measure(runs, || {
+        segs = segments::gpu::segments(ctx, &i.edges, &i.segments)?;
+        Ok(())
+    })?;
+    rows.push(StageRow {
+        stage: "hough segments".into(),
+        backend: backend.clone(),
+        total,
+        upload: None,
+        kernel: None,
+        download: None,
+        digest: segments_digest(&segs),
+    });
+    Ok(rows)
+}
+
+/// The whole frame (gray, undistort + bird's-eye warp, blur, Canny, Hough, histogram) over
+/// `max(runs, 3 * in_flight)` frames, wall time from the first submit to the last output.
+fn pipeline_row(
+    backend: &Backend,
+    i: &Inputs,
+    runs: usize,
+    in_flight: usize,
+) -> Result<PipelineRow> {
+    let (w, h) = (i.frame.width, i.frame.height);
+    let config = FrameConfig {
+        src_width: w,
+        src_height: h,
+        warp: i.fused.clone(),
+        blur_ksize: 5,
+        blur_sigma: 0.0,
+        read_back_bev: false,
+        edges: Some(EdgeConfig::lanes(h)),
+    };
+    let mut pipeline = FramePipeline::new(backend, config, in_flight)?;
+    // Warm-up: shaders compiled, buffers touched.
+    pipeline.process(0, &i.frame, None)?;
+    let waits_before = match &pipeline {
+        FramePipeline::Gpu(g) => g.stats().device_waits,
+        FramePipeline::Cpu(_) => 0,
+    };
+    let frames = runs.max(3 * in_flight);
+    let mut outputs = Vec::with_capacity(frames);
+    let start = Instant::now();
+    for n in 0..frames {
+        outputs.extend(pipeline.submit(n as u64 + 1, &i.frame, None)?);
+    }
+    outputs.extend(pipeline.finish()?);
+    let seconds = start.elapsed().as_secs_f64();
+    if outputs.len() != frames {
+        return Err(Error::param(
+            "bench",
+            format!("{} of {frames} frames came back", outputs.len()),
+        ));
+    }
+    let (waits, readback) = match &pipeline {
+        FramePipeline::Gpu(g) => (
+            Some((g.stats().device_waits - waits_before) as f64 / frames as f64),
+            Some(g.readback_bytes()),
+        ),
+        FramePipeline::Cpu(_) => (None, None),
+    };
+    Ok(PipelineRow {
+        backend: backend.describe(),
+        in_flight: if matches!(backend, Backend::Cpu) {
+            1
+        } else {
+            in_flight
+        },
+        frames,
+        ms_per_frame: seconds * 1e3 / frames as f64,
+        frames_per_second: frames as f64 / seconds.max(1e-9),
+        device_waits_per_frame: waits,
+        upload_bytes: i.frame.data.len() as u64,
+        readback_bytes: readback,
+        // Every frame is the same: one output stands for all.
+        digest: output_digest(&outputs[..1]),
+    })
+}

@@ -1,0 +1,333 @@
+//! The device and queue every stage driver shares, the adapter choice, and the error
+//! handlers that turn the device's complaints into values.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+use super::GpuError;
+
+/// Summary of one adapter, as `birdseye info` prints it.
+#[derive(Clone, Debug)]
+pub struct AdapterSummary {
+    pub name: String,
+    pub backend: String,
+    pub device_type: String,
+    pub driver: String,
+    /// A software rasterizer (lavapipe, llvmpipe, WARP) running on the host's cores.
+    pub software: bool,
+}
+
+impl std::fmt::Display for AdapterSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} ({}, {}, driver {})",
+            self.name, self.backend, self.device_type, self.driver
+        )
+    }
+}
+
+fn summarize(info: &wgpu::AdapterInfo) -> AdapterSummary {
+    AdapterSummary {
+        name: info.name.clone(),
+        backend: format!("{:?}", info.backend),
+        device_type: format!("{:?}", info.device_type),
+        driver: if info.driver_info.is_empty() {
+            info.driver.clone()
+        } else {
+            format!("{} {}", info.driver, info.driver_info)
+        },
+        software: info.device_type == wgpu::DeviceType::Cpu,
+    }
+}
+
+/// Mesa's Vulkan drivers print "error: XDG_RUNTIME_DIR is invalid or not set" on every start
+/// when the variable is missing (headless machines, CI). It is no error of ours; give Mesa a
+/// private directory so users do not see it. Done once, before the first instance.
+fn quiet_mesa_runtime_dir() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let valid = std::env::var_os("XDG_RUNTIME_DIR")
+            .map(std::path::PathBuf::from)
+            .is_some_and(|d| d.is_dir());
+        if valid {
+            return;
+        }
+        let user = std::env::var("USER").unwrap_or_else(|_| "user".into());
+        let dir = std::env::temp_dir().join(format!("birdseye-runtime-{user}"));
+        if std::fs::create_dir_all(&dir).is_ok() {
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::PermissionsExt;
+                let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+            }
+            // Before any wgpu or Mesa thread exists that could read the environment.
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    });
+}
+
+fn instance() -> wgpu::Instance {
+    quiet_mesa_runtime_dir();
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    // Vulkan first (lavapipe in CI); GL/Metal/DX12 where they are the only option.
+    if std::env::var_os("WGPU_BACKEND").is_none() {
+        desc.backends = wgpu::Backends::VULKAN
+            | wgpu::Backends::METAL
+            | wgpu::Backends::DX12
+            | wgpu::Backends::GL;
+    }
+    wgpu::Instance::new(desc)
+}
+
+/// Every adapter the instance can see.
+pub fn list_adapters() -> Vec<AdapterSummary> {
+    let instance = instance();
+    pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()))
+        .iter()
+        .map(|a| summarize(&a.get_info()))
+        .collect()
+}
+
+fn rank(info: &wgpu::AdapterInfo) -> u32 {
+    let device = match info.device_type {
+        wgpu::DeviceType::DiscreteGpu => 40,
+        wgpu::DeviceType::IntegratedGpu => 30,
+        wgpu::DeviceType::VirtualGpu => 20,
+        wgpu::DeviceType::Other => 10,
+        wgpu::DeviceType::Cpu => 5,
+    };
+    let backend = match info.backend {
+        wgpu::Backend::Vulkan | wgpu::Backend::Metal | wgpu::Backend::Dx12 => 2,
+        _ => 0,
+    };
+    device + backend
+}
+
+/// A device and queue, shared by every stage driver built on it.
+///
+/// The context installs an uncaptured-error handler and a device-lost callback, so that a
+/// validation error or a lost device becomes a [`GpuError`] returned by the next
+/// [`check`](Self::check) (every pipeline wait calls it) instead of wgpu's default panic.
+#[derive(Clone)]
+pub struct GpuContext {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub adapter: AdapterSummary,
+    pub limits: wgpu::Limits,
+    pub timestamps: bool,
+    health: Arc<Health>,
+    _instance: Option<Arc<wgpu::Instance>>,
+}
+
+/// What the device's callbacks reported, and how many compute pipelines were built on it.
+#[derive(Default)]
+struct Health {
+    error: Mutex<Option<String>>,
+    lost: Mutex<Option<String>>,
+    pipelines: AtomicUsize,
+}
+
+impl std::fmt::Debug for GpuContext {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuContext")
+            .field("adapter", &self.adapter)
+            .finish()
+    }
+}
+
+impl GpuContext {
+    /// Picks the adapter named by `BIRDSEYE_ADAPTER`, else the best one found.
+    pub fn new() -> Result<Self, GpuError> {
+        let wanted = std::env::var("BIRDSEYE_ADAPTER").ok();
+        Self::with_adapter(wanted.as_deref())
+    }
+
+    /// `wanted`: `None` for the best adapter, `gpu` for a hardware one, `cpu` for a software
+    /// one, or a case-insensitive substring of the adapter's name (e.g. `llvmpipe`).
+    pub fn with_adapter(wanted: Option<&str>) -> Result<Self, GpuError> {
+        let instance = instance();
+        let mut adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+        if adapters.is_empty() {
+            return Err(GpuError::NoAdapter);
+        }
+        adapters.sort_by_key(|a| std::cmp::Reverse(rank(&a.get_info())));
+        let chosen = match wanted.map(str::trim).filter(|w| !w.is_empty()) {
+            None => adapters.into_iter().next(),
+            Some(w) => {
+                let w_lower = w.to_ascii_lowercase();
+                let found = adapters
+                    .iter()
+                    .map(|a| a.get_info().name)
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                let pick = adapters.into_iter().find(|a| {
+                    let info = a.get_info();
+                    match w_lower.as_str() {
+                        "gpu" => info.device_type != wgpu::DeviceType::Cpu,
+                        "cpu" => info.device_type == wgpu::DeviceType::Cpu,
+                        _ => info.name.to_ascii_lowercase().contains(&w_lower),
+                    }
+                });
+                if pick.is_none() {
+                    return Err(GpuError::NoMatchingAdapter {
+                        wanted: w.to_string(),
+                        found,
+                    });
+                }
+                pick
+            }
+        };
+        let adapter = chosen.ok_or(GpuError::NoAdapter)?;
+        let summary = summarize(&adapter.get_info());
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let required_features = if timestamps {
+            wgpu::Features::TIMESTAMP_QUERY
+        } else {
+            wgpu::Features::empty()
+        };
+        // Ask for what the adapter offers: big frames need big storage buffers.
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("birdseye"),
+            required_features,
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|source| GpuError::RequestDevice {
+            adapter: summary.name.clone(),
+            source,
+        })?;
+        let mut ctx = Self::from_device(device, queue, &adapter.get_info());
+        ctx._instance = Some(Arc::new(instance));
+        Ok(ctx)
+    }
+
+    /// Runs on a device and queue the application already has (its adapter's info for the
+    /// reports). The stages need only the WebGPU defaults; bigger frames need the adapter's
+    /// storage-buffer limits on the device.
+    pub fn from_device(device: wgpu::Device, queue: wgpu::Queue, info: &wgpu::AdapterInfo) -> Self {
+        let health = Arc::new(Health::default());
+        let on_error = Arc::clone(&health);
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            if let Ok(mut slot) = on_error.error.lock() {
+                slot.get_or_insert_with(|| e.to_string());
+            }
+        }));
+        let on_lost = Arc::clone(&health);
+        device.set_device_lost_callback(move |reason, message| {
+            if let Ok(mut slot) = on_lost.lost.lock() {
+                slot.get_or_insert_with(|| format!("{reason:?}: {message}"));
+            }
+        });
+        Self {
+            limits: device.limits(),
+            timestamps: device.features().contains(wgpu::Features::TIMESTAMP_QUERY),
+            device,
+            queue,
+            adapter: summarize(info),
+            health,
+            _instance: None,
+        }
+    }
+
+    /// The first error the device reported since the last check, or its loss.
+    pub fn check(&self) -> Result<(), GpuError> {
+        if let Some(reason) = self.health.lost.lock().ok().and_then(|s| s.clone()) {
+            return Err(GpuError::DeviceLost { reason });
+        }
+        if let Some(description) = self.health.error.lock().ok().and_then(|mut s| s.take()) {
+            return Err(GpuError::Device { description });
+        }
+        Ok(())
+    }
+
+    /// Compute pipelines built on this context so far (they are built once per pipeline
+    /// object, never per frame: tests hold that).
+    pub fn pipelines_built(&self) -> usize {
+        self.health.pipelines.load(Ordering::Relaxed)
+    }
+
+    /// Compiles one of the crate's WGSL files.
+    pub fn shader(&self, label: &str, source: &str) -> wgpu::ShaderModule {
+        self.device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(label),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            })
+    }
+
+    /// A compute pipeline with an automatic layout.
+    pub fn compute_pipeline(
+        &self,
+        label: &str,
+        module: &wgpu::ShaderModule,
+        entry_point: &str,
+    ) -> wgpu::ComputePipeline {
+        self.health.pipelines.fetch_add(1, Ordering::Relaxed);
+        self.device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(label),
+                layout: None,
+                module,
+                entry_point: Some(entry_point),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+    }
+
+    pub fn encoder(&self, label: &str) -> wgpu::CommandEncoder {
+        self.device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) })
+    }
+
+    /// Records one compute pass with `f` and submits it.
+    pub fn run_pass(
+        &self,
+        label: &str,
+        f: impl FnOnce(&mut wgpu::ComputePass<'_>),
+    ) -> wgpu::SubmissionIndex {
+        let mut encoder = self.encoder(label);
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some(label),
+                timestamp_writes: None,
+            });
+            f(&mut pass);
+        }
+        self.queue.submit([encoder.finish()])
+    }
+
+    /// Blocks until `submission` (or, with `None`, everything submitted) is done, then reports
+    /// any error the device raised meanwhile.
+    pub fn wait_for(&self, submission: Option<wgpu::SubmissionIndex>) -> Result<(), GpuError> {
+        self.device.poll(wgpu::PollType::Wait {
+            submission_index: submission,
+            timeout: None,
+        })?;
+        self.check()
+    }
+
+    /// Blocks until all submitted work is done.
+    pub fn wait(&self) -> Result<(), GpuError> {
+        self.wait_for(None)
+    }
+
+    /// Checks a storage buffer size against the device's limits.
+    pub fn check_buffer_size(&self, what: &'static str, bytes: u64) -> Result<(), GpuError> {
+        let limit = self
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size.min(u32::MAX as u64));
+        if bytes > limit {
+            return Err(GpuError::TooLarge {
+                what,
+                needed: bytes,
+                limit,
+            });
+        }
+        Ok(())
+    }
+}
