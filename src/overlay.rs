@@ -96,9 +96,8 @@ pub fn fill_polygon(img: &mut Rgba8, polygon: &[(f32, f32)], rgb: [u8; 3], alpha
             let x1 = pair[1].floor().min((w - 1) as f32) as i64;
             for x in x0..=x1 {
                 let o = 4 * (y * w + x) as usize;
-                for c in 0..3 {
-                    let v = img.data[o + c] as u32;
-                    img.data[o + c] = ((v * (255 - a) + rgb[c] as u32 * a + 127) / 255) as u8;
+                for (v, &c) in img.data[o..o + 3].iter_mut().zip(&rgb) {
+                    *v = ((*v as u32 * (255 - a) + c as u32 * a + 127) / 255) as u8;
                 }
             }
         }

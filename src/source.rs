@@ -13,6 +13,7 @@ const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "bmp", "tif", "tiff"];
 const VIDEO_EXTENSIONS: &[&str] = &["mp4", "mov", "mkv", "avi", "webm", "m4v", "h264", "hevc"];
 
 /// One decoded frame and where it came from.
+#[derive(Debug)]
 pub struct SourceFrame {
     pub index: u64,
     pub name: String,
@@ -27,12 +28,14 @@ pub struct FrameFailure {
     pub error: Error,
 }
 
+#[derive(Debug)]
 enum Item {
     Image(PathBuf),
     Video(PathBuf),
 }
 
 /// Streams frames from a list of paths in order.
+#[derive(Debug)]
 pub struct FrameSource {
     items: std::vec::IntoIter<Item>,
     video: Option<VideoReader>,
@@ -130,6 +133,7 @@ fn has_extension(path: &Path, list: &[&str]) -> bool {
 }
 
 /// Raw RGBA frames from `ffmpeg`, one at a time.
+#[derive(Debug)]
 struct VideoReader {
     path: PathBuf,
     child: Child,

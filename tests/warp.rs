@@ -269,13 +269,11 @@ fn four_point_homography_reproduces_opencv_bev_matrix() {
     ];
     let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
     let h = birdseye::calib::homography::four_point(&src, &dst).unwrap();
-    for r in 0..3 {
-        for c in 0..3 {
-            let expected = p.bev.h[r][c];
+    for (r, (row, expected_row)) in h.iter().zip(&p.bev.h).enumerate() {
+        for (c, (&value, &expected)) in row.iter().zip(expected_row).enumerate() {
             assert!(
-                (h[r][c] - expected).abs() < 1e-9 * expected.abs().max(1.0),
-                "H[{r}][{c}] = {} vs OpenCV's {expected}",
-                h[r][c]
+                (value - expected).abs() < 1e-9 * expected.abs().max(1.0),
+                "H[{r}][{c}] = {value} vs OpenCV's {expected}"
             );
         }
     }

@@ -163,7 +163,7 @@ pub enum YamlNode {
 }
 
 /// Writes FileStorage YAML entries in order.
-#[derive(Default)]
+#[derive(Debug, Default)]
 pub struct YamlWriter {
     text: String,
 }

@@ -27,6 +27,7 @@ pub trait Problem {
     }
 }
 
+#[derive(Debug)]
 pub struct Solution {
     pub params: Vec<f64>,
     /// Sum of squared pixel errors and the number of pixels.

@@ -96,6 +96,7 @@ pub fn rotation_derivatives(rvec: &[f64; 3]) -> [Matrix3<f64>; 3] {
 }
 
 /// Precomputed per-view rotation and its derivatives.
+#[derive(Debug)]
 pub struct PoseFrame {
     pub r: Matrix3<f64>,
     pub dr: [Matrix3<f64>; 3],
@@ -137,6 +138,7 @@ pub fn project(intr: &Intrinsics, pose: &Pose, x: &[f64; 3]) -> Option<[f64; 2]>
 }
 
 /// Projection of one board point with d(u,v)/d(intrinsics) and d(u,v)/d(rvec, t).
+#[derive(Debug)]
 pub struct ProjectionJacobian {
     pub uv: [f64; 2],
     pub d_intr: [[f64; N_INTRINSICS]; 2],

@@ -82,6 +82,9 @@ struct FailureRecord {
     reason: String,
 }
 
+// The frame source yields `Result<SourceFrame, FrameFailure>` by value: a failure carries the
+// frame's error to the summary, once per bad frame, so its size does not matter.
+#[allow(clippy::result_large_err)]
 pub fn run(args: RunArgs) -> Result<()> {
     let builtin = args.input.is_empty();
     let mut source: Box<dyn Iterator<Item = std::result::Result<SourceFrame, FrameFailure>>> =

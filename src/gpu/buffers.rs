@@ -126,7 +126,7 @@ impl GpuImage {
     /// Rows that are already whole words go up as they are, without a packed copy.
     pub fn write_gray(&self, ctx: &GpuContext, img: &Gray8) -> crate::Result<()> {
         self.check_host(PixelFormat::Gray8, img.width, img.height)?;
-        if img.width % 4 == 0 {
+        if img.width.is_multiple_of(4) {
             ctx.queue.write_buffer(&self.buffer, 0, &img.data);
         } else {
             ctx.queue.write_buffer(&self.buffer, 0, &pack_gray(img));

@@ -20,6 +20,7 @@ pub enum BackendChoice {
 
 /// The stages' home for a run.
 #[derive(Clone, Debug)]
+#[allow(clippy::large_enum_variant)] // one per run, never in a collection
 pub enum Backend {
     Cpu,
     Gpu(GpuContext),

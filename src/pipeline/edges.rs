@@ -13,6 +13,7 @@ use crate::stages::histogram::gpu::{HistogramBinding, HistogramStage};
 use crate::stages::hough::gpu::{HoughBinding, HoughStage};
 use crate::stages::hough::HoughLine;
 
+#[derive(Debug)]
 pub struct EdgeStages {
     canny: CannyStage,
     list: EdgeListStage,
@@ -21,6 +22,7 @@ pub struct EdgeStages {
 }
 
 /// One slot's edge buffers and bindings, reading the gray image `src`.
+#[derive(Debug)]
 pub struct EdgeBindings {
     canny: CannyBinding,
     pub edges: GpuImage,

@@ -152,6 +152,7 @@ pub fn lane_bases(histogram: &[u32]) -> [Option<usize>; 2] {
 
 /// The frame pipeline on the backend it was built for.
 #[derive(Debug)]
+#[allow(clippy::large_enum_variant)] // one per run, never in a collection
 pub enum FramePipeline {
     Cpu(CpuFramePipeline),
     Gpu(Box<GpuFramePipeline>),

@@ -17,11 +17,13 @@ struct Params {
 
 /// GPU driver of the blur stage: two passes (horizontal, vertical) through an intermediate
 /// buffer of exact 16-bit sums that never leaves the device.
+#[derive(Debug)]
 pub struct BlurStage {
     horizontal: wgpu::ComputePipeline,
     vertical: wgpu::ComputePipeline,
 }
 
+#[derive(Debug)]
 pub struct BlurBinding {
     horizontal: wgpu::BindGroup,
     vertical: wgpu::BindGroup,

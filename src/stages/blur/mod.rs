@@ -30,7 +30,7 @@ impl Kernel {
     /// `ksize`: odd, 1..=15; `sigma`: > 0, or 0 (or negative) for OpenCV's rule
     /// `sigma = 0.3 * ((ksize - 1) / 2 - 1) + 0.8` and its fixed small kernels.
     pub fn gaussian(ksize: u32, sigma: f64) -> Result<Self> {
-        if ksize % 2 == 0 || ksize == 0 || ksize > MAX_KSIZE {
+        if ksize.is_multiple_of(2) || ksize == 0 || ksize > MAX_KSIZE {
             return Err(Error::param(
                 "ksize",
                 format!("{ksize} (must be odd, from 1 to {MAX_KSIZE})"),

@@ -58,6 +58,7 @@ impl HysteresisStatus {
     }
 }
 
+#[derive(Debug)]
 pub struct CannyStage {
     sobel: wgpu::ComputePipeline,
     nms: wgpu::ComputePipeline,
@@ -69,6 +70,7 @@ pub struct CannyStage {
 }
 
 /// One source/destination pair with its device-resident intermediates.
+#[derive(Debug)]
 pub struct CannyBinding {
     sobel: wgpu::BindGroup,
     nms: wgpu::BindGroup,

@@ -24,11 +24,13 @@ struct Params {
     rects: [[u32; 4]; super::MAX_RECTS],
 }
 
+#[derive(Debug)]
 pub struct EdgeListStage {
     pipeline: wgpu::ComputePipeline,
 }
 
 /// The compacted list of one edge image: `points` (capacity `width * height`) and `count`.
+#[derive(Debug)]
 pub struct EdgeListBinding {
     bind_group: wgpu::BindGroup,
     workgroups: [u32; 2],

@@ -12,10 +12,12 @@ struct Params {
 
 /// GPU driver of the gray stage: the pipeline is built once; a [`GrayBinding`] ties it to one
 /// source/destination pair and is reused for every frame that flows through those buffers.
+#[derive(Debug)]
 pub struct GrayStage {
     pipeline: wgpu::ComputePipeline,
 }
 
+#[derive(Debug)]
 pub struct GrayBinding {
     bind_group: wgpu::BindGroup,
     workgroups: [u32; 2],

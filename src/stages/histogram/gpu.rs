@@ -21,10 +21,12 @@ struct Params {
     _pad: [u32; 3],
 }
 
+#[derive(Debug)]
 pub struct HistogramStage {
     pipeline: wgpu::ComputePipeline,
 }
 
+#[derive(Debug)]
 pub struct HistogramBinding {
     bind_group: wgpu::BindGroup,
     workgroups: u32,

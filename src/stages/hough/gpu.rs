@@ -34,6 +34,7 @@ struct Params {
     _pad: [u32; 3],
 }
 
+#[derive(Debug)]
 pub struct HoughStage {
     clear: wgpu::ComputePipeline,
     prepare: wgpu::ComputePipeline,
@@ -42,6 +43,7 @@ pub struct HoughStage {
     rank: wgpu::ComputePipeline,
 }
 
+#[derive(Debug)]
 pub struct HoughBinding {
     pub grid: HoughGrid,
     groups: BindGroups,
@@ -56,6 +58,7 @@ pub struct HoughBinding {
     _buffers: [wgpu::Buffer; 3],
 }
 
+#[derive(Debug)]
 struct BindGroups {
     clear: wgpu::BindGroup,
     prepare: wgpu::BindGroup,
@@ -277,6 +280,7 @@ impl HoughBinding {
 }
 
 /// Edge map to lines on the GPU, keeping the stages for repeated frames.
+#[derive(Debug)]
 pub struct HoughRun {
     pub list_stage: EdgeListStage,
     pub hough_stage: HoughStage,

@@ -146,6 +146,7 @@ pub fn warp_gray_with(src: &Gray8, u: &WarpUniform) -> Gray8 {
 /// four taps are all inside the image (others get index 0, and the caller redoes them with the
 /// border rule). Returns whether every position was interior. Branch-free, so it vectorizes.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn row_corners(
     xs: &[f32],
     ys: &[f32],

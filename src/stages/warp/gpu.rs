@@ -5,11 +5,13 @@ use crate::gpu::{bind_group, entry, groups, uniform_buffer, GpuContext, GpuImage
 
 /// GPU driver of the warp stage. A [`WarpBinding`] owns the uniform buffer, so each frame's
 /// new homography (IMU update) is one `write_buffer` of [`WarpUniform`], not a new pipeline.
+#[derive(Debug)]
 pub struct WarpStage {
     gray: wgpu::ComputePipeline,
     rgba: wgpu::ComputePipeline,
 }
 
+#[derive(Debug)]
 pub struct WarpBinding {
     bind_group: wgpu::BindGroup,
     uniform: wgpu::Buffer,
