@@ -8,6 +8,7 @@ pub mod error;
 pub mod frame;
 pub mod gpu;
 pub mod json;
+pub mod lanes;
 pub mod pipeline;
 pub mod scene;
 mod simd;

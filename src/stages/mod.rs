@@ -8,6 +8,7 @@ pub mod edge_list;
 pub mod gray;
 pub mod histogram;
 pub mod hough;
+pub mod lane_features;
 pub mod segments;
 pub mod warp;
 pub mod words;
@@ -21,4 +22,5 @@ pub const SHADERS: &[(&str, &str)] = &[
     ("edge_list", edge_list::SHADER),
     ("hough", hough::SHADER),
     ("histogram", histogram::SHADER),
+    ("lane_features", lane_features::SHADER),
 ];

@@ -1,0 +1,117 @@
+//! Drawing a frame's lanes: on the bird's-eye view (features, windows, fits) and back on the
+//! camera frame through the inverse of the bird's-eye homography.
+
+use super::{LaneFrame, LaneLine};
+use crate::calib::homography::{apply, Mat3};
+use crate::frame::Rgba8;
+use crate::stages::edge_list::unpack;
+use crate::stages::warp::invert_homography;
+
+const FEATURE: [u8; 3] = [255, 40, 40];
+const WINDOW: [u8; 3] = [40, 255, 40];
+const LEFT: [u8; 3] = [255, 230, 0];
+const RIGHT: [u8; 3] = [0, 200, 255];
+const AREA: [u8; 3] = [0, 255, 90];
+
+fn put(img: &mut Rgba8, x: i64, y: i64, c: [u8; 3], alpha: u16) {
+    if x < 0 || y < 0 || x >= img.width as i64 || y >= img.height as i64 {
+        return;
+    }
+    let i = 4 * (y as usize * img.width as usize + x as usize);
+    for k in 0..3 {
+        let old = img.data[i + k] as u16;
+        img.data[i + k] = ((old * (256 - alpha) + c[k] as u16 * alpha) >> 8) as u8;
+    }
+}
+
+fn dot(img: &mut Rgba8, x: f64, y: f64, radius: i64, c: [u8; 3]) {
+    let (cx, cy) = (x.round() as i64, y.round() as i64);
+    for dy in -radius..=radius {
+        for dx in -radius..=radius {
+            put(img, cx + dx, cy + dy, c, 256);
+        }
+    }
+}
+
+/// Features (red), the search windows (green outlines) and the fits (yellow left, blue right)
+/// drawn on a bird's-eye image.
+pub fn draw_bev(bev: &mut Rgba8, frame: &LaneFrame, points: &[u32]) {
+    for &p in points {
+        let (x, y) = unpack(p);
+        put(bev, x as i64, y as i64, FEATURE, 256);
+    }
+    for (line, colour) in [(&frame.left, LEFT), (&frame.right, RIGHT)] {
+        let Some(line) = line else { continue };
+        for w in &line.windows {
+            for x in w.x0..w.x1 {
+                put(bev, x as i64, w.y0 as i64, WINDOW, 256);
+                put(bev, x as i64, w.y1 as i64 - 1, WINDOW, 256);
+            }
+            for y in w.y0..w.y1 {
+                put(bev, w.x0 as i64, y as i64, WINDOW, 256);
+                put(bev, w.x1 as i64 - 1, y as i64, WINDOW, 256);
+            }
+        }
+        for y in 0..bev.height {
+            dot(bev, line.x_px(y as f64), y as f64, 1, colour);
+        }
+    }
+}
+
+/// The line in the source image: the fit sampled on bird's-eye rows `rows` (step 1/4 pixel)
+/// and mapped by `bev_to_source` (the inverse of the bird's-eye homography); points the map
+/// sends to infinity are left out.
+pub fn line_in_source(line: &LaneLine, bev_to_source: &Mat3, rows: (f64, f64)) -> Vec<[f64; 2]> {
+    let steps = ((rows.1 - rows.0) * 4.0).max(0.0) as usize;
+    (0..=steps)
+        .filter_map(|i| {
+            let y = rows.0 + i as f64 / 4.0;
+            apply(bev_to_source, [line.x_px(y), y])
+        })
+        .collect()
+}
+
+/// The lane area (green, translucent) and the lines drawn back on the camera frame.
+pub fn draw_on_source(img: &mut Rgba8, frame: &LaneFrame, bev_to_source: &Mat3, bev_rows: u32) {
+    // The area: every source pixel whose bird's-eye position lies between the lines.
+    if let (Some(l), Some(r), Ok(to_bev)) = (
+        &frame.left,
+        &frame.right,
+        invert_homography(bev_to_source, "bev_to_source"),
+    ) {
+        // Only the side of the horizon the view's bottom row lies on (the map folds the sky
+        // onto the road otherwise).
+        let w = |u: f64, v: f64| to_bev[2][0] * u + to_bev[2][1] * v + to_bev[2][2];
+        let road_side = bev_to_source_w(bev_to_source, &to_bev, bev_rows);
+        for v in 0..img.height {
+            for u in 0..img.width {
+                let (uf, vf) = (u as f64, v as f64);
+                if w(uf, vf) * road_side <= 0.0 {
+                    continue;
+                }
+                let Some([x, y]) = apply(&to_bev, [uf, vf]) else {
+                    continue;
+                };
+                if (0.0..bev_rows as f64).contains(&y) && x >= l.x_px(y) && x <= r.x_px(y) {
+                    put(img, u as i64, v as i64, AREA, 80);
+                }
+            }
+        }
+    }
+    for (line, colour) in [(&frame.left, LEFT), (&frame.right, RIGHT)] {
+        let Some(line) = line else { continue };
+        for [u, v] in line_in_source(line, bev_to_source, (0.0, bev_rows as f64 - 1.0)) {
+            dot(img, u, v, 2, colour);
+        }
+    }
+}
+
+/// The sign of the homogeneous coordinate of `to_bev` on the road: at the source point of the
+/// view's bottom-left pixel (any pixel of the view lies in front of the camera).
+fn bev_to_source_w(bev_to_source: &Mat3, to_bev: &Mat3, bev_rows: u32) -> f64 {
+    let bottom = [0.0, bev_rows as f64 - 1.0];
+    match apply(bev_to_source, bottom) {
+        Some([u, v]) => (to_bev[2][0] * u + to_bev[2][1] * v + to_bev[2][2]).signum(),
+        None => 0.0,
+    }
+}

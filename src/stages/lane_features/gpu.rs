@@ -1,0 +1,115 @@
+//! GPU driver of the lane-feature stage.
+
+use super::LaneFeatureConfig;
+use crate::error::Result;
+use crate::frame::{Gray8, Rgba8};
+use crate::gpu::buffers::{entry, uniform_buffer};
+use crate::gpu::{groups, GpuContext, GpuError, GpuImage, PixelFormat};
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    width: u32,
+    height: u32,
+    out_stride: u32,
+    gap: u32,
+    win: u32,
+    white_min: u32,
+    white_margin: u32,
+    yellow_min: u32,
+    yellow_margin: u32,
+    thin: u32,
+    _pad: [u32; 2],
+}
+
+/// GPU driver of the lane-feature stage: the pipeline is built once; a [`LaneFeatureBinding`]
+/// ties it to one RGBA source, one gray destination and one configuration, and is reused for
+/// every frame that flows through those buffers.
+pub struct LaneFeatureStage {
+    pipeline: wgpu::ComputePipeline,
+}
+
+pub struct LaneFeatureBinding {
+    bind_group: wgpu::BindGroup,
+    workgroups: [u32; 2],
+}
+
+impl LaneFeatureStage {
+    pub fn new(ctx: &GpuContext) -> Self {
+        let module = ctx.shader("lane_features", super::SHADER);
+        Self {
+            pipeline: ctx.compute_pipeline("lane_features", &module, "main"),
+        }
+    }
+
+    /// Binds an RGBA bird's-eye source to a gray mask of the same size.
+    pub fn bind(
+        &self,
+        ctx: &GpuContext,
+        src: &GpuImage,
+        dst: &GpuImage,
+        config: &LaneFeatureConfig,
+    ) -> Result<LaneFeatureBinding> {
+        config.check()?;
+        if src.format != PixelFormat::Rgba8
+            || dst.format != PixelFormat::Gray8
+            || src.width != dst.width
+            || src.height != dst.height
+        {
+            return Err(GpuError::Validation(
+                "lane_features: needs an RGBA source and a gray destination of the same size"
+                    .into(),
+            )
+            .into());
+        }
+        let params = Params {
+            width: src.width,
+            height: src.height,
+            out_stride: dst.stride_words(),
+            gap: config.stripe_max_px,
+            win: config.side_window_px,
+            white_min: config.white.min as u32,
+            white_margin: config.white.margin as u32,
+            yellow_min: config.yellow.min as u32,
+            yellow_margin: config.yellow.margin as u32,
+            thin: config.thin as u32,
+            _pad: [0; 2],
+        };
+        let uniform = uniform_buffer(ctx, "lane_features params", &params);
+        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("lane_features"),
+            layout: &self.pipeline.get_bind_group_layout(0),
+            entries: &[
+                entry(0, &uniform),
+                entry(1, &src.buffer),
+                entry(2, &dst.buffer),
+            ],
+        });
+        Ok(LaneFeatureBinding {
+            bind_group,
+            workgroups: [groups(params.out_stride, 64), groups(src.height, 4)],
+        })
+    }
+
+    pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, binding: &LaneFeatureBinding) {
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &binding.bind_group, &[]);
+        pass.dispatch_workgroups(binding.workgroups[0], binding.workgroups[1], 1);
+    }
+}
+
+/// One-shot convenience: upload, find features, download.
+pub fn lane_features(ctx: &GpuContext, img: &Rgba8, config: &LaneFeatureConfig) -> Result<Gray8> {
+    let stage = LaneFeatureStage::new(ctx);
+    let src = GpuImage::upload_rgba(ctx, "lane_features src", img)?;
+    let dst = GpuImage::new(
+        ctx,
+        "lane_features dst",
+        PixelFormat::Gray8,
+        img.width,
+        img.height,
+    )?;
+    let binding = stage.bind(ctx, &src, &dst, config)?;
+    ctx.run_pass("lane_features", |pass| stage.record(pass, &binding));
+    Ok(dst.download_gray(ctx)?)
+}

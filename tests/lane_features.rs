@@ -1,0 +1,212 @@
+mod common;
+
+use birdseye::camera::{Distortion, Lens};
+use birdseye::frame::{Gray8, Rgba8};
+use birdseye::stages::lane_features::{self, cpu, gpu, LaneFeatureConfig, PaintThreshold};
+use birdseye::stages::warp::{self, Border, WarpSpec};
+
+/// The Udacity bird's-eye view of a test image (undistortion fused), 1280x720.
+fn udacity_bev(name: &str) -> Rgba8 {
+    #[derive(serde::Deserialize)]
+    struct Calibration {
+        camera_matrix: [[f64; 3]; 3],
+        dist_coeffs_k1k2p1p2k3: Vec<f64>,
+    }
+    let cal: Calibration =
+        birdseye::json::read_json(&common::opencv_ref("udacity_calibration.json")).unwrap();
+    let lens = Lens::new(
+        cal.camera_matrix,
+        Distortion::from_slice(&cal.dist_coeffs_k1k2p1p2k3).unwrap(),
+    )
+    .unwrap();
+    let h = birdseye::calib::homography::four_point(
+        &[
+            [585.0, 455.0],
+            [705.0, 455.0],
+            [1130.0, 720.0],
+            [190.0, 720.0],
+        ],
+        &[[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]],
+    )
+    .unwrap();
+    let img = Rgba8::load(
+        &common::data_dir()
+            .join("udacity_advanced_lane_lines/test_images")
+            .join(name),
+    )
+    .unwrap();
+    let spec = WarpSpec {
+        homography: h,
+        out_width: 1280,
+        out_height: 720,
+        border: Border::Constant([0, 0, 0, 255]),
+        lens: Some(lens),
+    };
+    warp::cpu::warp_rgba(&img, &spec).unwrap()
+}
+
+fn crop(img: &Rgba8, x0: u32, y0: u32, w: u32, h: u32) -> Rgba8 {
+    let mut data = Vec::with_capacity((4 * w * h) as usize);
+    for y in y0..y0 + h {
+        let start = 4 * (y * img.width + x0) as usize;
+        data.extend_from_slice(&img.data[start..start + 4 * w as usize]);
+    }
+    Rgba8::from_vec(w, h, data).unwrap()
+}
+
+fn count(mask: &Gray8) -> usize {
+    mask.data.iter().filter(|&&v| v != 0).count()
+}
+
+fn assert_parity(ctx: &birdseye::gpu::GpuContext, img: &Rgba8, config: &LaneFeatureConfig) {
+    let on_cpu = cpu::lane_features(img, config).unwrap();
+    let on_gpu = gpu::lane_features(ctx, img, config).unwrap();
+    assert_eq!((on_gpu.width, on_gpu.height), (img.width, img.height));
+    let differing = on_cpu
+        .data
+        .iter()
+        .zip(&on_gpu.data)
+        .filter(|(a, b)| a != b)
+        .count();
+    assert_eq!(
+        differing,
+        0,
+        "{}x{} {config:?}: {differing} pixels differ (cpu {} features, gpu {})",
+        img.width,
+        img.height,
+        count(&on_cpu),
+        count(&on_gpu)
+    );
+    assert!(on_cpu.data.iter().all(|&v| v == 0 || v == 255));
+}
+
+#[test]
+fn gpu_matches_cpu_bit_for_bit_on_real_frames() {
+    let ctx = common::gpu();
+    let wide = LaneFeatureConfig {
+        thin: false,
+        ..LaneFeatureConfig::default()
+    };
+    for name in ["test1.jpg", "test4.jpg", "test5.jpg"] {
+        let bev = udacity_bev(name);
+        for config in [LaneFeatureConfig::default(), wide] {
+            assert_parity(&ctx, &bev, &config);
+        }
+        let n = count(&cpu::lane_features(&bev, &LaneFeatureConfig::default()).unwrap());
+        eprintln!("{name}: {n} thin features");
+        // Two lines over most of 720 rows, one point a row each, and little else.
+        assert!((500..16384).contains(&n), "{name}: {n} features");
+    }
+}
+
+#[test]
+fn gpu_matches_cpu_on_odd_sizes_and_configs() {
+    let ctx = common::gpu();
+    let bev = udacity_bev("test5.jpg");
+    let small = LaneFeatureConfig::new(
+        3,
+        2,
+        PaintThreshold { min: 0, margin: 1 },
+        PaintThreshold { min: 0, margin: 1 },
+        true,
+    )
+    .unwrap();
+    let widest = LaneFeatureConfig::new(
+        64,
+        64,
+        PaintThreshold {
+            min: 100,
+            margin: 20,
+        },
+        PaintThreshold {
+            min: 30,
+            margin: 20,
+        },
+        true,
+    )
+    .unwrap();
+    for (x0, y0, w, h) in [
+        (0, 0, 1280, 720),
+        (301, 400, 1277 - 301, 33),
+        (290, 100, 131, 97),
+        (330, 500, 5, 7),
+        (0, 719, 1280, 1),
+        (250, 0, 1, 720),
+    ] {
+        let img = crop(&bev, x0, y0, w, h);
+        for config in [
+            small,
+            widest,
+            LaneFeatureConfig::for_stripe_width(9).unwrap(),
+        ] {
+            for thin in [true, false] {
+                assert_parity(&ctx, &img, &LaneFeatureConfig { thin, ..config });
+            }
+        }
+    }
+}
+
+/// A synthetic road row: light concrete with a yellow stripe, asphalt with a white stripe, and
+/// sunlit concrete running into a shadow; each row the same.
+fn synthetic_road() -> Rgba8 {
+    let (w, h) = (400u32, 8u32);
+    let mut data = Vec::new();
+    for _ in 0..h {
+        for x in 0..w {
+            let p: [u8; 4] = match x {
+                60..=71 => [215, 180, 70, 255],    // yellow paint, 12 px
+                0..=139 => [175, 170, 165, 255],   // light concrete
+                200..=209 => [225, 225, 230, 255], // white paint, 10 px
+                140..=259 => [70, 70, 75, 255],    // asphalt
+                260..=329 => [175, 170, 165, 255], // sunlit concrete ...
+                _ => [40, 40, 45, 255],            // ... into a tree's shadow
+            };
+            data.extend_from_slice(&p);
+        }
+    }
+    Rgba8::from_vec(w, h, data).unwrap()
+}
+
+#[test]
+fn finds_yellow_on_concrete_and_white_stripes_but_not_edges_or_shadows() {
+    let img = synthetic_road();
+    let config = LaneFeatureConfig::for_stripe_width(16).unwrap();
+    let wide = cpu::lane_features(
+        &img,
+        &LaneFeatureConfig {
+            thin: false,
+            ..config
+        },
+    )
+    .unwrap();
+    let row: Vec<u32> = (0..img.width).filter(|&x| wide.get(x, 3) != 0).collect();
+    assert_eq!(
+        row,
+        (60..=71).chain(200..=209).collect::<Vec<_>>(),
+        "wide features of a row"
+    );
+    let thin = cpu::lane_features(&img, &config).unwrap();
+    let row: Vec<u32> = (0..img.width).filter(|&x| thin.get(x, 3) != 0).collect();
+    // Run centres: 60..=71 -> 65 (left of the middle), 200..=209 -> 204.
+    assert_eq!(row, vec![65, 204]);
+    // Gray luma of the yellow stripe and the concrete differ by only a few levels: the
+    // yellow channel is what finds it.
+    let luma = |p: [u8; 3]| birdseye::stages::gray::cpu::luma(p[0], p[1], p[2]) as i32;
+    assert!((luma([215, 180, 70]) - luma([175, 170, 165])).abs() < 15);
+    let ctx = common::gpu();
+    assert_eq!(gpu::lane_features(&ctx, &img, &config).unwrap(), thin);
+}
+
+#[test]
+fn bad_configurations_and_sizes_are_errors() {
+    let d = LaneFeatureConfig::default();
+    let bad = LaneFeatureConfig {
+        side_window_px: 0,
+        ..d
+    };
+    let img = synthetic_road();
+    assert!(cpu::lane_features(&img, &bad).is_err());
+    let ctx = common::gpu();
+    assert!(gpu::lane_features(&ctx, &img, &bad).is_err());
+    assert!(lane_features::LaneFeatureConfig::for_stripe_width(200).is_err());
+}
