@@ -11,11 +11,15 @@
 //! rows (assumed: the far row is about 7 times as far as the near one); the camera on the car's
 //! centre line (image column 640).
 //!
-//! Metric (TuSimple's): on every truth row (rows 160, 170, ..., 710 that hold the lane in the
-//! truth mask; truth x = the mean column of the lane's pixels on the row), a predicted point is
-//! right when within 20 px of the truth; accuracy = right points / truth points, with rows where
-//! the prediction does not reach counted as wrong. A predicted lane under 85 % against its
-//! truth lane is a false positive; a truth ego lane without such a prediction a false negative.
+//! Metric (TuSimple's lane.py): on every truth row (rows 160, 170, ..., 710 that hold the lane
+//! in the truth mask; truth x = the mean column of the lane's pixels on the row), a predicted
+//! point is right when within `20 / cos(theta)` px of the truth, theta the truth lane's angle
+//! from the image vertical (lane.py's `get_angle`: a line x(y) through its points); accuracy =
+//! right points / truth points, rows where the prediction does not reach counted as wrong. Above
+//! the view's far edge (image row 300; the truth goes on up to the horizon) the projected fit is
+//! continued along its image tangent. The strict variant (20 px whatever the angle) is printed
+//! too. A predicted lane under 85 % against its truth lane is a false positive; a truth ego lane
+//! without such a prediction a false negative.
 mod common;
 
 use birdseye::calib::homography::{apply, four_point};
@@ -67,6 +71,21 @@ fn truth_lanes(mask: &Gray8) -> Vec<Vec<(u32, f64)>> {
         .collect()
 }
 
+/// TuSimple's tolerance for a truth lane: 20 px over the cosine of its angle from vertical.
+fn tolerance(lane: &[(u32, f64)]) -> f64 {
+    let n = lane.len() as f64;
+    let (my, mx) = lane
+        .iter()
+        .fold((0.0, 0.0), |(a, b), &(y, x)| (a + y as f64 / n, b + x / n));
+    let (mut syy, mut sxy) = (0.0, 0.0);
+    for &(y, x) in lane {
+        syy += (y as f64 - my).powi(2);
+        sxy += (y as f64 - my) * (x - mx);
+    }
+    let k = if syy > 0.0 { sxy / syy } else { 0.0 };
+    20.0 / k.atan().cos()
+}
+
 /// A truth lane's column at the bottom row, by a line through its lowest points.
 fn bottom_x(lane: &[(u32, f64)]) -> f64 {
     let low: Vec<_> = lane.iter().rev().take(8).collect();
@@ -77,12 +96,27 @@ fn bottom_x(lane: &[(u32, f64)]) -> f64 {
     b.1 + (b.1 - a.1) / (b.0 as f64 - a.0 as f64) * (BOTTOM - b.0 as f64)
 }
 
-/// The predicted column on image row `y` (None where the projected fit does not reach).
+/// The predicted column on image row `y`: on the projected fit where it reaches; above its far
+/// end (rows nearer the horizon than the view reaches, where TuSimple's truth goes on), the
+/// image-space tangent of its last 40 rows continued. `None` below its near end.
 fn predicted_x(curve: &[[f64; 2]], y: f64) -> Option<f64> {
-    curve.windows(2).find_map(|w| {
+    let inside = curve.windows(2).find_map(|w| {
         let ([u0, v0], [u1, v1]) = (w[0], w[1]);
         ((v0 - y) * (v1 - y) <= 0.0 && v0 != v1).then(|| u0 + (u1 - u0) * (y - v0) / (v1 - v0))
-    })
+    });
+    if inside.is_some() {
+        return inside;
+    }
+    let top = curve.iter().min_by(|a, b| a[1].total_cmp(&b[1]))?;
+    if y > top[1] {
+        return None;
+    }
+    let below = curve
+        .iter()
+        .filter(|p| p[1] >= top[1] + 40.0)
+        .min_by(|a, b| a[1].total_cmp(&b[1]))?;
+    let slope = (below[0] - top[0]) / (below[1] - top[1]);
+    Some(top[0] + slope * (y - top[1]))
 }
 
 #[test]
@@ -100,6 +134,7 @@ fn ego_lanes_reach_tusimple_accuracy() {
     let out_dir = std::env::temp_dir().join("birdseye_lanes_tusimple");
     std::fs::create_dir_all(&out_dir).unwrap();
     let (mut right_points, mut truth_points, mut false_pos, mut false_neg) = (0, 0, 0, 0);
+    let mut strict_points = 0;
     for index in 0..6 {
         let name = format!("{index:04}.png");
         let img = Rgba8::load(&dir.join("image").join(&name)).unwrap();
@@ -147,20 +182,25 @@ fn ego_lanes_reach_tusimple_accuracy() {
                 continue;
             };
             truth_points += truth.len();
-            // The fit from the view's near edge to twice its reach ahead (beyond its top row).
+            // The fit over the view's rows, projected back to the image.
             let curve = line
                 .as_ref()
-                .map(|l: &LaneLine| overlay::line_in_source(l, &back, (-720.0, 720.0)))
+                .map(|l: &LaneLine| overlay::line_in_source(l, &back, (0.0, 720.0)))
                 .unwrap_or_default();
-            let right = truth
-                .iter()
-                .filter(|&&(y, x)| {
-                    predicted_x(&curve, y as f64).is_some_and(|p| (p - x).abs() < 20.0)
-                })
-                .count();
+            let tol = tolerance(truth);
+            let within = |t: f64| {
+                truth
+                    .iter()
+                    .filter(|&&(y, x)| {
+                        predicted_x(&curve, y as f64).is_some_and(|p| (p - x).abs() < t)
+                    })
+                    .count()
+            };
+            let right = within(tol);
+            strict_points += within(20.0);
             for &(y, x) in truth {
                 if let Some(p) = predicted_x(&curve, y as f64) {
-                    let c = if (p - x).abs() < 20.0 {
+                    let c = if (p - x).abs() < tol {
                         [0, 255, 0]
                     } else {
                         [255, 0, 0]
@@ -174,6 +214,18 @@ fn ego_lanes_reach_tusimple_accuracy() {
                     }
                 }
             }
+            if std::env::var_os("LANES_DEBUG").is_some() {
+                let errs: Vec<String> = truth
+                    .iter()
+                    .map(|&(y, x)| {
+                        format!(
+                            "{y}:{:.0}",
+                            predicted_x(&curve, y as f64).map_or(f64::NAN, |p| p - x)
+                        )
+                    })
+                    .collect();
+                eprintln!("{name} {side}: {}", errs.join(" "));
+            }
             right_points += right;
             let accuracy = right as f64 / truth.len() as f64;
             if line.is_none() || accuracy < 0.85 {
@@ -183,7 +235,7 @@ fn ego_lanes_reach_tusimple_accuracy() {
                 false_pos += 1;
             }
             report.push(format!(
-                "{side} {right}/{} ({:.0} %)",
+                "{side} {right}/{} ({:.0} %, tolerance {tol:.0} px)",
                 truth.len(),
                 accuracy * 100.0
             ));
@@ -201,8 +253,9 @@ fn ego_lanes_reach_tusimple_accuracy() {
     }
     let accuracy = right_points as f64 / truth_points as f64;
     eprintln!(
-        "TuSimple accuracy of the ego lanes: {right_points}/{truth_points} = {:.1} %, false positives {false_pos}, false negatives {false_neg} (of 12 lanes); overlays in {}",
+        "TuSimple accuracy of the ego lanes: {right_points}/{truth_points} = {:.1} % (strict 20 px: {strict_points}/{truth_points} = {:.1} %), false positives {false_pos}, false negatives {false_neg} (of 12 lanes); overlays in {}",
         accuracy * 100.0,
+        strict_points as f64 / truth_points as f64 * 100.0,
         out_dir.display()
     );
     assert!(accuracy >= 0.90, "accuracy {:.1} %", accuracy * 100.0);

@@ -403,8 +403,19 @@ impl LaneFinder {
         if span < c.min_span {
             return None;
         }
-        let quadratic = span >= c.quadratic_span;
-        let mut fit = least_squares(&points, quadratic, h)?;
+        // A curvature only where the rows allow one and it earns its keep: on a dashed line a
+        // few dashes' noise bends a quadratic, which then strays where there is no paint.
+        let linear = least_squares(&points, false, h)?;
+        let mut quadratic = false;
+        let mut fit = linear;
+        if span >= c.quadratic_span {
+            if let Some(q) = least_squares(&points, true, h) {
+                if rms(&points, &linear) - rms(&points, &q) > c.quadratic_gain_px {
+                    quadratic = true;
+                    fit = q;
+                }
+            }
+        }
         let mut used = points.len();
         // One pass without the outliers (another marking crossing a window, noise).
         let limit = (2.5 * rms(&points, &fit)).max(2.0);

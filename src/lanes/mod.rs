@@ -147,8 +147,10 @@ pub struct LaneFinderConfig {
     pub min_line_points: u32,
     /// ... spanning at least this share of the view's rows (else it is missing) ...
     pub min_span: f64,
-    /// ... and this share for a quadratic fit (a linear one below).
+    /// ... and this share for a quadratic fit (a linear one below), ...
     pub quadratic_span: f64,
+    /// ... which must lower the rms residual by this much (pixels) over the linear fit.
+    pub quadratic_gain_px: f64,
     /// The histogram counts the lowest share of rows.
     pub histogram_share: f64,
     /// Width of the histogram's box smoothing (metres).
@@ -177,6 +179,7 @@ impl Default for LaneFinderConfig {
             min_line_points: 30,
             min_span: 0.15,
             quadratic_span: 0.45,
+            quadratic_gain_px: 0.5,
             histogram_share: 0.5,
             histogram_smoothing_m: 0.3,
             lane_width_min_m: 2.5,
@@ -213,6 +216,12 @@ impl LaneFinderConfig {
             ));
         }
         positive("lane margin_m", self.margin_m)?;
+        if !(self.quadratic_gain_px.is_finite() && self.quadratic_gain_px >= 0.0) {
+            return Err(Error::param(
+                "lane quadratic_gain_px",
+                format!("{} (must be finite and >= 0)", self.quadratic_gain_px),
+            ));
+        }
         positive("lane histogram_smoothing_m", self.histogram_smoothing_m)?;
         positive("lane parallel_tolerance_m", self.parallel_tolerance_m)?;
         positive(
