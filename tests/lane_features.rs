@@ -210,3 +210,42 @@ fn bad_configurations_and_sizes_are_errors() {
     assert!(gpu::lane_features(&ctx, &img, &bad).is_err());
     assert!(lane_features::LaneFeatureConfig::for_stripe_width(200).is_err());
 }
+
+#[test]
+fn gpu_feature_list_gives_the_same_lanes_as_the_cpu_twins() {
+    use birdseye::gpu::{GpuImage, PixelFormat};
+    use birdseye::lanes::{BevGeometry, LaneFinder, LaneFinderConfig, MAX_FEATURE_POINTS};
+    use birdseye::stages::edge_list;
+
+    let ctx = common::gpu();
+    let config = LaneFeatureConfig::default();
+    let geometry = BevGeometry::new(1280, 720, 3.7 / 640.0, 30.0 / 720.0, 626.0, 719.5).unwrap();
+    // The GPU path as the pipeline runs it: features and compaction stay on the device; only
+    // the count and the list come back.
+    let stage = gpu::LaneFeatureStage::new(&ctx);
+    let compact = edge_list::gpu::EdgeListStage::new(&ctx);
+    for name in ["test4.jpg", "test5.jpg"] {
+        let bev = udacity_bev(name);
+        let src = GpuImage::upload_rgba(&ctx, "bev", &bev).unwrap();
+        let mask = GpuImage::new(&ctx, "mask", PixelFormat::Gray8, 1280, 720).unwrap();
+        let binding = stage.bind(&ctx, &src, &mask, &config).unwrap();
+        let list = compact.bind(&ctx, &mask, None).unwrap();
+        ctx.run_pass("lane_features", |pass| stage.record(pass, &binding));
+        compact.run(&ctx, &list);
+        let count = list.read_count(&ctx).unwrap() as usize;
+        assert!(count <= MAX_FEATURE_POINTS, "{name}: {count} points");
+        let on_gpu = list.download(&ctx).unwrap();
+        let cpu_mask = cpu::lane_features(&bev, &config).unwrap();
+        let on_cpu = edge_list::cpu::edge_points(&cpu_mask, None).unwrap();
+        assert_eq!(on_gpu, on_cpu, "{name}: feature lists differ");
+        eprintln!("{name}: {count} points, {} bytes read back", 4 + 4 * count);
+        let mut a = LaneFinder::new(LaneFinderConfig::default(), geometry).unwrap();
+        let mut b = a.clone();
+        let (from_gpu, from_cpu) = (a.process(&on_gpu).unwrap(), b.process(&on_cpu).unwrap());
+        assert!(
+            from_gpu.left.is_some() && from_gpu.right.is_some(),
+            "{name}"
+        );
+        assert_eq!(from_gpu, from_cpu);
+    }
+}

@@ -6,8 +6,9 @@
 //! frame 0 by eye: the ego lane's left dashes and right solid line meet at about (486, 299);
 //! along them, (430, 340) and (551, 340) far, (855, 530) and (170, 530) near. They map to the
 //! rectangle x 200..400, y 0..720 of a 600x720 view. Assumed scales: a US lane (12 ft, 3.7 m)
-//! over the 200 pixels; ahead, the dashes' 40 ft (12.2 m) period, measured at about 300 rows
-//! in the view, gives 0.04 m a row. The camera on the car's centre line (image column 480).
+//! over the 200 pixels; ahead, the dashes' 40 ft (12.2 m) period, measured at about 320 rows
+//! in the view (dash starts and ends on frames 0 and 120; 290 to 355), gives 0.038 m a row. The
+//! camera on the car's centre line (image column 480).
 mod common;
 
 use birdseye::calib::homography::{apply, four_point};
@@ -32,7 +33,7 @@ fn both_lines_on_nearly_every_frame_without_unexplained_jumps() {
     .unwrap();
     let back = invert_homography(&h, "bev").unwrap();
     let car = apply(&h, [480.0, 530.0]).unwrap();
-    let geometry = BevGeometry::new(600, 720, 3.7 / 200.0, 12.2 / 300.0, car[0], car[1]).unwrap();
+    let geometry = BevGeometry::new(600, 720, 3.7 / 200.0, 12.2 / 320.0, car[0], car[1]).unwrap();
     let features = LaneFeatureConfig::for_stripe_width(12).unwrap();
     let mut finder = LaneFinder::new(LaneFinderConfig::default(), geometry).unwrap();
     let out_dir = std::env::temp_dir().join("birdseye_lanes_video");
