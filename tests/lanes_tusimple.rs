@@ -207,7 +207,7 @@ fn ego_lanes_reach_tusimple_accuracy() {
                     };
                     for d in -3i64..=3 {
                         let (u, v) = (p.round() as i64 + d, y as i64);
-                        if u >= 0 && u < 1280 {
+                        if (0..1280).contains(&u) {
                             let i = 4 * (v as usize * 1280 + u as usize);
                             front.data[i..i + 3].copy_from_slice(&c);
                         }

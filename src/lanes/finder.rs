@@ -223,12 +223,15 @@ impl LaneFinder {
             lo = lo.min(w);
             hi = hi.max(w);
         }
-        if !(hi - lo <= c.parallel_tolerance_m) {
+        // Written so that a NaN (a degenerate fit) fails the checks.
+        let parallel = hi - lo <= c.parallel_tolerance_m;
+        if !parallel {
             failed.push(SanityCheck::Parallel);
         }
         let y_mid = g.y_m(g.height as f64 / 2.0);
         let dk = (l.curvature_per_m(y_mid) - r.curvature_per_m(y_mid)).abs();
-        if !(dk <= c.curvature_tolerance_per_m) {
+        let agree = dk <= c.curvature_tolerance_per_m;
+        if !agree {
             failed.push(SanityCheck::Curvature);
         }
         failed

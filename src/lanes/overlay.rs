@@ -18,9 +18,8 @@ fn put(img: &mut Rgba8, x: i64, y: i64, c: [u8; 3], alpha: u16) {
         return;
     }
     let i = 4 * (y as usize * img.width as usize + x as usize);
-    for k in 0..3 {
-        let old = img.data[i + k] as u16;
-        img.data[i + k] = ((old * (256 - alpha) + c[k] as u16 * alpha) >> 8) as u8;
+    for (dst, &src) in img.data[i..i + 3].iter_mut().zip(&c) {
+        *dst = ((*dst as u16 * (256 - alpha) + src as u16 * alpha) >> 8) as u8;
     }
 }
 

@@ -90,22 +90,16 @@ impl RowScratch {
     /// Keeps the centre of each run of features (floor of the middle) whose half-lengths are at
     /// most `gap`; `dst` gets 255 there and 0 elsewhere.
     fn keep_run_centres(&mut self, gap: usize, dst: &mut [u8]) {
-        let width = self.feature.len();
         let mut run = 0;
-        for x in 0..width {
-            self.left_run[x] = run;
-            run = if self.feature[x] { run + 1 } else { 0 };
+        for (left, &f) in self.left_run.iter_mut().zip(&self.feature) {
+            *left = run;
+            run = if f { run + 1 } else { 0 };
         }
         let mut right = 0;
-        for x in (0..width).rev() {
-            let l = self.left_run[x];
-            dst[x] =
-                if self.feature[x] && l <= gap && right <= gap && (right == l || right == l + 1) {
-                    255
-                } else {
-                    0
-                };
-            right = if self.feature[x] { right + 1 } else { 0 };
+        for ((d, &f), &l) in dst.iter_mut().zip(&self.feature).zip(&self.left_run).rev() {
+            let centre = l <= gap && right <= gap && (right == l || right == l + 1);
+            *d = if f && centre { 255 } else { 0 };
+            right = if f { right + 1 } else { 0 };
         }
     }
 }

@@ -99,7 +99,7 @@ impl LaneFeatureConfig {
         let d = Self::default();
         Self::new(
             stripe_max_px,
-            (stripe_max_px / 2).max(4).min(MAX_WINDOW_PX),
+            (stripe_max_px / 2).clamp(4, MAX_WINDOW_PX),
             d.white,
             d.yellow,
             d.thin,
