@@ -9,6 +9,7 @@ pub mod error;
 pub mod frame;
 pub mod gpu;
 pub mod json;
+pub mod lanes;
 pub mod overlay;
 pub mod pipeline;
 pub mod scene;
