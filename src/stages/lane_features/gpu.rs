@@ -3,8 +3,7 @@
 use super::LaneFeatureConfig;
 use crate::error::Result;
 use crate::frame::{Gray8, Rgba8};
-use crate::gpu::buffers::{entry, uniform_buffer};
-use crate::gpu::{groups, GpuContext, GpuError, GpuImage, PixelFormat};
+use crate::gpu::{bind_group, entry, groups, uniform_buffer, GpuContext, GpuImage, PixelFormat};
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -25,10 +24,12 @@ struct Params {
 /// GPU driver of the lane-feature stage: the pipeline is built once; a [`LaneFeatureBinding`]
 /// ties it to one RGBA source, one gray destination and one configuration, and is reused for
 /// every frame that flows through those buffers.
+#[derive(Debug)]
 pub struct LaneFeatureStage {
     pipeline: wgpu::ComputePipeline,
 }
 
+#[derive(Debug)]
 pub struct LaneFeatureBinding {
     bind_group: wgpu::BindGroup,
     workgroups: [u32; 2],
@@ -56,11 +57,10 @@ impl LaneFeatureStage {
             || src.width != dst.width
             || src.height != dst.height
         {
-            return Err(GpuError::Validation(
-                "lane_features: needs an RGBA source and a gray destination of the same size"
-                    .into(),
-            )
-            .into());
+            return Err(crate::Error::param(
+                "lane_features images",
+                "needs an RGBA source and a gray destination of the same size",
+            ));
         }
         let params = Params {
             width: src.width,
@@ -76,15 +76,12 @@ impl LaneFeatureStage {
             _pad: [0; 2],
         };
         let uniform = uniform_buffer(ctx, "lane_features params", &params);
-        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("lane_features"),
-            layout: &self.pipeline.get_bind_group_layout(0),
-            entries: &[
-                entry(0, &uniform),
-                entry(1, &src.buffer),
-                entry(2, &dst.buffer),
-            ],
-        });
+        let bind_group = bind_group(
+            ctx,
+            "lane_features",
+            &self.pipeline,
+            &[entry(0, &uniform), entry(1, &src.buffer), entry(2, &dst.buffer)],
+        );
         Ok(LaneFeatureBinding {
             bind_group,
             workgroups: [groups(params.out_stride, 64), groups(src.height, 4)],
@@ -111,5 +108,5 @@ pub fn lane_features(ctx: &GpuContext, img: &Rgba8, config: &LaneFeatureConfig) 
     )?;
     let binding = stage.bind(ctx, &src, &dst, config)?;
     ctx.run_pass("lane_features", |pass| stage.record(pass, &binding));
-    Ok(dst.download_gray(ctx)?)
+    dst.download_gray(ctx)
 }
