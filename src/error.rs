@@ -40,6 +40,16 @@ pub enum Error {
     /// A matrix that cannot be used: singular, or holding NaN or infinity.
     #[error("invalid matrix {name}: {reason}")]
     InvalidMatrix { name: &'static str, reason: String },
+    /// A malformed line of a text input (IMU CSV, timestamps, JSON Lines): names the file, the
+    /// line (1-based) and what is wrong, column included.
+    #[error("{path}, line {line}: {reason}")]
+    InputLine {
+        path: PathBuf,
+        line: usize,
+        reason: String,
+        #[source]
+        source: Option<Box<dyn std::error::Error + Send + Sync>>,
+    },
     #[error(transparent)]
     Scene(#[from] crate::scene::SceneError),
     #[error(transparent)]
@@ -59,6 +69,15 @@ impl Error {
         Error::InvalidMatrix {
             name,
             reason: reason.into(),
+        }
+    }
+    /// A bad line `line` (1-based) of the text file `path`.
+    pub fn input_line(path: impl Into<PathBuf>, line: usize, reason: impl Into<String>) -> Self {
+        Error::InputLine {
+            path: path.into(),
+            line,
+            reason: reason.into(),
+            source: None,
         }
     }
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {

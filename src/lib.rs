@@ -4,15 +4,18 @@
 
 pub mod calib;
 pub mod camera;
+pub mod departure;
 pub mod error;
 pub mod frame;
 pub mod gpu;
+pub mod imu;
 pub mod json;
 pub mod pipeline;
 pub mod scene;
 mod simd;
 pub mod source;
 pub mod stages;
+pub mod vehicles;
 
 pub use error::{Error, Result};
 pub use frame::{Gray8, Rgba8};

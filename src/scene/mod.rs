@@ -24,6 +24,7 @@
 //! *undistorted* (ideal pinhole) pixels unless a function says it takes recorded pixels.
 
 pub mod auto;
+pub mod drive;
 pub mod imu_csv;
 pub mod measure;
 pub mod pose;

@@ -61,6 +61,10 @@ pub struct Scene {
     pub curvature: f64,
     /// Seed of the asphalt texture.
     pub texture_seed: u64,
+    /// Distance the car has travelled along the lane, metres: in a sequence it moves the dashes
+    /// and the asphalt texture under the car (0 for a single frame).
+    #[serde(default)]
+    pub travelled: f64,
 }
 
 impl Scene {
@@ -112,6 +116,7 @@ impl Scene {
             }),
             curvature: 0.0,
             texture_seed: 7,
+            travelled: 0.0,
         }
     }
 
@@ -120,6 +125,9 @@ impl Scene {
             |what: &'static str, why: &str| Err(SceneError::param(what, why.to_string()).into());
         if !self.curvature.is_finite() {
             return bad("curvature", "not finite");
+        }
+        if !self.travelled.is_finite() {
+            return bad("travelled distance", "not finite");
         }
         for m in &self.markings {
             if !(m.x.is_finite() && m.width.is_finite() && m.width > 0.0) {
@@ -572,8 +580,10 @@ fn value_noise(x: f64, y: f64, cell: f64, seed: u64) -> f64 {
     (a + (b - a) * sx) * (1.0 - sy) + (c + (e - c) * sx) * sy
 }
 
-fn ground(scene: &Scene, x: f64, y: f64, range: f64) -> [f64; 3] {
+fn ground(scene: &Scene, x: f64, y_car: f64, range: f64) -> [f64; 3] {
     let s = scene.texture_seed;
+    // Texture and dashes are fixed to the road, which moves under the car.
+    let y = y_car + scene.travelled;
     // Fine grain fades with range (a real sensor integrates it away), coarse patches stay.
     let grain = if range < 60.0 {
         14.0 * (hash2((x * 40.0).floor() as i64, (y * 40.0).floor() as i64, s) - 0.5)
@@ -582,9 +592,9 @@ fn ground(scene: &Scene, x: f64, y: f64, range: f64) -> [f64; 3] {
     };
     let patches = 16.0 * (value_noise(x, y, 1.3, s ^ 0xA5) - 0.5);
     let g = ASPHALT + grain + patches;
-    let lx = x - scene.lane_shift(y);
+    let lx = x - scene.lane_shift(y_car);
     for m in &scene.markings {
-        if (lx - m.x).abs() <= 0.5 * m.width && y > 0.0 {
+        if (lx - m.x).abs() <= 0.5 * m.width && y_car > 0.0 {
             let on = match m.dash {
                 None => true,
                 Some([dash, gap]) => (y.rem_euclid(dash + gap)) < dash,

@@ -1,0 +1,256 @@
+//! The built-in drive is self-consistent: the rendered paint is where the truth's lane lines
+//! are, the departure tracker fed with the true lines reproduces the truth, the IMU-corrected
+//! bird's-eye homography maps the true lines onto themselves (the uncorrected one does not),
+//! and the vehicle boxes measure the truth's distances.
+
+use std::path::PathBuf;
+
+use birdseye::departure::{DepartureOptions, DepartureTracker, LaneLines, Warning};
+use birdseye::frame::Rgba8;
+use birdseye::imu::{ImuCorrection, ImuOptions, ImuTimeline};
+use birdseye::scene::drive::{Drive, DriveTruth};
+use birdseye::scene::pose::{apply_homography, RoadRect};
+use birdseye::scene::RoadCamera;
+use birdseye::vehicles::{self, VehicleBoxes};
+use nalgebra::Vector3;
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("birdseye-drive-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn luma(img: &Rgba8, u: f64, v: f64) -> f64 {
+    let (x, y) = (u.round() as usize, v.round() as usize);
+    let i = 4 * (y * img.width as usize + x);
+    (img.data[i] as f64 + img.data[i + 1] as f64 + img.data[i + 2] as f64) / 3.0
+}
+
+fn line_x(fit: &[f64; 3], y: f64) -> f64 {
+    fit[0] * y * y + fit[1] * y + fit[2]
+}
+
+#[test]
+fn the_paint_and_the_vehicle_are_where_the_truth_says() {
+    let drive = Drive::builtin().unwrap();
+    let mut frames = drive.frames();
+    let (t0, first) = frames.next().unwrap().unwrap();
+    assert_eq!((t0, first.width, first.height), (0.0, 1280, 720));
+    drop(frames);
+    for k in [0, 45] {
+        let img = if k == 0 {
+            first.clone()
+        } else {
+            drive.render_frame(k).unwrap()
+        };
+        let tr = &drive.truth[k];
+        let cam = drive.true_camera(k).unwrap();
+        let travelled = drive.spec.speed_mps * tr.t;
+        for y in [6.0, 9.0, 14.0, 22.0] {
+            let (u, v) = cam.project_road(line_x(&tr.left_line_m, y), y).unwrap();
+            assert!(luma(&img, u, v) > 170.0, "frame {k}: left line at {y} m");
+            let (u, v) = cam
+                .project_road(line_x(&tr.left_line_m, y) + 0.6, y)
+                .unwrap();
+            assert!(luma(&img, u, v) < 130.0, "frame {k}: asphalt at {y} m");
+            // The dashed right line: paint in the middle of a dash, none mid-gap.
+            let phase = (y + travelled).rem_euclid(9.0);
+            if (0.5..2.5).contains(&phase) || (4.0..8.0).contains(&phase) {
+                let (u, v) = cam.project_road(line_x(&tr.right_line_m, y), y).unwrap();
+                assert_eq!(
+                    luma(&img, u, v) > 170.0,
+                    phase < 3.0,
+                    "frame {k}: dash at {y} m"
+                );
+            }
+        }
+        let b = tr.vehicle.as_ref().unwrap().bbox;
+        let i = 4 * ((b[1] + 0.5 * b[3]) as usize * 1280 + (b[0] + 0.5 * b[2]) as usize);
+        assert!(
+            img.data[i] as f64 > 2.0 * img.data[i + 1] as f64,
+            "frame {k}: vehicle"
+        );
+    }
+    assert!(drive.render_frame(drive.frame_count()).is_err());
+    // Deterministic.
+    assert!(drive.render_frame(0).unwrap() == first);
+}
+
+fn intervals(flags: &[bool]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for (k, &f) in flags.iter().chain([false].iter()).enumerate() {
+        match (f, start) {
+            (true, None) => start = Some(k),
+            (false, Some(s)) => {
+                out.push((s, k));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+#[test]
+fn the_tracker_on_the_true_lines_reproduces_the_truth() {
+    let drive = Drive::builtin().unwrap();
+    let mut tracker = DepartureTracker::new(DepartureOptions::default()).unwrap();
+    let mut warned = Vec::new();
+    let mut curved = 0;
+    for tr in &drive.truth {
+        let rec = tracker
+            .update(
+                tr.t,
+                LaneLines {
+                    left: Some(tr.left_line_m),
+                    right: Some(tr.right_line_m),
+                },
+            )
+            .unwrap();
+        assert!((rec.lateral_offset_m.unwrap() - tr.lateral_offset_m).abs() < 0.01);
+        assert!((rec.left_m.unwrap() - tr.left_m).abs() < 0.01);
+        assert!((rec.right_m.unwrap() - tr.right_m).abs() < 0.01);
+        assert!((rec.lane_width_m.unwrap() - tr.lane_width_m).abs() < 0.01);
+        if let Some(r) = tr.curvature_radius_m.filter(|r| *r < 2000.0) {
+            curved += 1;
+            let got = rec.curvature_radius_m.unwrap();
+            assert!(
+                (got - r).abs() < 0.01 * r,
+                "frame {}: {got} vs {r}",
+                tr.index
+            );
+        }
+        warned.push(rec.warning);
+    }
+    assert!(curved > 20, "only {curved} frames under 2 km");
+    let truth: Vec<bool> = drive
+        .truth
+        .iter()
+        .map(|t| t.crossing == Warning::Right)
+        .collect();
+    let got: Vec<bool> = warned.iter().map(|w| *w == Warning::Right).collect();
+    assert!(warned.iter().all(|w| *w != Warning::Left));
+    let (ti, gi) = (intervals(&truth), intervals(&got));
+    eprintln!("true crossing frames {ti:?}, warning frames {gi:?}");
+    assert_eq!(ti.len(), 1, "{ti:?}");
+    assert_eq!(gi.len(), 1, "{gi:?}");
+    // The crossing starts and ends inside the drive, and the warning follows within 2 frames.
+    assert!(ti[0].0 > 0 && ti[0].1 < drive.frame_count(), "{ti:?}");
+    assert!(ti[0].0.abs_diff(gi[0].0) <= 2, "{ti:?} {gi:?}");
+    assert!(ti[0].1.abs_diff(gi[0].1) <= 2, "{ti:?} {gi:?}");
+}
+
+const RECT: RoadRect = RoadRect {
+    x0: -6.0,
+    x1: 6.0,
+    y0: 5.0,
+    y1: 41.0,
+};
+const BEV: (u32, u32) = (480, 1440);
+
+/// Maps the true lines through `cam`'s bird's-eye view of the frame recorded by `truth_cam`
+/// and returns the largest lateral error (m) and the lane width at the near and far end.
+fn birds_eye_errors(truth_cam: &RoadCamera, cam: &RoadCamera, tr: &DriveTruth) -> (f64, f64, f64) {
+    let h = cam.birds_eye_homography(RECT, BEV.0, BEV.1).unwrap();
+    let sx = (RECT.x1 - RECT.x0) / BEV.0 as f64;
+    let sy = (RECT.y1 - RECT.y0) / BEV.1 as f64;
+    let mut worst = 0.0f64;
+    let mut widths = Vec::new();
+    for y in [6.0, 40.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0] {
+        let mut xs = Vec::new();
+        for fit in [&tr.left_line_m, &tr.right_line_m] {
+            let p = Vector3::new(line_x(fit, y), y, 0.0);
+            let (u, v) = truth_cam.project_ideal(p).unwrap();
+            let (i, j) = apply_homography(&h, u, v).unwrap();
+            let (x_m, y_m) = (RECT.x0 + (i + 0.5) * sx, RECT.y1 - (j + 0.5) * sy);
+            worst = worst.max((x_m - line_x(fit, y_m)).abs());
+            xs.push(x_m);
+        }
+        widths.push(xs[1] - xs[0]);
+    }
+    (worst, widths[0], widths[1])
+}
+
+#[test]
+fn the_imu_corrected_birds_eye_view_maps_the_true_lines_onto_themselves() {
+    let drive = Drive::builtin().unwrap();
+    let dir = temp("imu");
+    let path = dir.join("imu.csv");
+    drive.write_imu_csv(&path).unwrap();
+    // The mount is at rest at t = 0, so the first sample is the calibrated attitude.
+    let mut tl = ImuTimeline::open(&path, ImuOptions::default()).unwrap();
+    let correction = ImuCorrection::new(drive.camera);
+    let (mut worst_corrected, mut worst_plain, mut splay_plain) = (0.0f64, 0.0f64, 0.0f64);
+    for (k, tr) in drive.truth.iter().enumerate() {
+        let at = tl.attitude_at(tr.t).unwrap();
+        assert!(
+            !at.held && at.warnings.is_empty(),
+            "frame {k}: {:?}",
+            at.warnings
+        );
+        let view = correction.view(&at.delta, RECT, BEV.0, BEV.1).unwrap();
+        let truth_cam = drive.true_camera(k).unwrap();
+        let (e, near, far) = birds_eye_errors(&truth_cam, &view.camera, tr);
+        worst_corrected = worst_corrected.max(e);
+        // Parallel: the same lane width near and far.
+        assert!(
+            (near - far).abs() < 0.01,
+            "frame {k}: width {near} vs {far}"
+        );
+        assert!(
+            (near - tr.lane_width_m).abs() < 0.01,
+            "frame {k}: width {near}"
+        );
+        let h = truth_cam.birds_eye_homography(RECT, BEV.0, BEV.1).unwrap();
+        assert!((view.homography / h[(2, 2)] - h / h[(2, 2)]).abs().max() < 1e-3 * h.abs().max());
+        let (e, near, far) = birds_eye_errors(&truth_cam, &drive.camera, tr);
+        worst_plain = worst_plain.max(e);
+        splay_plain = splay_plain.max((near - far).abs());
+    }
+    eprintln!(
+        "true lines in the bird's-eye view: worst lateral error IMU {worst_corrected:.5} m, \
+         uncorrected {worst_plain:.3} m (lane width change near to far {splay_plain:.3} m)"
+    );
+    assert!(worst_corrected < 0.01, "corrected: {worst_corrected} m");
+    assert!(worst_plain > 0.2, "uncorrected: {worst_plain} m");
+    assert!(
+        splay_plain > 0.2,
+        "uncorrected lane width change {splay_plain} m"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_vehicle_boxes_measure_the_truths_distance() {
+    let drive = Drive::builtin().unwrap();
+    let dir = temp("vehicles");
+    let path = dir.join("boxes.jsonl");
+    drive.write_vehicles_jsonl(&path).unwrap();
+    let boxes = VehicleBoxes::load(&path).unwrap();
+    boxes.check_frames(drive.frame_count() as u64).unwrap();
+    assert!(boxes.check_frames(10).is_err());
+    let (mut worst, mut worst_plain) = (0.0f64, 0.0f64);
+    for (k, tr) in drive.truth.iter().enumerate() {
+        let v = tr.vehicle.as_ref().unwrap();
+        let read = boxes.boxes(k as u64);
+        assert_eq!(read.len(), 1);
+        assert!(read[0]
+            .iter()
+            .zip(v.bbox)
+            .all(|(a, b)| (a - b).abs() < 1e-9));
+        let cam = drive.true_camera(k).unwrap();
+        let rec = &vehicles::measure(&cam, boxes.boxes(k as u64), (1280, 720), 0.0)[0];
+        let d = rec.distance_m.unwrap();
+        worst = worst.max((d - v.range_m).abs() / v.range_m);
+        let plain = &vehicles::measure(&drive.camera, boxes.boxes(k as u64), (1280, 720), 0.0)[0];
+        worst_plain = worst_plain.max((plain.distance_m.unwrap() - v.range_m).abs() / v.range_m);
+    }
+    eprintln!("vehicle distance, relative error: IMU {worst:.5}, uncorrected {worst_plain:.5}");
+    assert!(worst < 0.02, "relative error {worst}");
+    assert!(
+        worst_plain > 2.0 * worst,
+        "uncorrected {worst_plain} vs {worst}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
