@@ -97,6 +97,7 @@ fn the_tracker_on_the_true_lines_reproduces_the_truth() {
     let drive = Drive::builtin().unwrap();
     let mut tracker = DepartureTracker::new(DepartureOptions::default()).unwrap();
     let mut warned = Vec::new();
+    let mut records = Vec::new();
     let mut curved = 0;
     for tr in &drive.truth {
         let rec = tracker
@@ -122,7 +123,27 @@ fn the_tracker_on_the_true_lines_reproduces_the_truth() {
             );
         }
         warned.push(rec.warning);
+        records.push(Some(rec));
     }
+    let score = drive.score(&records);
+    assert!(score.pass, "{score:?}");
+    assert!(score.max_offset_error_m < 1e-9 && score.warning_errors == 0);
+    assert_eq!(score.true_crossings.len(), 1);
+    // The score catches an offset 6 cm off, a missing frame and a missed warning.
+    let mut off = records.clone();
+    if let Some(r) = off[10].as_mut() {
+        r.lateral_offset_m = r.lateral_offset_m.map(|x| x + 0.06);
+    }
+    assert!(!drive.score(&off).pass);
+    let mut lost = records.clone();
+    lost[3] = None;
+    assert!(!drive.score(&lost).pass);
+    let mut quiet = records.clone();
+    for r in quiet.iter_mut().flatten() {
+        r.warning = Warning::None;
+    }
+    let s = drive.score(&quiet);
+    assert!(!s.pass && s.warning_errors > 10, "{s:?}");
     assert!(curved > 20, "only {curved} frames under 2 km");
     let truth: Vec<bool> = drive
         .truth

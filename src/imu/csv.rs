@@ -126,13 +126,15 @@ impl<R: BufRead> ImuCsvReader<R> {
                     "the header names both roll,pitch,yaw and qw,qx,qy,qz: keep one layout",
                 ))
             }
-            (None, None) => return Err(Error::input_line(
-                path,
-                this.line,
-                format!(
+            (None, None) => {
+                return Err(Error::input_line(
+                    path,
+                    this.line,
+                    format!(
                     "header {header:?} names neither t,roll,pitch,yaw (degrees) nor t,qw,qx,qy,qz"
                 ),
-            )),
+                ))
+            }
         };
         this.format = format;
         this.columns = columns;

@@ -21,7 +21,7 @@ use super::imu_csv::{self, ImuSample};
 use super::pose::{Pose, RoadCamera};
 use super::synth::{self, Marking, Pole, RenderParams, Scene, Vehicle};
 use crate::camera::{Distortion, Lens};
-use crate::departure::{Warning, DEFAULT_HALF_WIDTH_M};
+use crate::departure::{DepartureRecord, Warning, DEFAULT_HALF_WIDTH_M};
 use crate::error::{Error, Result};
 use crate::frame::Rgba8;
 
@@ -173,7 +173,8 @@ impl Drive {
                 return Err(Error::param(name, format!("{v}: must be positive")));
             }
         }
-        if !(spec.curve_full_s > spec.curve_start_s) {
+        let ramp_s = spec.curve_full_s - spec.curve_start_s;
+        if ramp_s.is_nan() || ramp_s <= 0.0 {
             return Err(Error::param(
                 "drive curve",
                 "needs curve_full_s > curve_start_s",
@@ -394,5 +395,133 @@ impl Drive {
         }
         let mut f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
         f.write_all(out.as_bytes()).map_err(|e| Error::io(path, e))
+    }
+}
+
+/// The bounds for the built-in drive: offset and departure distances within 5 cm,
+/// curvature radius within 10 % where the true radius is under 2 km, warnings within 2 frames.
+pub const OFFSET_TOLERANCE_M: f64 = 0.05;
+pub const CURVATURE_TOLERANCE: f64 = 0.10;
+pub const CURVED_BELOW_M: f64 = 2000.0;
+pub const WARNING_TOLERANCE_FRAMES: usize = 2;
+
+/// A run's errors against the drive's truth (frames without a measure count as failures).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DriveScore {
+    pub frames: usize,
+    /// Frames with a lateral offset measured.
+    pub frames_measured: usize,
+    pub max_offset_error_m: f64,
+    pub mean_offset_error_m: f64,
+    /// Largest error of `left_m` or `right_m`.
+    pub max_departure_error_m: f64,
+    /// Frames whose true radius is under 2 km, and the largest relative radius error there
+    /// (a frame without a radius fails the score).
+    pub frames_curved: usize,
+    pub max_curvature_error: f64,
+    /// True line crossings as `[first, end)` frame ranges, and the warnings shown.
+    pub true_crossings: Vec<[usize; 2]>,
+    pub warnings: Vec<[usize; 2]>,
+    /// Frames whose warning differs from the truth by more than 2 frames from a crossing's
+    /// start or end (a missed or a false warning).
+    pub warning_errors: usize,
+    /// Everything within the bounds.
+    pub pass: bool,
+}
+
+/// `[first, end)` ranges of the frames where `on` holds.
+fn ranges(on: impl Iterator<Item = bool>) -> Vec<[usize; 2]> {
+    let mut out = Vec::new();
+    let mut start = None;
+    let mut n = 0;
+    for (k, f) in on.enumerate() {
+        n = k + 1;
+        match (f, start) {
+            (true, None) => start = Some(k),
+            (false, Some(s)) => {
+                out.push([s, k]);
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        out.push([s, n]);
+    }
+    out
+}
+
+impl Drive {
+    /// Scores per-frame departure records (index k for frame k; `None` for a failed frame)
+    /// against the truth.
+    pub fn score(&self, records: &[Option<DepartureRecord>]) -> DriveScore {
+        let n = self.truth.len();
+        let get = |k: usize| records.get(k).and_then(|r| r.as_ref());
+        let (mut measured, mut sum, mut max_off, mut max_dep) = (0, 0.0, 0.0f64, 0.0f64);
+        let (mut curved, mut max_curv, mut missing_measure) = (0, 0.0f64, false);
+        for (k, tr) in self.truth.iter().enumerate() {
+            let rec = get(k);
+            match rec.and_then(|r| r.lateral_offset_m) {
+                Some(off) => {
+                    measured += 1;
+                    let e = (off - tr.lateral_offset_m).abs();
+                    sum += e;
+                    max_off = max_off.max(e);
+                }
+                None => missing_measure = true,
+            }
+            for (got, want) in [
+                (rec.and_then(|r| r.left_m), tr.left_m),
+                (rec.and_then(|r| r.right_m), tr.right_m),
+            ] {
+                match got {
+                    Some(g) => max_dep = max_dep.max((g - want).abs()),
+                    None => missing_measure = true,
+                }
+            }
+            if let Some(r) = tr.curvature_radius_m.filter(|r| *r < CURVED_BELOW_M) {
+                curved += 1;
+                match rec.and_then(|x| x.curvature_radius_m) {
+                    Some(g) => max_curv = max_curv.max((g - r).abs() / r),
+                    None => missing_measure = true,
+                }
+            }
+        }
+        let true_crossings = ranges(self.truth.iter().map(|t| t.crossing != Warning::None));
+        let warnings = ranges((0..n).map(|k| get(k).is_some_and(|r| r.warning != Warning::None)));
+        // A frame's warning is an error when it disagrees with the truth (side included) and no
+        // true crossing starts or ends within the tolerance of it.
+        let edges: Vec<usize> = true_crossings.iter().flat_map(|r| [r[0], r[1]]).collect();
+        let warning_errors = (0..n)
+            .filter(|&k| {
+                let shown = get(k).map_or(Warning::None, |r| r.warning);
+                shown != self.truth[k].crossing
+                    && !edges
+                        .iter()
+                        .any(|&e| e.abs_diff(k) <= WARNING_TOLERANCE_FRAMES)
+            })
+            .count();
+        let pass = !missing_measure
+            && max_off <= OFFSET_TOLERANCE_M
+            && max_dep <= OFFSET_TOLERANCE_M
+            && max_curv <= CURVATURE_TOLERANCE
+            && warning_errors == 0;
+        DriveScore {
+            frames: n,
+            frames_measured: measured,
+            max_offset_error_m: max_off,
+            mean_offset_error_m: if measured > 0 {
+                sum / measured as f64
+            } else {
+                0.0
+            },
+            max_departure_error_m: max_dep,
+            frames_curved: curved,
+            max_curvature_error: max_curv,
+            true_crossings,
+            warnings,
+            warning_errors,
+            pass,
+        }
     }
 }
