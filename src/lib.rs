@@ -5,9 +5,11 @@
 pub mod bench;
 pub mod calib;
 pub mod camera;
+pub mod departure;
 pub mod error;
 pub mod frame;
 pub mod gpu;
+pub mod imu;
 pub mod json;
 pub mod lanes;
 pub mod overlay;
@@ -16,6 +18,7 @@ pub mod scene;
 mod simd;
 pub mod source;
 pub mod stages;
+pub mod vehicles;
 
 pub use error::{Error, Result};
 pub use frame::{Gray8, Rgba8};

@@ -25,6 +25,7 @@
 
 pub mod auto;
 pub mod builtin;
+pub mod drive;
 pub mod imu_csv;
 pub mod measure;
 pub mod pose;
