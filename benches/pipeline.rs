@@ -40,6 +40,8 @@ fn config() -> FrameConfig {
         blur_sigma: 0.0,
         read_back_bev: false,
         edges: Some(EdgeConfig::lanes(720)),
+        lanes: Some(birdseye::stages::lane_features::LaneFeatureConfig::default()),
+        read_back_bev_rgba: false,
     }
 }
 

@@ -542,6 +542,8 @@ fn pipeline_row(
         blur_sigma: 0.0,
         read_back_bev: false,
         edges: Some(EdgeConfig::lanes(h)),
+        lanes: Some(crate::stages::lane_features::LaneFeatureConfig::default()),
+        read_back_bev_rgba: false,
     };
     let mut pipeline = FramePipeline::new(backend, config, in_flight)?;
     // Warm-up: shaders compiled, buffers touched.

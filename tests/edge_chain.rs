@@ -39,6 +39,8 @@ fn chain_reads_back_little_and_equals_cpu() {
         blur_sigma: 0.0,
         read_back_bev: false,
         edges: Some(edge_config.clone()),
+        lanes: None,
+        read_back_bev_rgba: false,
     };
     let mut pipeline = FramePipeline::new(&Backend::Gpu(ctx), config, 2).unwrap();
     let FramePipeline::Gpu(gpu) = &pipeline else {

@@ -42,6 +42,8 @@ fn config(read_back: bool) -> FrameConfig {
         blur_sigma: 0.0,
         read_back_bev: read_back,
         edges: Some(EdgeConfig::lanes(360)),
+        lanes: None,
+        read_back_bev_rgba: false,
     }
 }
 
@@ -187,6 +189,8 @@ fn bird_s_eye_histogram_finds_both_lane_bases() {
         blur_sigma: 0.0,
         read_back_bev: false,
         edges: Some(EdgeConfig::lanes(720)),
+        lanes: None,
+        read_back_bev_rgba: false,
     };
     let opencv_edges =
         birdseye::Gray8::load(&common::opencv_ref("straight_lines1_bev_canny_50_150.png")).unwrap();

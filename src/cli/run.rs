@@ -168,6 +168,8 @@ pub fn run(args: RunArgs) -> Result<()> {
                 blur_sigma: 0.0,
                 read_back_bev: args.out.is_some(),
                 edges: (!args.no_edges).then(|| EdgeConfig::lanes(h)),
+                lanes: None,
+                read_back_bev_rgba: false,
             };
             engine = Some(FramePipeline::new(&backend, config, args.in_flight)?);
         }

@@ -3,7 +3,8 @@ use crate::error::{Error, Result};
 use crate::frame::Rgba8;
 use crate::stages::blur::{self, Kernel};
 use crate::stages::warp::{self, WarpSpec};
-use crate::stages::{canny, edge_list, gray, histogram, hough};
+use crate::stages::{canny, edge_list, gray, histogram, hough, lane_features};
+use super::MAX_FEATURE_POINTS;
 
 /// The CPU twin of [`super::GpuFramePipeline`]: same stages, same results.
 #[derive(Debug)]
@@ -44,6 +45,20 @@ impl CpuFramePipeline {
         }
         if self.config.read_back_bev {
             out.bev = Some(blurred);
+        }
+        if self.config.warps_rgba() {
+            let bev_rgba = warp::cpu::warp_rgba(frame, &self.config.warp)?;
+            if let Some(features) = &self.config.lanes {
+                let mask = lane_features::cpu::lane_features(&bev_rgba, features)?;
+                let points = edge_list::cpu::edge_points(&mask, None)?;
+                out.lane_point_count = points.len() as u32;
+                if points.len() <= MAX_FEATURE_POINTS {
+                    out.lane_points = points;
+                }
+            }
+            if self.config.read_back_bev_rgba {
+                out.bev_rgba = Some(bev_rgba);
+            }
         }
         Ok(out)
     }

@@ -6,12 +6,14 @@
 
 use super::cpu::check_frame;
 use super::edges::{EdgeBindings, EdgeStages};
-use super::{FrameConfig, FrameOutput};
+use super::{FrameConfig, FrameOutput, MAX_FEATURE_POINTS};
 use crate::error::Result;
 use crate::frame::Rgba8;
 use crate::gpu::buffers::unpack_gray;
 use crate::gpu::{GpuContext, GpuImage, PixelFormat, Readback};
 use crate::stages::blur::gpu::{BlurBinding, BlurStage};
+use crate::stages::edge_list::gpu::{parse_points, EdgeListBinding, EdgeListStage};
+use crate::stages::lane_features::gpu::{LaneFeatureBinding, LaneFeatureStage};
 use crate::stages::gray::gpu::{GrayBinding, GrayStage};
 use crate::stages::warp::gpu::{WarpBinding, WarpStage};
 use crate::stages::warp::WarpSpec;
@@ -26,11 +28,25 @@ struct Slot {
     warp_binding: WarpBinding,
     blur_binding: BlurBinding,
     edges: Option<EdgeBindings>,
+    lanes: Option<LaneSlot>,
     readback: Readback,
     /// Where the bird's-eye image starts in the readback (with `read_back_bev`).
     bev_offset: u64,
     /// The frame index this slot is working on.
     pending: Option<u64>,
+}
+
+/// The colour branch of a slot: the RGBA bird's-eye frame, its lane-feature mask and the
+/// mask's compacted points.
+#[derive(Debug)]
+struct LaneSlot {
+    bev_rgba: GpuImage,
+    warp_binding: WarpBinding,
+    features: Option<(GpuImage, LaneFeatureBinding, EdgeListBinding)>,
+    /// Where the points (count first) start in the readback.
+    points_offset: u64,
+    /// Where the colour bird's-eye image starts in the readback (with `read_back_bev_rgba`).
+    rgba_offset: u64,
 }
 
 /// Counters a caller (or a bench) can read: how often the host waited for the device.
@@ -49,6 +65,7 @@ pub struct GpuFramePipeline {
     warp: WarpStage,
     blur: BlurStage,
     edges: Option<EdgeStages>,
+    lane_stages: Option<(LaneFeatureStage, EdgeListStage)>,
     slots: Vec<Slot>,
     next: usize,
     stats: GpuPipelineStats,
@@ -75,6 +92,10 @@ impl GpuFramePipeline {
         let warp = WarpStage::new(ctx);
         let blur = BlurStage::new(ctx);
         let edges = config.edges.as_ref().map(|_| EdgeStages::new(ctx));
+        let lane_stages = config
+            .lanes
+            .as_ref()
+            .map(|_| (LaneFeatureStage::new(ctx), EdgeListStage::new(ctx)));
         let (w, h) = (config.src_width, config.src_height);
         let (bw, bh) = (config.warp.out_width, config.warp.out_height);
         let mut slots = Vec::with_capacity(in_flight);
@@ -92,13 +113,48 @@ impl GpuFramePipeline {
             };
             let edge_bytes = edge_bindings.as_ref().map_or(0, |e| e.readback_bytes());
             let bev_offset = edge_bytes.next_multiple_of(4);
-            let bev_bytes = if config.read_back_bev {
-                blurred.byte_size()
+            let mut end = bev_offset
+                + if config.read_back_bev {
+                    blurred.byte_size()
+                } else {
+                    0
+                };
+            let lane_slot = if config.warps_rgba() {
+                let bev_rgba = GpuImage::new(ctx, "bev rgba", PixelFormat::Rgba8, bw, bh)?;
+                let warp_binding = warp.bind(ctx, &input, &bev_rgba, &config.warp)?;
+                let features = match (&lane_stages, &config.lanes) {
+                    (Some((feature_stage, list_stage)), Some(features)) => {
+                        let mask = GpuImage::new(ctx, "lane mask", PixelFormat::Gray8, bw, bh)?;
+                        let binding = feature_stage.bind(ctx, &bev_rgba, &mask, features)?;
+                        let list = list_stage.bind_with_capacity(
+                            ctx,
+                            &mask,
+                            None,
+                            MAX_FEATURE_POINTS as u32,
+                        )?;
+                        Some((mask, binding, list))
+                    }
+                    _ => None,
+                };
+                let points_offset = end;
+                end += features.as_ref().map_or(0, |f| f.2.points_bytes());
+                let rgba_offset = end;
+                if config.read_back_bev_rgba {
+                    end += bev_rgba.byte_size();
+                }
+                Some(LaneSlot {
+                    bev_rgba,
+                    warp_binding,
+                    features,
+                    points_offset,
+                    rgba_offset,
+                })
             } else {
-                0
+                None
             };
             slots.push(Slot {
-                readback: Readback::new(ctx, "frame results", bev_offset + bev_bytes),
+                readback: Readback::new(ctx, "frame results", end),
+                lanes: lane_slot,
                 bev_offset,
                 input,
                 _gray: gray_img,
@@ -118,6 +174,7 @@ impl GpuFramePipeline {
             warp,
             blur,
             edges,
+            lane_stages,
             slots,
             next: 0,
             stats: GpuPipelineStats::default(),
@@ -162,9 +219,17 @@ impl GpuFramePipeline {
         slot.input.write_rgba(&self.ctx, frame)?;
         // Every slot holds its own uniform; one 128-byte write when the homography moves.
         slot.warp_binding.update(&self.ctx, &self.config.warp)?;
+        if let Some(l) = &slot.lanes {
+            l.warp_binding.update(&self.ctx, &self.config.warp)?;
+        }
         let mut encoder = self.ctx.encoder("frame");
         if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
             stages.reset(&mut encoder, b);
+        }
+        if let (Some((_, list_stage)), Some(LaneSlot { features: Some(f), .. })) =
+            (&self.lane_stages, &slot.lanes)
+        {
+            list_stage.reset(&mut encoder, &f.2);
         }
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -176,6 +241,29 @@ impl GpuFramePipeline {
             self.blur.record(&mut pass, &slot.blur_binding);
             if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
                 stages.record(&mut pass, b);
+            }
+            if let Some(l) = &slot.lanes {
+                self.warp.record(&mut pass, &l.warp_binding);
+                if let (Some((feature_stage, list_stage)), Some(f)) =
+                    (&self.lane_stages, &l.features)
+                {
+                    feature_stage.record(&mut pass, &f.1);
+                    list_stage.record(&mut pass, &f.2);
+                }
+            }
+        }
+        if let Some(l) = &slot.lanes {
+            if let Some(f) = &l.features {
+                f.2.copy_points(&mut encoder, &slot.readback, l.points_offset);
+            }
+            if self.config.read_back_bev_rgba {
+                slot.readback.copy(
+                    &mut encoder,
+                    &l.bev_rgba.buffer,
+                    0,
+                    l.rgba_offset,
+                    l.bev_rgba.byte_size(),
+                );
             }
         }
         if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
@@ -228,6 +316,7 @@ impl GpuFramePipeline {
     fn collect(&mut self, slot_index: usize) -> Result<Option<FrameOutput>> {
         let (width, height) = (self.config.warp.out_width, self.config.warp.out_height);
         let read_bev = self.config.read_back_bev;
+        let read_rgba = self.config.read_back_bev_rgba;
         let slot = &mut self.slots[slot_index];
         let Some(index) = slot.pending.take() else {
             return Ok(None);
@@ -236,10 +325,25 @@ impl GpuFramePipeline {
             let edges = slot.edges.as_ref();
             let bev_offset = slot.bev_offset as usize;
             self.stats.device_waits += 1;
-            let (edge_results, bev) = slot.readback.read(&self.ctx, |bytes| {
+            let lanes = slot.lanes.as_ref();
+            let (edge_results, bev, lane_points, bev_rgba) = slot.readback.read(&self.ctx, |bytes| {
                 let edges = edges.map(|e| e.parse(bytes)).transpose();
                 let bev = read_bev.then(|| unpack_gray(&bytes[bev_offset..], width, height));
-                (edges, bev)
+                let points = lanes.and_then(|l| {
+                    let f = l.features.as_ref()?;
+                    let start = l.points_offset as usize;
+                    let end = start + f.2.points_bytes() as usize;
+                    Some(parse_points(&bytes[start..end], f.2.capacity))
+                });
+                let rgba = lanes.filter(|_| read_rgba).map(|l| {
+                    let start = l.rgba_offset as usize;
+                    Rgba8 {
+                        width,
+                        height,
+                        data: bytes[start..start + l.bev_rgba.byte_size() as usize].to_vec(),
+                    }
+                });
+                (edges, bev, points, rgba)
             })?;
             let edge_results = edge_results?;
             match (&edge_results, &self.edges, &slot.edges) {
@@ -274,6 +378,13 @@ impl GpuFramePipeline {
                 _ => {
                     let mut out = FrameOutput::empty(index);
                     out.bev = bev;
+                    out.bev_rgba = bev_rgba;
+                    if let Some((total, points)) = lane_points {
+                        out.lane_point_count = total;
+                        if total as usize <= MAX_FEATURE_POINTS {
+                            out.lane_points = points;
+                        }
+                    }
                     if let Some(r) = edge_results {
                         out.lines = r.lines;
                         out.histogram = r.histogram;

@@ -27,6 +27,9 @@ use crate::stages::canny::CannyParams;
 use crate::stages::edge_list::Roi;
 use crate::stages::histogram::HistogramParams;
 use crate::stages::hough::{HoughLine, HoughParams};
+use crate::stages::lane_features::LaneFeatureConfig;
+
+pub use crate::lanes::MAX_FEATURE_POINTS;
 use crate::stages::warp::WarpSpec;
 
 /// The edges-and-lines stages run on the blurred bird's-eye frame.
@@ -71,6 +74,11 @@ pub struct FrameConfig {
     pub read_back_bev: bool,
     /// Edges, lines and histogram of the bird's-eye frame (small results, always read back).
     pub edges: Option<EdgeConfig>,
+    /// Lane-marking features of the colour bird's-eye frame, compacted to at most
+    /// [`MAX_FEATURE_POINTS`] points for the lane finder (always read back).
+    pub lanes: Option<LaneFeatureConfig>,
+    /// Read back the colour bird's-eye frame of every frame (for overlays).
+    pub read_back_bev_rgba: bool,
 }
 
 impl FrameConfig {
@@ -102,7 +110,15 @@ impl FrameConfig {
                 &e.hough,
             )?;
         }
+        if let Some(l) = &self.lanes {
+            l.check()?;
+        }
         Kernel::gaussian(self.blur_ksize, self.blur_sigma)
+    }
+
+    /// Whether the colour bird's-eye frame is warped at all.
+    pub(crate) fn warps_rgba(&self) -> bool {
+        self.lanes.is_some() || self.read_back_bev_rgba
     }
 }
 
@@ -119,6 +135,13 @@ pub struct FrameOutput {
     pub histogram: Vec<u32>,
     /// Edge pixels in the bird's-eye frame (with `edges`).
     pub edge_count: u32,
+    /// Lane-feature pixels of the bird's-eye frame, packed `x | y << 16`, in raster order (with
+    /// `lanes`); empty when there were more than [`MAX_FEATURE_POINTS`].
+    pub lane_points: Vec<u32>,
+    /// How many lane-feature pixels the frame had (may exceed [`MAX_FEATURE_POINTS`]).
+    pub lane_point_count: u32,
+    /// The colour bird's-eye frame, when `read_back_bev_rgba` is set.
+    pub bev_rgba: Option<Rgba8>,
 }
 
 impl FrameOutput {
@@ -129,6 +152,9 @@ impl FrameOutput {
             lines: Vec::new(),
             histogram: Vec::new(),
             edge_count: 0,
+            lane_points: Vec::new(),
+            lane_point_count: 0,
+            bev_rgba: None,
         }
     }
 

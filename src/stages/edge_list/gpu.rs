@@ -48,12 +48,25 @@ impl EdgeListStage {
         }
     }
 
-    /// Binds a gray edge map (and an optional region of interest) to a new list.
+    /// Binds a gray edge map (and an optional region of interest) to a new list that can hold
+    /// every pixel.
     pub fn bind(
         &self,
         ctx: &GpuContext,
         edges: &GpuImage,
         roi: Option<&Roi>,
+    ) -> Result<EdgeListBinding> {
+        self.bind_with_capacity(ctx, edges, roi, edges.width * edges.height)
+    }
+
+    /// Like [`Self::bind`], with room for `capacity` points: the count still counts them all,
+    /// so a caller sees an overflow, but only the first `capacity` appended are stored.
+    pub fn bind_with_capacity(
+        &self,
+        ctx: &GpuContext,
+        edges: &GpuImage,
+        roi: Option<&Roi>,
+        capacity: u32,
     ) -> Result<EdgeListBinding> {
         if edges.format != PixelFormat::Gray8 {
             return Err(crate::Error::param(
@@ -64,7 +77,7 @@ impl EdgeListStage {
         if let Some(r) = roi {
             r.check(edges.width, edges.height)?;
         }
-        let capacity = edges.width * edges.height;
+        let capacity = capacity.clamp(1, edges.width * edges.height);
         ctx.check_buffer_size("edge list", capacity as u64 * 4)?;
         let mut p = Params {
             width: edges.width,
@@ -138,6 +151,18 @@ impl EdgeListStage {
 }
 
 impl EdgeListBinding {
+    /// Copies the count and the whole point buffer (`4 + 4 * capacity` bytes) into `readback`
+    /// at `offset`; [`parse_points`] decodes them.
+    pub fn copy_points(&self, encoder: &mut wgpu::CommandEncoder, readback: &Readback, offset: u64) {
+        readback.copy(encoder, &self.count, 0, offset, 4);
+        readback.copy(encoder, &self.points, 0, offset + 4, self.capacity as u64 * 4);
+    }
+
+    /// Bytes [`Self::copy_points`] copies.
+    pub fn points_bytes(&self) -> u64 {
+        4 + self.capacity as u64 * 4
+    }
+
     /// Copies the 4-byte count into `readback` at `offset` (in the frame's own submission).
     pub fn copy_count(&self, encoder: &mut wgpu::CommandEncoder, readback: &Readback, offset: u64) {
         readback.copy(encoder, &self.count, 0, offset, 4);
@@ -158,6 +183,17 @@ impl EdgeListBinding {
         points.sort_unstable_by_key(|&p| (p >> 16, p & 0xffff));
         Ok(points)
     }
+}
+
+/// The total count and the stored points (at most the capacity) in raster order, from the bytes
+/// [`EdgeListBinding::copy_points`] copied (the GPU appends in any order).
+pub fn parse_points(bytes: &[u8], capacity: u32) -> (u32, Vec<u32>) {
+    let words = u32s(bytes);
+    let total = words.first().copied().unwrap_or(0);
+    let stored = (total.min(capacity) as usize).min(words.len().saturating_sub(1));
+    let mut points = words[1..1 + stored].to_vec();
+    points.sort_unstable_by_key(|&p| (p >> 16, p & 0xffff));
+    (total, points)
 }
 
 /// One-shot convenience: upload an edge map, compact, download (raster order).
