@@ -15,6 +15,35 @@ pub enum Error {
     },
     #[error("cannot decode image {path}: {reason}")]
     ImageDecode { path: PathBuf, reason: String },
+    /// An image whose header declares a size beyond [`crate::frame::MAX_SIDE`] (or zero): refused
+    /// before any pixel is decoded, so a decompression bomb costs no memory.
+    #[error("image {path} is {width}x{height}: each side must be 1 to {max_side} pixels (refused before decoding)")]
+    ImageTooLarge {
+        path: PathBuf,
+        width: u32,
+        height: u32,
+        max_side: u32,
+    },
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file whose content is readable but wrong: names the file, the field and what is allowed.
+    #[error("{path}: field {field}: {reason}")]
+    File {
+        path: PathBuf,
+        field: String,
+        reason: String,
+    },
+    /// Refusing to write a value that no reader would accept (NaN or infinity).
+    #[error("refusing to write {path}: {field} is not finite ({value})")]
+    NonFinite {
+        path: PathBuf,
+        field: String,
+        value: f64,
+    },
     #[error("cannot write image {path}: {reason}")]
     ImageEncode { path: PathBuf, reason: String },
     #[error("malformed JSON in {path}: {reason}")]
@@ -58,6 +87,23 @@ impl Error {
     pub fn matrix(name: &'static str, reason: impl Into<String>) -> Self {
         Error::InvalidMatrix {
             name,
+            reason: reason.into(),
+        }
+    }
+    pub fn write(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Write {
+            path: path.into(),
+            source,
+        }
+    }
+    pub fn file(
+        path: &std::path::Path,
+        field: impl Into<String>,
+        reason: impl Into<String>,
+    ) -> Self {
+        Error::File {
+            path: path.to_path_buf(),
+            field: field.into(),
             reason: reason.into(),
         }
     }

@@ -90,7 +90,18 @@ impl Iterator for FrameSource {
                         let name = format!("{}#{}", video.path.display(), video.frames_read - 1);
                         return Some(Ok(SourceFrame { index, name, image }));
                     }
-                    Ok(None) => self.video = None,
+                    Ok(None) => {
+                        // The stream is over: a short or failed decode is one more failure.
+                        let ended = self.video.take().map(VideoReader::finish);
+                        if let Some(Err(error)) = ended {
+                            self.next_index += 1;
+                            return Some(Err(FrameFailure {
+                                index,
+                                name: error.0,
+                                error: error.1,
+                            }));
+                        }
+                    }
                     Err(error) => {
                         let name = video.path.display().to_string();
                         self.video = None;
@@ -129,37 +140,66 @@ fn has_extension(path: &Path, list: &[&str]) -> bool {
         .is_some_and(|e| list.iter().any(|x| x.eq_ignore_ascii_case(e)))
 }
 
-/// Raw RGBA frames from `ffmpeg`, one at a time.
+/// Most of ffmpeg's error output kept for a failure message (the rest is read and dropped,
+/// so the pipe never fills and stalls the decoder).
+const STDERR_KEPT_BYTES: usize = 4096;
+
+/// Raw RGBA frames from `ffmpeg`, one at a time. ffmpeg's error output is collected on a
+/// thread; when the stream ends its exit status, its errors and the frame count the container
+/// announced decide whether the video was read whole.
 struct VideoReader {
     path: PathBuf,
     child: Child,
     stdout: ChildStdout,
+    stderr: Option<std::thread::JoinHandle<String>>,
     width: u32,
     height: u32,
+    /// Frames the container announces (ffprobe's nb_frames), when it says.
+    expected_frames: Option<u64>,
     frames_read: u64,
 }
 
 impl VideoReader {
     fn open(path: &Path) -> Result<Self> {
-        let (width, height) = probe_size(path)?;
+        let probe = probe(path)?;
         let mut child = Command::new("ffmpeg")
             .args(["-v", "error", "-nostdin", "-i"])
             .arg(path)
             .args(["-f", "rawvideo", "-pix_fmt", "rgba", "-"])
             .stdout(Stdio::piped())
-            .stderr(Stdio::null())
+            .stderr(Stdio::piped())
             .spawn()
             .map_err(|e| video_error(path, format!("cannot start ffmpeg: {e}")))?;
         let stdout = child
             .stdout
             .take()
             .ok_or_else(|| video_error(path, "ffmpeg gave no output pipe".into()))?;
+        let stderr = child.stderr.take().map(|mut pipe| {
+            std::thread::spawn(move || {
+                let mut kept = Vec::new();
+                let mut buf = [0u8; 4096];
+                loop {
+                    match pipe.read(&mut buf) {
+                        Ok(0) => break,
+                        Ok(n) => {
+                            let room = STDERR_KEPT_BYTES.saturating_sub(kept.len());
+                            kept.extend_from_slice(&buf[..n.min(room)]);
+                        }
+                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                        Err(_) => break,
+                    }
+                }
+                String::from_utf8_lossy(&kept).trim().to_string()
+            })
+        });
         Ok(Self {
             path: path.to_path_buf(),
             child,
             stdout,
-            width,
-            height,
+            stderr,
+            width: probe.width,
+            height: probe.height,
+            expected_frames: probe.frames,
             frames_read: 0,
         })
     }
@@ -191,12 +231,54 @@ impl VideoReader {
         self.frames_read += 1;
         Rgba8::from_vec(self.width, self.height, buf).map(Some)
     }
+
+    /// After the last frame: waits for ffmpeg and says whether the stream was read whole. On
+    /// failure returns the name of the first missing frame and the reason (ffmpeg's errors,
+    /// its exit status, or fewer frames than the container announced).
+    fn finish(mut self) -> std::result::Result<(), (String, Error)> {
+        let status = self.child.wait();
+        let errors = self
+            .stderr
+            .take()
+            .and_then(|t| t.join().ok())
+            .unwrap_or_default();
+        let mut problems = Vec::new();
+        match status {
+            Ok(s) if s.success() => {}
+            Ok(s) => problems.push(format!("ffmpeg exited with {s}")),
+            Err(e) => problems.push(format!("cannot wait for ffmpeg: {e}")),
+        }
+        if let Some(expected) = self.expected_frames {
+            if self.frames_read < expected {
+                problems.push(format!(
+                    "stream ended after {} of {expected} frames",
+                    self.frames_read
+                ));
+            }
+        }
+        if !errors.is_empty() {
+            problems.push(format!("ffmpeg reported: {errors}"));
+        }
+        if problems.is_empty() {
+            return Ok(());
+        }
+        let name = format!("{}#{}", self.path.display(), self.frames_read);
+        let reason = format!(
+            "decoding stopped or failed after frame {}: {}",
+            self.frames_read,
+            problems.join("; ")
+        );
+        Err((name, video_error(&self.path, reason)))
+    }
 }
 
 impl Drop for VideoReader {
     fn drop(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
+        if let Some(t) = self.stderr.take() {
+            let _ = t.join();
+        }
     }
 }
 
@@ -207,7 +289,13 @@ fn video_error(path: &Path, reason: String) -> Error {
     }
 }
 
-fn probe_size(path: &Path) -> Result<(u32, u32)> {
+struct Probe {
+    width: u32,
+    height: u32,
+    frames: Option<u64>,
+}
+
+fn probe(path: &Path) -> Result<Probe> {
     let out = Command::new("ffprobe")
         .args([
             "-v",
@@ -215,18 +303,31 @@ fn probe_size(path: &Path) -> Result<(u32, u32)> {
             "-select_streams",
             "v:0",
             "-show_entries",
-            "stream=width,height",
+            "stream=width,height,nb_frames",
             "-of",
-            "csv=p=0:s=x",
+            "default=noprint_wrappers=1",
         ])
         .arg(path)
         .output()
         .map_err(|e| video_error(path, format!("cannot start ffprobe (install ffmpeg): {e}")))?;
     let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().next().unwrap_or("").trim();
-    let (w, h) = line
-        .split_once('x')
-        .ok_or_else(|| video_error(path, format!("no video stream ({line:?})")))?;
+    let field = |key: &str| {
+        text.lines()
+            .find_map(|l| l.trim().strip_prefix(key)?.strip_prefix('='))
+            .map(str::trim)
+    };
+    let (Some(w), Some(h)) = (field("width"), field("height")) else {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let err = err.trim();
+        return Err(video_error(
+            path,
+            if err.is_empty() {
+                "no video stream".to_string()
+            } else {
+                format!("no video stream ({err})")
+            },
+        ));
+    };
     let w: u32 = w
         .parse()
         .map_err(|_| video_error(path, format!("bad width {w:?}")))?;
@@ -234,5 +335,9 @@ fn probe_size(path: &Path) -> Result<(u32, u32)> {
         .parse()
         .map_err(|_| video_error(path, format!("bad height {h:?}")))?;
     check_size(w, h)?;
-    Ok((w, h))
+    Ok(Probe {
+        width: w,
+        height: h,
+        frames: field("nb_frames").and_then(|n| n.parse().ok()),
+    })
 }
