@@ -169,12 +169,317 @@ pub struct CameraFile {
     pub extra: serde_json::Map<String, serde_json::Value>,
 }
 
+/// Plausible ranges for a camera read from a file; anything outside is a typo, a unit mistake
+/// or a diverged calibration, and would give an all-black warp or a hanging solver.
+pub mod limits {
+    /// Focal length in pixels, as a multiple of the image's larger side (a 170° fisheye is about
+    /// 0.15, a long telephoto 30).
+    pub const FOCAL_PER_SIDE: (f64, f64) = (0.05, 100.0);
+    /// Focal length in pixels when the file gives no image size.
+    pub const FOCAL_PX: (f64, f64) = (1.0, 100.0 * crate::frame::MAX_SIDE as f64);
+    /// fy / fx.
+    pub const ASPECT: (f64, f64) = (0.1, 10.0);
+    /// The principal point may lie at most this many image sizes outside the image.
+    pub const PRINCIPAL_MARGIN: f64 = 0.5;
+    /// |k1|, |k2|, |k3| (radial) and |p1|, |p2| (tangential) on normalized coordinates.
+    pub const K1: f64 = 10.0;
+    pub const K2: f64 = 100.0;
+    pub const K3: f64 = 1000.0;
+    pub const TANGENTIAL: f64 = 1.0;
+    /// Pose fields other commands add: angles in degrees, camera height in metres.
+    pub const ANGLE_DEG: f64 = 180.0;
+    pub const HEIGHT_M: (f64, f64) = (0.0, 10_000.0);
+}
+
+/// A number as people write it: plain when moderate, in exponent form when huge or tiny.
+fn short_number(v: f64) -> String {
+    if v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+fn json_type(v: &serde_json::Value) -> &'static str {
+    match v {
+        serde_json::Value::Null => "null",
+        serde_json::Value::Bool(_) => "a boolean",
+        serde_json::Value::Number(_) => "a number",
+        serde_json::Value::String(_) => "a string",
+        serde_json::Value::Array(_) => "a list",
+        serde_json::Value::Object(_) => "an object",
+    }
+}
+
+fn wrong_type(path: &Path, field: &str, expected: &str, v: &serde_json::Value) -> Error {
+    Error::file(
+        path,
+        field,
+        format!("wrong type: expected {expected}, found {}", json_type(v)),
+    )
+}
+
+/// A list of `len` numbers (any length when `None`) in field `field`.
+fn number_list(
+    v: &serde_json::Value,
+    path: &Path,
+    field: &str,
+    len: Option<usize>,
+) -> Result<Vec<f64>> {
+    let Some(items) = v.as_array() else {
+        return Err(wrong_type(path, field, "a list of numbers", v));
+    };
+    if let Some(n) = len {
+        if items.len() != n {
+            return Err(Error::file(
+                path,
+                field,
+                format!("{} values, expected {n}", items.len()),
+            ));
+        }
+    }
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, x)| {
+            x.as_f64()
+                .ok_or_else(|| wrong_type(path, &format!("{field}[{i}]"), "a number", x))
+        })
+        .collect()
+}
+
+/// Checks a lens against [`limits`] (and `image_size` when given); errors name `path` and the
+/// field (`camera_matrix` or `dist_coeffs`) with the allowed range.
+pub fn check_plausible(lens: &Lens, image_size: Option<[u32; 2]>, path: &Path) -> Result<()> {
+    let k_err = |reason: String| Error::file(path, "camera_matrix", reason);
+    let (fx, fy) = (lens.fx(), lens.fy());
+    let (lo, hi, unit) = match image_size {
+        Some([w, h]) => {
+            let side = w.max(h) as f64;
+            let (a, b) = limits::FOCAL_PER_SIDE;
+            (
+                a * side,
+                b * side,
+                format!(" ({a} to {b} times the image's {side} px side)"),
+            )
+        }
+        None => (limits::FOCAL_PX.0, limits::FOCAL_PX.1, String::new()),
+    };
+    for (name, f) in [("fx", fx), ("fy", fy)] {
+        if !(lo..=hi).contains(&f) {
+            return Err(k_err(format!(
+                "{name} = {f:e} px is implausible: allowed {lo} to {hi} px{unit}"
+            )));
+        }
+    }
+    let aspect = fy / fx;
+    if !(limits::ASPECT.0..=limits::ASPECT.1).contains(&aspect) {
+        return Err(k_err(format!(
+            "fy / fx = {aspect:e} is implausible: allowed {} to {}",
+            limits::ASPECT.0,
+            limits::ASPECT.1
+        )));
+    }
+    if lens.skew().abs() > fx {
+        return Err(k_err(format!(
+            "skew {:e} is implausible: allowed |skew| <= fx ({fx})",
+            lens.skew()
+        )));
+    }
+    let (w, h) = match image_size {
+        Some([w, h]) => (w as f64, h as f64),
+        None => {
+            let m = crate::frame::MAX_SIDE as f64;
+            (m, m)
+        }
+    };
+    let m = limits::PRINCIPAL_MARGIN;
+    for (name, c, side) in [("cx", lens.cx(), w), ("cy", lens.cy(), h)] {
+        let (lo, hi) = (-m * side, (1.0 + m) * side);
+        if !(lo..=hi).contains(&c) {
+            return Err(k_err(format!(
+                "{name} = {c:e} px is implausible: the principal point must lie within {lo} to {hi} px (the image {} half an image)",
+                if image_size.is_some() { "plus" } else { "of the largest frame plus" }
+            )));
+        }
+    }
+    let d = lens.dist;
+    for (name, v, bound) in [
+        ("k1", d.k1, limits::K1),
+        ("k2", d.k2, limits::K2),
+        ("k3", d.k3, limits::K3),
+        ("p1", d.p1, limits::TANGENTIAL),
+        ("p2", d.p2, limits::TANGENTIAL),
+    ] {
+        if v.abs() > bound {
+            return Err(Error::file(
+                path,
+                "dist_coeffs",
+                format!("{name} = {v:e} is implausible: allowed |{name}| <= {bound}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Shape and type checks that name the field (serde's messages only give a column): a
+/// string where a number belongs is "wrong type", an absent field "missing".
+fn check_json_fields(v: &serde_json::Value, path: &Path) -> Result<()> {
+    let Some(obj) = v.as_object() else {
+        return Err(Error::file(
+            path,
+            "(top level)",
+            format!("expected a JSON object, found {}", json_type(v)),
+        ));
+    };
+    match obj.get("camera_matrix") {
+        None => return Err(Error::file(path, "camera_matrix", "missing")),
+        Some(m) => {
+            let rows = m
+                .as_array()
+                .ok_or_else(|| wrong_type(path, "camera_matrix", "3 rows of 3 numbers", m))?;
+            if rows.len() != 3 {
+                return Err(Error::file(
+                    path,
+                    "camera_matrix",
+                    format!("{} rows, expected 3 rows of 3 numbers", rows.len()),
+                ));
+            }
+            for (r, row) in rows.iter().enumerate() {
+                number_list(row, path, &format!("camera_matrix[{r}]"), Some(3))?;
+            }
+        }
+    }
+    match obj.get("dist_coeffs") {
+        None => return Err(Error::file(path, "dist_coeffs", "missing")),
+        Some(d) => {
+            number_list(d, path, "dist_coeffs", None)?;
+        }
+    }
+    if let Some(s) = obj.get("image_size") {
+        let max = crate::frame::MAX_SIDE as u64;
+        let ok = s.as_array().is_some_and(|a| {
+            a.len() == 2
+                && a.iter()
+                    .all(|n| n.as_u64().is_some_and(|x| x > 0 && x <= max))
+        });
+        if !ok {
+            return Err(Error::file(
+                path,
+                "image_size",
+                format!("expected [width, height], integers from 1 to {max}"),
+            ));
+        }
+    }
+    for (field, lo, hi) in [
+        ("roll_deg", -limits::ANGLE_DEG, limits::ANGLE_DEG),
+        ("tilt_deg", -limits::ANGLE_DEG, limits::ANGLE_DEG),
+        ("pan_deg", -limits::ANGLE_DEG, limits::ANGLE_DEG),
+        ("height_m", limits::HEIGHT_M.0, limits::HEIGHT_M.1),
+        ("rms", 0.0, f64::MAX),
+    ] {
+        let Some(x) = obj.get(field) else { continue };
+        let value = x
+            .as_f64()
+            .ok_or_else(|| wrong_type(path, field, "a number", x))?;
+        let inside = if field == "height_m" {
+            value > lo && value <= hi
+        } else {
+            (lo..=hi).contains(&value)
+        };
+        if !inside {
+            return Err(Error::file(
+                path,
+                field,
+                format!(
+                    "{} is out of range: allowed {lo} to {}",
+                    short_number(value),
+                    short_number(hi)
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 impl CameraFile {
+    /// Reads and validates a camera: `camera.json`, or OpenCV FileStorage YAML (`.yml` /
+    /// `.yaml`, as `calibrate` writes and `cv2.FileStorage` reads). Every command that takes a
+    /// camera goes through here, so every command applies the same checks: the fields' types
+    /// and shapes, finite values, and [`check_plausible`]'s ranges. Errors name the file and
+    /// the field.
     pub fn load(path: &Path) -> Result<Self> {
-        crate::json::read_json(path)
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        if ext == "yml" || ext == "yaml" {
+            let (lens, size) = crate::calib::files::read_camera_yaml(path)?;
+            return Ok(Self::from_lens(&lens, size));
+        }
+        Self::from_json_str(&crate::json::read_text(path)?, path)
     }
 
+    /// Parses and validates the JSON form (`path` names the file in errors).
+    pub fn from_json_str(text: &str, path: &Path) -> Result<Self> {
+        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| Error::Json {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+        check_json_fields(&v, path)?;
+        let file: Self = serde_json::from_value(v).map_err(|e| Error::Json {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+        file.checked_lens(path)?;
+        Ok(file)
+    }
+
+    /// The lens after every check, errors naming `path` and the field.
+    pub fn checked_lens(&self, path: &Path) -> Result<Lens> {
+        let dist = Distortion::from_slice(&self.dist_coeffs)
+            .map_err(|e| Error::file(path, "dist_coeffs", e.to_string()))?;
+        let lens = Lens::new(self.camera_matrix, dist)
+            .map_err(|e| Error::file(path, "camera_matrix", e.to_string()))?;
+        check_plausible(&lens, self.image_size, path)?;
+        Ok(lens)
+    }
+
+    /// Writes the file atomically, refusing a NaN or infinite value in any numeric field (no
+    /// reader would accept it back).
     pub fn save(&self, path: &Path) -> Result<()> {
+        let numbers = self
+            .camera_matrix
+            .iter()
+            .flatten()
+            .enumerate()
+            .map(|(i, &v)| (format!("camera_matrix[{}][{}]", i / 3, i % 3), v))
+            .chain(
+                self.dist_coeffs
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &v)| (format!("dist_coeffs[{i}]"), v)),
+            );
+        for (field, value) in numbers {
+            if !value.is_finite() {
+                return Err(Error::NonFinite {
+                    path: path.to_path_buf(),
+                    field,
+                    value,
+                });
+            }
+        }
+        // serde_json turns NaN into null: a null pose field was a NaN.
+        for field in ["roll_deg", "tilt_deg", "pan_deg", "height_m", "rms"] {
+            if self.extra.get(field).is_some_and(|v| v.is_null()) {
+                return Err(Error::NonFinite {
+                    path: path.to_path_buf(),
+                    field: field.into(),
+                    value: f64::NAN,
+                });
+            }
+        }
         crate::json::write_json(path, self)
     }
 

@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 
 use super::chessboard::{find_chessboard, DetectParams};
-use super::intrinsics::{calibrate_camera, Calibration, Options, View};
+use super::intrinsics::{
+    calibrate_camera, view_distance, Calibration, Options, View, DUPLICATE_VIEW_RMS_PX,
+};
 use super::{CalibError, Pattern, Result};
 use crate::frame::Gray8;
 
@@ -135,17 +137,43 @@ pub fn calibrate_detections(
     let mut views = Vec::new();
     let mut used = Vec::new();
     let mut rejected = Vec::new();
+    let mut duplicates = Vec::new();
     for d in detections {
         match &d.corners {
             Ok(c) => {
-                views.push(View {
+                let view = View {
                     object: object.clone(),
                     image: c.clone(),
-                });
+                };
+                let same = views
+                    .iter()
+                    .zip(&used)
+                    .find_map(|(v, p): (&View, &PathBuf)| {
+                        view_distance(v, &view)
+                            .filter(|&r| r < DUPLICATE_VIEW_RMS_PX)
+                            .map(|r| (p.clone(), r))
+                    });
+                if let Some((first, rms)) = same {
+                    let reason = format!(
+                        "same view as {} (corners {rms:.3} px apart RMS): a duplicate adds no constraint",
+                        first.display()
+                    );
+                    duplicates.push(format!("{}: {reason}", d.name()));
+                    rejected.push((d.path.clone(), reason));
+                    continue;
+                }
+                views.push(view);
                 used.push(d.path.clone());
             }
             Err(reason) => rejected.push((d.path.clone(), reason.clone())),
         }
+    }
+    if views.len() < 3 && !duplicates.is_empty() {
+        return Err(CalibError::Degenerate(format!(
+            "only {} distinct view(s), calibration needs at least 3; duplicates rejected: {}",
+            views.len(),
+            duplicates.join("; ")
+        )));
     }
     if views.len() < 3 {
         return Err(CalibError::TooFewViews {

@@ -75,78 +75,11 @@ pub fn camera_file(set: &SetCalibration, pattern: super::Pattern, square: f64) -
     f
 }
 
-/// Reads a camera from `camera.json` or FileStorage YAML (by extension: .yml / .yaml).
+/// Reads a camera from `camera.json` or FileStorage YAML (by extension: .yml / .yaml) with
+/// every check of [`CameraFile::load`].
 pub fn load_camera(path: &Path) -> Result<(Lens, Option<[u32; 2]>)> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    if ext == "yml" || ext == "yaml" {
-        return read_camera_yaml(path);
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Json {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
-    check_json_fields(&v, path)?;
-    let f: CameraFile = serde_json::from_value(v).map_err(|e| Error::Json {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
-    let lens = f.lens().map_err(|e| {
-        let field = if e.to_string().contains("dist_coeffs") {
-            "dist_coeffs"
-        } else {
-            "camera_matrix"
-        };
-        file_err(path, field, e.to_string())
-    })?;
-    Ok((lens, f.image_size))
-}
-
-/// Shape and type checks that name the field (serde's messages only give a column).
-fn check_json_fields(v: &serde_json::Value, path: &Path) -> Result<()> {
-    let numbers = |x: &serde_json::Value| x.as_array().map(|a| a.iter().all(|n| n.is_number()));
-    let Some(obj) = v.as_object() else {
-        return Err(file_err(path, "(top level)", "expected a JSON object"));
-    };
-    match obj.get("camera_matrix").and_then(|m| m.as_array()) {
-        Some(rows)
-            if rows.len() == 3
-                && rows.iter().all(|r| {
-                    r.as_array().is_some_and(|c| c.len() == 3) && numbers(r) == Some(true)
-                }) => {}
-        Some(_) => {
-            return Err(file_err(
-                path,
-                "camera_matrix",
-                "expected 3 rows of 3 numbers",
-            ))
-        }
-        None => return Err(file_err(path, "camera_matrix", "missing or not a list")),
-    }
-    match obj.get("dist_coeffs") {
-        Some(d) if numbers(d) == Some(true) => {}
-        Some(_) => return Err(file_err(path, "dist_coeffs", "expected a list of numbers")),
-        None => return Err(file_err(path, "dist_coeffs", "missing")),
-    }
-    if let Some(s) = obj.get("image_size") {
-        let ok = s.as_array().is_some_and(|a| {
-            a.len() == 2
-                && a.iter()
-                    .all(|n| n.as_u64().is_some_and(|x| x > 0 && x <= u32::MAX as u64))
-        });
-        if !ok {
-            return Err(file_err(
-                path,
-                "image_size",
-                "expected [width, height], positive integers",
-            ));
-        }
-    }
-    Ok(())
+    let f = CameraFile::load(path)?;
+    Ok((f.checked_lens(path)?, f.image_size))
 }
 
 // ---------------------------------------------------------------- FileStorage YAML
@@ -166,6 +99,8 @@ pub enum YamlNode {
 #[derive(Default)]
 pub struct YamlWriter {
     text: String,
+    /// The first entry holding NaN or infinity: `save` refuses to write it.
+    non_finite: Option<(String, f64)>,
 }
 
 fn num(v: f64) -> String {
@@ -177,6 +112,7 @@ impl YamlWriter {
     pub fn new() -> Self {
         Self {
             text: "%YAML:1.0\n---\n".into(),
+            non_finite: None,
         }
     }
 
@@ -185,7 +121,16 @@ impl YamlWriter {
         self
     }
 
+    fn note_finite(&mut self, key: &str, values: &[f64]) {
+        if self.non_finite.is_none() {
+            if let Some(&v) = values.iter().find(|v| !v.is_finite()) {
+                self.non_finite = Some((key.to_string(), v));
+            }
+        }
+    }
+
     pub fn real(&mut self, key: &str, v: f64) -> &mut Self {
+        self.note_finite(key, &[v]);
         let _ = writeln!(self.text, "{key}: {}", num(v));
         self
     }
@@ -196,6 +141,7 @@ impl YamlWriter {
     }
 
     pub fn matrix(&mut self, key: &str, rows: usize, cols: usize, data: &[f64]) -> &mut Self {
+        self.note_finite(key, data);
         let _ = writeln!(self.text, "{key}: !!opencv-matrix");
         let _ = writeln!(self.text, "   rows: {rows}\n   cols: {cols}\n   dt: d");
         let items: Vec<String> = data.iter().map(|&v| num(v)).collect();
@@ -217,8 +163,16 @@ impl YamlWriter {
         self
     }
 
+    /// Writes the file atomically; refuses when an entry holds NaN or infinity.
     pub fn save(&self, path: &Path) -> Result<()> {
-        std::fs::write(path, &self.text).map_err(|e| Error::io(path, e))
+        if let Some((field, value)) = &self.non_finite {
+            return Err(Error::NonFinite {
+                path: path.to_path_buf(),
+                field: field.clone(),
+                value: *value,
+            });
+        }
+        crate::json::write_atomic(path, self.text.as_bytes())
     }
 
     pub fn text(&self) -> &str {
@@ -266,9 +220,13 @@ pub fn parse_yaml(text: &str, path: &Path) -> Result<BTreeMap<String, YamlNode>>
                 };
                 let mut v = v.trim().to_string();
                 if k.trim() == "data" {
-                    while !v.contains(']') && i < lines.len() {
+                    // Only the line just added can close the list (keeps this linear).
+                    let mut closed = v.contains(']');
+                    while !closed && i < lines.len() {
+                        let next = lines[i].trim();
+                        closed = next.contains(']');
                         v.push(' ');
-                        v.push_str(lines[i].trim());
+                        v.push_str(next);
                         i += 1;
                     }
                 }
@@ -300,7 +258,7 @@ pub fn parse_yaml(text: &str, path: &Path) -> Result<BTreeMap<String, YamlNode>>
                         .map_err(|_| file_err(path, &key, format!("bad number {t:?} in data")))
                 })
                 .collect::<Result<Vec<f64>>>()?;
-            if data.len() != rows * cols {
+            if rows.checked_mul(cols) != Some(data.len()) {
                 return Err(file_err(
                     path,
                     &key,
@@ -319,7 +277,7 @@ pub fn parse_yaml(text: &str, path: &Path) -> Result<BTreeMap<String, YamlNode>>
 }
 
 pub fn read_yaml(path: &Path) -> Result<BTreeMap<String, YamlNode>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::json::read_text(path)?;
     parse_yaml(&text, path)
 }
 
@@ -346,10 +304,24 @@ fn yaml_matrix(
     }
 }
 
-fn yaml_uint(m: &BTreeMap<String, YamlNode>, key: &str) -> Option<u32> {
+/// An optional positive size field; present but not an integer from 1 to MAX_SIDE is an error.
+fn yaml_side(m: &BTreeMap<String, YamlNode>, path: &Path, key: &str) -> Result<Option<u32>> {
+    let max = crate::frame::MAX_SIDE;
     match m.get(key) {
-        Some(YamlNode::Scalar(s)) => s.parse().ok(),
-        _ => None,
+        None => Ok(None),
+        Some(YamlNode::Scalar(s)) => match s.parse::<u32>() {
+            Ok(v) if (1..=max).contains(&v) => Ok(Some(v)),
+            _ => Err(file_err(
+                path,
+                key,
+                format!("{s:?}: expected an integer from 1 to {max}"),
+            )),
+        },
+        Some(_) => Err(file_err(
+            path,
+            key,
+            "wrong type: expected an integer, found a matrix",
+        )),
     }
 }
 
@@ -391,12 +363,22 @@ pub fn write_camera_yaml(
 }
 
 pub fn read_camera_yaml(path: &Path) -> Result<(Lens, Option<[u32; 2]>)> {
-    let m = read_yaml(path)?;
+    camera_from_yaml_str(&crate::json::read_text(path)?, path)
+}
+
+/// A camera from FileStorage YAML text (`path` names it in errors), with the checks of
+/// [`CameraFile::load`].
+pub fn camera_from_yaml_str(text: &str, path: &Path) -> Result<(Lens, Option<[u32; 2]>)> {
+    let m = parse_yaml(text, path)?;
     let lens = lens_from_yaml(&m, path, "camera_matrix", "distortion_coefficients")?;
-    let size = match (yaml_uint(&m, "image_width"), yaml_uint(&m, "image_height")) {
-        (Some(w), Some(h)) if w > 0 && h > 0 => Some([w, h]),
+    let size = match (
+        yaml_side(&m, path, "image_width")?,
+        yaml_side(&m, path, "image_height")?,
+    ) {
+        (Some(w), Some(h)) => Some([w, h]),
         _ => None,
     };
+    crate::camera::check_plausible(&lens, size, path)?;
     Ok((lens, size))
 }
 
@@ -485,7 +467,15 @@ impl StereoFile {
     }
 
     pub fn load(path: &Path) -> Result<Self> {
-        let f: Self = crate::json::read_json(path)?;
+        Self::from_json_str(&crate::json::read_text(path)?, path)
+    }
+
+    /// Parses and checks `stereo.json` text (`path` names it in errors).
+    pub fn from_json_str(text: &str, path: &Path) -> Result<Self> {
+        let f: Self = serde_json::from_str(text).map_err(|e| Error::Json {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
         for (name, b) in [("left", &f.left), ("right", &f.right)] {
             Lens::new(
                 b.camera_matrix,
@@ -508,8 +498,74 @@ impl StereoFile {
         Ok(f)
     }
 
+    /// Writes the file atomically; refuses NaN or infinity anywhere (serde_json would write
+    /// null, which no reader accepts back).
     pub fn save(&self, path: &Path) -> Result<()> {
+        self.check_finite(path)?;
         crate::json::write_json(path, self)
+    }
+
+    fn check_finite(&self, path: &Path) -> Result<()> {
+        let m3 = |name: &'static str, m: &[[f64; 3]; 3]| {
+            m.iter()
+                .flatten()
+                .map(move |&v| (name, v))
+                .collect::<Vec<_>>()
+        };
+        let m4 = |name: &'static str, m: &[[f64; 4]]| {
+            m.iter()
+                .flatten()
+                .map(move |&v| (name, v))
+                .collect::<Vec<_>>()
+        };
+        let mut all = Vec::new();
+        all.extend(m3("left.camera_matrix", &self.left.camera_matrix));
+        all.extend(m3("right.camera_matrix", &self.right.camera_matrix));
+        all.extend(
+            self.left
+                .dist_coeffs
+                .iter()
+                .map(|&v| ("left.dist_coeffs", v)),
+        );
+        all.extend(
+            self.right
+                .dist_coeffs
+                .iter()
+                .map(|&v| ("right.dist_coeffs", v)),
+        );
+        all.extend(m3("R", &self.R));
+        all.extend(self.T.iter().map(|&v| ("T", v)));
+        all.extend(m3("E", &self.E));
+        all.extend(m3("F", &self.F));
+        all.extend(m3("R1", &self.R1));
+        all.extend(m3("R2", &self.R2));
+        all.extend(m4("P1", &self.P1));
+        all.extend(m4("P2", &self.P2));
+        all.extend(m4("Q", &self.Q));
+        all.push(("alpha", self.alpha));
+        all.push(("rms", self.rms));
+        all.extend(
+            self.per_view_rms
+                .iter()
+                .flatten()
+                .map(|&v| ("per_view_rms", v)),
+        );
+        for (name, b) in [
+            ("rectify_left", &self.rectify_left),
+            ("rectify_right", &self.rectify_right),
+        ] {
+            all.extend(m3(name, &b.out_to_normalized));
+            all.extend(m3(name, &b.camera_matrix));
+            all.extend(b.dist_coeffs.iter().map(|&v| (name, v)));
+        }
+        match all.into_iter().find(|(_, v)| !v.is_finite()) {
+            Some((field, value)) => Err(Error::NonFinite {
+                path: path.to_path_buf(),
+                field: field.into(),
+                value,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// The same content as FileStorage YAML (OpenCV's stereo sample names: M1, D1, M2, D2,
@@ -552,4 +608,260 @@ pub fn read_stereo_yaml(path: &Path) -> Result<StereoYaml> {
     let rv = yaml_matrix(&m, path, "R", &[(3, 3)])?;
     let tv = yaml_matrix(&m, path, "T", &[(3, 1), (1, 3)])?;
     Ok((l, r, k_of(&rv), [tv[0], tv[1], tv[2]]))
+}
+
+// ---------------------------------------------------------------- homography and line files
+
+fn value_type(v: &serde_json::Value) -> &'static str {
+    match v {
+        serde_json::Value::Null => "null",
+        serde_json::Value::Bool(_) => "a boolean",
+        serde_json::Value::Number(_) => "a number",
+        serde_json::Value::String(_) => "a string",
+        serde_json::Value::Array(_) => "a list",
+        serde_json::Value::Object(_) => "an object",
+    }
+}
+
+fn parse_json_object(
+    text: &str,
+    path: &Path,
+) -> Result<serde_json::Map<String, serde_json::Value>> {
+    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| Error::Json {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    match v {
+        serde_json::Value::Object(m) => Ok(m),
+        other => Err(Error::file(
+            path,
+            "(top level)",
+            format!("expected a JSON object, found {}", value_type(&other)),
+        )),
+    }
+}
+
+/// `n` finite numbers from a JSON list in field `field`.
+fn finite_numbers<const N: usize>(
+    v: &serde_json::Value,
+    path: &Path,
+    field: &str,
+) -> Result<[f64; N]> {
+    let items = v.as_array().ok_or_else(|| {
+        Error::file(
+            path,
+            field,
+            format!(
+                "wrong type: expected a list of {N} numbers, found {}",
+                value_type(v)
+            ),
+        )
+    })?;
+    if items.len() != N {
+        return Err(Error::file(
+            path,
+            field,
+            format!("{} values, expected {N}", items.len()),
+        ));
+    }
+    let mut out = [0.0; N];
+    for (i, (o, x)) in out.iter_mut().zip(items).enumerate() {
+        let value = x.as_f64().ok_or_else(|| {
+            Error::file(
+                path,
+                format!("{field}[{i}]"),
+                format!("wrong type: expected a number, found {}", value_type(x)),
+            )
+        })?;
+        if !value.is_finite() {
+            return Err(Error::file(path, format!("{field}[{i}]"), "not finite"));
+        }
+        *o = value;
+    }
+    Ok(out)
+}
+
+/// Why `h` cannot serve as a homography (NaN, infinity, or singular), if it cannot. The test
+/// is scale-free and translation-free: |det H| / (|h1| |h2| |h3|) over the columns is 1 for
+/// any rotation or pure translation's linear part and 0 for a singular matrix, so a shift of
+/// 10^6 pixels is not mistaken for a singular matrix.
+pub fn homography_defect(h: &[[f64; 3]; 3]) -> Option<String> {
+    if h.iter().flatten().any(|v| !v.is_finite()) {
+        return Some("NaN or infinite entry".into());
+    }
+    let m = nalgebra::Matrix3::from_fn(|r, c| h[r][c]);
+    let scale = m.amax();
+    if scale == 0.0 {
+        return Some("all entries are zero".into());
+    }
+    let m = m / scale;
+    let columns: f64 = (0..3).map(|c| m.column(c).norm()).product();
+    let ratio = m.determinant().abs() / columns;
+    if ratio.is_nan() || ratio <= 1e-12 {
+        return Some(format!(
+            "singular (|det| / product of column norms = {ratio:.3e}, needs > 1e-12)"
+        ));
+    }
+    None
+}
+
+/// `H.json`: `{"H": [[...], [...], [...]]}`, source pixel to output pixel, row-major; other
+/// fields (`calibrate homography` adds n_inliers, rms, inliers) are kept in `extra`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HomographyFile {
+    #[serde(rename = "H")]
+    pub h: [[f64; 3]; 3],
+    #[serde(flatten)]
+    pub extra: serde_json::Map<String, serde_json::Value>,
+}
+
+impl HomographyFile {
+    pub fn new(h: [[f64; 3]; 3]) -> Self {
+        Self {
+            h,
+            extra: Default::default(),
+        }
+    }
+
+    /// Reads and validates `H.json`: three rows of three finite numbers, not singular (a pure
+    /// translation is fine). Errors name the file and the field.
+    pub fn load(path: &Path) -> Result<Self> {
+        Self::from_json_str(&crate::json::read_text(path)?, path)
+    }
+
+    pub fn from_json_str(text: &str, path: &Path) -> Result<Self> {
+        let mut obj = parse_json_object(text, path)?;
+        let Some(hv) = obj.remove("H") else {
+            return Err(Error::file(path, "H", "missing"));
+        };
+        let rows = hv.as_array().ok_or_else(|| {
+            Error::file(
+                path,
+                "H",
+                format!(
+                    "wrong type: expected 3 rows of 3 numbers, found {}",
+                    value_type(&hv)
+                ),
+            )
+        })?;
+        if rows.len() != 3 {
+            return Err(Error::file(
+                path,
+                "H",
+                format!("{} rows, expected 3 rows of 3 numbers", rows.len()),
+            ));
+        }
+        let mut h = [[0.0; 3]; 3];
+        for (r, row) in rows.iter().enumerate() {
+            h[r] = finite_numbers::<3>(row, path, &format!("H[{r}]"))?;
+        }
+        if let Some(reason) = homography_defect(&h) {
+            return Err(Error::file(path, "H", reason));
+        }
+        Ok(Self { h, extra: obj })
+    }
+
+    /// Writes the file atomically; refuses a matrix no reader would accept.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        if let Some(&value) = self.h.iter().flatten().find(|v| !v.is_finite()) {
+            return Err(Error::NonFinite {
+                path: path.to_path_buf(),
+                field: "H".into(),
+                value,
+            });
+        }
+        if let Some(reason) = homography_defect(&self.h) {
+            return Err(Error::file(path, "H", reason));
+        }
+        crate::json::write_json(path, self)
+    }
+}
+
+/// Most segments a line file may hold (hand-marked files hold tens; detection hundreds).
+pub const MAX_LINE_SEGMENTS: usize = 100_000;
+
+/// Reads and validates `lines.json` (a [`LineSet`](crate::scene::vp_calibration::LineSet)):
+/// `image_size` of two integers from 1 to MAX_SIDE, `road` and `vertical` lists of
+/// `[x1, y1, x2, y2]` finite numbers with endpoints within ten image sizes of the image and
+/// distinct. Errors name the file and the field (`road[3][1]`).
+pub fn load_line_set(path: &Path) -> Result<crate::scene::vp_calibration::LineSet> {
+    line_set_from_json_str(&crate::json::read_text(path)?, path)
+}
+
+pub fn line_set_from_json_str(
+    text: &str,
+    path: &Path,
+) -> Result<crate::scene::vp_calibration::LineSet> {
+    let obj = parse_json_object(text, path)?;
+    let max = crate::frame::MAX_SIDE as f64;
+    let size = match obj.get("image_size") {
+        None => return Err(Error::file(path, "image_size", "missing")),
+        Some(v) => finite_numbers::<2>(v, path, "image_size")?,
+    };
+    if size
+        .iter()
+        .any(|&s| !(s >= 1.0 && s <= max && s.fract() == 0.0))
+    {
+        return Err(Error::file(
+            path,
+            "image_size",
+            format!("{size:?}: expected two integers from 1 to {max}"),
+        ));
+    }
+    let image_size = [size[0] as u32, size[1] as u32];
+    let mut lists = Vec::new();
+    for field in ["road", "vertical"] {
+        let Some(v) = obj.get(field) else {
+            return Err(Error::file(path, field, "missing"));
+        };
+        let items = v.as_array().ok_or_else(|| {
+            Error::file(
+                path,
+                field,
+                format!(
+                    "wrong type: expected a list of [x1, y1, x2, y2], found {}",
+                    value_type(v)
+                ),
+            )
+        })?;
+        if items.len() > MAX_LINE_SEGMENTS {
+            return Err(Error::file(
+                path,
+                field,
+                format!("{} segments: at most {MAX_LINE_SEGMENTS}", items.len()),
+            ));
+        }
+        let (w, h) = (size[0], size[1]);
+        let mut segs = Vec::with_capacity(items.len());
+        for (i, item) in items.iter().enumerate() {
+            let name = format!("{field}[{i}]");
+            let s = finite_numbers::<4>(item, path, &name)?;
+            let inside = |x: f64, side: f64| x >= -10.0 * side && x <= 11.0 * side;
+            if !(inside(s[0], w) && inside(s[1], h) && inside(s[2], w) && inside(s[3], h)) {
+                return Err(Error::file(
+                    path,
+                    name,
+                    format!(
+                        "{s:?}: endpoints must lie within ten image sizes of the {w}x{h} image"
+                    ),
+                ));
+            }
+            if s[0] == s[2] && s[1] == s[3] {
+                return Err(Error::file(
+                    path,
+                    name,
+                    "zero-length segment (both ends equal)",
+                ));
+            }
+            segs.push(s);
+        }
+        lists.push(segs);
+    }
+    let vertical = lists.pop().unwrap_or_default();
+    let road = lists.pop().unwrap_or_default();
+    Ok(crate::scene::vp_calibration::LineSet {
+        image_size,
+        road,
+        vertical,
+    })
 }

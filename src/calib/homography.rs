@@ -167,7 +167,14 @@ pub fn dlt(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Result<Matrix3<f64>> {
             a[(2 * i + 1, c)] = r1[c];
         }
     }
-    let svd = a.svd(false, true);
+    if a.iter().any(|v| !v.is_finite()) {
+        return Err(degenerate(
+            "point coordinates too large or too close together for a homography",
+        ));
+    }
+    let svd = a
+        .try_svd(false, true, super::SVD_EPS, super::SVD_MAX_ITERATIONS)
+        .ok_or_else(|| super::svd_failed("SVD of the homography's DLT system"))?;
     let vt = svd
         .v_t
         .ok_or_else(|| degenerate("SVD of the DLT system failed"))?;

@@ -94,6 +94,50 @@ pub(crate) fn check_views(views: &[View]) -> Result<()> {
     Ok(())
 }
 
+/// Two views whose corners lie within this RMS distance (pixels) of each other are the same
+/// view (the same photo given twice, or a camera that did not move): they add no constraint
+/// and, given several times, pull the fit to a wrong focal length.
+pub const DUPLICATE_VIEW_RMS_PX: f64 = 0.5;
+
+/// RMS distance between two views' corners (`None` when their counts differ).
+pub fn view_distance(a: &View, b: &View) -> Option<f64> {
+    if a.image.len() != b.image.len() || a.image.is_empty() || a.object != b.object {
+        return None;
+    }
+    let sse: f64 = a
+        .image
+        .iter()
+        .zip(&b.image)
+        .map(|(p, q)| (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2))
+        .sum();
+    Some((sse / a.image.len() as f64).sqrt())
+}
+
+/// The first pair of views that are the same view (see [`DUPLICATE_VIEW_RMS_PX`]).
+pub fn find_duplicate_views(views: &[View]) -> Option<(usize, usize, f64)> {
+    for j in 1..views.len() {
+        for i in 0..j {
+            if let Some(d) = view_distance(&views[i], &views[j]) {
+                if d < DUPLICATE_VIEW_RMS_PX {
+                    return Some((i, j, d));
+                }
+            }
+        }
+    }
+    None
+}
+
+fn check_distinct_views(views: &[View]) -> Result<()> {
+    if let Some((i, j, d)) = find_duplicate_views(views) {
+        return Err(CalibError::Degenerate(format!(
+            "views {i} and {j} show the board at the same pixels (corners {d:.3} px apart RMS, \
+             under {DUPLICATE_VIEW_RMS_PX} px): the same photo given twice? Each view must show \
+             the board in a different pose"
+        )));
+    }
+    Ok(())
+}
+
 struct MonoProblem<'a> {
     views: &'a [View],
     aspect: Option<f64>,
@@ -190,6 +234,7 @@ pub fn calibrate_camera(
     opts: &Options,
 ) -> Result<Calibration> {
     check_views(views)?;
+    check_distinct_views(views)?;
     crate::frame::check_size(image_size[0], image_size[1]).map_err(|e| CalibError::Parameter {
         name: "image size",
         reason: e.to_string(),

@@ -210,6 +210,11 @@ pub fn solve(
     let mut normal = accumulate(problem, &params, ns, nb, free).ok_or_else(|| {
         CalibError::Numerical("initial guess puts board points behind the camera".into())
     })?;
+    if !normal.sse.is_finite() {
+        return Err(CalibError::Numerical(
+            "the initial guess gives NaN or infinite reprojection errors (extreme camera matrix or distortion?)".into(),
+        ));
+    }
     let mut lambda = 1e-3;
     let mut iterations = 0;
     let mut converged = false;

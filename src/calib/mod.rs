@@ -119,6 +119,29 @@ pub enum CalibError {
     },
     #[error("calibration failed: {0}")]
     Numerical(String),
+    /// An iterative solver that hit its iteration cap (NaN, infinite or extreme input).
+    #[error(
+        "{what} did not converge within {iterations} iterations (extreme or non-finite input?)"
+    )]
+    NotConverged {
+        what: &'static str,
+        iterations: usize,
+    },
+}
+
+/// Iteration cap of every SVD in calibration. nalgebra's `svd` iterates until convergence,
+/// which extreme finite input (a focal length of 1e-300) never reaches; well-posed 9-column
+/// systems converge in a few dozen sweeps.
+pub const SVD_MAX_ITERATIONS: usize = 2000;
+
+/// nalgebra's default SVD tolerance (what `svd()` uses).
+pub(crate) const SVD_EPS: f64 = 5.0 * f64::EPSILON;
+
+pub(crate) fn svd_failed(what: &'static str) -> CalibError {
+    CalibError::NotConverged {
+        what,
+        iterations: SVD_MAX_ITERATIONS,
+    }
 }
 
 pub type Result<T, E = CalibError> = std::result::Result<T, E>;

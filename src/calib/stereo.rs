@@ -187,6 +187,22 @@ pub fn stereo_calibrate(
             });
         }
     }
+    let pair_gaps: Vec<f64> = left_views
+        .iter()
+        .zip(right_views)
+        .filter_map(|(l, r)| super::intrinsics::view_distance(l, r))
+        .collect();
+    if pair_gaps.len() == left_views.len()
+        && pair_gaps
+            .iter()
+            .all(|&d| d < super::intrinsics::DUPLICATE_VIEW_RMS_PX)
+    {
+        return Err(CalibError::Degenerate(format!(
+            "the left and right photo of every pair show the board at the same pixels (largest \
+             gap {:.3} px RMS): no baseline between the cameras (the same photos given for both?)",
+            pair_gaps.iter().cloned().fold(0.0, f64::max)
+        )));
+    }
     let pl = refined_poses(left, left_views)?;
     let pr = refined_poses(right, right_views)?;
     let mut oms = [vec![], vec![], vec![]];
@@ -230,6 +246,19 @@ pub fn stereo_calibrate(
     let rel = pose_at(p, OFF_REL);
     let r = rel.rotation();
     let t = Vector3::from(rel.t);
+    // A baseline that vanishes next to the board distance: the two cameras are one.
+    let board_distance = median(
+        (0..left_views.len())
+            .map(|i| Vector3::from(pose_at(p, OFF_POSES + 6 * i).t).norm())
+            .collect(),
+    );
+    if !t.iter().all(|v| v.is_finite()) || t.norm() <= MIN_BASELINE_RATIO * board_distance {
+        return Err(CalibError::Degenerate(format!(
+            "baseline |T| = {:.3e} for boards {board_distance:.3e} away (ratio under \
+             {MIN_BASELINE_RATIO:e}): the two cameras see from the same place",
+            t.norm()
+        )));
+    }
     let e = super::model::skew(&t) * r;
     let kl = to_mat(&left.k);
     let kr = to_mat(&right.k);
@@ -269,6 +298,9 @@ pub fn stereo_calibrate(
         left_poses,
     })
 }
+
+/// Smallest baseline accepted, as a fraction of the median board distance.
+pub const MIN_BASELINE_RATIO: f64 = 1e-4;
 
 fn right_pose(pl: &Pose, r: &Matrix3<f64>, t: &Vector3<f64>) -> Pose {
     let rr = r * pl.rotation();

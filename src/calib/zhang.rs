@@ -72,7 +72,7 @@ fn zhang(homographies: &[Matrix3<f64>]) -> Option<Matrix3<f64>> {
     }
     // Zero skew: B12 = 0, weighted like the other rows.
     v[(2 * n, 1)] = 1.0;
-    let svd = v.svd(false, true);
+    let svd = v.try_svd(false, true, super::SVD_EPS, super::SVD_MAX_ITERATIONS)?;
     let vt = svd.v_t?;
     let (imin, _) = svd
         .singular_values
@@ -130,7 +130,8 @@ fn centred_focal(homographies: &[Matrix3<f64>], centre: [f64; 2]) -> Result<Matr
         b[2 * i + 1] = -r.z * s.z;
     }
     let f = a
-        .svd(true, true)
+        .try_svd(true, true, super::SVD_EPS, super::SVD_MAX_ITERATIONS)
+        .ok_or_else(|| super::svd_failed("SVD of the focal-length system"))?
         .solve(&b, 1e-14)
         .map_err(|e| CalibError::Numerical(e.to_string()))?;
     if !(f[0] > 0.0 && f[1] > 0.0) {
@@ -172,7 +173,14 @@ pub fn initial_pose(lens: &Lens, object: &[[f64; 3]], image: &[[f64; 2]]) -> Res
     let r2 = h2 * scale;
     let r3 = r1.cross(&r2);
     let m = Matrix3::from_columns(&[r1, r2, r3]);
-    let svd = m.svd(true, true);
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(degenerate(
+            "the view's homography is not finite (extreme camera matrix?)",
+        ));
+    }
+    let svd = m
+        .try_svd(true, true, super::SVD_EPS, super::SVD_MAX_ITERATIONS)
+        .ok_or_else(|| super::svd_failed("SVD of a view's rotation"))?;
     let (u, vt) = (
         svd.u
             .ok_or_else(|| CalibError::Numerical("pose SVD".into()))?,
