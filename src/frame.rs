@@ -97,13 +97,15 @@ impl Gray8 {
         }
     }
 
+    /// Encodes by the file's extension (PNG or JPEG) and writes atomically.
     pub fn save(&self, path: &Path) -> Result<()> {
-        let img = image::GrayImage::from_raw(self.width, self.height, self.data.clone())
-            .ok_or_else(|| Error::param("image data", "buffer smaller than its size"))?;
-        img.save(path).map_err(|e| Error::ImageEncode {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })
+        save_image(
+            path,
+            &self.data,
+            self.width,
+            self.height,
+            image::ExtendedColorType::L8,
+        )
     }
 }
 
@@ -131,13 +133,16 @@ impl Rgba8 {
         rgba_from_dynamic(decode(path)?)
     }
 
+    /// Encodes by the file's extension and writes atomically (JPEG cannot hold alpha: use
+    /// [`save_rgb`](Self::save_rgb)).
     pub fn save(&self, path: &Path) -> Result<()> {
-        let img = image::RgbaImage::from_raw(self.width, self.height, self.data.clone())
-            .ok_or_else(|| Error::param("image data", "buffer smaller than its size"))?;
-        img.save(path).map_err(|e| Error::ImageEncode {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })
+        save_image(
+            path,
+            &self.data,
+            self.width,
+            self.height,
+            image::ExtendedColorType::Rgba8,
+        )
     }
 
     /// Saves as RGB (drops alpha), the usual form for photos and overlays.
@@ -147,12 +152,13 @@ impl Rgba8 {
             .chunks_exact(4)
             .flat_map(|p| [p[0], p[1], p[2]])
             .collect();
-        let img = image::RgbImage::from_raw(self.width, self.height, rgb)
-            .ok_or_else(|| Error::param("image data", "buffer smaller than its size"))?;
-        img.save(path).map_err(|e| Error::ImageEncode {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })
+        save_image(
+            path,
+            &rgb,
+            self.width,
+            self.height,
+            image::ExtendedColorType::Rgb8,
+        )
     }
 
     /// Gray image expanded to RGBA (for drawing overlays on it).
@@ -164,6 +170,36 @@ impl Rgba8 {
             data,
         }
     }
+}
+
+/// Encodes `data` in the format the extension names and writes it with
+/// [`crate::json::write_atomic`], so a reader never sees half an image.
+fn save_image(
+    path: &Path,
+    data: &[u8],
+    width: u32,
+    height: u32,
+    color: image::ExtendedColorType,
+) -> Result<()> {
+    let encode_error = |reason: String| Error::ImageEncode {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let expected = color.bits_per_pixel() as usize / 8 * width as usize * height as usize;
+    if data.len() != expected {
+        return Err(Error::param(
+            "image data",
+            format!(
+                "{} bytes for a {width}x{height} image (expected {expected})",
+                data.len()
+            ),
+        ));
+    }
+    let format = image::ImageFormat::from_path(path).map_err(|e| encode_error(e.to_string()))?;
+    let mut encoded = std::io::Cursor::new(Vec::new());
+    image::write_buffer_with_format(&mut encoded, data, width, height, color, format)
+        .map_err(|e| encode_error(e.to_string()))?;
+    crate::json::write_atomic(path, encoded.get_ref())
 }
 
 /// Largest image file read: a frame of [`MAX_SIDE`]² RGBA pixels stored uncompressed, plus

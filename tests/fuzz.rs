@@ -3,7 +3,8 @@
 //! duplication, splices with other seeds, numbers replaced by extreme values, PNG chunks with
 //! their CRC repaired so mutations reach the decoder) with a fixed seed, over every loader:
 //! camera JSON and YAML, stereo JSON, H.json, lines JSON, the IMU CSV and the PNG / JPEG
-//! frame decoder. A case fails when it panics, takes over a second, or allocates more than
+//! frame decoder. A case fails when it panics, takes over a second (fastest of three runs),
+//! or allocates more than
 //! [`MAX_CASE_BYTES`] at once; failing inputs are written to `target/tmp/fuzz_found/` and
 //! belong in the seed folder as regressions (every seed also runs unmutated).
 //!
@@ -286,9 +287,20 @@ fn fuzz(target: &str, binary: bool, parse: impl Fn(&[u8]) -> bool) {
         };
         let held_before = HELD.with(Cell::get);
         PEAK.with(|p| p.set(held_before));
-        let t0 = Instant::now();
-        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| parse(&input)));
-        let took = t0.elapsed();
+        let run = || {
+            let t0 = Instant::now();
+            let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| parse(&input)));
+            (outcome, t0.elapsed())
+        };
+        let (outcome, mut took) = run();
+        // On a shared machine a case can wait for a core for over a second: a slow case is
+        // timed twice more and counts by its fastest run, so only a truly slow input fails.
+        for _ in 0..2 {
+            if took <= MAX_CASE_TIME {
+                break;
+            }
+            took = took.min(run().1);
+        }
         let peak = PEAK.with(Cell::get).saturating_sub(held_before);
         slowest = slowest.max(took);
         most = most.max(peak);

@@ -477,12 +477,13 @@ impl StereoFile {
             reason: e.to_string(),
         })?;
         for (name, b) in [("left", &f.left), ("right", &f.right)] {
-            Lens::new(
+            let lens = Lens::new(
                 b.camera_matrix,
                 Distortion::from_slice(&b.dist_coeffs)
                     .map_err(|e| file_err(path, name, e.to_string()))?,
             )
             .map_err(|e| file_err(path, name, e.to_string()))?;
+            crate::camera::check_plausible(&lens, Some(f.image_size), path)?;
         }
         let all =
             f.R.iter()
