@@ -164,7 +164,7 @@ fn decompression_bomb_is_refused_from_its_header() {
         "{e}"
     );
     // A batch records it as a failed frame and goes on.
-    let mut source = FrameSource::open(&[path.clone()]).unwrap();
+    let mut source = FrameSource::open(std::slice::from_ref(&path)).unwrap();
     let first = source.next().expect("one item");
     assert!(
         matches!(first, Err(ref f) if matches!(f.error, Error::ImageTooLarge { .. })),
