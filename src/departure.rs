@@ -165,6 +165,7 @@ pub fn evaluate_fit(fit: &[f64; 3], y: f64) -> (f64, f64) {
 }
 
 /// The per-frame tracker (frames in time order).
+#[derive(Debug)]
 pub struct DepartureTracker {
     options: DepartureOptions,
     history: VecDeque<(f64, f64)>,

@@ -45,6 +45,7 @@ pub struct ImuRow {
 }
 
 /// Reads samples one line at a time.
+#[derive(Debug)]
 pub struct ImuCsvReader<R> {
     reader: R,
     path: PathBuf,

@@ -171,6 +171,7 @@ struct Sample {
 
 /// Attitudes at increasing frame times, read from the log as the frames advance: memory stays
 /// bounded (two samples are kept) however long the log is.
+#[derive(Debug)]
 pub struct ImuTimeline<R> {
     reader: ImuCsvReader<R>,
     options: ImuOptions,

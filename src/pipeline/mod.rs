@@ -12,6 +12,7 @@ mod backend;
 pub mod cpu;
 pub mod edges;
 pub mod gpu;
+pub mod job;
 mod ops;
 pub mod view;
 
