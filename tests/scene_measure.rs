@@ -200,3 +200,81 @@ fn lane_departure_from_a_birds_eye_fit() {
     )
     .is_err());
 }
+
+/// Issue 12, item 6: the box of a vehicle's rear face seen by rolled cameras. Exact boxes: the
+/// rear-face rule is exact, the bottom-centre rule biased by half the rear edge's tilt. With
+/// 0.5 px Gaussian noise on each side of the box (many frames), the rear-face rule's median
+/// error is no worse than bottom-centre's, and below the farthest-bottom-point rule's.
+#[test]
+fn rear_face_rule_is_exact_and_robust_to_box_noise() {
+    use birdseye::scene::rng::Rng;
+    use birdseye::scene::Pose;
+    let cams = [
+        (1920.0, 1080.0, 1400.0, 1.2, 6.5, -1.7, 1.45),
+        (1920.0, 1080.0, 1400.0, -1.2, 6.5, 1.7, 1.45),
+        (1280.0, 720.0, 900.0, 2.0, 4.0, 1.0, 1.3),
+    ];
+    let mut errs: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+    let mut rng = Rng::new(12);
+    for (w, h, f, r, t, p, ch) in cams {
+        let cam = RoadCamera::pinhole(
+            f,
+            (w - 1.0) / 2.0,
+            (h - 1.0) / 2.0,
+            Pose::from_degrees(r, t, p, ch),
+        )
+        .unwrap();
+        for d in [10.0, 15.0, 20.0, 30.0, 40.0] {
+            for x in [-0.6, 0.0, 0.8] {
+                let (xl, xr, top) = (x - 0.9, x + 0.9, 1.5);
+                let mut b = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
+                for (xx, z) in [(xl, 0.0), (xr, 0.0), (xl, top), (xr, top)] {
+                    let (u, v) = cam.project(nalgebra::Vector3::new(xx, d, z)).unwrap();
+                    b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
+                }
+                let truth = f64::hypot(x, d);
+                let bbox = [b[0], b[1], b[2] - b[0], b[3] - b[1]];
+                let exact = measure::vehicle_distance_rear_face(&cam, bbox, 0.0).unwrap();
+                assert!(
+                    (exact.distance_m / truth - 1.0).abs() < 1e-6,
+                    "rear face, exact box: {} vs {truth}",
+                    exact.distance_m
+                );
+                for _ in 0..40 {
+                    let n: Vec<f64> = (0..4).map(|_| 0.5 * rng.normal()).collect();
+                    let nb = [
+                        b[0] + n[0],
+                        b[1] + n[1],
+                        b[2] - b[0] + n[2] - n[0],
+                        b[3] - b[1] + n[3] - n[1],
+                    ];
+                    let rel = |v: f64| (v / truth - 1.0).abs();
+                    errs[0].push(rel(measure::vehicle_distance_rear_face(&cam, nb, 0.0)
+                        .unwrap()
+                        .distance_m));
+                    errs[1].push(rel(measure::vehicle_distance_bottom_centre(&cam, nb, 0.0)
+                        .unwrap()
+                        .distance_m));
+                    errs[2].push(rel(measure::vehicle_distance(&cam, nb, 0.0)
+                        .unwrap()
+                        .distance_m));
+                }
+            }
+        }
+    }
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[v.len() / 2]
+    };
+    let [a, b, c] = &mut errs;
+    let (ma, mb, mc) = (med(a), med(b), med(c));
+    eprintln!(
+        "median |error| at 0.5 px box noise over {} boxes: rear face {:.3} %, bottom centre {:.3} %, farthest bottom point {:.3} %",
+        a.len(),
+        100.0 * ma,
+        100.0 * mb,
+        100.0 * mc
+    );
+    assert!(ma <= mb, "rear face {ma} vs bottom centre {mb}");
+    assert!(ma <= mc, "rear face {ma} vs farthest bottom point {mc}");
+}

@@ -1,48 +1,86 @@
 //! `calibrate vanishing`, `measure` and `synth`: calibration
 //! from the scene, metric measurements on the road, and synthetic scenes with ground truth.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use birdseye::camera::{CameraFile, Distortion, Lens};
-use birdseye::frame::Gray8;
-use birdseye::scene::auto::{self, AutoParams};
+use birdseye::scene::auto::{self, AutoParams, DriveSettings};
 use birdseye::scene::measure;
 use birdseye::scene::synth::{self, Oscillation, RenderParams, Scene};
-use birdseye::scene::vp_calibration::{self, Calibration, Estimator, LineSet};
+use birdseye::scene::vp_calibration::{
+    self, Calibration, LaneSpacing, LineSet, Plausibility, Provenance, RollChoice, Source,
+};
 use birdseye::scene::{Pose, RoadCamera};
+use birdseye::source::FrameSource;
 use birdseye::{Error, Result};
 
 use super::common::{parse_point, parse_quad};
 
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["lines", "auto"])))]
+#[command(group(clap::ArgGroup::new("focal_from").args(["focal", "hfov_deg"])))]
 pub struct VanishingArgs {
     /// Hand-marked lines: {"image_size":[w,h], "road":[[x1,y1,x2,y2],...], "vertical":[...]}
     /// in undistorted pixels.
     #[arg(long)]
     pub lines: Option<PathBuf>,
-    /// Detect the lines automatically in these frames (a fixed camera: the lines of all frames
-    /// are pooled, and the per-frame spread is reported).
+    /// Detect the lines automatically in these images, folders of images or videos (a fixed
+    /// camera: the frames are pooled, and the per-frame spread is reported).
     #[arg(long, num_args = 1..)]
     pub auto: Vec<PathBuf>,
     /// Principal point `cx,cy` (default: from --intrinsics, else the image centre).
     #[arg(long, value_parser = parse_point)]
     pub principal_point: Option<[f64; 2]>,
-    /// Camera height above the road, metres.
+    /// Camera height above the road, metres (default: measured from --lane-width).
     #[arg(long)]
-    pub height: f64,
-    /// A checkerboard camera.json: its distortion is kept (auto mode undistorts the detected
-    /// segments with it) and its principal point is used.
+    pub height: Option<f64>,
+    /// Width of the ego lane, metres, centre to centre of its two markings, from which the
+    /// height is measured when --height is not given (3.7: US interstate lanes are 12 ft =
+    /// 3.66 m, European motorway lanes 3.5 to 3.75 m).
+    #[arg(long, default_value_t = birdseye::scene::auto::DEFAULT_LANE_WIDTH)]
+    pub lane_width: f64,
+    /// A checkerboard camera.json: its focal length, principal point and distortion are used
+    /// (auto mode undistorts the detected segments with it).
     #[arg(long)]
     pub intrinsics: Option<PathBuf>,
-    /// Take the focal length as known (from --intrinsics, or this value in pixels) and use the
-    /// vertical vanishing point only for its direction: far better when the camera is nearly
-    /// level and the vertical point is very far away.
+    /// The focal length in pixels (road-only mode: the road's vanishing point gives tilt and
+    /// pan, the vertical one only the roll).
     #[arg(long)]
     pub focal: Option<f64>,
-    /// With --intrinsics: keep its focal length (see --focal).
+    /// The horizontal field of view in degrees (from the camera's data sheet), instead of
+    /// --focal.
     #[arg(long)]
+    pub hfov_deg: Option<f64>,
+    /// Kept for old scripts: with --intrinsics the focal length is now known by default.
+    #[arg(long, hide = true)]
     pub known_focal: bool,
+    /// With --intrinsics: measure the focal length from the two vanishing points instead of
+    /// keeping the checkerboard's (needs real vertical edges: poles, buildings).
+    #[arg(long)]
+    pub measure_focal: bool,
+    /// The camera's roll in degrees (0: level). Default: measured from near-vertical edges when
+    /// there are enough, else assumed 0 (said in the output).
+    #[arg(long, allow_hyphen_values = true)]
+    pub roll_deg: Option<f64>,
+    /// Take the roll from the spacing of the ego lane and ONE neighbour lane, trusting that
+    /// they are equally wide (by default the spacing is used only when both neighbours are seen
+    /// and agree: a neighbour 10 % wider shifts the roll by about 2.5 degrees).
+    #[arg(long, conflicts_with = "roll_deg")]
+    pub roll_from_lanes: bool,
+    /// With --auto: use every N-th frame.
+    #[arg(long, default_value_t = 1)]
+    pub every: usize,
+    /// With --auto: use at most this many frames.
+    #[arg(long)]
+    pub max_frames: Option<usize>,
+    /// With --auto and a known focal length: a frame is used when its lane markings' near and
+    /// far vanishing points are within this angle (degrees), i.e. the road is straight.
+    #[arg(long, default_value_t = 0.5)]
+    pub straight_tol_deg: f64,
+    /// Keep a calibration the plausibility checks refuse (roll beyond 10 deg, a field of view
+    /// outside 10..150 deg, a road direction 30 deg off axis, frames that disagree by 2 deg).
+    #[arg(long)]
+    pub accept: bool,
     /// Output camera file.
     #[arg(short = 'o', long)]
     pub output: PathBuf,
@@ -51,50 +89,122 @@ pub struct VanishingArgs {
 pub fn calibrate_vanishing(a: VanishingArgs) -> Result<()> {
     let intr = a.intrinsics.as_deref().map(CameraFile::load).transpose()?;
     let intr_lens = intr.as_ref().map(|f| f.lens()).transpose()?;
-    let known_focal = match (a.focal, a.known_focal, &intr_lens) {
-        (Some(f), _, _) => Some(f),
-        (None, true, Some(l)) => Some(0.5 * (l.fx() + l.fy())),
-        (None, true, None) => return Err(Error::param("--known-focal", "needs --intrinsics")),
-        (None, false, _) => None,
-    };
+    if a.measure_focal && (a.focal.is_some() || a.hfov_deg.is_some()) {
+        return Err(Error::param(
+            "--measure-focal",
+            "conflicts with --focal and --hfov-deg",
+        ));
+    }
+    if a.known_focal && intr_lens.is_none() && a.focal.is_none() {
+        return Err(Error::param("--known-focal", "needs --intrinsics"));
+    }
     let pp = a
         .principal_point
         .map(|p| (p[0], p[1]))
         .or(intr_lens.as_ref().map(|l| (l.cx(), l.cy())));
     let dist = intr_lens.as_ref().map(|l| l.dist).unwrap_or_default();
+    let roll = match a.roll_deg {
+        Some(r) => RollChoice::Given(r.to_radians()),
+        None if a.roll_from_lanes => RollChoice::FromVerticals {
+            min_vertical_lines: 4,
+            lane_spacing: LaneSpacing::OneNeighbour,
+            assumed: 0.0,
+        },
+        None => RollChoice::default(),
+    };
+    let lines: Option<LineSet> = a
+        .lines
+        .as_deref()
+        .map(birdseye::json::read_json)
+        .transpose()?;
+    // The image size, for --hfov-deg, the plausibility of the field of view and the file.
+    let image_size = match &lines {
+        Some(l) => l.image_size,
+        None => first_frame_size(&a.auto)?,
+    };
+    let image_width = image_size[0];
+    let focal: Option<(f64, String)> = match (a.focal, a.hfov_deg, &intr_lens) {
+        (Some(f), _, _) => Some((f, format!("given: --focal {f}"))),
+        (None, Some(h), _) => Some((
+            vp_calibration::focal_from_hfov(h, image_width)?,
+            format!("from --hfov-deg {h} across {image_width} px"),
+        )),
+        (None, None, Some(l)) if !a.measure_focal => Some((
+            0.5 * (l.fx() + l.fy()),
+            format!(
+                "from {}",
+                a.intrinsics.as_deref().unwrap_or(Path::new("")).display()
+            ),
+        )),
+        _ => None,
+    };
 
-    let (cal, size, report) = if let Some(path) = &a.lines {
-        let lines: LineSet = birdseye::json::read_json(path)?;
-        let cal = vp_calibration::calibrate_lines(
-            &lines,
+    let (cal, prov, size, per_frame, report) = if let Some(lines) = &lines {
+        let (cal, prov) = vp_calibration::calibrate_line_set(
+            lines,
             pp,
+            focal.clone(),
+            roll,
             a.height,
-            known_focal,
-            &Estimator::LeastSquares,
+            a.lane_width,
         )?;
         (
             cal,
+            prov,
             lines.image_size,
-            serde_json::json!({"source": path, "road_lines": lines.road.len(), "vertical_lines": lines.vertical.len()}),
+            None,
+            serde_json::json!({"source": a.lines, "road_lines": lines.road.len(), "vertical_lines": lines.vertical.len()}),
+        )
+    } else if let Some((f, note)) = &focal {
+        let mut s = DriveSettings::new(*f);
+        s.principal_point = pp;
+        s.roll = roll;
+        s.height = a.height;
+        s.lane_width = a.lane_width;
+        s.every = a.every;
+        s.max_frames = a.max_frames;
+        s.frame.straight_tol_deg = a.straight_tol_deg;
+        let frames = auto::gray_frames(FrameSource::open(&a.auto)?);
+        let mut d = auto::calibrate_drive(frames, intr_lens.as_ref(), &s)?;
+        d.provenance.focal_note = note.clone();
+        for (name, why) in &d.rejected {
+            eprintln!("note: {name} not used: {why}");
+        }
+        println!(
+            "lines used: {} lane-like, {} near-vertical (over {} of {} frames)",
+            d.road_lines,
+            d.vertical_lines,
+            d.used.len(),
+            d.frames_read
+        );
+        print_spread(&d.per_frame, d.provenance.roll == Source::Measured);
+        (
+            d.calibration,
+            d.provenance.clone(),
+            image_size,
+            Some(d.per_frame),
+            serde_json::json!({"source": "auto", "inputs": a.auto, "frames_read": d.frames_read, "frames_used": d.used, "per_frame": d.per_frame, "rejected": d.rejected, "height": d.height}),
         )
     } else {
         let params = AutoParams::default();
         let mut frames = Vec::new();
-        let mut size = None;
-        for p in &a.auto {
-            let g = Gray8::load(p)?;
-            if size.is_some_and(|s| s != [g.width, g.height]) {
-                return Err(Error::param(
-                    "--auto",
-                    format!("{} differs in size from the first frame", p.display()),
-                ));
-            }
-            size = Some([g.width, g.height]);
+        let mut names = Vec::new();
+        let source = FrameSource::open(&a.auto)?;
+        let every = a.every.max(1);
+        for (name, g) in auto::gray_frames(source)
+            .step_by(every)
+            .take(a.max_frames.unwrap_or(usize::MAX))
+        {
+            let g = g?;
             let segs = auto::detect_segments(&g, intr_lens.as_ref())?;
             frames.push((segs, [g.width, g.height]));
+            names.push(name);
         }
-        let size = size.ok_or_else(|| Error::param("--auto", "no images given"))?;
-        let seq = auto::calibrate_sequence(&frames, pp, a.height, known_focal, &params)?;
+        let size = frames
+            .first()
+            .map(|f| f.1)
+            .ok_or_else(|| Error::param("--auto", "no frames"))?;
+        let seq = auto::calibrate_sequence(&frames, pp, 1.0, None, &params)?;
         println!(
             "lines used: {} lane-like, {} near-vertical (over {} frames)",
             seq.road_lines,
@@ -102,20 +212,51 @@ pub fn calibrate_vanishing(a: VanishingArgs) -> Result<()> {
             frames.len()
         );
         for (k, why) in &seq.failed {
-            eprintln!("note: {}: {why}", a.auto[*k].display());
+            eprintln!("note: {}: {why}", names[*k]);
         }
-        let s = &seq.stats;
-        println!(
-            "per frame ({} of {}): f {:.2} +/- {:.2} px, roll {:.4} +/- {:.4}, tilt {:.4} +/- {:.4}, pan {:.4} +/- {:.4} deg",
-            s.frames, frames.len(), s.focal.mean, s.focal.std, s.roll_deg.mean, s.roll_deg.std, s.tilt_deg.mean, s.tilt_deg.std, s.pan_deg.mean, s.pan_deg.std
-        );
+        print_spread(&seq.stats, true);
+        let (h, hs, hn) =
+            vp_calibration::resolve_height(&seq.frame_lines, &seq.pooled, a.height, a.lane_width)?;
+        let pose = Pose {
+            height: h,
+            ..seq.pooled.pose
+        };
+        pose.validate()?;
+        let prov = Provenance {
+            focal: Source::Measured,
+            focal_note: format!(
+                "from the road and vertical vanishing points ({} vertical lines)",
+                seq.vertical_lines
+            ),
+            roll: Source::Measured,
+            roll_note: format!(
+                "from the vertical vanishing point of {} lines",
+                seq.vertical_lines
+            ),
+            height: hs,
+            height_note: hn,
+        };
         (
-            seq.pooled,
+            Calibration { pose, ..seq.pooled },
+            prov,
             size,
-            serde_json::json!({"source": "auto", "frames": a.auto, "per_frame": seq.stats, "failed": seq.failed}),
+            Some(seq.stats),
+            serde_json::json!({"source": "auto", "frames": names, "per_frame": seq.stats, "failed": seq.failed}),
         )
     };
-    print_calibration(&cal);
+    print_calibration(&cal, &prov);
+    if let Err(e) = vp_calibration::check_plausible(
+        &cal,
+        size[0],
+        &prov,
+        per_frame.as_ref(),
+        &Plausibility::default(),
+    ) {
+        if !a.accept {
+            return Err(e);
+        }
+        eprintln!("warning: kept with --accept: {e}");
+    }
     let [cx, cy] = cal.principal_point;
     let lens = Lens::new(
         [[cal.focal, 0.0, cx], [0.0, cal.focal, cy], [0.0, 0.0, 1.0]],
@@ -124,22 +265,64 @@ pub fn calibrate_vanishing(a: VanishingArgs) -> Result<()> {
     let cam = RoadCamera::new(lens, cal.pose)?;
     let mut file = cam.to_camera_file(Some(size));
     file.extra.insert(
+        "calibration_sources".into(),
+        serde_json::to_value(&prov).unwrap_or_default(),
+    );
+    file.extra.insert(
         "vanishing".into(),
-        serde_json::json!({"road_vp": cal.road_vp, "vertical_vp": cal.vertical_vp, "focal_known": known_focal.is_some(), "input": report}),
+        serde_json::json!({"road_vp": cal.road_vp, "vertical_vp": cal.vertical_vp, "focal_known": prov.focal == Source::Given, "input": report}),
     );
     file.save(&a.output)
 }
 
-fn print_calibration(c: &Calibration) {
-    let [r, t, p] = c.pose.degrees();
+/// The width and height of the first frame of the inputs (for --hfov-deg).
+fn first_frame_size(inputs: &[PathBuf]) -> Result<[u32; 2]> {
+    let first = FrameSource::open(inputs)?
+        .next()
+        .ok_or_else(|| Error::param("--auto", "no frames in the inputs"))?;
+    match first {
+        Ok(f) => Ok([f.image.width, f.image.height]),
+        Err(e) => Err(e.error),
+    }
+}
+
+fn print_spread(s: &vp_calibration::CalibrationStats, roll_measured: bool) {
+    if s.frames == 1 {
+        println!(
+            "per frame: 1 frame (no spread): roll {:.4}, tilt {:.4}, pan {:.4} deg",
+            s.roll_deg.mean, s.tilt_deg.mean, s.pan_deg.mean
+        );
+        return;
+    }
+    let roll = if roll_measured {
+        format!("{:.4} +/- {:.4}", s.roll_deg.mean, s.roll_deg.std)
+    } else {
+        format!("{:.4} (not measured per frame)", s.roll_deg.mean)
+    };
     println!(
-        "f = {:.2} px, roll = {r:.4} deg, tilt = {t:.4} deg, pan = {p:.4} deg, height = {} m",
+        "per frame ({} frames): f {:.2} +/- {:.2} px, roll {roll}, tilt {:.4} +/- {:.4}, pan {:.4} +/- {:.4} deg",
+        s.frames, s.focal.mean, s.focal.std, s.tilt_deg.mean, s.tilt_deg.std, s.pan_deg.mean, s.pan_deg.std
+    );
+}
+
+fn print_calibration(c: &Calibration, p: &Provenance) {
+    let [r, t, pa] = c.pose.degrees();
+    println!(
+        "f = {:.2} px, roll = {r:.4} deg, tilt = {t:.4} deg, pan = {pa:.4} deg, height = {} m",
         c.focal, c.pose.height
     );
     println!(
         "road vanishing point ({:.2}, {:.2}), vertical ({:.1}, {:.1})",
         c.road_vp[0], c.road_vp[1], c.vertical_vp[0], c.vertical_vp[1]
     );
+    let word = |s: Source| match s {
+        Source::Measured => "measured",
+        Source::Given => "given",
+        Source::Assumed => "ASSUMED",
+    };
+    println!("focal length {}: {}", word(p.focal), p.focal_note);
+    println!("roll {}: {}", word(p.roll), p.roll_note);
+    println!("height {}: {}", word(p.height), p.height_note);
 }
 
 #[derive(clap::Args, Debug)]

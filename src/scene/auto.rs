@@ -8,8 +8,12 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::pose::Pose;
 use super::vanishing::{RansacParams, Segment};
-use super::vp_calibration::{self, Calibration, CalibrationStats, Estimator, LineSet};
+use super::vp_calibration::{
+    self, Calibration, CalibrationStats, Estimator, HeightEstimate, LineSet, Provenance,
+    RollChoice, Source,
+};
 use super::SceneError;
 use crate::error::Result;
 use crate::frame::Gray8;
@@ -185,6 +189,8 @@ pub struct AutoSequence {
     /// Inlier lines pooled.
     pub road_lines: usize,
     pub vertical_lines: usize,
+    /// Each calibrated frame's inlier lines (for the height from the lane width).
+    pub frame_lines: Vec<LineSet>,
 }
 
 /// Calibrates each frame's segments, then pools the inlier lines of all frames.
@@ -228,6 +234,504 @@ pub fn calibrate_sequence(
         failed,
         road_lines: sets.iter().map(|s| s.road.len()).sum(),
         vertical_lines: sets.iter().map(|s| s.vertical.len()).sum(),
+        frame_lines: sets,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Road-only: the focal length known, one road vanishing point per frame, pooled over a drive
+
+/// Whether a frame's lane markings are straight: the road vanishing point of their near parts
+/// against that of their far parts (a curve bends the far parts aside).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", tag = "kind")]
+pub enum Straightness {
+    /// Near and far vanishing points within the tolerance (angle between their rays, degrees).
+    Straight {
+        bend_deg: f64,
+    },
+    Curved {
+        bend_deg: f64,
+    },
+    /// Too few near or far segments to tell.
+    Unknown {
+        reason: String,
+    },
+}
+
+/// Settings of the per-frame road estimate.
+#[derive(Clone, Copy, Debug)]
+pub struct RoadFrameParams {
+    pub auto: AutoParams,
+    /// Straight when the near and far vanishing points' rays differ by at most this (degrees).
+    pub straight_tol_deg: f64,
+    /// The far part of the road is the top `far_fraction` of the rows between the vanishing
+    /// point and the image bottom.
+    pub far_fraction: f64,
+    /// Segments whose lines cross the vanishing point's row further than this angle from it
+    /// (degrees, seen from the camera) are not markings of this road.
+    pub straight_window_deg: f64,
+    /// Lane-like segments within this angle of the vanishing point count as lane markings.
+    pub marking_max_deg: f64,
+}
+
+impl Default for RoadFrameParams {
+    fn default() -> Self {
+        Self {
+            auto: AutoParams::default(),
+            straight_tol_deg: 0.5,
+            far_fraction: 0.2,
+            straight_window_deg: 5.0,
+            marking_max_deg: 2.0,
+        }
+    }
+}
+
+/// One frame's road estimate: the vanishing point of its lane-like lines and the camera's tilt
+/// and pan that follow from it for a known focal length and roll.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RoadFrame {
+    /// Undistorted pixels.
+    pub road_vp: [f64; 2],
+    /// Radians, for the roll given.
+    pub tilt: f64,
+    pub pan: f64,
+    pub straightness: Straightness,
+    /// The road point's inlier lines, and the near-vertical lines that agree on a vertical
+    /// point (all candidates when they are parallel or too few to test).
+    pub lines: LineSet,
+    /// Every lane-like segment pointing at the vanishing point within `marking_max_deg`
+    /// (short dashes too): the lane markings, for the lane width and spacing.
+    pub marking_lines: Vec<Segment>,
+}
+
+/// The per-frame road vanishing point and pitch (tilt) without an IMU: lane-like segments
+/// (undistorted pixels, e.g. from [`detect_segments`]) are sorted as in [`classify`], their
+/// vanishing point found by RANSAC, and tilt and pan follow for the camera's focal length
+/// (pixels), principal point and roll (radians). The lane pipeline can correct its pitch per
+/// frame from `tilt`, trusting frames whose `straightness` is `Straight`.
+pub fn road_frame(
+    segs: &[Segment],
+    image_size: [u32; 2],
+    focal: f64,
+    principal_point: (f64, f64),
+    roll: f64,
+    p: &RoadFrameParams,
+) -> Result<RoadFrame> {
+    let lines = classify(segs, image_size, &p.auto);
+    let est = Estimator::Ransac(p.auto.ransac);
+    let rv = vp_calibration::vanishing_point(&lines.road, &est, "lane-like")?;
+    let pose = vp_calibration::pose_from_road_vp((rv.u, rv.v), principal_point, focal, roll, 1.0)?;
+    let straightness = straightness(
+        &lines.road,
+        (rv.u, rv.v),
+        image_size[1],
+        focal,
+        principal_point,
+        p,
+    );
+    let vertical = match vp_calibration::vanishing_point(&lines.vertical, &est, "near-vertical") {
+        Ok(v) => v.inliers.iter().map(|&i| lines.vertical[i]).collect(),
+        Err(crate::Error::Scene(SceneError::ParallelLines { .. }))
+        | Err(crate::Error::Scene(SceneError::TooFewLines { .. })) => lines.vertical.clone(),
+        Err(_) => Vec::new(),
+    };
+    let h = nalgebra::Vector3::new(rv.u, rv.v, 1.0);
+    let max_angle = p.marking_max_deg.to_radians();
+    let marking_lines = lines
+        .road
+        .iter()
+        .filter(|s| super::vanishing::angle_to(s, &h) <= max_angle)
+        .copied()
+        .collect();
+    Ok(RoadFrame {
+        marking_lines,
+        road_vp: [rv.u, rv.v],
+        tilt: pose.tilt,
+        pan: pose.pan,
+        straightness,
+        lines: LineSet {
+            image_size,
+            road: rv.inliers.iter().map(|&i| lines.road[i]).collect(),
+            vertical,
+        },
+    })
+}
+
+/// [`road_frame`] on a gray frame, detecting the segments with the crate's detector (the lens
+/// undistorts them; its focal length and principal point are the camera's).
+pub fn road_frame_of_image(
+    frame: &Gray8,
+    lens: &crate::camera::Lens,
+    roll: f64,
+    p: &RoadFrameParams,
+) -> Result<RoadFrame> {
+    let segs = detect_segments(frame, Some(lens))?;
+    road_frame(
+        &segs,
+        [frame.width, frame.height],
+        0.5 * (lens.fx() + lens.fy()),
+        (lens.cx(), lens.cy()),
+        roll,
+        p,
+    )
+}
+
+/// The part of a segment between rows `v0` and `v1` (None when under 12 px).
+fn clip_rows(s: &Segment, v0: f64, v1: f64) -> Option<Segment> {
+    let (mut a, mut b) = ((s[0], s[1]), (s[2], s[3]));
+    if a.1 > b.1 {
+        std::mem::swap(&mut a, &mut b);
+    }
+    if b.1 <= v0 || a.1 >= v1 || b.1 - a.1 < 1e-9 {
+        return None;
+    }
+    let at = |v: f64| (a.0 + (b.0 - a.0) * (v - a.1) / (b.1 - a.1), v);
+    let p = if a.1 < v0 { at(v0) } else { a };
+    let q = if b.1 > v1 { at(v1) } else { b };
+    ((q.0 - p.0).hypot(q.1 - p.1) >= 12.0).then_some([p.0, p.1, q.0, q.1])
+}
+
+fn straightness(
+    road: &[Segment],
+    vp: (f64, f64),
+    image_height: u32,
+    focal: f64,
+    _pp: (f64, f64),
+    p: &RoadFrameParams,
+) -> Straightness {
+    // Each lane-like segment's line crosses the vanishing point's row at some column; on a
+    // straight road every marking's pieces cross at the point itself, on a curve the far pieces
+    // cross aside (towards the bend). Compare the far pieces' crossing with the near ones'.
+    let bottom = image_height as f64;
+    let split = vp.1 + p.far_fraction * (bottom - vp.1);
+    let window = focal * p.straight_window_deg.to_radians().tan();
+    let (mut far, mut near) = ((0.0, 0.0), (0.0, 0.0));
+    let (mut n_far, mut n_near) = (0, 0);
+    // A long segment spanning both parts counts in each with its piece there.
+    let pieces = road.iter().flat_map(|s| {
+        [clip_rows(s, vp.1, split), clip_rows(s, split, bottom)]
+            .into_iter()
+            .flatten()
+    });
+    for s in pieces {
+        let (dx, dy) = (s[2] - s[0], s[3] - s[1]);
+        if dy.abs() < 1e-9 {
+            continue;
+        }
+        let (mx, my) = (0.5 * (s[0] + s[2]), 0.5 * (s[1] + s[3]));
+        if my <= vp.1 {
+            continue;
+        }
+        let crossing = mx + dx / dy * (vp.1 - my);
+        let off = crossing - vp.0;
+        if !off.is_finite() || off.abs() > window {
+            continue;
+        }
+        // The crossing's error grows as the segment flattens and shortens.
+        let len2 = dx * dx + dy * dy;
+        let w = len2 * (dy * dy / len2);
+        let acc = if my < split {
+            n_far += 1;
+            &mut far
+        } else {
+            n_near += 1;
+            &mut near
+        };
+        acc.0 += w * off;
+        acc.1 += w;
+    }
+    if n_far == 0 || n_near == 0 {
+        return Straightness::Unknown {
+            reason: format!(
+                "{n_far} far and {n_near} near lane-like segments point near the vanishing point"
+            ),
+        };
+    }
+    let shift = far.0 / far.1 - near.0 / near.1;
+    let bend_deg = (shift / focal).atan().abs().to_degrees();
+    if bend_deg <= p.straight_tol_deg {
+        Straightness::Straight { bend_deg }
+    } else {
+        Straightness::Curved { bend_deg }
+    }
+}
+
+/// How to calibrate a drive in road-only mode.
+#[derive(Clone, Copy, Debug)]
+pub struct DriveSettings {
+    /// Pixels (square pixels).
+    pub focal: f64,
+    /// Default: the image centre.
+    pub principal_point: Option<(f64, f64)>,
+    pub roll: RollChoice,
+    /// A given camera height (metres), or None to measure it from `lane_width`.
+    pub height: Option<f64>,
+    /// Centre-to-centre distance of the ego lane's markings, metres.
+    pub lane_width: f64,
+    /// Use every `every`-th frame of the source ...
+    pub every: usize,
+    /// ... and at most this many of them.
+    pub max_frames: Option<usize>,
+    pub frame: RoadFrameParams,
+    /// Frames whose tilt or pan lies beyond this many robust deviations of the median (at
+    /// least `outlier_floor_deg`) are dropped.
+    pub outlier_k: f64,
+    pub outlier_floor_deg: f64,
+}
+
+impl DriveSettings {
+    pub fn new(focal: f64) -> Self {
+        Self {
+            focal,
+            principal_point: None,
+            roll: RollChoice::default(),
+            height: None,
+            lane_width: DEFAULT_LANE_WIDTH,
+            every: 1,
+            max_frames: None,
+            frame: RoadFrameParams::default(),
+            outlier_k: 3.0,
+            outlier_floor_deg: 0.05,
+        }
+    }
+}
+
+/// Default lane width (US interstate 12 ft = 3.66 m; European motorways 3.5 to 3.75 m).
+pub const DEFAULT_LANE_WIDTH: f64 = 3.7;
+
+/// A drive's road-only calibration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DriveCalibration {
+    /// From the lines of every frame used, pooled.
+    pub calibration: Calibration,
+    pub provenance: Provenance,
+    /// Per-frame mean and spread over the frames used (focal given: no spread; roll: the
+    /// pooled value unless measured).
+    pub per_frame: CalibrationStats,
+    pub frames_read: usize,
+    /// Names of the frames used.
+    pub used: Vec<String>,
+    /// Frames not used, with the reason (failed, curved, outlier).
+    pub rejected: Vec<(String, String)>,
+    pub height: Option<HeightEstimate>,
+    pub road_lines: usize,
+    pub vertical_lines: usize,
+}
+
+/// Road-only calibration of a drive from each frame's segments (undistorted pixels, with the
+/// frame's size), as [`calibrate_drive`] does for images.
+pub fn calibrate_drive_segments(
+    frames: impl Iterator<Item = (String, Result<(Vec<Segment>, [u32; 2])>)>,
+    s: &DriveSettings,
+) -> Result<DriveCalibration> {
+    if s.every == 0 {
+        return Err(SceneError::param("every", "must be at least 1").into());
+    }
+    let roll0 = match s.roll {
+        RollChoice::Given(r) => r,
+        RollChoice::FromVerticals { assumed, .. } => assumed,
+    };
+    let mut size: Option<[u32; 2]> = None;
+    let mut frames_read = 0;
+    let mut rejected = Vec::new();
+    let mut good: Vec<(String, RoadFrame)> = Vec::new();
+    for (k, (name, item)) in frames.enumerate() {
+        if k % s.every != 0 {
+            continue;
+        }
+        if s.max_frames.is_some_and(|m| frames_read >= m) {
+            break;
+        }
+        frames_read += 1;
+        let (segs, sz) = match item {
+            Ok(v) => v,
+            Err(e) => {
+                rejected.push((name, e.to_string()));
+                continue;
+            }
+        };
+        if *size.get_or_insert(sz) != sz {
+            rejected.push((
+                name,
+                format!("size {}x{} differs from the first frame's", sz[0], sz[1]),
+            ));
+            continue;
+        }
+        let pp = s
+            .principal_point
+            .unwrap_or(((sz[0] as f64 - 1.0) / 2.0, (sz[1] as f64 - 1.0) / 2.0));
+        match road_frame(&segs, sz, s.focal, pp, roll0, &s.frame) {
+            Err(e) => rejected.push((name, e.to_string())),
+            Ok(rf) => match &rf.straightness {
+                Straightness::Straight { .. } => good.push((name, rf)),
+                Straightness::Curved { bend_deg } => rejected.push((
+                    name,
+                    format!(
+                        "lane markings bend by {bend_deg:.2} deg between near and far (a curve)"
+                    ),
+                )),
+                Straightness::Unknown { reason } => rejected.push((
+                    name,
+                    format!("cannot tell whether the road is straight: {reason}"),
+                )),
+            },
+        }
+    }
+    if frames_read == 0 {
+        return Err(SceneError::NoFrames.into());
+    }
+    if good.is_empty() {
+        let why = rejected
+            .first()
+            .map(|r| format!("{}: {}", r.0, r.1))
+            .unwrap_or_default();
+        return Err(SceneError::param(
+            "frames",
+            format!("none of {frames_read} frames shows a straight road with lane markings (first: {why})"),
+        )
+        .into());
+    }
+    // Robust outlier rejection on the per-frame angles.
+    let tilts: Vec<f64> = good.iter().map(|g| g.1.tilt.to_degrees()).collect();
+    let pans: Vec<f64> = good.iter().map(|g| g.1.pan.to_degrees()).collect();
+    let kt = vp_calibration::robust_inliers(&tilts, s.outlier_k, s.outlier_floor_deg);
+    let kp = vp_calibration::robust_inliers(&pans, s.outlier_k, s.outlier_floor_deg);
+    let (med_t, med_p) = (
+        vp_calibration::median(&tilts),
+        vp_calibration::median(&pans),
+    );
+    let mut used = Vec::new();
+    let mut sets = Vec::new();
+    let mut marking_sets = Vec::new();
+    for (i, (name, rf)) in good.into_iter().enumerate() {
+        if kt[i] && kp[i] {
+            used.push(name);
+            marking_sets.push(LineSet {
+                image_size: rf.lines.image_size,
+                road: rf.marking_lines,
+                vertical: Vec::new(),
+            });
+            sets.push(rf.lines);
+        } else {
+            rejected.push((
+                name,
+                format!(
+                    "outlier: tilt {:.3}, pan {:.3} deg against the medians {med_t:.3}, {med_p:.3}",
+                    tilts[i], pans[i]
+                ),
+            ));
+        }
+    }
+    let all_markings: Vec<Segment> = marking_sets
+        .iter()
+        .flat_map(|m| m.road.iter().copied())
+        .collect();
+    let (unit, roll) = vp_calibration::calibrate_road_only_with_markings(
+        &sets,
+        Some(&all_markings),
+        s.principal_point,
+        s.focal,
+        s.roll,
+        1.0,
+        &Estimator::LengthWeighted,
+    )?;
+    let pp = (unit.principal_point[0], unit.principal_point[1]);
+    // Per-frame angles for the spread, with the pooled roll.
+    let mut cals = Vec::new();
+    for (set, marks) in sets.iter().zip(&marking_sets) {
+        let rv = vp_calibration::vanishing_point(&set.road, &Estimator::LengthWeighted, "road")?;
+        let mut roll_k = roll.roll;
+        if roll.source == Source::Measured {
+            if let Ok((c, _)) = vp_calibration::calibrate_road_only_with_markings(
+                std::slice::from_ref(set),
+                Some(&marks.road),
+                s.principal_point,
+                s.focal,
+                s.roll,
+                1.0,
+                &Estimator::LengthWeighted,
+            ) {
+                roll_k = c.pose.roll;
+            }
+        }
+        let pose = vp_calibration::pose_from_road_vp((rv.u, rv.v), pp, s.focal, roll_k, 1.0)?;
+        cals.push(Calibration { pose, ..unit });
+    }
+    let per_frame = vp_calibration::statistics(&cals)?;
+    let estimate = match s.height {
+        Some(_) => None,
+        None => Some(vp_calibration::height_from_lane_width(
+            &marking_sets,
+            &unit,
+            s.lane_width,
+        )?),
+    };
+    let (height, height_source, height_note) =
+        vp_calibration::resolve_height(&marking_sets, &unit, s.height, s.lane_width)?;
+    let pose = Pose {
+        height,
+        ..unit.pose
+    };
+    pose.validate()?;
+    let calibration = Calibration { pose, ..unit };
+    Ok(DriveCalibration {
+        calibration,
+        provenance: Provenance {
+            focal: Source::Given,
+            focal_note: format!("given: {:.2} px", s.focal),
+            roll: roll.source,
+            roll_note: roll.note,
+            height: height_source,
+            height_note,
+        },
+        per_frame,
+        frames_read,
+        road_lines: sets.iter().map(|l| l.road.len()).sum(),
+        vertical_lines: sets.iter().map(|l| l.vertical.len()).sum(),
+        used,
+        rejected,
+        height: estimate,
+    })
+}
+
+/// Road-only calibration of a drive: gray frames (e.g. from [`gray_frames`] over a
+/// [`FrameSource`](crate::source::FrameSource) of videos, folders and images), segments
+/// detected and undistorted with `lens`, per frame a road vanishing point; frames whose lane
+/// markings are not straight and outliers are dropped, and the rest pooled.
+pub fn calibrate_drive(
+    frames: impl Iterator<Item = (String, Result<Gray8>)>,
+    lens: Option<&crate::camera::Lens>,
+    s: &DriveSettings,
+) -> Result<DriveCalibration> {
+    // Decode and detect only the frames `every` keeps.
+    let every = s.every.max(1);
+    let limit = s.max_frames.unwrap_or(usize::MAX);
+    let segs = frames
+        .enumerate()
+        .filter(move |(k, _)| k % every == 0)
+        .take(limit)
+        .map(|(_, (name, g))| {
+            let item =
+                g.and_then(|g| detect_segments(&g, lens).map(|segs| (segs, [g.width, g.height])));
+            (name, item)
+        });
+    // `every` and `max_frames` are applied above.
+    let inner = DriveSettings {
+        every: 1,
+        max_frames: None,
+        ..*s
+    };
+    calibrate_drive_segments(segs, &inner)
+}
+
+/// The frames of a source as gray images, named as the source names them.
+pub fn gray_frames(
+    source: crate::source::FrameSource,
+) -> impl Iterator<Item = (String, Result<Gray8>)> {
+    source.map(|f| match f {
+        Ok(f) => (f.name, Ok(crate::stages::gray::cpu::gray(&f.image))),
+        Err(e) => (e.name, Err(e.error)),
     })
 }
 

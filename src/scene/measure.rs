@@ -69,12 +69,32 @@ pub fn lane_departure(
     } else {
         Side::Right
     };
+    let distance_m = centre - half_width;
+    finite_result("lane departure distance", distance_m, cam)?;
     Ok(LaneDeparture {
-        distance_m: centre - half_width,
+        distance_m,
         centre_distance_m: centre,
         side,
         road_line: [a, b, c],
     })
+}
+
+/// A measurement that overflowed (an absurd camera height like 1e308 m) is an error, not a
+/// `null` in the JSON.
+fn finite_result(quantity: &'static str, value: f64, cam: &RoadCamera) -> Result<()> {
+    if value.is_finite() {
+        return Ok(());
+    }
+    Err(SceneError::NotFinite {
+        quantity,
+        value,
+        camera: format!(
+            "height {} m, roll/tilt/pan {:?} deg",
+            cam.pose.height,
+            cam.pose.degrees()
+        ),
+    }
+    .into())
 }
 
 /// Lane departure from a lane fit `x = a v² + b v + c` (image column as a function of the
@@ -184,8 +204,125 @@ pub fn vehicle_distance(
         }
     }
     let d = xc.hypot(yv) - front_offset;
+    finite_result("vehicle distance", d, cam)?;
     Ok(VehicleDistance {
         distance_m: d,
         road_point: [xc, yv],
+    })
+}
+
+/// The bounding box (x0, y0, x1, y1), recorded pixels, of a vehicle's rear face: the vertical
+/// rectangle at road Y = `p[2]` from X = `p[0]` to `p[1]`, Z = 0 to `p[3]`.
+fn rear_face_box(cam: &RoadCamera, p: &[f64; 4]) -> Option<[f64; 4]> {
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for (x, z) in [(p[0], 0.0), (p[1], 0.0), (p[0], p[3]), (p[1], p[3])] {
+        let (u, v) = cam.project(nalgebra::Vector3::new(x, p[2], z)).ok()?;
+        b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
+    }
+    Some(b)
+}
+
+/// Distance to the vehicle ahead from the bounding box (x, y, w, h) of its **rear face**
+/// (recorded pixels), exact for a rolled camera: the box's four sides are four equations in
+/// the rear face's four unknowns (its left and right X, its road Y and its top), solved by
+/// Newton's method from the [`vehicle_distance`] estimate. No corner is picked by a maximum,
+/// so box noise is not amplified: the distance's noise is that of the box's bottom row, as for
+/// the plain bottom-centre rule, without its bias of half the rear edge's tilt. Falls back to
+/// [`vehicle_distance`] when the fit does not converge (a box no rear face has).
+pub fn vehicle_distance_rear_face(
+    cam: &RoadCamera,
+    bbox: [f64; 4],
+    front_offset: f64,
+) -> Result<VehicleDistance> {
+    let start = vehicle_distance(cam, bbox, front_offset)?;
+    let [x, y, w, h] = bbox;
+    let target = [x, y, x + w, y + h];
+    let yv = start.road_point[1];
+    let (xl, _) = cam.unproject(x, y + h)?;
+    let (xr, _) = cam.unproject(x + w, y + h)?;
+    // The top: where the ray through the box's top centre crosses the plane Y = yv.
+    let (ui, vi) = cam.lens.undistort_pixel(x + 0.5 * w, y);
+    let ray = cam.ray_ideal(ui, vi);
+    let top = if ray.y > 1e-12 {
+        (cam.pose.height + yv / ray.y * ray.z).max(0.1)
+    } else {
+        1.0
+    };
+    let mut p = [xl, xr, yv, top];
+    let residual = |p: &[f64; 4]| -> Option<nalgebra::Vector4<f64>> {
+        let b = rear_face_box(cam, p)?;
+        Some(nalgebra::Vector4::new(
+            b[0] - target[0],
+            b[1] - target[1],
+            b[2] - target[2],
+            b[3] - target[3],
+        ))
+    };
+    let mut converged = false;
+    for _ in 0..30 {
+        let Some(r) = residual(&p) else { break };
+        if r.amax() < 1e-9 {
+            converged = true;
+            break;
+        }
+        let mut jac = nalgebra::Matrix4::zeros();
+        for k in 0..4 {
+            let step = 1e-6 * p[k].abs().max(1.0);
+            let mut q = p;
+            q[k] += step;
+            let Some(rq) = residual(&q) else { break };
+            jac.set_column(k, &((rq - r) / step));
+        }
+        let Some(delta) = jac.lu().solve(&(-r)) else {
+            break;
+        };
+        // Halve the step until the box stays in front of the camera.
+        let mut t = 1.0;
+        let mut next = p;
+        while t > 1e-3 {
+            next = [
+                p[0] + t * delta[0],
+                p[1] + t * delta[1],
+                p[2] + t * delta[2],
+                p[3] + t * delta[3],
+            ];
+            if next[2] > 0.0 && residual(&next).is_some() {
+                break;
+            }
+            t *= 0.5;
+        }
+        p = next;
+    }
+    if !converged || p[2] <= 0.0 || p[1] <= p[0] {
+        return Ok(start);
+    }
+    let xc = 0.5 * (p[0] + p[1]);
+    let d = xc.hypot(p[2]) - front_offset;
+    finite_result("vehicle distance", d, cam)?;
+    Ok(VehicleDistance {
+        distance_m: d,
+        road_point: [xc, p[2]],
+    })
+}
+
+/// The plain rule for comparison: the road point under the box's bottom centre.
+pub fn vehicle_distance_bottom_centre(
+    cam: &RoadCamera,
+    bbox: [f64; 4],
+    front_offset: f64,
+) -> Result<VehicleDistance> {
+    vehicle_distance(cam, bbox, front_offset)?;
+    let [x, y, w, h] = bbox;
+    let (xc, yc) = cam.unproject(x + 0.5 * w, y + h)?;
+    let d = xc.hypot(yc) - front_offset;
+    finite_result("vehicle distance", d, cam)?;
+    Ok(VehicleDistance {
+        distance_m: d,
+        road_point: [xc, yc],
     })
 }

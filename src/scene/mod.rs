@@ -65,6 +65,25 @@ pub enum SceneError {
     },
     #[error("no frames to calibrate from")]
     NoFrames,
+    /// Lines that do not pin a vanishing point down (all the same line, e.g. one line marked
+    /// several times): any point on it would fit.
+    #[error("the {kind} lines do not constrain a vanishing point: all {count} are the same line within {tolerance}")]
+    Unconstrained {
+        kind: &'static str,
+        count: usize,
+        tolerance: &'static str,
+    },
+    /// A calibration no road camera has, refused unless forced: what is wrong and what to give
+    /// instead.
+    #[error("implausible camera: {what}; {advice} (or force it with --accept)")]
+    Implausible { what: String, advice: String },
+    /// A measurement whose result is not a finite number (an absurd camera height, say).
+    #[error("{quantity} is not finite ({value}): the camera ({camera}) is absurd")]
+    NotFinite {
+        quantity: &'static str,
+        value: f64,
+        camera: String,
+    },
 }
 
 impl SceneError {

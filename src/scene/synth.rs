@@ -115,6 +115,12 @@ impl Scene {
         }
     }
 
+    /// The same scene with no poles (a highway with no vertical structure but the vehicle).
+    pub fn without_poles(mut self) -> Self {
+        self.poles.clear();
+        self
+    }
+
     pub fn validate(&self) -> Result<()> {
         let bad =
             |what: &'static str, why: &str| Err(SceneError::param(what, why.to_string()).into());

@@ -140,6 +140,7 @@ fn least_squares_subset(
         scale += ((s[0] - cx).hypot(s[1] - cy) + (s[2] - cx).hypot(s[3] - cy)) / (2.0 * n);
     }
     let scale = scale.max(1.0);
+    check_distinct(segs, idx, kind)?;
     let norm_seg = |s: &Segment| -> Segment {
         [
             (s[0] - cx) / scale,
@@ -207,6 +208,43 @@ fn least_squares_subset(
         inliers: idx.to_vec(),
         rms_angle: rms,
     })
+}
+
+/// Two lines are "the same" when their directions differ by less than this (radians) ...
+const SAME_LINE_ANGLE: f64 = 1e-3;
+/// ... and each endpoint of one lies within this distance (pixels) of the other.
+const SAME_LINE_DISTANCE: f64 = 0.5;
+
+/// Refuses a set of lines that are all one line (within 0.06 degrees and half a pixel): any
+/// point along it fits them equally, so a vanishing point from them would be arbitrary.
+fn check_distinct(segs: &[Segment], idx: &[usize], kind: &'static str) -> Result<()> {
+    let Some(&first) = idx.first() else {
+        return Ok(());
+    };
+    let l0 = line_of(&segs[first], kind, first)?;
+    let d0 = (
+        segs[first][2] - segs[first][0],
+        segs[first][3] - segs[first][1],
+    );
+    let n0 = d0.0.hypot(d0.1);
+    for &i in &idx[1..] {
+        let s = &segs[i];
+        let d = (s[2] - s[0], s[3] - s[1]);
+        let sin = (d0.0 * d.1 - d0.1 * d.0).abs() / (n0 * d.0.hypot(d.1));
+        let dist = |x: f64, y: f64| (l0.x * x + l0.y * y + l0.z).abs();
+        if sin > SAME_LINE_ANGLE.sin()
+            || dist(s[0], s[1]) > SAME_LINE_DISTANCE
+            || dist(s[2], s[3]) > SAME_LINE_DISTANCE
+        {
+            return Ok(());
+        }
+    }
+    Err(SceneError::Unconstrained {
+        kind,
+        count: idx.len(),
+        tolerance: "0.06 degrees and 0.5 px",
+    }
+    .into())
 }
 
 /// RANSAC settings.
