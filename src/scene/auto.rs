@@ -503,7 +503,8 @@ pub const DEFAULT_LANE_WIDTH: f64 = 3.7;
 /// A drive's road-only calibration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DriveCalibration {
-    /// From the lines of every frame used, pooled.
+    /// Tilt and pan from the mean of the frames' road vanishing points, the roll from the
+    /// lines of every frame used, pooled.
     pub calibration: Calibration,
     pub provenance: Provenance,
     /// Per-frame mean and spread over the frames used (focal given: no spread; roll: the
@@ -604,9 +605,11 @@ pub fn calibrate_drive_segments(
     let mut used = Vec::new();
     let mut sets = Vec::new();
     let mut marking_sets = Vec::new();
+    let mut vps = Vec::new();
     for (i, (name, rf)) in good.into_iter().enumerate() {
         if kt[i] && kp[i] {
             used.push(name);
+            vps.push(rf.road_vp);
             marking_sets.push(LineSet {
                 image_size: rf.lines.image_size,
                 road: rf.marking_lines,
@@ -637,10 +640,23 @@ pub fn calibrate_drive_segments(
         &Estimator::LengthWeighted,
     )?;
     let pp = (unit.principal_point[0], unit.principal_point[1]);
+    // The pooled road direction is the mean of the frames' vanishing points: the lines of
+    // frames with different headings in the lane meet elsewhere than any frame's point.
+    let n = vps.len() as f64;
+    let mean_vp = (
+        vps.iter().map(|v| v[0]).sum::<f64>() / n,
+        vps.iter().map(|v| v[1]).sum::<f64>() / n,
+    );
+    let pose = vp_calibration::pose_from_road_vp(mean_vp, pp, s.focal, roll.roll, 1.0)?;
+    let unit = Calibration {
+        pose,
+        road_vp: [mean_vp.0, mean_vp.1],
+        vertical_vp: vp_calibration::implied_vertical_vp(&pose, s.focal, pp),
+        ..unit
+    };
     // Per-frame angles for the spread, with the pooled roll.
     let mut cals = Vec::new();
-    for (set, marks) in sets.iter().zip(&marking_sets) {
-        let rv = vp_calibration::vanishing_point(&set.road, &Estimator::LengthWeighted, "road")?;
+    for ((set, marks), vp) in sets.iter().zip(&marking_sets).zip(&vps) {
         let mut roll_k = roll.roll;
         if roll.source == Source::Measured {
             if let Ok((c, _)) = vp_calibration::calibrate_road_only_with_markings(
@@ -655,7 +671,7 @@ pub fn calibrate_drive_segments(
                 roll_k = c.pose.roll;
             }
         }
-        let pose = vp_calibration::pose_from_road_vp((rv.u, rv.v), pp, s.focal, roll_k, 1.0)?;
+        let pose = vp_calibration::pose_from_road_vp((vp[0], vp[1]), pp, s.focal, roll_k, 1.0)?;
         cals.push(Calibration { pose, ..unit });
     }
     let per_frame = vp_calibration::statistics(&cals)?;
