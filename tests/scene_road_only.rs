@@ -595,3 +595,50 @@ fn cli_refusals_and_accept() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// solidWhiteRight.mp4 (no calibration exists): road-only with an assumed field of view. The
+/// lane width in metres barely depends on it (a near-level camera sees a lane line's image
+/// slope du/dv = X / h whatever f is), so the height from the lane width is nearly the same
+/// for 50, 60 and 70 degrees; tilt and distances along the road scale with f instead.
+#[test]
+fn solid_white_right_video_with_an_assumed_field_of_view() {
+    let video = common::data_dir().join("udacity_lane_lines_p1/solidWhiteRight.mp4");
+    let mut heights = Vec::new();
+    for fov in [50.0, 60.0, 70.0] {
+        let mut s = DriveSettings::new(vp_calibration::focal_from_hfov(fov, 960).unwrap());
+        s.every = 10;
+        let frames = auto::gray_frames(FrameSource::open(&[video.clone()]).unwrap());
+        let d = auto::calibrate_drive(frames, None, &s).unwrap();
+        let [r, t, p] = d.calibration.pose.degrees();
+        eprintln!(
+            "hfov {fov}: f {:.1} px, roll {r:.3} ({:?}), tilt {t:.3} +/- {:.3}, pan {p:.3} +/- {:.3}, height {:.4} m ({}), {} of {} frames",
+            d.calibration.focal,
+            d.provenance.roll,
+            d.per_frame.tilt_deg.std,
+            d.per_frame.pan_deg.std,
+            d.calibration.pose.height,
+            d.provenance.height_note,
+            d.used.len(),
+            d.frames_read
+        );
+        assert!(d.used.len() >= 15, "{:?}", d.rejected);
+        assert!(r.abs() < 0.5);
+        assert!((1.0..1.6).contains(&d.calibration.pose.height));
+        vp_calibration::check_plausible(
+            &d.calibration,
+            960,
+            &d.provenance,
+            Some(&d.per_frame),
+            &Plausibility::default(),
+        )
+        .unwrap();
+        heights.push(d.calibration.pose.height);
+    }
+    let change = heights[0] / heights[2] - 1.0;
+    eprintln!(
+        "lane width at a fixed height changes by {:.3} % from 50 to 70 degrees ({:.4} %/deg)",
+        100.0 * change,
+        100.0 * change / 20.0
+    );
+    assert!(change.abs() < 0.01, "{change}");
+}
