@@ -115,7 +115,7 @@ fn pole_free_frames(cam: &RoadCamera, w: u32, h: u32, frames: usize, seed: u64) 
     noisy_frames(&t, 0.5, frames, seed)
 }
 
-fn as_segments(sets: &[LineSet]) -> Vec<(String, birdseye::Result<(Vec<Segment>, [u32; 2])>)> {
+fn as_segments(sets: &[LineSet]) -> Vec<auto::NamedSegments> {
     sets.iter()
         .enumerate()
         .map(|(k, l)| {

@@ -520,10 +520,13 @@ pub struct DriveCalibration {
     pub vertical_lines: usize,
 }
 
+/// A frame's name and its segments (undistorted pixels) with its size, or why it has none.
+pub type NamedSegments = (String, Result<(Vec<Segment>, [u32; 2])>);
+
 /// Road-only calibration of a drive from each frame's segments (undistorted pixels, with the
 /// frame's size), as [`calibrate_drive`] does for images.
 pub fn calibrate_drive_segments(
-    frames: impl Iterator<Item = (String, Result<(Vec<Segment>, [u32; 2])>)>,
+    frames: impl Iterator<Item = NamedSegments>,
     s: &DriveSettings,
 ) -> Result<DriveCalibration> {
     if s.every == 0 {

@@ -271,8 +271,8 @@ pub fn vehicle_distance_rear_face(
             break;
         }
         let mut jac = nalgebra::Matrix4::zeros();
-        for k in 0..4 {
-            let step = 1e-6 * p[k].abs().max(1.0);
+        for (k, pk) in p.iter().enumerate() {
+            let step = 1e-6 * pk.abs().max(1.0);
             let mut q = p;
             q[k] += step;
             let Some(rq) = residual(&q) else { break };
