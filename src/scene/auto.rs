@@ -541,7 +541,7 @@ pub fn calibrate_drive_segments(
     let mut rejected = Vec::new();
     let mut good: Vec<(String, RoadFrame)> = Vec::new();
     for (k, (name, item)) in frames.enumerate() {
-        if k % s.every != 0 {
+        if !k.is_multiple_of(s.every) {
             continue;
         }
         if s.max_frames.is_some_and(|m| frames_read >= m) {
@@ -728,7 +728,7 @@ pub fn calibrate_drive(
     let limit = s.max_frames.unwrap_or(usize::MAX);
     let segs = frames
         .enumerate()
-        .filter(move |(k, _)| k % every == 0)
+        .filter(move |(k, _)| k.is_multiple_of(every))
         .take(limit)
         .map(|(_, (name, g))| {
             let item =

@@ -203,12 +203,12 @@ pub fn calibrate_pooled(
     calibrate((rv.u, rv.v), vv, pp, height, known_focal)
 }
 
+/// The principal point, the road lines and the vertical lines of frames pooled.
+type PooledLines = ((f64, f64), Vec<Segment>, Vec<Segment>);
+
 /// The principal point (default: the image centre) and every frame's road and vertical lines
 /// together; frames must share one image size.
-fn pooled_lines(
-    frames: &[LineSet],
-    principal_point: Option<(f64, f64)>,
-) -> Result<((f64, f64), Vec<Segment>, Vec<Segment>)> {
+fn pooled_lines(frames: &[LineSet], principal_point: Option<(f64, f64)>) -> Result<PooledLines> {
     let first = frames.first().ok_or(SceneError::NoFrames)?;
     let [w, h] = first.image_size;
     if frames.iter().any(|f| f.image_size != first.image_size) {
