@@ -1,7 +1,9 @@
 //! blur 5x5 (sigma 0) at 1280x720: CPU twin; GPU upload, kernel and download separately.
 mod common;
 
+use birdseye::frame::Gray8;
 use birdseye::gpu::{GpuImage, PixelFormat};
+use birdseye::stages::bands::Threads;
 use birdseye::stages::{blur, gray};
 use criterion::{criterion_group, criterion_main, Criterion};
 
@@ -12,6 +14,15 @@ fn bench(c: &mut Criterion) {
     group.bench_function("cpu", |b| {
         b.iter(|| blur::cpu::blur_with_kernel(&frame, &kernel))
     });
+    let mut out = Gray8::new(frame.width, frame.height).unwrap();
+    for (name, threads) in [
+        ("cpu_into", Threads::One),
+        ("cpu_into_all_threads", Threads::Pool),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter(|| blur::cpu::blur_into(&frame, &kernel, &mut out, threads).unwrap())
+        });
+    }
 
     let ctx = common::gpu();
     let stage = blur::gpu::BlurStage::new(&ctx);

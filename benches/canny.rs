@@ -16,6 +16,11 @@ fn bench(c: &mut Criterion) {
     group.bench_function("cpu", |b| {
         b.iter(|| canny::cpu::canny(&src, &params).unwrap())
     });
+    let mut out = Gray8::new(src.width, src.height).unwrap();
+    let mut scratch = canny::cpu::CannyScratch::default();
+    group.bench_function("cpu_into", |b| {
+        b.iter(|| canny::cpu::canny_into(&src, &params, &mut out, &mut scratch).unwrap())
+    });
     // The parts: Sobel + magnitude + NMS, then hysteresis on a copy of that map.
     group.bench_function("cpu_part_sobel_nms", |b| {
         b.iter(|| canny::cpu::nms(&src, 50, 150, false))

@@ -1,7 +1,9 @@
 //! gray at 1280x720: CPU twin; GPU upload, kernel and download separately.
 mod common;
 
+use birdseye::frame::Gray8;
 use birdseye::gpu::{GpuImage, PixelFormat};
+use birdseye::stages::bands::Threads;
 use birdseye::stages::gray;
 use criterion::{criterion_group, criterion_main, Criterion};
 
@@ -9,6 +11,15 @@ fn bench(c: &mut Criterion) {
     let frame = common::road_frame();
     let mut group = c.benchmark_group("gray_1280x720");
     group.bench_function("cpu", |b| b.iter(|| gray::cpu::gray(&frame)));
+    let mut out = Gray8::new(frame.width, frame.height).unwrap();
+    for (name, threads) in [
+        ("cpu_into", Threads::One),
+        ("cpu_into_all_threads", Threads::Pool),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter(|| gray::cpu::gray_into(&frame, &mut out, threads).unwrap())
+        });
+    }
 
     let ctx = common::gpu();
     let stage = gray::gpu::GrayStage::new(&ctx);

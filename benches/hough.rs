@@ -25,6 +25,10 @@ fn bench(c: &mut Criterion) {
     group.bench_function("cpu_lines", |b| {
         b.iter(|| hough::cpu::hough_lines(&edges, &params).unwrap())
     });
+    let mut scratch = hough::cpu::HoughScratch::default();
+    group.bench_function("cpu_lines_with_scratch", |b| {
+        b.iter(|| hough::cpu::hough_lines_with(&edges, &params, &mut scratch).unwrap())
+    });
     let seg = SegmentParams::default();
     group.bench_function("cpu_segments", |b| {
         b.iter(|| segments::cpu::segments(&edges, &seg).unwrap())

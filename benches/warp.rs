@@ -3,7 +3,9 @@
 mod common;
 
 use birdseye::camera::{Distortion, Lens};
+use birdseye::frame::{Gray8, Rgba8};
 use birdseye::gpu::{GpuImage, PixelFormat};
+use birdseye::stages::bands::Threads;
 use birdseye::stages::gray;
 use birdseye::stages::warp::{self, Border, WarpSpec};
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -60,6 +62,22 @@ fn bench(c: &mut Criterion) {
         group.bench_function("cpu_rgba", |b| {
             b.iter(|| warp::cpu::warp_rgba(&rgba, &spec).unwrap())
         });
+        let u_gray = spec.uniform(frame.width, frame.height, false).unwrap();
+        let u_rgba = spec.uniform(frame.width, frame.height, true).unwrap();
+        let mut out_gray = Gray8::new(1280, 720).unwrap();
+        let mut out_rgba = Rgba8::from_vec(1280, 720, vec![0; 4 * 1280 * 720]).unwrap();
+        for (suffix, threads) in [("", Threads::One), ("_all_threads", Threads::Pool)] {
+            group.bench_function(format!("cpu_gray_into{suffix}"), |b| {
+                b.iter(|| {
+                    warp::cpu::warp_gray_into(&frame, &u_gray, &mut out_gray, threads).unwrap()
+                })
+            });
+            group.bench_function(format!("cpu_rgba_into{suffix}"), |b| {
+                b.iter(|| {
+                    warp::cpu::warp_rgba_into(&rgba, &u_rgba, &mut out_rgba, threads).unwrap()
+                })
+            });
+        }
         let dst = GpuImage::new(&ctx, "dst", PixelFormat::Gray8, 1280, 720).unwrap();
         let binding = stage.bind(&ctx, &src, &dst, &spec).unwrap();
         let dst_rgba = GpuImage::new(&ctx, "dst rgba", PixelFormat::Rgba8, 1280, 720).unwrap();

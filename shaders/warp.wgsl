@@ -1,7 +1,9 @@
 // warp: perspective warp with bilinear interpolation, lens distortion optionally fused in.
 // Output pixel p -> q = H^-1 p (undistorted source) -> distortion model -> recorded pixel.
 // warp_gray: one invocation per output word (4 gray pixels); warp_rgba: one per pixel.
-// The arithmetic mirrors src/stages/warp/cpu.rs step by step (f32, same order).
+// The positions mirror src/stages/warp/cpu.rs step by step (f32, same order); the blend is
+// OpenCV's fixed point (1/32-px positions, integer weights summing to 1024), integer from the
+// quantization on, so it matches the CPU twin bit for bit wherever the positions round alike.
 
 struct Params {
     inverse: array<vec4<f32>, 3>,
@@ -63,38 +65,27 @@ fn source_position(x: u32, y: u32) -> vec3<f32> {
     return vec3<f32>(fx * xd + skew * yd + cx, fy * yd + cy, 1.0);
 }
 
-// Replicate mode clamps the position into the image (same result as replicating edge
-// pixels outward); constant mode keeps it and reports whether any tap touches the image.
-fn clamp_position(s: vec3<f32>) -> vec3<f32> {
-    if (params.border_mode == 1u) {
-        let w = f32(params.src_width);
-        let h = f32(params.src_height);
-        return vec3<f32>(clamp(s.x, 0.0, w - 1.0), clamp(s.y, 0.0, h - 1.0), s.z);
-    }
-    return s;
+// 1/32-px fixed point of a position, rounded half to even (OpenCV's INTER_BITS = 5); beyond
+// +-65536 px it is pinned there, far outside any image. Same as `quantize_position` on the CPU.
+fn quantize_position(v: f32) -> i32 {
+    return i32(round(clamp(v * 32.0, -2097152.0, 2097152.0)));
 }
 
-fn inside_taps(s: vec3<f32>) -> bool {
-    let w = f32(params.src_width);
-    let h = f32(params.src_height);
-    return s.z > 0.0 && s.x > -1.0 && s.x < w && s.y > -1.0 && s.y < h;
-}
-
-// Bilinear taps of a position: top-left corner and fractions.
+// Top-left tap and fractions (0..31) of a position.
 struct Taps {
     x0: i32,
     y0: i32,
-    ax: f32,
-    ay: f32,
+    ax: u32,
+    ay: u32,
 }
 
 fn taps_of(s: vec3<f32>) -> Taps {
-    let x0f = floor(s.x);
-    let y0f = floor(s.y);
-    return Taps(i32(x0f), i32(y0f), s.x - x0f, s.y - y0f);
+    let qx = quantize_position(s.x);
+    let qy = quantize_position(s.y);
+    return Taps(qx >> 5u, qy >> 5u, u32(qx & 31), u32(qy & 31));
 }
 
-// Source texel index after the border rule; -1 for "use the border value".
+// Source texel index after the border rule (per tap, as OpenCV); -1 for "use the border value".
 fn texel_index(x: i32, y: i32) -> i32 {
     let w = i32(params.src_width);
     let h = i32(params.src_height);
@@ -107,27 +98,21 @@ fn texel_index(x: i32, y: i32) -> i32 {
     return -1;
 }
 
-fn gray_texel(x: i32, y: i32) -> f32 {
+fn gray_texel(x: i32, y: i32) -> u32 {
     let i = texel_index(x, y);
     if (i < 0) {
-        return f32(params.border_value & 0xffu);
+        return params.border_value & 0xffu;
     }
     let xs = u32(i) % params.src_width;
     let ys = u32(i) / params.src_width;
-    return f32((src[ys * params.src_stride + xs / 4u] >> (8u * (xs % 4u))) & 0xffu);
+    return (src[ys * params.src_stride + xs / 4u] >> (8u * (xs % 4u))) & 0xffu;
 }
 
-// Exact byte values (unpack4x8unorm's v / 255 * 255 need not give back v exactly).
-fn bytes_of(word: u32) -> vec4<f32> {
-    return vec4<f32>(
-        f32(word & 0xffu),
-        f32((word >> 8u) & 0xffu),
-        f32((word >> 16u) & 0xffu),
-        f32(word >> 24u),
-    );
+fn bytes_of(word: u32) -> vec4<u32> {
+    return vec4<u32>(word & 0xffu, (word >> 8u) & 0xffu, (word >> 16u) & 0xffu, word >> 24u);
 }
 
-fn rgba_texel(x: i32, y: i32) -> vec4<f32> {
+fn rgba_texel(x: i32, y: i32) -> vec4<u32> {
     let i = texel_index(x, y);
     if (i < 0) {
         return bytes_of(params.border_value);
@@ -135,8 +120,17 @@ fn rgba_texel(x: i32, y: i32) -> vec4<f32> {
     return bytes_of(src[u32(i)]);
 }
 
-fn quantize(v: f32) -> u32 {
-    return u32(round(clamp(v, 0.0, 255.0)));
+// OpenCV's fixed-point bilinear blend (exact integers; at most 1024 * 255).
+fn blend(p00: vec4<u32>, p01: vec4<u32>, p10: vec4<u32>, p11: vec4<u32>, ax: u32, ay: u32) -> vec4<u32> {
+    let top = p00 * (32u - ax) + p01 * ax;
+    let bottom = p10 * (32u - ax) + p11 * ax;
+    return (top * (32u - ay) + bottom * ay + vec4<u32>(512u)) >> vec4<u32>(10u);
+}
+
+fn blend_gray(p00: u32, p01: u32, p10: u32, p11: u32, ax: u32, ay: u32) -> u32 {
+    let top = p00 * (32u - ax) + p01 * ax;
+    let bottom = p10 * (32u - ax) + p11 * ax;
+    return (top * (32u - ay) + bottom * ay + 512u) >> 10u;
 }
 
 fn outside_gray() -> u32 {
@@ -159,13 +153,18 @@ fn warp_gray(@builtin(global_invocation_id) id: vec3<u32>) {
         if (x >= params.dst_width) {
             break;
         }
-        let s = clamp_position(source_position(x, y));
+        let s = source_position(x, y);
         var value = outside_gray();
-        if (inside_taps(s)) {
+        if (s.z > 0.0) {
             let t = taps_of(s);
-            let top = gray_texel(t.x0, t.y0) * (1.0 - t.ax) + gray_texel(t.x0 + 1, t.y0) * t.ax;
-            let bottom = gray_texel(t.x0, t.y0 + 1) * (1.0 - t.ax) + gray_texel(t.x0 + 1, t.y0 + 1) * t.ax;
-            value = quantize(top * (1.0 - t.ay) + bottom * t.ay);
+            value = blend_gray(
+                gray_texel(t.x0, t.y0),
+                gray_texel(t.x0 + 1, t.y0),
+                gray_texel(t.x0, t.y0 + 1),
+                gray_texel(t.x0 + 1, t.y0 + 1),
+                t.ax,
+                t.ay,
+            );
         }
         packed = packed | (value << (8u * k));
     }
@@ -179,17 +178,22 @@ fn warp_rgba(@builtin(global_invocation_id) id: vec3<u32>) {
     if (x >= params.dst_width || y >= params.dst_height) {
         return;
     }
-    let s = clamp_position(source_position(x, y));
+    let s = source_position(x, y);
     var out = params.border_value;
     if (params.border_mode == 1u) {
         out = 0xff000000u;
     }
-    if (inside_taps(s)) {
+    if (s.z > 0.0) {
         let t = taps_of(s);
-        let top = rgba_texel(t.x0, t.y0) * (1.0 - t.ax) + rgba_texel(t.x0 + 1, t.y0) * t.ax;
-        let bottom = rgba_texel(t.x0, t.y0 + 1) * (1.0 - t.ax) + rgba_texel(t.x0 + 1, t.y0 + 1) * t.ax;
-        let v = top * (1.0 - t.ay) + bottom * t.ay;
-        out = quantize(v.x) | (quantize(v.y) << 8u) | (quantize(v.z) << 16u) | (quantize(v.w) << 24u);
+        let v = blend(
+            rgba_texel(t.x0, t.y0),
+            rgba_texel(t.x0 + 1, t.y0),
+            rgba_texel(t.x0, t.y0 + 1),
+            rgba_texel(t.x0 + 1, t.y0 + 1),
+            t.ax,
+            t.ay,
+        );
+        out = v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u);
     }
     dst[y * params.dst_stride + x] = out;
 }

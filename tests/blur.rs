@@ -1,6 +1,7 @@
 mod common;
 
 use birdseye::frame::Gray8;
+use birdseye::stages::bands::Threads;
 use birdseye::stages::blur;
 
 fn reference_gray() -> Gray8 {
@@ -49,4 +50,67 @@ fn bad_kernel_sizes_are_typed_errors() {
         let err = blur::cpu::gaussian_blur(&img, k, 0.0).unwrap_err();
         assert!(err.to_string().contains("ksize"), "{err}");
     }
+}
+
+/// The textbook formula OpenCV's fixed point implements: horizontal then vertical with
+/// REFLECT_101, `(Σ_j k_j Σ_i k_i src + 2^15) >> 16`, one pixel at a time.
+fn naive_blur(img: &Gray8, taps: &[u32]) -> Vec<u8> {
+    let (w, h) = (img.width as i64, img.height as i64);
+    let r = taps.len() as i64 / 2;
+    let px = |x: i64, y: i64| {
+        img.data[blur::reflect_101(y, h) * w as usize + blur::reflect_101(x, w)] as u32
+    };
+    let mut out = Vec::with_capacity(img.data.len());
+    for y in 0..h {
+        for x in 0..w {
+            let mut acc = 1u32 << 15;
+            for (j, &kj) in taps.iter().enumerate() {
+                let row: u32 = taps
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &ki)| ki * px(x + i as i64 - r, y + j as i64 - r))
+                    .sum();
+                acc += kj * row;
+            }
+            out.push((acc >> 16) as u8);
+        }
+    }
+    out
+}
+
+#[test]
+fn cpu_blur_equals_the_naive_formula_for_every_size_and_path() {
+    // Sizes around the column tile (1024) and the SIMD widths; kernels on the 16-bit path
+    // (taps multiples of 16) and the 32-bit path.
+    let kernels = [(5, 0.0), (3, 0.0), (1, 0.0), (7, 1.2), (15, 2.5), (9, 0.0)];
+    for (w, h) in [(1, 1), (2, 3), (5, 1), (17, 9), (1030, 3), (2049, 2)] {
+        let data: Vec<u8> = (0..w * h).map(|i| (i * 97 % 253) as u8).collect();
+        let img = Gray8::from_vec(w, h, data).unwrap();
+        for (k, sigma) in kernels {
+            let kernel = blur::Kernel::gaussian(k, sigma).unwrap();
+            let ours = blur::cpu::blur_with_kernel(&img, &kernel);
+            assert_eq!(
+                ours.data,
+                naive_blur(&img, &kernel.taps),
+                "{w}x{h} k={k} s={sigma}"
+            );
+        }
+    }
+}
+
+#[test]
+fn blur_in_row_bands_equals_one_thread() {
+    let gray = reference_gray();
+    let kernel = blur::Kernel::gaussian(5, 0.0).unwrap();
+    let one = blur::cpu::blur_with_kernel(&gray, &kernel);
+    let mut banded = Gray8::new(gray.width, gray.height).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap();
+    pool.install(|| blur::cpu::blur_into(&gray, &kernel, &mut banded, Threads::Pool).unwrap());
+    assert_eq!(one, banded);
+    let mut wrong = Gray8::new(3, 3).unwrap();
+    let err = blur::cpu::blur_into(&gray, &kernel, &mut wrong, Threads::One).unwrap_err();
+    assert!(err.to_string().contains("blur destination"), "{err}");
 }

@@ -1,6 +1,7 @@
 mod common;
 
 use birdseye::frame::{Gray8, Rgba8};
+use birdseye::stages::bands::Threads;
 use birdseye::stages::gray;
 
 fn decoded_frame() -> Rgba8 {
@@ -37,4 +38,34 @@ fn gpu_gray_handles_widths_not_multiple_of_four() {
             "{w}x{h}"
         );
     }
+}
+
+#[test]
+fn cpu_gray_simd_and_scalar_paths_agree_with_the_formula() {
+    // Widths around the 16-pixel SIMD step, so both the kernel and the scalar tail run.
+    for (w, h) in [(1, 1), (15, 2), (16, 1), (17, 3), (33, 5), (1283, 2)] {
+        let data: Vec<u8> = (0..w * h * 4).map(|i| (i * 37 % 251) as u8).collect();
+        let img = Rgba8::from_vec(w, h, data).unwrap();
+        let expected: Vec<u8> = img
+            .data
+            .chunks_exact(4)
+            .map(|p| gray::cpu::luma(p[0], p[1], p[2]))
+            .collect();
+        assert_eq!(gray::cpu::gray(&img).data, expected, "{w}x{h}");
+    }
+}
+
+#[test]
+fn gray_in_row_bands_equals_one_thread() {
+    let frame = decoded_frame();
+    let one = gray::cpu::gray(&frame);
+    let mut banded = Gray8::new(frame.width, frame.height).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap();
+    pool.install(|| gray::cpu::gray_into(&frame, &mut banded, Threads::Pool).unwrap());
+    assert_eq!(one, banded);
+    let mut wrong = Gray8::new(2, 2).unwrap();
+    assert!(gray::cpu::gray_into(&frame, &mut wrong, Threads::One).is_err());
 }

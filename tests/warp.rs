@@ -2,6 +2,7 @@ mod common;
 
 use birdseye::camera::{Distortion, Lens};
 use birdseye::frame::{Gray8, Rgba8};
+use birdseye::stages::bands::Threads;
 use birdseye::stages::warp::{self, Border, WarpSpec};
 use birdseye::stages::{gray, warp::cpu, warp::gpu};
 
@@ -70,6 +71,11 @@ fn bev_warp_matches_opencv_warpperspective() {
         lens: None,
     };
     let ours = cpu::warp_rgba(&undistorted, &spec).unwrap();
+    // OpenCV 5 blends in f32; the fixed point of OpenCV 4 (ours) gives the same byte for 97%
+    // of the values (bit-identical with OpenCV 4.14, checked outside the tests).
+    let (exact, _) = agreement(&ours, &expected, 0);
+    eprintln!("bev cpu: {:.4}% identical", exact * 100.0);
+    assert!(exact >= 0.97, "only {:.3}% identical", exact * 100.0);
     let (share, max) = agreement(&ours, &expected, 2);
     eprintln!(
         "bev cpu: {:.4}% within 2 levels, max diff {max}",
@@ -100,6 +106,11 @@ fn fused_undistortion_matches_opencv_undistort() {
         lens: Some(lens(&p)),
     };
     let ours = cpu::warp_rgba(&raw, &spec).unwrap();
+    // cv2.undistort remaps with fixed-point maps, as we blend: nearly every value identical
+    // (the rest are positions on the other side of a 1/64-px rounding boundary).
+    let (exact, _) = agreement(&ours, &expected, 0);
+    eprintln!("undistort cpu: {:.4}% identical", exact * 100.0);
+    assert!(exact >= 0.999, "only {:.3}% identical", exact * 100.0);
     let (share, max) = agreement(&ours, &expected, 2);
     eprintln!(
         "undistort cpu: {:.4}% within 2 levels, max diff {max}",
@@ -141,7 +152,9 @@ fn fused_undistort_and_bev_is_close_to_the_two_step_opencv_chain() {
 }
 
 #[test]
-fn gpu_warp_agrees_with_cpu_twin_within_one_level() {
+fn gpu_warp_equals_cpu_twin_bit_for_bit() {
+    // Integer blend after a 1/32-px quantization: the twins can differ only where their f32
+    // positions round to different 1/32 steps, which lavapipe's never do on these cases.
     let ctx = common::gpu();
     let p = pipeline();
     let raw = Rgba8::load(&common::opencv_ref("straight_lines1_decoded_bgr.png")).unwrap();
@@ -174,18 +187,18 @@ fn gpu_warp_agrees_with_cpu_twin_within_one_level() {
         };
         let cpu_gray = cpu::warp_gray(&raw_gray, &spec).unwrap();
         let gpu_gray = gpu::warp_gray(&ctx, &raw_gray, &spec).unwrap();
-        let (over, max) = common::diff_stats(&cpu_gray.data, &gpu_gray.data, 1);
+        let (over, max) = common::diff_stats(&cpu_gray.data, &gpu_gray.data, 0);
         assert_eq!(
             over, 0,
-            "gray {w}x{ht} {border:?}: {over} pixels off by more than 1 (max {max})"
+            "gray {w}x{ht} {border:?}: {over} pixels differ (max {max})"
         );
 
         let cpu_rgba = cpu::warp_rgba(&raw, &spec).unwrap();
         let gpu_rgba = gpu::warp_rgba(&ctx, &raw, &spec).unwrap();
-        let (over, max) = common::diff_stats(&cpu_rgba.data, &gpu_rgba.data, 1);
+        let (over, max) = common::diff_stats(&cpu_rgba.data, &gpu_rgba.data, 0);
         assert_eq!(
             over, 0,
-            "rgba {w}x{ht} {border:?}: {over} values off by more than 1 (max {max})"
+            "rgba {w}x{ht} {border:?}: {over} values differ (max {max})"
         );
     }
 }
@@ -279,4 +292,147 @@ fn four_point_homography_reproduces_opencv_bev_matrix() {
             );
         }
     }
+}
+
+/// OpenCV's fixed-point bilinear warp written out per pixel from the twin's public position
+/// function: the reference the SIMD kernels and the row code must reproduce exactly.
+fn fixed_point_reference(
+    src: &[u8],
+    channels: usize,
+    sw: u32,
+    sh: u32,
+    spec: &WarpSpec,
+) -> Vec<u8> {
+    let u = spec.uniform(sw, sh, channels == 4).unwrap();
+    let (sw, sh) = (sw as i32, sh as i32);
+    let border = u.border_value.to_le_bytes();
+    let replicate = spec.border == Border::Replicate;
+    let tap = |x: i32, y: i32, c: usize| -> u32 {
+        if x >= 0 && x < sw && y >= 0 && y < sh {
+            src[channels * (y * sw + x) as usize + c] as u32
+        } else if replicate {
+            src[channels * (y.clamp(0, sh - 1) * sw + x.clamp(0, sw - 1)) as usize + c] as u32
+        } else {
+            border[c] as u32
+        }
+    };
+    let mut out = Vec::new();
+    for y in 0..spec.out_height {
+        for x in 0..spec.out_width {
+            let Some((sx, sy)) = cpu::source_position(&u, x, y) else {
+                let outside = if replicate { [0, 0, 0, 255] } else { border };
+                out.extend_from_slice(&outside[..channels]);
+                continue;
+            };
+            let (qx, qy) = (cpu::quantize_position(sx), cpu::quantize_position(sy));
+            let (x0, y0, ax, ay) = (qx >> 5, qy >> 5, (qx & 31) as u32, (qy & 31) as u32);
+            for c in 0..channels {
+                out.push(cpu::blend(
+                    tap(x0, y0, c),
+                    tap(x0 + 1, y0, c),
+                    tap(x0, y0 + 1, c),
+                    tap(x0 + 1, y0 + 1, c),
+                    ax,
+                    ay,
+                ));
+            }
+        }
+    }
+    out
+}
+
+fn parity_cases(p: &Pipeline) -> Vec<WarpSpec> {
+    let cases = [
+        (
+            p.bev.h,
+            Some(lens(p)),
+            Border::Constant([7, 8, 9, 255]),
+            1280,
+            720,
+        ),
+        (p.bev.h, None, Border::Replicate, 640, 360),
+        (IDENTITY, Some(lens(p)), Border::Replicate, 1283, 721),
+        (
+            p.bev.h,
+            Some(lens(p)),
+            Border::Constant([0, 0, 0, 255]),
+            401,
+            999,
+        ),
+        (p.bev.h, None, Border::Constant([0, 0, 0, 255]), 1280, 720),
+    ];
+    cases
+        .into_iter()
+        .map(
+            |(homography, lens, border, out_width, out_height)| WarpSpec {
+                homography,
+                out_width,
+                out_height,
+                border,
+                lens,
+            },
+        )
+        .collect()
+}
+
+#[test]
+fn cpu_warp_equals_the_fixed_point_formula_on_every_path() {
+    let p = pipeline();
+    let raw = Rgba8::load(&common::opencv_ref("straight_lines1_decoded_bgr.png")).unwrap();
+    let raw_gray = gray::cpu::gray(&raw);
+    let mut specs = parity_cases(&p);
+    // A small source (taps at every edge, runs shorter than the SIMD widths) and a zoom.
+    specs.push(WarpSpec {
+        homography: [[3.1, 0.2, -2.0], [0.1, 2.9, -1.5], [0.0001, 0.0002, 1.0]],
+        out_width: 37,
+        out_height: 29,
+        border: Border::Replicate,
+        lens: None,
+    });
+    let small =
+        Rgba8::from_vec(9, 7, (0..9 * 7 * 4).map(|i| (i * 53 % 251) as u8).collect()).unwrap();
+    for spec in &specs {
+        for (src, src_gray) in [(&raw, &raw_gray), (&small, &gray::cpu::gray(&small))] {
+            let g = cpu::warp_gray(src_gray, spec).unwrap();
+            let expected = fixed_point_reference(&src_gray.data, 1, src.width, src.height, spec);
+            let (over, max) = common::diff_stats(&g.data, &expected, 0);
+            assert_eq!(
+                over, 0,
+                "gray {}x{}: {over} differ (max {max})",
+                spec.out_width, spec.out_height
+            );
+            let c = cpu::warp_rgba(src, spec).unwrap();
+            let expected = fixed_point_reference(&src.data, 4, src.width, src.height, spec);
+            let (over, max) = common::diff_stats(&c.data, &expected, 0);
+            assert_eq!(
+                over, 0,
+                "rgba {}x{}: {over} differ (max {max})",
+                spec.out_width, spec.out_height
+            );
+        }
+    }
+}
+
+#[test]
+fn warp_in_row_bands_equals_one_thread() {
+    let p = pipeline();
+    let raw = Rgba8::load(&common::opencv_ref("straight_lines1_decoded_bgr.png")).unwrap();
+    let raw_gray = gray::cpu::gray(&raw);
+    let spec = &parity_cases(&p)[0];
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap();
+    let u = spec.uniform(raw.width, raw.height, false).unwrap();
+    let mut g = Gray8::new(spec.out_width, spec.out_height).unwrap();
+    pool.install(|| cpu::warp_gray_into(&raw_gray, &u, &mut g, Threads::Pool).unwrap());
+    assert_eq!(g, cpu::warp_gray(&raw_gray, spec).unwrap());
+    let u = spec.uniform(raw.width, raw.height, true).unwrap();
+    let mut c = Rgba8::from_vec(spec.out_width, spec.out_height, vec![0; 4 * 1280 * 720]).unwrap();
+    pool.install(|| cpu::warp_rgba_into(&raw, &u, &mut c, Threads::Pool).unwrap());
+    assert_eq!(c, cpu::warp_rgba(&raw, spec).unwrap());
+    let u = spec.uniform(raw.width, raw.height, false).unwrap();
+    let mut wrong = Gray8::new(3, 3).unwrap();
+    let err = cpu::warp_gray_into(&raw_gray, &u, &mut wrong, Threads::One).unwrap_err();
+    assert!(err.to_string().contains("warp destination"), "{err}");
 }

@@ -1,6 +1,7 @@
 //! The pixel stages. Each has `shaders/<stage>.wgsl`, a GPU driver `<stage>::gpu` and a CPU
 //! twin `<stage>::cpu` with the same semantics, held together by parity tests.
 
+pub mod bands;
 pub mod blur;
 pub mod canny;
 pub mod edge_chain;

@@ -2,21 +2,53 @@
 //! as OpenCV does), then stack-based hysteresis over a bordered state map.
 
 use super::{CannyParams, STATE_NONE, STATE_STRONG, STATE_WEAK, TG22};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::frame::Gray8;
 
 /// Edge map (0 or 255) of `img`, identical to `cv2.Canny(img, low, high, L2gradient=l2)`.
 pub fn canny(img: &Gray8, params: &CannyParams) -> Result<Gray8> {
-    let states = states(img, params)?;
-    let (w, h) = (img.width as usize, img.height as usize);
-    let mut out = vec![0u8; w * h];
-    for y in 0..h {
-        let src = &states[(y + 1) * (w + 2) + 1..(y + 1) * (w + 2) + 1 + w];
-        for (o, &s) in out[y * w..(y + 1) * w].iter_mut().zip(src) {
-            *o = if s == STATE_STRONG { 255 } else { 0 };
+    let mut out = Gray8::new(img.width, img.height)?;
+    canny_into(img, params, &mut out, &mut CannyScratch::default())?;
+    Ok(out)
+}
+
+/// The working memory of [`canny_into`], kept between frames so a frame allocates nothing.
+#[derive(Default)]
+pub struct CannyScratch {
+    map: Vec<u8>,
+    strong: Vec<usize>,
+    rows: NmsRows,
+}
+
+/// Edge map of `img` into `dst` (same size), reusing `scratch`.
+pub fn canny_into(
+    img: &Gray8,
+    params: &CannyParams,
+    dst: &mut Gray8,
+    scratch: &mut CannyScratch,
+) -> Result<()> {
+    if (dst.width, dst.height) != (img.width, img.height) || dst.data.len() != img.data.len() {
+        return Err(Error::param(
+            "canny destination",
+            format!(
+                "{}x{} for a {}x{} source",
+                dst.width, dst.height, img.width, img.height
+            ),
+        ));
+    }
+    let (low, high) = params.integer_thresholds()?;
+    let CannyScratch { map, strong, rows } = scratch;
+    nms_into(img, low, high, params.l2, map, strong, rows);
+    let w = img.width as usize;
+    hysteresis_with(map, w, strong);
+    for (y, out) in dst.data.chunks_exact_mut(w).enumerate() {
+        let src = &map[(y + 1) * (w + 2) + 1..(y + 1) * (w + 2) + 1 + w];
+        for (o, &s) in out.iter_mut().zip(src) {
+            // STATE_STRONG (2) -> 255, NONE and WEAK -> 0, without a branch.
+            *o = 0u8.wrapping_sub(s >> 1);
         }
     }
-    Gray8::from_vec(img.width, img.height, out)
+    Ok(())
 }
 
 /// Sobel 3x3 (BORDER_REPLICATE) of one row: `dx`, `dy` as OpenCV's CV_16S results.
@@ -72,22 +104,68 @@ pub fn states(img: &Gray8, params: &CannyParams) -> Result<Vec<u8>> {
 /// Candidate map before hysteresis: NONE, WEAK (`low < m <= high`) or STRONG (`m > high`),
 /// and the map indices of the STRONG pixels.
 pub fn nms(img: &Gray8, low: i32, high: i32, l2: bool) -> (Vec<u8>, Vec<usize>) {
+    let (mut map, mut strong) = (Vec::new(), Vec::new());
+    nms_into(
+        img,
+        low,
+        high,
+        l2,
+        &mut map,
+        &mut strong,
+        &mut NmsRows::default(),
+    );
+    (map, strong)
+}
+
+/// The row buffers of the NMS pass.
+#[derive(Default)]
+struct NmsRows {
+    vs: Vec<i16>,
+    vd: Vec<i16>,
+    mags: Vec<i32>,
+    dxs: [Vec<i16>; 2],
+    dys: [Vec<i16>; 2],
+}
+
+fn nms_into(
+    img: &Gray8,
+    low: i32,
+    high: i32,
+    l2: bool,
+    map: &mut Vec<u8>,
+    strong: &mut Vec<usize>,
+    rows: &mut NmsRows,
+) {
     let (w, h) = (img.width as usize, img.height as usize);
     let mstep = w + 2;
-    let mut map = vec![STATE_NONE; mstep * (h + 2)];
-    let mut strong = Vec::new();
-    let mut vs = vec![0i16; w + 2];
-    let mut vd = vec![0i16; w + 2];
+    map.clear();
+    map.resize(mstep * (h + 2), STATE_NONE);
+    strong.clear();
+    let reset = |v: &mut Vec<i16>, n: usize| {
+        v.clear();
+        v.resize(n, 0);
+    };
+    reset(&mut rows.vs, w + 2);
+    reset(&mut rows.vd, w + 2);
+    for v in rows.dxs.iter_mut().chain(rows.dys.iter_mut()) {
+        reset(v, w);
+    }
     // Magnitude rows y % 3 (one zero cell each side), and a fourth all-zero row standing for
     // the rows outside the frame; gradient rows y % 2.
-    let mut mags = vec![0i32; 4 * mstep];
+    rows.mags.clear();
+    rows.mags.resize(4 * mstep, 0);
     const ZERO_ROW: usize = 3;
-    let mut dxs = [vec![0i16; w], vec![0i16; w]];
-    let mut dys = [vec![0i16; w], vec![0i16; w]];
+    let NmsRows {
+        vs,
+        vd,
+        mags,
+        dxs,
+        dys,
+    } = rows;
     let mut fill =
         |y: usize, mags: &mut [i32], dxs: &mut [Vec<i16>; 2], dys: &mut [Vec<i16>; 2]| {
             let (dx, dy) = (&mut dxs[y % 2], &mut dys[y % 2]);
-            sobel_row(img, y, &mut vs, &mut vd, dx, dy);
+            sobel_row(img, y, vs, vd, dx, dy);
             let row = &mut mags[(y % 3) * mstep + 1..(y % 3) * mstep + 1 + w];
             if l2 {
                 for ((m, &a), &b) in row.iter_mut().zip(dx.iter()).zip(dy.iter()) {
@@ -99,10 +177,10 @@ pub fn nms(img: &Gray8, low: i32, high: i32, l2: bool) -> (Vec<u8>, Vec<usize>) 
                 }
             }
         };
-    fill(0, &mut mags, &mut dxs, &mut dys);
+    fill(0, mags, dxs, dys);
     for y in 0..h {
         if y + 1 < h {
-            fill(y + 1, &mut mags, &mut dxs, &mut dys);
+            fill(y + 1, mags, dxs, dys);
         }
         let a_off = (y % 3) * mstep + 1;
         let p_off = if y == 0 { ZERO_ROW } else { (y - 1) % 3 } * mstep + 1;
@@ -153,7 +231,6 @@ pub fn nms(img: &Gray8, low: i32, high: i32, l2: bool) -> (Vec<u8>, Vec<usize>) 
             }
         }
     }
-    (map, strong)
 }
 
 #[inline]
@@ -168,6 +245,10 @@ fn candidates16(c: &[i32; 16], low: i32) -> u32 {
 /// Promotes every WEAK pixel 8-connected to a STRONG one (`stack`: the STRONG pixels'
 /// indices); the map border stays NONE.
 pub fn hysteresis(map: &mut [u8], w: usize, mut stack: Vec<usize>) {
+    hysteresis_with(map, w, &mut stack)
+}
+
+fn hysteresis_with(map: &mut [u8], w: usize, stack: &mut Vec<usize>) {
     let mstep = w + 2;
     let offsets = [
         -(mstep as isize) - 1,

@@ -8,37 +8,116 @@ use crate::stages::edge_list;
 
 /// `cv2.HoughLines(edges, rho, theta, threshold, min_theta=, max_theta=)`, strongest first.
 pub fn hough_lines(edges: &Gray8, params: &HoughParams) -> Result<Vec<HoughLine>> {
+    hough_lines_with(edges, params, &mut HoughScratch::default())
+}
+
+/// The working memory of [`hough_lines_with`], kept between frames so that a frame does not
+/// allocate (and page-fault) a fresh accumulator.
+#[derive(Default)]
+pub struct HoughScratch {
+    points: Vec<u32>,
+    accum: Vec<u32>,
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    bins: Vec<u32>,
+    spare: Vec<u32>,
+}
+
+/// [`hough_lines`] reusing `scratch`.
+pub fn hough_lines_with(
+    edges: &Gray8,
+    params: &HoughParams,
+    scratch: &mut HoughScratch,
+) -> Result<Vec<HoughLine>> {
     let grid = HoughGrid::new(edges.width, edges.height, params)?;
-    let points = edge_list::cpu::edge_points(edges, None)?;
-    let accum = accumulate(&grid, &points);
-    Ok(lines(&grid, &accum, params.threshold, params.max_lines))
+    let mut points = std::mem::take(&mut scratch.points);
+    edge_list::cpu::edge_points_into(edges, None, &mut points)?;
+    accumulate_into(&grid, &points, scratch);
+    scratch.points = points;
+    Ok(lines(
+        &grid,
+        &scratch.accum,
+        params.threshold,
+        params.max_lines,
+    ))
 }
 
 /// The vote counts of `points` (packed `x | y << 16`) in OpenCV's bordered layout.
 pub fn accumulate(grid: &HoughGrid, points: &[u32]) -> Vec<u32> {
-    let mut accum = vec![0u32; grid.cells()];
+    let mut scratch = HoughScratch::default();
+    accumulate_into(grid, points, &mut scratch);
+    scratch.accum
+}
+
+fn accumulate_into(grid: &HoughGrid, points: &[u32], s: &mut HoughScratch) {
+    s.accum.clear();
+    s.accum.resize(grid.cells(), 0);
     let stride = grid.stride();
     let offset = grid.rho_offset();
     let numrho = grid.numrho as usize;
-    let xs: Vec<f32> = points.iter().map(|&p| (p & 0xffff) as f32).collect();
-    let ys: Vec<f32> = points.iter().map(|&p| (p >> 16) as f32).collect();
-    let mut bins = vec![0i32; points.len()];
+    s.xs.clear();
+    s.xs.extend(points.iter().map(|&p| (p & 0xffff) as f32));
+    s.ys.clear();
+    s.ys.extend(points.iter().map(|&p| (p >> 16) as f32));
+    s.bins.clear();
+    s.bins.resize(points.len(), 0);
+    s.spare.clear();
+    s.spare.resize(numrho, 0);
     for n in 0..grid.numangle as usize {
-        let row = &mut accum[(n + 1) * stride + 1..(n + 2) * stride - 1];
-        let (c, s) = (grid.tab_cos[n], grid.tab_sin[n]);
-        // Two loops: the bins vectorise, the scatter cannot.
-        for ((b, &x), &y) in bins.iter_mut().zip(&xs).zip(&ys) {
-            *b = super::round_half_even(x * c + y * s) + offset;
-        }
-        for &r in &bins {
-            // Always inside for real grids; the guard keeps degenerate sizes safe.
-            if let Some(v) = row.get_mut(r as usize) {
-                *v += 1;
-            }
-        }
+        let row = &mut s.accum[(n + 1) * stride + 1..(n + 2) * stride - 1];
+        vote_angle(
+            grid.tab_cos[n],
+            grid.tab_sin[n],
+            offset,
+            &s.xs,
+            &s.ys,
+            &mut s.bins,
+            row,
+            &mut s.spare,
+        );
         debug_assert_eq!(row.len(), numrho);
     }
-    accum
+}
+
+crate::simd::avx2_dispatch! {
+/// One angle's votes: the bins (vectorized), then the scatter into two interleaved copies of
+/// the row (neighbouring edge pixels often share a bin; alternating copies breaks the
+/// store-to-load chain of repeated increments), then the copies summed.
+fn vote_angle(
+    c: f32,
+    s: f32,
+    offset: i32,
+    xs: &[f32],
+    ys: &[f32],
+    bins: &mut [u32],
+    row: &mut [u32],
+    spare: &mut [u32],
+) -> () {
+    for ((b, &x), &y) in bins.iter_mut().zip(xs).zip(ys) {
+        *b = (super::round_half_even(x * c + y * s) + offset) as u32;
+    }
+    let len = row.len().min(spare.len());
+    let (row, spare) = (&mut row[..len], &mut spare[..len]);
+    let mut pairs = bins.chunks_exact(2);
+    for pair in &mut pairs {
+        // Always inside for real grids; the guards keep degenerate sizes safe.
+        if let Some(v) = row.get_mut(pair[0] as usize) {
+            *v += 1;
+        }
+        if let Some(v) = spare.get_mut(pair[1] as usize) {
+            *v += 1;
+        }
+    }
+    for &b in pairs.remainder() {
+        if let Some(v) = row.get_mut(b as usize) {
+            *v += 1;
+        }
+    }
+    for (v, sp) in row.iter_mut().zip(spare.iter_mut()) {
+        *v += *sp;
+        *sp = 0;
+    }
+}
 }
 
 /// Accumulator indices of the peaks, sorted by votes (descending) then index.

@@ -69,12 +69,7 @@ pub fn segments_from_points(
             )
         })
         .collect();
-    let bin = |n: usize, x: i32, y: i32| -> usize {
-        let (c, s) = tab[n];
-        let r = round_half_even(x as f32 * c + y as f32 * s) + offset;
-        r.clamp(0, numrho as i32 - 1) as usize
-    };
-    let mut accum = vec![0i32; numangle * numrho];
+    let (tab_cos, tab_sin): (Vec<f32>, Vec<f32>) = tab.iter().copied().unzip();
     let mut mask = vec![0u8; (w * h) as usize];
     let mut loc: Vec<(i32, i32)> = Vec::with_capacity(points.len());
     for &pt in points {
@@ -89,6 +84,14 @@ pub fn segments_from_points(
     let line_length = params.min_length.ceil() as i32;
     const SHIFT: i32 = 16;
     let mut rng = CvRng(u64::MAX);
+    // Votes lie in [-points, points] (a cleared pixel's votes are removed even when it never
+    // voted, as in OpenCV): 16-bit cells when that fits, half the memory traffic.
+    let mut accum = if loc.len() < i16::MAX as usize {
+        Accumulator::Narrow(vec![0; numangle * numrho])
+    } else {
+        Accumulator::Wide(vec![0; numangle * numrho])
+    };
+    let mut cell = vec![0u32; numangle];
     let mut out = Vec::new();
     let mut count = loc.len();
     while count > 0 {
@@ -99,12 +102,12 @@ pub fn segments_from_points(
         if mask[(i * w + j) as usize] == 0 {
             continue;
         }
+        cells(&tab_cos, &tab_sin, j, i, offset, numrho, &mut cell);
         let (mut max_val, mut max_n) = (threshold - 1, 0);
-        for n in 0..numangle {
-            let a = &mut accum[n * numrho + bin(n, j, i)];
-            *a += 1;
-            if max_val < *a {
-                max_val = *a;
+        for (n, &c) in cell.iter().enumerate() {
+            let a = accum.add(c as usize, 1);
+            if max_val < a {
+                max_val = a;
                 max_n = n;
             }
         }
@@ -167,8 +170,9 @@ pub fn segments_from_points(
                 let m = &mut mask[(i1 * w + j1) as usize];
                 if *m != 0 {
                     if good {
-                        for n in 0..numangle {
-                            accum[n * numrho + bin(n, j1, i1)] -= 1;
+                        cells(&tab_cos, &tab_sin, j1, i1, offset, numrho, &mut cell);
+                        for &c in cell.iter() {
+                            accum.add(c as usize, -1);
                         }
                     }
                     *m = 0;
@@ -193,4 +197,40 @@ pub fn segments_from_points(
         }
     }
     Ok(out)
+}
+
+/// The vote counts, angle-major like OpenCV's.
+enum Accumulator {
+    Narrow(Vec<i16>),
+    Wide(Vec<i32>),
+}
+
+impl Accumulator {
+    /// Adds `d` to cell `i` and returns the new count.
+    #[inline(always)]
+    fn add(&mut self, i: usize, d: i32) -> i32 {
+        match self {
+            Accumulator::Narrow(a) => {
+                a[i] += d as i16;
+                a[i] as i32
+            }
+            Accumulator::Wide(a) => {
+                a[i] += d;
+                a[i]
+            }
+        }
+    }
+}
+
+crate::simd::avx2_dispatch! {
+/// Accumulator cell of (x, y) at every angle: `n * numrho + clamp(cvRound(x cos + y sin) +
+/// offset)`, the expression OpenCV uses, in one vectorized loop.
+fn cells(tab_cos: &[f32], tab_sin: &[f32], x: i32, y: i32, offset: i32, numrho: usize, out: &mut [u32]) -> () {
+    let (xf, yf) = (x as f32, y as f32);
+    let last = numrho as i32 - 1;
+    for (n, ((o, &c), &s)) in out.iter_mut().zip(tab_cos).zip(tab_sin).enumerate() {
+        let r = (round_half_even(xf * c + yf * s) + offset).clamp(0, last);
+        *o = (n * numrho) as u32 + r as u32;
+    }
+}
 }

@@ -1,6 +1,16 @@
-use super::{WarpSpec, WarpUniform};
-use crate::error::Result;
+//! CPU twin of the warp. Positions in f32 exactly as the shader computes them, then OpenCV's
+//! fixed point (see the module notes): per row tile, the positions (vectorized), their 1/32-px
+//! quantization (vectorized), then for runs of 8 or 16 pixels whose taps are all inside the
+//! image an AVX2 kernel (gathers and 16-bit multiply-adds), and the scalar integer formula
+//! for the rest. Every path computes the same integers, so the result is the same on every CPU.
+
+use super::{WarpSpec, WarpUniform, INTER_BITS, INTER_TAB_SIZE};
+use crate::error::{Error, Result};
 use crate::frame::{Gray8, Rgba8};
+use crate::stages::bands::{for_each_band, Threads};
+
+/// Output pixels per tile: the tile's positions live on the stack.
+const TILE: usize = 256;
 
 /// Source position of output pixel (x, y): the same f32 arithmetic, in the same order, as
 /// `source_position` in shaders/warp.wgsl. `None` on the line the homography sends to
@@ -47,23 +57,80 @@ pub fn row_positions(u: &WarpUniform, x0: u32, y: u32, xs: &mut [f32], ys: &mut 
     }
 }
 
-/// Bilinear taps of a source position: the top-left integer corner and the fractions, or
-/// `None` when the output is the border value. Replicate mode clamps the position into the
-/// image first, which gives the same result as replicating edge pixels outward.
+/// Fixed-point position: `round_half_even(32 * s)`, with positions beyond +-65536 px (and the
+/// NaN of the line at infinity) pinned there, far outside any image. The same expression as
+/// `quantize_position` in shaders/warp.wgsl.
 #[inline(always)]
-fn taps(u: &WarpUniform, sx: f32, sy: f32) -> Option<(i32, i32, f32, f32)> {
-    let (w, h) = (u.src_width as f32, u.src_height as f32);
-    let (sx, sy) = if u.border_mode == 1 {
-        (sx.clamp(0.0, w - 1.0), sy.clamp(0.0, h - 1.0))
-    } else {
-        (sx, sy)
-    };
-    // NaN fails these comparisons too.
-    if !(sx > -1.0 && sx < w && sy > -1.0 && sy < h) {
-        return None;
+pub fn quantize_position(s: f32) -> i32 {
+    const LIMIT: f32 = (65536 * INTER_TAB_SIZE) as f32;
+    // `max` first: it maps NaN to -LIMIT. 1.5 * 2^23 rounds |v| <= 2^22 to an integer
+    // (half to even, the default mode) whose bits sit in the low mantissa.
+    let v = (s * INTER_TAB_SIZE as f32).max(-LIMIT).min(LIMIT);
+    const MAGIC: f32 = 12_582_912.0;
+    ((v + MAGIC).to_bits() as i32) - MAGIC.to_bits() as i32
+}
+
+/// OpenCV's bilinear blend in fixed point: taps weighted `(32 - ax)(32 - ay)`, `ax (32 - ay)`,
+/// `(32 - ax) ay`, `ax ay` (sum 1024), rounded half up. Exact integers, so any order of the
+/// sums gives the same byte.
+#[inline(always)]
+pub fn blend(p00: u32, p01: u32, p10: u32, p11: u32, ax: u32, ay: u32) -> u8 {
+    let top = p00 * (32 - ax) + p01 * ax;
+    let bottom = p10 * (32 - ax) + p11 * ax;
+    ((top * (32 - ay) + bottom * ay + 512) >> 10) as u8
+}
+
+/// Top-left tap and fractions (in 1/32) of a quantized position.
+#[inline(always)]
+fn split(qx: i32, qy: i32) -> (i32, i32, u32, u32) {
+    let mask = INTER_TAB_SIZE - 1;
+    (
+        qx >> INTER_BITS,
+        qy >> INTER_BITS,
+        (qx & mask) as u32,
+        (qy & mask) as u32,
+    )
+}
+
+/// Quantized positions of output pixels x0.., y.
+#[inline(always)]
+fn tile_positions(
+    u: &WarpUniform,
+    x0: usize,
+    y: usize,
+    xs: &mut [f32],
+    ys: &mut [f32],
+    qx: &mut [i32],
+    qy: &mut [i32],
+) {
+    row_positions(u, x0 as u32, y as u32, xs, ys);
+    for (q, &s) in qx.iter_mut().zip(xs.iter()) {
+        *q = quantize_position(s);
     }
-    let (x0, y0) = (floor_small(sx), floor_small(sy));
-    Some((x0, y0, sx - x0 as f32, sy - y0 as f32))
+    for (q, &s) in qy.iter_mut().zip(ys.iter()) {
+        *q = quantize_position(s);
+    }
+}
+
+fn check_destination(
+    u: &WarpUniform,
+    width: u32,
+    height: u32,
+    len: usize,
+    channels: usize,
+) -> Result<()> {
+    if (width, height) != (u.dst_width, u.dst_height)
+        || len != channels * width as usize * height as usize
+    {
+        return Err(Error::param(
+            "warp destination",
+            format!(
+                "{width}x{height} for a {}x{} output",
+                u.dst_width, u.dst_height
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Gray warp of `src` by `spec`.
@@ -72,112 +139,139 @@ pub fn warp_gray(src: &Gray8, spec: &WarpSpec) -> Result<Gray8> {
     Ok(warp_gray_with(src, &u))
 }
 
-crate::simd::avx2_dispatch! {
+/// Gray warp by a prepared uniform (from [`WarpSpec::uniform`] for this source size).
+///
+/// # Panics
+/// If `u` was built for another source size ([`warp_gray_into`] checks and returns an error).
 pub fn warp_gray_with(src: &Gray8, u: &WarpUniform) -> Gray8 {
-    let (sw, sh) = (u.src_width as i32, u.src_height as i32);
-    let border = (u.border_value & 0xff) as f32;
-    let replicate = u.border_mode == 1;
-    // No nearest edge exists for a position at infinity: replicate mode gives black there.
-    let outside = if replicate { 0 } else { border as u8 };
-    let texels = &src.data;
-    let pixel = |x: i32, y: i32| -> f32 {
-        if x >= 0 && x < sw && y >= 0 && y < sh {
-            texels[(y * sw + x) as usize] as f32
-        } else if replicate {
-            texels[(y.clamp(0, sh - 1) * sw + x.clamp(0, sw - 1)) as usize] as f32
-        } else {
-            border
-        }
-    };
-    let n = u.dst_width as usize;
-    let mut data = vec![0u8; n * u.dst_height as usize];
-    let (mut xs, mut ys) = (vec![0.0f32; n], vec![0.0f32; n]);
-    // Per row: positions (vectorized), then integer corners and fractions (vectorized), then
-    // the gather and interpolation (scalar), then the rounding (vectorized).
-    let (mut corner, mut fx, mut fy) = (vec![0u32; n], vec![0.0f32; n], vec![0.0f32; n]);
-    let mut values = vec![0.0f32; n];
-    let (max_x, max_y) = ((sw - 1) as f32, (sh - 1) as f32);
-    let stride = sw as usize;
-    for (y, row) in data.chunks_exact_mut(n).enumerate() {
-        row_positions(u, 0, y as u32, &mut xs, &mut ys);
-        let all_interior = row_corners(&xs, &ys, max_x, max_y, stride, &mut corner, &mut fx, &mut fy);
-        for i in 0..n {
-            let c = corner[i] as usize;
-            let (Some(top), Some(bottom)) = (texels.get(c..c + 2), texels.get(c + stride..c + stride + 2))
-            else {
-                continue;
-            };
-            let (ax, ay) = (fx[i], fy[i]);
-            let t = top[0] as f32 * (1.0 - ax) + top[1] as f32 * ax;
-            let b = bottom[0] as f32 * (1.0 - ax) + bottom[1] as f32 * ax;
-            values[i] = t * (1.0 - ay) + b * ay;
-        }
-        for (out, &v) in row.iter_mut().zip(&values) {
-            *out = quantize(v);
-        }
-        if all_interior {
-            continue;
-        }
-        // Positions near or past the image edge: the border rule, pixel by pixel.
-        for (x, out) in row.iter_mut().enumerate() {
-            let (sx, sy) = (xs[x], ys[x]);
-            if sx >= 0.0 && sy >= 0.0 && sx < max_x && sy < max_y {
-                continue;
-            }
-            *out = match taps(u, sx, sy) {
-                None => outside,
-                Some((x0, y0, ax, ay)) => {
-                    let top = pixel(x0, y0) * (1.0 - ax) + pixel(x0 + 1, y0) * ax;
-                    let bottom = pixel(x0, y0 + 1) * (1.0 - ax) + pixel(x0 + 1, y0 + 1) * ax;
-                    quantize(top * (1.0 - ay) + bottom * ay)
-                }
-            };
-        }
-    }
+    let mut data = vec![0u8; u.dst_width as usize * u.dst_height as usize];
+    warp_gray_rows(src, u, &mut data, Threads::One);
     Gray8 {
         width: u.dst_width,
         height: u.dst_height,
         data,
     }
 }
+
+/// Gray warp into `dst` (the uniform's output size; no allocation), in row bands on `threads`.
+pub fn warp_gray_into(
+    src: &Gray8,
+    u: &WarpUniform,
+    dst: &mut Gray8,
+    threads: Threads,
+) -> Result<()> {
+    check_source(u, src.width, src.height, src.data.len(), 1)?;
+    check_destination(u, dst.width, dst.height, dst.data.len(), 1)?;
+    warp_gray_rows(src, u, &mut dst.data, threads);
+    Ok(())
 }
 
-/// Top-left source index and bilinear fractions of each position of a row, for positions whose
-/// four taps are all inside the image (others get index 0, and the caller redoes them with the
-/// border rule). Returns whether every position was interior. Branch-free, so it vectorizes.
-#[inline(always)]
-fn row_corners(
-    xs: &[f32],
-    ys: &[f32],
-    max_x: f32,
-    max_y: f32,
-    stride: usize,
-    corner: &mut [u32],
-    fx: &mut [f32],
-    fy: &mut [f32],
-) -> bool {
-    let mut all_interior = true;
-    for i in 0..xs
-        .len()
-        .min(ys.len())
-        .min(corner.len())
-        .min(fx.len())
-        .min(fy.len())
+fn check_source(
+    u: &WarpUniform,
+    width: u32,
+    height: u32,
+    len: usize,
+    channels: usize,
+) -> Result<()> {
+    if (width, height) != (u.src_width, u.src_height)
+        || len != channels * width as usize * height as usize
     {
-        let (sx, sy) = (xs[i], ys[i]);
-        // `&`, not `&&`: no branches, so the loop vectorizes.
-        let interior = (sx >= 0.0) & (sy >= 0.0) & (sx < max_x) & (sy < max_y);
-        all_interior &= interior;
-        let (sx, sy) = if interior { (sx, sy) } else { (0.0, 0.0) };
-        // Truncation is floor here: the position is non-negative. `as` would add NaN and
-        // range checks that keep this loop scalar.
-        // SAFETY: sx and sy are finite and in [0, 16384) (interior test, or set to 0).
-        let (x0, y0): (i32, i32) = unsafe { (sx.to_int_unchecked(), sy.to_int_unchecked()) };
-        fx[i] = sx - x0 as f32;
-        fy[i] = sy - y0 as f32;
-        corner[i] = (y0 as u32) * stride as u32 + x0 as u32;
+        return Err(Error::param(
+            "warp source",
+            format!(
+                "{width}x{height} for a uniform built for {}x{}",
+                u.src_width, u.src_height
+            ),
+        ));
     }
-    all_interior
+    Ok(())
+}
+
+fn warp_gray_rows(src: &Gray8, u: &WarpUniform, out: &mut [u8], threads: Threads) {
+    for_each_band(out, u.dst_width as usize, threads, |first_row, band| {
+        warp_gray_band(src, u, first_row, band)
+    });
+}
+
+crate::simd::avx2_dispatch! {
+fn warp_gray_band(src: &Gray8, u: &WarpUniform, first_row: usize, band: &mut [u8]) -> () {
+    let (sw, sh) = (u.src_width as i32, u.src_height as i32);
+    let replicate = u.border_mode == 1;
+    let border = u.border_value & 0xff;
+    // No nearest edge exists for a position at infinity: replicate mode gives black there.
+    let outside = if replicate { 0 } else { border as u8 };
+    let texels = &src.data;
+    let pixel = |x: i32, y: i32| -> u32 {
+        if x >= 0 && x < sw && y >= 0 && y < sh {
+            texels[(y * sw + x) as usize] as u32
+        } else if replicate {
+            texels[(y.clamp(0, sh - 1) * sw + x.clamp(0, sw - 1)) as usize] as u32
+        } else {
+            border
+        }
+    };
+    let n = u.dst_width as usize;
+    let (mut xs, mut ys) = ([0f32; TILE], [0f32; TILE]);
+    let (mut qx, mut qy) = ([0i32; TILE], [0i32; TILE]);
+    let simd = simd_gather::available();
+    for (dy, row) in band.chunks_exact_mut(n).enumerate() {
+        let y = first_row + dy;
+        for x0 in (0..n).step_by(TILE) {
+            let len = (n - x0).min(TILE);
+            let (xs, ys, qx, qy) = (&mut xs[..len], &mut ys[..len], &mut qx[..len], &mut qy[..len]);
+            tile_positions(u, x0, y, xs, ys, qx, qy);
+            let out = &mut row[x0..x0 + len];
+            let scalar = |k: usize, out: &mut [u8]| {
+                if xs[k].is_nan() {
+                    out[k] = outside;
+                    return;
+                }
+                let (tx, ty, ax, ay) = split(qx[k], qy[k]);
+                out[k] = if tx >= 0 && ty >= 0 && tx < sw - 1 && ty < sh - 1 {
+                    let (c, s) = ((ty * sw + tx) as usize, sw as usize);
+                    blend(
+                        texels[c] as u32,
+                        texels[c + 1] as u32,
+                        texels[c + s] as u32,
+                        texels[c + s + 1] as u32,
+                        ax,
+                        ay,
+                    )
+                } else {
+                    blend(
+                        pixel(tx, ty),
+                        pixel(tx + 1, ty),
+                        pixel(tx, ty + 1),
+                        pixel(tx + 1, ty + 1),
+                        ax,
+                        ay,
+                    )
+                };
+            };
+            let mut i = 0;
+            while i + 16 <= len {
+                // SAFETY: AVX2 is present (`simd`); the kernel gathers only after checking that
+                // every tap of the run lies inside `texels`.
+                let done = simd
+                    && unsafe {
+                        simd_gather::gray16(
+                            texels,
+                            sw,
+                            sh,
+                            &qx[i..i + 16],
+                            &qy[i..i + 16],
+                            &mut out[i..i + 16],
+                        )
+                    };
+                if !done {
+                    (i..i + 16).for_each(|k| scalar(k, out));
+                }
+                i += 16;
+            }
+            (i..len).for_each(|k| scalar(k, out));
+        }
+    }
+}
 }
 
 /// RGBA warp of `src` by `spec` (each channel interpolated alike).
@@ -186,85 +280,302 @@ pub fn warp_rgba(src: &Rgba8, spec: &WarpSpec) -> Result<Rgba8> {
     Ok(warp_rgba_with(src, &u))
 }
 
-crate::simd::avx2_dispatch! {
+/// RGBA warp by a prepared uniform (from [`WarpSpec::uniform`] for this source size).
+///
+/// # Panics
+/// If `u` was built for another source size ([`warp_rgba_into`] checks and returns an error).
 pub fn warp_rgba_with(src: &Rgba8, u: &WarpUniform) -> Rgba8 {
-    let (sw, sh) = (u.src_width as i32, u.src_height as i32);
-    let border = u.border_value.to_le_bytes();
-    let replicate = u.border_mode == 1;
-    let pixel = |x: i32, y: i32, c: usize| -> f32 {
-        if x >= 0 && x < sw && y >= 0 && y < sh {
-            src.data[4 * (y * sw + x) as usize + c] as f32
-        } else if replicate {
-            src.data[4 * (y.clamp(0, sh - 1) * sw + x.clamp(0, sw - 1)) as usize + c] as f32
-        } else {
-            border[c] as f32
-        }
-    };
-    let n = u.dst_width as usize;
-    let mut data = vec![0u8; 4 * n * u.dst_height as usize];
-    let (mut xs, mut ys) = (vec![0.0f32; n], vec![0.0f32; n]);
-    let (mut corner, mut fx, mut fy) = (vec![0u32; n], vec![0.0f32; n], vec![0.0f32; n]);
-    let (max_x, max_y) = ((sw - 1) as f32, (sh - 1) as f32);
-    let stride = 4 * sw as usize;
-    for (y, row) in data.chunks_exact_mut(4 * n).enumerate() {
-        row_positions(u, 0, y as u32, &mut xs, &mut ys);
-        let all_interior =
-            row_corners(&xs, &ys, max_x, max_y, sw as usize, &mut corner, &mut fx, &mut fy);
-        for (i, out) in row.chunks_exact_mut(4).enumerate() {
-            let c = 4 * corner[i] as usize;
-            let (Some(top), Some(bottom)) =
-                (src.data.get(c..c + 8), src.data.get(c + stride..c + stride + 8))
-            else {
-                continue;
-            };
-            let (ax, ay) = (fx[i], fy[i]);
-            for (k, o) in out.iter_mut().enumerate() {
-                let t = top[k] as f32 * (1.0 - ax) + top[k + 4] as f32 * ax;
-                let b = bottom[k] as f32 * (1.0 - ax) + bottom[k + 4] as f32 * ax;
-                *o = quantize(t * (1.0 - ay) + b * ay);
-            }
-        }
-        if all_interior {
-            continue;
-        }
-        // Positions near or past the image edge: the border rule, pixel by pixel.
-        for ((out, &sx), &sy) in row.chunks_exact_mut(4).zip(&xs).zip(&ys) {
-            if (sx >= 0.0) & (sy >= 0.0) & (sx < max_x) & (sy < max_y) {
-                continue;
-            }
-            match taps(u, sx, sy) {
-                None => out.copy_from_slice(&if replicate { [0, 0, 0, 255] } else { border }),
-                Some((x0, y0, ax, ay)) => {
-                    for (c, o) in out.iter_mut().enumerate() {
-                        let top = pixel(x0, y0, c) * (1.0 - ax) + pixel(x0 + 1, y0, c) * ax;
-                        let bottom =
-                            pixel(x0, y0 + 1, c) * (1.0 - ax) + pixel(x0 + 1, y0 + 1, c) * ax;
-                        *o = quantize(top * (1.0 - ay) + bottom * ay);
-                    }
-                }
-            }
-        }
-    }
+    let mut data = vec![0u8; 4 * u.dst_width as usize * u.dst_height as usize];
+    warp_rgba_rows(src, u, &mut data, Threads::One);
     Rgba8 {
         width: u.dst_width,
         height: u.dst_height,
         data,
     }
 }
+
+/// RGBA warp into `dst` (the uniform's output size; no allocation), in row bands on `threads`.
+pub fn warp_rgba_into(
+    src: &Rgba8,
+    u: &WarpUniform,
+    dst: &mut Rgba8,
+    threads: Threads,
+) -> Result<()> {
+    check_source(u, src.width, src.height, src.data.len(), 4)?;
+    check_destination(u, dst.width, dst.height, dst.data.len(), 4)?;
+    warp_rgba_rows(src, u, &mut dst.data, threads);
+    Ok(())
 }
 
-/// Round half to even, like WGSL's `round` and `cvRound`. For 0 <= v <= 255, v + 2^23 lands on
-/// the nearest integer (default rounding mode) and its low mantissa bits are that integer: no
-/// libm call (SSE2 has no roundss) and no saturating conversion, so loops over it vectorize.
-#[inline(always)]
-fn quantize(v: f32) -> u8 {
-    const MAGIC: f32 = 8_388_608.0;
-    ((v.clamp(0.0, 255.0) + MAGIC).to_bits() & 0xff) as u8
+fn warp_rgba_rows(src: &Rgba8, u: &WarpUniform, out: &mut [u8], threads: Threads) {
+    for_each_band(out, 4 * u.dst_width as usize, threads, |first_row, band| {
+        warp_rgba_band(src, u, first_row, band)
+    });
 }
 
-/// `floor` for |v| < 2^31 without a libm call (truncate, then step down for negatives).
-#[inline(always)]
-fn floor_small(v: f32) -> i32 {
-    let t = v as i32;
-    t - ((t as f32) > v) as i32
+crate::simd::avx2_dispatch! {
+fn warp_rgba_band(src: &Rgba8, u: &WarpUniform, first_row: usize, band: &mut [u8]) -> () {
+    let (sw, sh) = (u.src_width as i32, u.src_height as i32);
+    let replicate = u.border_mode == 1;
+    let border = u.border_value.to_le_bytes();
+    let outside = if replicate { [0, 0, 0, 255] } else { border };
+    let texels = &src.data;
+    let pixel = |x: i32, y: i32| -> [u8; 4] {
+        let i = if x >= 0 && x < sw && y >= 0 && y < sh {
+            (y * sw + x) as usize
+        } else if replicate {
+            (y.clamp(0, sh - 1) * sw + x.clamp(0, sw - 1)) as usize
+        } else {
+            return border;
+        };
+        [texels[4 * i], texels[4 * i + 1], texels[4 * i + 2], texels[4 * i + 3]]
+    };
+    let n = u.dst_width as usize;
+    let (mut xs, mut ys) = ([0f32; TILE], [0f32; TILE]);
+    let (mut qx, mut qy) = ([0i32; TILE], [0i32; TILE]);
+    let simd = simd_gather::available();
+    for (dy, row) in band.chunks_exact_mut(4 * n).enumerate() {
+        let y = first_row + dy;
+        for x0 in (0..n).step_by(TILE) {
+            let len = (n - x0).min(TILE);
+            let (xs, ys, qx, qy) = (&mut xs[..len], &mut ys[..len], &mut qx[..len], &mut qy[..len]);
+            tile_positions(u, x0, y, xs, ys, qx, qy);
+            let out = &mut row[4 * x0..4 * (x0 + len)];
+            let scalar = |k: usize, out: &mut [u8]| {
+                let o = &mut out[4 * k..4 * k + 4];
+                if xs[k].is_nan() {
+                    o.copy_from_slice(&outside);
+                    return;
+                }
+                let (tx, ty, ax, ay) = split(qx[k], qy[k]);
+                let taps = [pixel(tx, ty), pixel(tx + 1, ty), pixel(tx, ty + 1), pixel(tx + 1, ty + 1)];
+                for (c, v) in o.iter_mut().enumerate() {
+                    *v = blend(
+                        taps[0][c] as u32,
+                        taps[1][c] as u32,
+                        taps[2][c] as u32,
+                        taps[3][c] as u32,
+                        ax,
+                        ay,
+                    );
+                }
+            };
+            let mut i = 0;
+            while i + 8 <= len {
+                // SAFETY: AVX2 is present (`simd`); the kernel gathers only after checking that
+                // every tap of the run lies inside `texels`.
+                let done = simd
+                    && unsafe {
+                        simd_gather::rgba8(
+                            texels,
+                            sw,
+                            sh,
+                            &qx[i..i + 8],
+                            &qy[i..i + 8],
+                            &mut out[4 * i..4 * (i + 8)],
+                        )
+                    };
+                if !done {
+                    (i..i + 8).for_each(|k| scalar(k, out));
+                }
+                i += 8;
+            }
+            (i..len).for_each(|k| scalar(k, out));
+        }
+    }
+}
+}
+
+/// The AVX2 gather kernels: OpenCV's fixed-point bilinear blend for runs of pixels whose four
+/// taps are all inside the source. They return `false` (and write nothing) when some tap is
+/// not, and the caller blends those pixels one by one.
+mod simd_gather {
+    #[cfg(target_arch = "x86_64")]
+    use std::arch::x86_64::*;
+
+    pub fn available() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::is_x86_feature_detected!("avx2")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
+
+    /// Lanes whose taps (x0, y0) .. (x0 + 1, y0 + 1) are inside a `sw x sh` image, and whose
+    /// 4-byte gathers at (x0, y0 + 1) stay inside it when `gray` (x0 + 3 < sw, or a row below).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn inside(x0: __m256i, y0: __m256i, sw: i32, sh: i32, gray: bool) -> bool {
+        // Unsigned compares through the sign flip: v in [0, limit) <=> (v ^ MIN) < (limit ^ MIN).
+        let flip = _mm256_set1_epi32(i32::MIN);
+        let below = |v: __m256i, limit: i32| {
+            let limit = limit.max(0) ^ i32::MIN;
+            _mm256_cmpgt_epi32(_mm256_set1_epi32(limit), _mm256_xor_si256(v, flip))
+        };
+        let mut ok = _mm256_and_si256(below(x0, sw - 1), below(y0, sh - 1));
+        if gray {
+            let safe_x = below(x0, sw - 3);
+            let safe_y = below(y0, sh - 2);
+            ok = _mm256_and_si256(ok, _mm256_or_si256(safe_x, safe_y));
+        }
+        _mm256_movemask_epi8(ok) == -1
+    }
+
+    /// 16 gray pixels from quantized positions `qx`, `qy`.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn gray16(
+        texels: &[u8],
+        sw: i32,
+        sh: i32,
+        qx: &[i32],
+        qy: &[i32],
+        out: &mut [u8],
+    ) -> bool {
+        assert!(qx.len() >= 16 && qy.len() >= 16 && out.len() >= 16);
+        assert_eq!(texels.len(), sw as usize * sh as usize);
+        let mask5 = _mm256_set1_epi32(31);
+        let thirty_two = _mm256_set1_epi32(32);
+        let stride = _mm256_set1_epi32(sw);
+        let mut halves = [_mm256_setzero_si256(); 2];
+        for (h, half) in halves.iter_mut().enumerate() {
+            // SAFETY: 8 lanes from offset 8h < 16 <= len (asserted).
+            let qxv = unsafe { _mm256_loadu_si256(qx.as_ptr().add(8 * h) as *const __m256i) };
+            let qyv = unsafe { _mm256_loadu_si256(qy.as_ptr().add(8 * h) as *const __m256i) };
+            let (x0, y0) = (_mm256_srai_epi32::<5>(qxv), _mm256_srai_epi32::<5>(qyv));
+            if !inside(x0, y0, sw, sh, true) {
+                return false;
+            }
+            let (ax, ay) = (_mm256_and_si256(qxv, mask5), _mm256_and_si256(qyv, mask5));
+            let idx = _mm256_add_epi32(_mm256_mullo_epi32(y0, stride), x0);
+            let base = texels.as_ptr() as *const i32;
+            // SAFETY: every lane's 4 bytes at idx and idx + sw are inside `texels` (`inside`).
+            let (top, bottom) = unsafe {
+                (
+                    _mm256_i32gather_epi32::<1>(base, idx),
+                    _mm256_i32gather_epi32::<1>(base, _mm256_add_epi32(idx, stride)),
+                )
+            };
+            // Bytes 0 and 1 of each word as the 16-bit pair [left, right].
+            let pair = |v: __m256i| {
+                _mm256_or_si256(
+                    _mm256_and_si256(v, _mm256_set1_epi32(0xff)),
+                    _mm256_slli_epi32::<8>(_mm256_and_si256(v, _mm256_set1_epi32(0xff00))),
+                )
+            };
+            let wx = _mm256_or_si256(
+                _mm256_sub_epi32(thirty_two, ax),
+                _mm256_slli_epi32::<16>(ax),
+            );
+            let wy = _mm256_or_si256(
+                _mm256_sub_epi32(thirty_two, ay),
+                _mm256_slli_epi32::<16>(ay),
+            );
+            let t = _mm256_madd_epi16(pair(top), wx);
+            let b = _mm256_madd_epi16(pair(bottom), wx);
+            let s = _mm256_madd_epi16(_mm256_or_si256(t, _mm256_slli_epi32::<16>(b)), wy);
+            *half = _mm256_srli_epi32::<10>(_mm256_add_epi32(s, _mm256_set1_epi32(512)));
+        }
+        // i32 -> u16 (lanes interleave by 128-bit half) -> put halves in order -> u8.
+        let words =
+            _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packs_epi32(halves[0], halves[1]));
+        let bytes = _mm_packus_epi16(
+            _mm256_castsi256_si128(words),
+            _mm256_extracti128_si256::<1>(words),
+        );
+        // SAFETY: 16 bytes fit (asserted).
+        unsafe { _mm_storeu_si128(out.as_mut_ptr() as *mut __m128i, bytes) };
+        true
+    }
+
+    /// 8 RGBA pixels from quantized positions `qx`, `qy`.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn rgba8(
+        texels: &[u8],
+        sw: i32,
+        sh: i32,
+        qx: &[i32],
+        qy: &[i32],
+        out: &mut [u8],
+    ) -> bool {
+        assert!(qx.len() >= 8 && qy.len() >= 8 && out.len() >= 32);
+        assert_eq!(texels.len(), 4 * sw as usize * sh as usize);
+        // SAFETY: 8 lanes fit (asserted).
+        let qxv = unsafe { _mm256_loadu_si256(qx.as_ptr() as *const __m256i) };
+        let qyv = unsafe { _mm256_loadu_si256(qy.as_ptr() as *const __m256i) };
+        let (x0, y0) = (_mm256_srai_epi32::<5>(qxv), _mm256_srai_epi32::<5>(qyv));
+        if !inside(x0, y0, sw, sh, false) {
+            return false;
+        }
+        let mask5 = _mm256_set1_epi32(31);
+        let (ax, ay) = (_mm256_and_si256(qxv, mask5), _mm256_and_si256(qyv, mask5));
+        let stride = _mm256_set1_epi32(sw);
+        let one = _mm256_set1_epi32(1);
+        let idx = _mm256_add_epi32(_mm256_mullo_epi32(y0, stride), x0);
+        let below = _mm256_add_epi32(idx, stride);
+        let base = texels.as_ptr() as *const i32;
+        // SAFETY: the four taps of every lane are whole pixels inside `texels` (`inside`).
+        let (g00, g01, g10, g11) = unsafe {
+            (
+                _mm256_i32gather_epi32::<4>(base, idx),
+                _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(idx, one)),
+                _mm256_i32gather_epi32::<4>(base, below),
+                _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(below, one)),
+            )
+        };
+        // Channels R, B (and G, A) as the two 16-bit halves of each pixel's word.
+        let m = _mm256_set1_epi32(0x00ff_00ff);
+        let rb = |g: __m256i| _mm256_and_si256(g, m);
+        let ga = |g: __m256i| _mm256_and_si256(_mm256_srli_epi32::<8>(g), m);
+        let thirty_two = _mm256_set1_epi32(32);
+        let both = |v: __m256i| _mm256_or_si256(v, _mm256_slli_epi32::<16>(v));
+        let (wl, wr) = (both(_mm256_sub_epi32(thirty_two, ax)), both(ax));
+        // Horizontal blend per channel, 16 bits (at most 32 * 255).
+        let horizontal = |l: __m256i, r: __m256i| {
+            _mm256_add_epi16(_mm256_mullo_epi16(l, wl), _mm256_mullo_epi16(r, wr))
+        };
+        let (t_rb, b_rb) = (horizontal(rb(g00), rb(g01)), horizontal(rb(g10), rb(g11)));
+        let (t_ga, b_ga) = (horizontal(ga(g00), ga(g01)), horizontal(ga(g10), ga(g11)));
+        // Vertical blend in 32 bits: pair each top sum with its bottom sum, multiply-add by
+        // [32 - ay, ay] of the same pixel.
+        let wy = _mm256_or_si256(
+            _mm256_sub_epi32(thirty_two, ay),
+            _mm256_slli_epi32::<16>(ay),
+        );
+        let (wy_lo, wy_hi) = (_mm256_unpacklo_epi32(wy, wy), _mm256_unpackhi_epi32(wy, wy));
+        let round = _mm256_set1_epi32(512);
+        let vertical = |t: __m256i, b: __m256i| {
+            let lo = _mm256_madd_epi16(_mm256_unpacklo_epi16(t, b), wy_lo);
+            let hi = _mm256_madd_epi16(_mm256_unpackhi_epi16(t, b), wy_hi);
+            let lo = _mm256_srli_epi32::<10>(_mm256_add_epi32(lo, round));
+            let hi = _mm256_srli_epi32::<10>(_mm256_add_epi32(hi, round));
+            // [c0 pixel 0, c1 pixel 0, c0 pixel 1, ...] in 16 bits, pixels in order per half.
+            _mm256_packs_epi32(lo, hi)
+        };
+        let (v_rb, v_ga) = (vertical(t_rb, b_rb), vertical(t_ga, b_ga));
+        let pixels = _mm256_or_si256(v_rb, _mm256_slli_epi16::<8>(v_ga));
+        // SAFETY: 32 bytes fit (asserted).
+        unsafe { _mm256_storeu_si256(out.as_mut_ptr() as *mut __m256i, pixels) };
+        true
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    pub unsafe fn gray16(_: &[u8], _: i32, _: i32, _: &[i32], _: &[i32], _: &mut [u8]) -> bool {
+        false
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    pub unsafe fn rgba8(_: &[u8], _: i32, _: i32, _: &[i32], _: &[i32], _: &mut [u8]) -> bool {
+        false
+    }
 }

@@ -3,12 +3,20 @@
 //!
 //! For each output pixel p the source position is `q = H^-1 p` in the undistorted source image;
 //! with a lens, q is then pushed through the distortion model to the recorded pixel. Both the
-//! shader and the CPU twin compute this in f32 in the same order and interpolate with
-//! continuous weights, so a tiny difference in the coordinates moves the result by a tiny
-//! amount, never by a whole interpolation step: GPU and CPU agree within one grey level.
-//! Results are rounded half to even (like `cvRound`). As in OpenCV, the sign of the homogeneous
-//! coordinate is free (a homography is defined up to scale); only the line that the matrix
-//! sends to infinity (w = 0) takes the border value.
+//! shader and the CPU twin compute this in f32 in the same order. The blend is OpenCV's
+//! fixed-point bilinear (`warpPerspective` / `remap` with `INTER_LINEAR` up to OpenCV 4.x):
+//! the position is quantized to 1/32 pixel (`INTER_BITS` = 5, rounded half to even), its
+//! fractions `ax`, `ay` (0..32) weight the four taps by `(32 - ax)(32 - ay)`, `ax (32 - ay)`,
+//! `(32 - ax) ay`, `ax ay` (summing to 1024, OpenCV's `INTER_REMAP_COEF_SCALE` table divided by
+//! 32), and `out = (Σ w p + 512) >> 10`. After the quantization everything is integer, so the
+//! twins can differ only where the two f32 positions fall on opposite sides of a 1/64-px
+//! rounding boundary. Border: per tap, as OpenCV (the constant, or the nearest edge pixel). As
+//! in OpenCV, the sign of the homogeneous coordinate is free (a homography is defined up to
+//! scale); only the line that the matrix sends to infinity (w = 0) takes the border value
+//! (black in replicate mode).
+//!
+//! OpenCV 5 moved `warpPerspective` to f32 blending; with OpenCV 4.14 this formula (taking
+//! positions in f64) is bit-identical on the road frame.
 
 pub mod cpu;
 pub mod gpu;
@@ -18,6 +26,11 @@ use crate::error::{Error, Result};
 use crate::frame::check_size;
 
 pub const SHADER: &str = include_str!("../../../shaders/warp.wgsl");
+
+/// Fraction bits of a quantized source position (OpenCV's `INTER_BITS`).
+pub const INTER_BITS: u32 = 5;
+/// Steps per pixel of a quantized source position (OpenCV's `INTER_TAB_SIZE`).
+pub const INTER_TAB_SIZE: i32 = 1 << INTER_BITS;
 
 /// What lies outside the source image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
