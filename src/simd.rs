@@ -7,6 +7,12 @@
 /// Defines `pub fn $name(args) -> ret` that runs `$body` compiled for AVX2 when the CPU has
 /// it, and for the baseline otherwise.
 macro_rules! avx2_dispatch {
+    // Without a return type: the same, returning `()`.
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $body:block) => {
+        $crate::simd::avx2_dispatch! {
+            $(#[$meta])* $vis fn $name($($arg: $ty),*) -> () $body
+        }
+    };
     ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty $body:block) => {
         $(#[$meta])*
         $vis fn $name($($arg: $ty),*) -> $ret {

@@ -170,8 +170,8 @@ fn vertical<const K: usize>(
     let rows: [&[u8]; K] = std::array::from_fn(|j| &rows[j][lo..hi]);
     for (i, o) in out.iter_mut().enumerate() {
         let mut s = 0u16;
-        for j in 0..K {
-            s += t[j] * rows[j][i] as u16;
+        for (&k, row) in t.iter().zip(rows.iter()) {
+            s += k * row[i] as u16;
         }
         *o = s;
     }
@@ -190,8 +190,8 @@ fn horizontal_narrow<const K: usize>(
     let cols: [&[u16]; K] = std::array::from_fn(|i| &sums[i..i + n]);
     for (x, o) in out.iter_mut().enumerate() {
         let mut s = 0u16;
-        for i in 0..K {
-            s += t[i] * cols[i][x];
+        for (&k, col) in t.iter().zip(cols.iter()) {
+            s += k * col[x];
         }
         // s <= 65280 and round <= 128: the sum still fits 16 bits.
         *o = ((s + round) >> shift) as u8;
@@ -203,8 +203,8 @@ fn horizontal_narrow<const K: usize>(
 fn horizontal_wide<const K: usize>(sums: &[u16], t: &[u16; K], acc: &mut [u32], out: &mut [u8]) {
     let n = out.len();
     acc.fill(1 << 15);
-    for i in 0..K {
-        let (k, col) = (t[i] as u32, &sums[i..i + n]);
+    for (i, &k) in t.iter().enumerate() {
+        let (k, col) = (k as u32, &sums[i..i + n]);
         for (a, &v) in acc.iter_mut().zip(col) {
             *a += k * v as u32;
         }

@@ -66,8 +66,7 @@ fn accumulate_into(grid: &HoughGrid, points: &[u32], s: &mut HoughScratch) {
     for n in 0..grid.numangle as usize {
         let row = &mut s.accum[(n + 1) * stride + 1..(n + 2) * stride - 1];
         vote_angle(
-            grid.tab_cos[n],
-            grid.tab_sin[n],
+            (grid.tab_cos[n], grid.tab_sin[n]),
             offset,
             &s.xs,
             &s.ys,
@@ -84,15 +83,15 @@ crate::simd::avx2_dispatch! {
 /// the row (neighbouring edge pixels often share a bin; alternating copies breaks the
 /// store-to-load chain of repeated increments), then the copies summed.
 fn vote_angle(
-    c: f32,
-    s: f32,
+    angle: (f32, f32),
     offset: i32,
     xs: &[f32],
     ys: &[f32],
     bins: &mut [u32],
     row: &mut [u32],
     spare: &mut [u32],
-) -> () {
+) {
+    let (c, s) = angle;
     for ((b, &x), &y) in bins.iter_mut().zip(xs).zip(ys) {
         *b = (super::round_half_even(x * c + y * s) + offset) as u32;
     }

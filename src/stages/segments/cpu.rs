@@ -225,7 +225,7 @@ impl Accumulator {
 crate::simd::avx2_dispatch! {
 /// Accumulator cell of (x, y) at every angle: `n * numrho + clamp(cvRound(x cos + y sin) +
 /// offset)`, the expression OpenCV uses, in one vectorized loop.
-fn cells(tab_cos: &[f32], tab_sin: &[f32], x: i32, y: i32, offset: i32, numrho: usize, out: &mut [u32]) -> () {
+fn cells(tab_cos: &[f32], tab_sin: &[f32], x: i32, y: i32, offset: i32, numrho: usize, out: &mut [u32]) {
     let (xf, yf) = (x as f32, y as f32);
     let last = numrho as i32 - 1;
     for (n, ((o, &c), &s)) in out.iter_mut().zip(tab_cos).zip(tab_sin).enumerate() {

@@ -194,7 +194,7 @@ fn warp_gray_rows(src: &Gray8, u: &WarpUniform, out: &mut [u8], threads: Threads
 }
 
 crate::simd::avx2_dispatch! {
-fn warp_gray_band(src: &Gray8, u: &WarpUniform, first_row: usize, band: &mut [u8]) -> () {
+fn warp_gray_band(src: &Gray8, u: &WarpUniform, first_row: usize, band: &mut [u8]) {
     let (sw, sh) = (u.src_width as i32, u.src_height as i32);
     let replicate = u.border_mode == 1;
     let border = u.border_value & 0xff;
@@ -314,7 +314,7 @@ fn warp_rgba_rows(src: &Rgba8, u: &WarpUniform, out: &mut [u8], threads: Threads
 }
 
 crate::simd::avx2_dispatch! {
-fn warp_rgba_band(src: &Rgba8, u: &WarpUniform, first_row: usize, band: &mut [u8]) -> () {
+fn warp_rgba_band(src: &Rgba8, u: &WarpUniform, first_row: usize, band: &mut [u8]) {
     let (sw, sh) = (u.src_width as i32, u.src_height as i32);
     let replicate = u.border_mode == 1;
     let border = u.border_value.to_le_bytes();
