@@ -9,6 +9,8 @@ use birdseye::gpu::GpuContext;
 // The tests' helpers: the reference data folder (fails loudly when missing) and the GPU.
 #[path = "../../tests/common/mod.rs"]
 mod test_common;
+// Not every bench uses both.
+#[allow(unused_imports)]
 pub use test_common::{data_dir, gpu};
 
 /// OpenCV's decoded straight_lines1 frame, 1280x720.

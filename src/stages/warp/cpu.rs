@@ -424,6 +424,27 @@ mod simd_gather {
         _mm256_movemask_epi8(ok) == -1
     }
 
+    /// Eight unaligned 32-bit loads at `base + SCALE * idx[k]`, as scalar loads: on CPUs with
+    /// the Gather Data Sampling mitigation `vpgatherdd` is several times slower than this.
+    ///
+    /// # Safety
+    /// Every lane's 4 bytes must be readable.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn gather<const SCALE: usize>(base: *const i32, idx: __m256i) -> __m256i {
+        let mut lanes = [0i32; 8];
+        // SAFETY: 8 lanes fit the array.
+        unsafe { _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, idx) };
+        let base = base as *const u8;
+        // SAFETY: the caller guarantees each load is inside the image.
+        let v: [i32; 8] = std::array::from_fn(|k| unsafe {
+            std::ptr::read_unaligned(base.add(SCALE * lanes[k] as usize) as *const i32)
+        });
+        // SAFETY: 8 lanes fit the array.
+        unsafe { _mm256_loadu_si256(v.as_ptr() as *const __m256i) }
+    }
+
     /// 16 gray pixels from quantized positions `qx`, `qy`.
     ///
     /// # Safety
@@ -458,8 +479,8 @@ mod simd_gather {
             // SAFETY: every lane's 4 bytes at idx and idx + sw are inside `texels` (`inside`).
             let (top, bottom) = unsafe {
                 (
-                    _mm256_i32gather_epi32::<1>(base, idx),
-                    _mm256_i32gather_epi32::<1>(base, _mm256_add_epi32(idx, stride)),
+                    gather::<1>(base, idx),
+                    gather::<1>(base, _mm256_add_epi32(idx, stride)),
                 )
             };
             // Bytes 0 and 1 of each word as the 16-bit pair [left, right].
@@ -527,10 +548,10 @@ mod simd_gather {
         // SAFETY: the four taps of every lane are whole pixels inside `texels` (`inside`).
         let (g00, g01, g10, g11) = unsafe {
             (
-                _mm256_i32gather_epi32::<4>(base, idx),
-                _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(idx, one)),
-                _mm256_i32gather_epi32::<4>(base, below),
-                _mm256_i32gather_epi32::<4>(base, _mm256_add_epi32(below, one)),
+                gather::<4>(base, idx),
+                gather::<4>(base, _mm256_add_epi32(idx, one)),
+                gather::<4>(base, below),
+                gather::<4>(base, _mm256_add_epi32(below, one)),
             )
         };
         // Channels R, B (and G, A) as the two 16-bit halves of each pixel's word.
