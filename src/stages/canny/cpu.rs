@@ -13,7 +13,7 @@ pub fn canny(img: &Gray8, params: &CannyParams) -> Result<Gray8> {
 }
 
 /// The working memory of [`canny_into`], kept between frames so a frame allocates nothing.
-#[derive(Default)]
+#[derive(Debug, Default)]
 pub struct CannyScratch {
     map: Vec<u8>,
     strong: Vec<usize>,
@@ -118,7 +118,7 @@ pub fn nms(img: &Gray8, low: i32, high: i32, l2: bool) -> (Vec<u8>, Vec<usize>) 
 }
 
 /// The row buffers of the NMS pass.
-#[derive(Default)]
+#[derive(Debug, Default)]
 struct NmsRows {
     vs: Vec<i16>,
     vd: Vec<i16>,

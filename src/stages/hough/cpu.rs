@@ -13,7 +13,7 @@ pub fn hough_lines(edges: &Gray8, params: &HoughParams) -> Result<Vec<HoughLine>
 
 /// The working memory of [`hough_lines_with`], kept between frames so that a frame does not
 /// allocate (and page-fault) a fresh accumulator.
-#[derive(Default)]
+#[derive(Debug, Default)]
 pub struct HoughScratch {
     points: Vec<u32>,
     accum: Vec<u32>,
