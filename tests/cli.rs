@@ -398,12 +398,15 @@ fn run_with_a_posed_camera_file_gives_a_metric_birds_eye_view() {
     assert!(o.status.success(), "{}", stderr(&o));
     let line = std::fs::read_to_string(&results).unwrap();
     let record: serde_json::Value = serde_json::from_str(line.lines().next().unwrap()).unwrap();
-    // The left marking (x = -1.8 m, 0.15 m wide) spans columns 439.5..455.5 of 1280.
-    let left = record["lane_bases"][0].as_f64().unwrap();
+    // The left marking is at x = -1.8 m: the metric fit's constant term is its offset at the
+    // car (a straight line: no slope, no curvature).
+    let left = record["lanes"]["left"]["fit_m"][2].as_f64().unwrap();
     assert!(
-        (439.0..=456.0).contains(&left),
-        "left lane base at column {left}"
+        (left + 1.8).abs() < 0.1,
+        "left line at x = {left} m: {record}"
     );
+    let pose = &record["pose"];
+    assert!(pose["tilt"].as_f64().is_some(), "{record}");
     let o = birdseye(&[
         "run",
         "--input",

@@ -607,7 +607,7 @@ fn solid_white_right_video_with_an_assumed_field_of_view() {
     for fov in [50.0, 60.0, 70.0] {
         let mut s = DriveSettings::new(vp_calibration::focal_from_hfov(fov, 960).unwrap());
         s.every = 10;
-        let frames = auto::gray_frames(FrameSource::open(&[video.clone()]).unwrap());
+        let frames = auto::gray_frames(FrameSource::open(std::slice::from_ref(&video)).unwrap());
         let d = auto::calibrate_drive(frames, None, &s).unwrap();
         let [r, t, p] = d.calibration.pose.degrees();
         eprintln!(

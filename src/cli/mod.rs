@@ -23,6 +23,7 @@ pub struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
+#[allow(clippy::large_enum_variant)] // parsed once per process
 pub enum Command {
     /// The batch job: frames -> gray -> undistort + bird's-eye warp -> blur -> edges, lines and
     /// lane-base histogram, on the GPU.

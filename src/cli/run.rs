@@ -150,18 +150,19 @@ struct View {
     features: LaneFeatureConfig,
 }
 
-fn metric_view(
-    camera: RoadCamera,
-    road: RoadRect,
-    size: Option<[u32; 2]>,
-) -> Result<([[f64; 3]; 3], BevGeometry, LaneFeatureConfig, [u32; 2])> {
+/// A metric view's homography, lane geometry, lane-feature scale and size.
+type MetricView = ([[f64; 3]; 3], BevGeometry, LaneFeatureConfig, [u32; 2]);
+
+fn metric_view(camera: RoadCamera, road: RoadRect, size: Option<[u32; 2]>) -> Result<MetricView> {
     road.validate()?;
     let [w, h] = size.unwrap_or([
         ((road.x1 - road.x0) / METRIC_VIEW_M_PER_PX).round() as u32,
         ((road.y1 - road.y0) / METRIC_VIEW_M_PER_PX).round() as u32,
     ]);
     let geometry = BevGeometry::from_road_rect(&road, w, h)?;
-    let stripe = (PAINT_MAX_M / geometry.metres_per_px_x).ceil().clamp(4.0, 64.0) as u32;
+    let stripe = (PAINT_MAX_M / geometry.metres_per_px_x)
+        .ceil()
+        .clamp(4.0, 64.0) as u32;
     let features = LaneFeatureConfig::for_stripe_width(stripe)?;
     Ok((
         to_rows(&camera.birds_eye_homography(road, w, h)?),
@@ -202,9 +203,19 @@ pub fn run(args: RunArgs) -> Result<()> {
         match (given, posed) {
             (None, Some(camera)) => {
                 let road = args.road.unwrap_or(if drive.is_some() {
-                    RoadRect { x0: -6.0, x1: 6.0, y0: 5.0, y1: 41.0 }
+                    RoadRect {
+                        x0: -6.0,
+                        x1: 6.0,
+                        y0: 5.0,
+                        y1: 41.0,
+                    }
                 } else {
-                    RoadRect { x0: -6.0, x1: 6.0, y0: 5.0, y1: 35.0 }
+                    RoadRect {
+                        x0: -6.0,
+                        x1: 6.0,
+                        y0: 5.0,
+                        y1: 35.0,
+                    }
                 });
                 let (homography, geometry, features, [w, h]) =
                     metric_view(camera, road, args.size)?;
@@ -216,11 +227,15 @@ pub fn run(args: RunArgs) -> Result<()> {
                 })
             }
             _ => {
-                let homography =
-                    birds_eye_homography(
+                let homography = birds_eye_homography(
                     given,
                     camera_file.as_ref(),
-                    RoadRect { x0: -6.0, x1: 6.0, y0: 5.0, y1: 35.0 },
+                    RoadRect {
+                        x0: -6.0,
+                        x1: 6.0,
+                        y0: 5.0,
+                        y1: 35.0,
+                    },
                     args.size,
                 )?;
                 let [w, h] = args.size.unwrap_or([frame_w, frame_h]);
@@ -309,10 +324,17 @@ pub fn run(args: RunArgs) -> Result<()> {
         (None, Some(d)) => {
             let mut text = Vec::new();
             for (frame, boxes) in d.vehicle_boxes() {
-                writeln!(text, "{}", serde_json::json!({"frame": frame, "boxes": boxes}))
-                    .map_err(|e| Error::write("vehicles", e))?;
+                writeln!(
+                    text,
+                    "{}",
+                    serde_json::json!({"frame": frame, "boxes": boxes})
+                )
+                .map_err(|e| Error::write("vehicles", e))?;
             }
-            Some(VehicleBoxes::parse(&text[..], Path::new("built-in vehicles"))?)
+            Some(VehicleBoxes::parse(
+                &text[..],
+                Path::new("built-in vehicles"),
+            )?)
         }
         _ => None,
     };
@@ -323,7 +345,9 @@ pub fn run(args: RunArgs) -> Result<()> {
     let mut results = match &args.results {
         Some(path) => Some((
             path.clone(),
-            std::io::BufWriter::new(std::fs::File::create(path).map_err(|e| Error::write(path, e))?),
+            std::io::BufWriter::new(
+                std::fs::File::create(path).map_err(|e| Error::write(path, e))?,
+            ),
         )),
         None => None,
     };
@@ -345,7 +369,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     let mut stats = (0u64, 0u64, 0u64); // ok, warning frames, both lines
     let mut in_flight_frames: std::collections::VecDeque<Rgba8> = Default::default();
     let progress = (!args.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .then(|| indicatif::ProgressBar::new_spinner());
+        .then(indicatif::ProgressBar::new_spinner);
     let started = Instant::now();
     let mut interrupted = false;
 
@@ -425,17 +449,39 @@ pub fn run(args: RunArgs) -> Result<()> {
         }
         for out in outputs {
             let image = in_flight_frames.pop_front();
-            save(&args, job, view, &out, image, &mut results, &mut departures, &mut stats)?;
+            save(
+                &args,
+                job,
+                view,
+                &out,
+                image,
+                &mut results,
+                &mut departures,
+                &mut stats,
+            )?;
         }
         if let Some(p) = &progress {
-            p.set_message(format!("{} frames, {:.1} frames/s", stats.0, stats.0 as f64 / started.elapsed().as_secs_f64()));
+            p.set_message(format!(
+                "{} frames, {:.1} frames/s",
+                stats.0,
+                stats.0 as f64 / started.elapsed().as_secs_f64()
+            ));
             p.tick();
         }
     }
     if let Some((pipeline, job, view)) = state.as_mut() {
         for out in pipeline.finish()? {
             let image = in_flight_frames.pop_front();
-            save(&args, job, view, &out, image, &mut results, &mut departures, &mut stats)?;
+            save(
+                &args,
+                job,
+                view,
+                &out,
+                image,
+                &mut results,
+                &mut departures,
+                &mut stats,
+            )?;
         }
     }
     if let Some(p) = progress {
@@ -490,7 +536,10 @@ pub fn run(args: RunArgs) -> Result<()> {
         birdseye::json::write_json(path, &summary)?;
     }
     if interrupted {
-        return Err(Error::param("run", "interrupted (the summary holds the frames done)"));
+        return Err(Error::param(
+            "run",
+            "interrupted (the summary holds the frames done)",
+        ));
     }
     if summary.frames_ok == 0 {
         return Err(Error::param("--input", "no frame could be processed"));
@@ -619,7 +668,11 @@ fn parse_road(s: &str) -> std::result::Result<RoadRect, String> {
 fn parse_numbers<const N: usize>(s: &str) -> std::result::Result<[f64; N], String> {
     let v: Vec<f64> = s
         .split(',')
-        .map(|p| p.trim().parse::<f64>().map_err(|_| format!("bad number in {s:?}")))
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("bad number in {s:?}"))
+        })
         .collect::<std::result::Result<_, _>>()?;
     let arr: [f64; N] = v
         .try_into()

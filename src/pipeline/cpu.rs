@@ -1,10 +1,10 @@
+use super::MAX_FEATURE_POINTS;
 use super::{FrameConfig, FrameOutput};
 use crate::error::{Error, Result};
 use crate::frame::Rgba8;
 use crate::stages::blur::{self, Kernel};
 use crate::stages::warp::{self, WarpSpec};
 use crate::stages::{canny, edge_list, gray, histogram, hough, lane_features};
-use super::MAX_FEATURE_POINTS;
 
 /// The CPU twin of [`super::GpuFramePipeline`]: same stages, same results.
 #[derive(Debug)]

@@ -13,8 +13,8 @@ use crate::gpu::buffers::unpack_gray;
 use crate::gpu::{GpuContext, GpuImage, PixelFormat, Readback};
 use crate::stages::blur::gpu::{BlurBinding, BlurStage};
 use crate::stages::edge_list::gpu::{parse_points, EdgeListBinding, EdgeListStage};
-use crate::stages::lane_features::gpu::{LaneFeatureBinding, LaneFeatureStage};
 use crate::stages::gray::gpu::{GrayBinding, GrayStage};
+use crate::stages::lane_features::gpu::{LaneFeatureBinding, LaneFeatureStage};
 use crate::stages::warp::gpu::{WarpBinding, WarpStage};
 use crate::stages::warp::WarpSpec;
 
@@ -226,8 +226,12 @@ impl GpuFramePipeline {
         if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
             stages.reset(&mut encoder, b);
         }
-        if let (Some((_, list_stage)), Some(LaneSlot { features: Some(f), .. })) =
-            (&self.lane_stages, &slot.lanes)
+        if let (
+            Some((_, list_stage)),
+            Some(LaneSlot {
+                features: Some(f), ..
+            }),
+        ) = (&self.lane_stages, &slot.lanes)
         {
             list_stage.reset(&mut encoder, &f.2);
         }
@@ -326,25 +330,26 @@ impl GpuFramePipeline {
             let bev_offset = slot.bev_offset as usize;
             self.stats.device_waits += 1;
             let lanes = slot.lanes.as_ref();
-            let (edge_results, bev, lane_points, bev_rgba) = slot.readback.read(&self.ctx, |bytes| {
-                let edges = edges.map(|e| e.parse(bytes)).transpose();
-                let bev = read_bev.then(|| unpack_gray(&bytes[bev_offset..], width, height));
-                let points = lanes.and_then(|l| {
-                    let f = l.features.as_ref()?;
-                    let start = l.points_offset as usize;
-                    let end = start + f.2.points_bytes() as usize;
-                    Some(parse_points(&bytes[start..end], f.2.capacity))
-                });
-                let rgba = lanes.filter(|_| read_rgba).map(|l| {
-                    let start = l.rgba_offset as usize;
-                    Rgba8 {
-                        width,
-                        height,
-                        data: bytes[start..start + l.bev_rgba.byte_size() as usize].to_vec(),
-                    }
-                });
-                (edges, bev, points, rgba)
-            })?;
+            let (edge_results, bev, lane_points, bev_rgba) =
+                slot.readback.read(&self.ctx, |bytes| {
+                    let edges = edges.map(|e| e.parse(bytes)).transpose();
+                    let bev = read_bev.then(|| unpack_gray(&bytes[bev_offset..], width, height));
+                    let points = lanes.and_then(|l| {
+                        let f = l.features.as_ref()?;
+                        let start = l.points_offset as usize;
+                        let end = start + f.2.points_bytes() as usize;
+                        Some(parse_points(&bytes[start..end], f.2.capacity))
+                    });
+                    let rgba = lanes.filter(|_| read_rgba).map(|l| {
+                        let start = l.rgba_offset as usize;
+                        Rgba8 {
+                            width,
+                            height,
+                            data: bytes[start..start + l.bev_rgba.byte_size() as usize].to_vec(),
+                        }
+                    });
+                    (edges, bev, points, rgba)
+                })?;
             let edge_results = edge_results?;
             match (&edge_results, &self.edges, &slot.edges) {
                 // The rare frame whose hysteresis needs more dispatches than one pass holds.

@@ -185,7 +185,10 @@ impl LaneJob {
             self.pending.pop_front();
         }
         let meta = self.pending.pop_front().ok_or_else(|| {
-            Error::param("frame", format!("output of frame {} was never prepared", out.index))
+            Error::param(
+                "frame",
+                format!("output of frame {} was never prepared", out.index),
+            )
         })?;
         let lanes = if out.lane_point_count as usize > crate::lanes::MAX_FEATURE_POINTS {
             self.finder.overflowed(out.lane_point_count as usize)

@@ -153,9 +153,20 @@ impl EdgeListStage {
 impl EdgeListBinding {
     /// Copies the count and the whole point buffer (`4 + 4 * capacity` bytes) into `readback`
     /// at `offset`; [`parse_points`] decodes them.
-    pub fn copy_points(&self, encoder: &mut wgpu::CommandEncoder, readback: &Readback, offset: u64) {
+    pub fn copy_points(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        readback: &Readback,
+        offset: u64,
+    ) {
         readback.copy(encoder, &self.count, 0, offset, 4);
-        readback.copy(encoder, &self.points, 0, offset + 4, self.capacity as u64 * 4);
+        readback.copy(
+            encoder,
+            &self.points,
+            0,
+            offset + 4,
+            self.capacity as u64 * 4,
+        );
     }
 
     /// Bytes [`Self::copy_points`] copies.

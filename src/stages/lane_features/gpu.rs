@@ -80,7 +80,11 @@ impl LaneFeatureStage {
             ctx,
             "lane_features",
             &self.pipeline,
-            &[entry(0, &uniform), entry(1, &src.buffer), entry(2, &dst.buffer)],
+            &[
+                entry(0, &uniform),
+                entry(1, &src.buffer),
+                entry(2, &dst.buffer),
+            ],
         );
         Ok(LaneFeatureBinding {
             bind_group,

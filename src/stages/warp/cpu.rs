@@ -61,6 +61,7 @@ pub fn row_positions(u: &WarpUniform, x0: u32, y: u32, xs: &mut [f32], ys: &mut 
 /// NaN of the line at infinity) pinned there, far outside any image. The same expression as
 /// `quantize_position` in shaders/warp.wgsl.
 #[inline(always)]
+#[allow(clippy::manual_clamp)] // `clamp` keeps NaN; this must pin it to -LIMIT
 pub fn quantize_position(s: f32) -> i32 {
     const LIMIT: f32 = (65536 * INTER_TAB_SIZE) as f32;
     // `max` first: it maps NaN to -LIMIT. 1.5 * 2^23 rounds |v| <= 2^22 to an integer
