@@ -93,7 +93,15 @@ impl Gray8 {
                 let (w, h) = g.dimensions();
                 Gray8::from_vec(w, h, g.into_raw())
             }
-            other => Ok(crate::stages::gray::cpu::gray(&rgba_from_dynamic(other)?)),
+            other => {
+                let rgba = rgba_from_dynamic(other)?;
+                let data = rgba
+                    .data
+                    .chunks_exact(4)
+                    .map(|p| crate::luma::luma(p[0], p[1], p[2]))
+                    .collect();
+                Gray8::from_vec(rgba.width, rgba.height, data)
+            }
         }
     }
 

@@ -12,6 +12,7 @@ pub mod gpu;
 pub mod imu;
 pub mod json;
 pub mod lanes;
+pub mod luma;
 pub mod overlay;
 pub mod pipeline;
 pub mod scene;

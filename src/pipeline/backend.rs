@@ -3,7 +3,7 @@
 //! the library (the CLI, an application) holds a [`Backend`] and never names a stage's driver.
 
 use crate::error::Result;
-use crate::gpu::{GpuContext, GpuError};
+use crate::gpu::GpuContext;
 
 /// What the user asked for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -46,11 +46,11 @@ impl Backend {
                         ctx.adapter.name
                     )),
                 )),
-                Err(e @ (GpuError::NoAdapter | GpuError::RequestDevice { .. })) => Ok((
+                // No adapter, none matching, or no device: the CPU twins do the same work.
+                Err(e) => Ok((
                     Backend::Cpu,
                     Some(format!("note: {e}; running on the CPU")),
                 )),
-                Err(e) => Err(e.into()),
             },
         }
     }

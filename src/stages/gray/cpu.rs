@@ -7,11 +7,7 @@ use crate::error::{Error, Result};
 use crate::frame::{Gray8, Rgba8};
 use crate::stages::bands::{for_each_band, Threads};
 
-#[inline]
-pub fn luma(r: u8, g: u8, b: u8) -> u8 {
-    ((r as u32 * R_WEIGHT + g as u32 * G_WEIGHT + b as u32 * B_WEIGHT + (1 << (SHIFT - 1)))
-        >> SHIFT) as u8
-}
+pub use crate::luma::luma;
 
 /// Luma of `img`, on the calling thread.
 pub fn gray(img: &Rgba8) -> Gray8 {

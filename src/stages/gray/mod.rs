@@ -9,7 +9,4 @@ pub mod gpu;
 
 pub const SHADER: &str = include_str!("../../../shaders/gray.wgsl");
 
-pub const R_WEIGHT: u32 = 9798;
-pub const G_WEIGHT: u32 = 19235;
-pub const B_WEIGHT: u32 = 3735;
-pub const SHIFT: u32 = 15;
+pub use crate::luma::{B_WEIGHT, G_WEIGHT, R_WEIGHT, SHIFT};
