@@ -121,8 +121,9 @@ fn zero_png(side: u32) -> Vec<u8> {
     png
 }
 
-fn bomb() -> PathBuf {
-    let path = scratch("bomb").join("bomb.png");
+/// The bomb in a folder of the calling test's own (tests run in parallel in one process).
+fn bomb(test: &str) -> PathBuf {
+    let path = scratch(&format!("bomb-{test}")).join("bomb.png");
     if !path.exists() {
         std::fs::write(&path, zero_png(23000)).unwrap();
     }
@@ -141,7 +142,7 @@ fn the_zero_png_generator_writes_valid_pngs() {
 
 #[test]
 fn decompression_bomb_is_refused_from_its_header() {
-    let path = bomb();
+    let path = bomb("header");
     let size = std::fs::metadata(&path).unwrap().len();
     assert!(size < 4 << 20, "bomb is {size} bytes");
     for result in [
@@ -188,7 +189,7 @@ fn max_rss_kb(cmd: &mut Command) -> (u64, String) {
 
 #[test]
 fn decompression_bomb_costs_the_gray_command_under_100_mb() {
-    let path = bomb();
+    let path = bomb("rss");
     let out = scratch("bomb-out").join("gray.png");
     let (rss_kb, err) = max_rss_kb(
         Command::new("/usr/bin/time")

@@ -589,8 +589,10 @@ fn cli_refusals_and_accept() {
         "300,700,500,500",
         "--json",
     ]);
+    // Refused, naming the field: by the camera loader's range check (or, for a camera built
+    // in memory, by the measurement's finiteness check).
     assert!(
-        !ok && !out.contains("null") && out.contains("not finite"),
+        !ok && !out.contains("null") && out.contains("height_m"),
         "{out}"
     );
     std::fs::remove_dir_all(&dir).ok();
