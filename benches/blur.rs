@@ -9,7 +9,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 
 fn bench(c: &mut Criterion) {
     let frame = gray::cpu::gray(&common::road_frame());
-    let kernel = blur::Kernel::gaussian(5, 0.0).unwrap();
+    let kernel = blur::BlurConfig::gaussian(5, 0.0).unwrap();
     let mut group = c.benchmark_group("blur5_1280x720");
     group.bench_function("cpu", |b| {
         b.iter(|| blur::cpu::blur_with_kernel(&frame, &kernel))

@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use birdseye::calib::chessboard::{find_chessboard, DetectParams};
+use birdseye::calib::chessboard::{find_chessboard, ChessboardConfig};
 use birdseye::calib::intrinsics::{calibrate_camera, Options, View};
 use birdseye::calib::Pattern;
 use birdseye::Gray8;
@@ -29,7 +29,7 @@ fn camera_cal() -> Vec<Gray8> {
 fn bench(c: &mut Criterion) {
     let images = camera_cal();
     let pattern = Pattern::new(9, 6).unwrap();
-    let params = DetectParams::default();
+    let params = ChessboardConfig::default();
     let mut g = c.benchmark_group("calibration");
     g.sample_size(10)
         .warm_up_time(Duration::from_secs(1))

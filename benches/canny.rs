@@ -5,13 +5,13 @@ mod timing;
 
 use birdseye::frame::Gray8;
 use birdseye::gpu::{GpuImage, PixelFormat};
-use birdseye::stages::canny::{self, CannyParams};
+use birdseye::stages::canny::{self, CannyConfig};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn bench(c: &mut Criterion) {
     let src = Gray8::load(&common::data_dir().join("opencv_ref/straight_lines1_blur5.png"))
         .expect("blurred frame");
-    let params = CannyParams::default();
+    let params = CannyConfig::default();
     let mut group = c.benchmark_group("canny_50_150_1280x720");
     group.bench_function("cpu", |b| {
         b.iter(|| canny::cpu::canny(&src, &params).unwrap())

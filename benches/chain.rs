@@ -9,11 +9,11 @@ mod common;
 use birdseye::camera::{Distortion, Lens};
 use birdseye::frame::{Gray8, Rgba8};
 use birdseye::stages::bands::Threads;
-use birdseye::stages::blur::{self, Kernel};
-use birdseye::stages::canny::{self, CannyParams};
+use birdseye::stages::blur::{self, BlurConfig};
+use birdseye::stages::canny::{self, CannyConfig};
 use birdseye::stages::gray;
-use birdseye::stages::hough::{self, HoughLine, HoughParams};
-use birdseye::stages::warp::{self, Border, WarpSpec, WarpUniform};
+use birdseye::stages::hough::{self, HoughConfig, HoughLine};
+use birdseye::stages::warp::{self, Border, WarpConfig, WarpUniform};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 /// The buffers one chain reuses frame after frame.
@@ -43,7 +43,7 @@ impl Chain {
         &mut self,
         frame: &Rgba8,
         warp: &WarpUniform,
-        kernel: &Kernel,
+        kernel: &BlurConfig,
         threads: Threads,
     ) -> Vec<HoughLine> {
         gray::cpu::gray_into(frame, &mut self.gray, threads).unwrap();
@@ -51,16 +51,16 @@ impl Chain {
         blur::cpu::blur_into(&self.bev, kernel, &mut self.blurred, threads).unwrap();
         canny::cpu::canny_into(
             &self.blurred,
-            &CannyParams::default(),
+            &CannyConfig::default(),
             &mut self.edges,
             &mut self.canny,
         )
         .unwrap();
-        hough::cpu::hough_lines_with(&self.edges, &HoughParams::default(), &mut self.hough).unwrap()
+        hough::cpu::hough_lines_with(&self.edges, &HoughConfig::default(), &mut self.hough).unwrap()
     }
 }
 
-fn fused_spec() -> WarpSpec {
+fn fused_spec() -> WarpConfig {
     let src = [
         [585.0, 455.0],
         [705.0, 455.0],
@@ -77,7 +77,7 @@ fn fused_spec() -> WarpSpec {
         Distortion::from_slice(&[-0.24667, -0.025444, -0.00067022, 0.00013403, 0.010671]).unwrap(),
     )
     .unwrap();
-    WarpSpec {
+    WarpConfig {
         homography: birdseye::calib::homography::four_point(&src, &dst).unwrap(),
         out_width: 1280,
         out_height: 720,
@@ -91,7 +91,7 @@ fn bench(c: &mut Criterion) {
     let u = fused_spec()
         .uniform(frame.width, frame.height, false)
         .unwrap();
-    let kernel = Kernel::gaussian(5, 0.0).unwrap();
+    let kernel = BlurConfig::gaussian(5, 0.0).unwrap();
     let mut group = c.benchmark_group("chain_gray_undistort_warp_blur_canny_hough_1280x720");
     let mut chain = Chain::new(frame.width, frame.height);
     let one = chain.run(&frame, &u, &kernel, Threads::One);

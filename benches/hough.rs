@@ -7,18 +7,18 @@ mod timing;
 
 use birdseye::frame::Gray8;
 use birdseye::stages::histogram;
-use birdseye::stages::histogram::HistogramParams;
-use birdseye::stages::hough::{self, HoughParams};
-use birdseye::stages::segments::{self, SegmentParams};
+use birdseye::stages::histogram::HistogramConfig;
+use birdseye::stages::hough::{self, HoughConfig};
+use birdseye::stages::segments::{self, SegmentConfig};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn bench(c: &mut Criterion) {
     let edges =
         Gray8::load(&common::data_dir().join("opencv_ref/straight_lines1_canny_50_150.png"))
             .expect("edge map");
-    let params = HoughParams {
+    let params = HoughConfig {
         max_lines: hough::gpu::GPU_MAX_LINES,
-        ..HoughParams::default()
+        ..HoughConfig::default()
     };
     let mut group = c.benchmark_group("hough_1280x720_18433_edges");
     group.bench_function("cpu_lines", |b| {
@@ -28,11 +28,11 @@ fn bench(c: &mut Criterion) {
     group.bench_function("cpu_lines_with_scratch", |b| {
         b.iter(|| hough::cpu::hough_lines_with(&edges, &params, &mut scratch).unwrap())
     });
-    let seg = SegmentParams::default();
+    let seg = SegmentConfig::default();
     group.bench_function("cpu_segments", |b| {
         b.iter(|| segments::cpu::segments(&edges, &seg).unwrap())
     });
-    let hp = HistogramParams::lower_half(edges.height);
+    let hp = HistogramConfig::lower_half(edges.height);
     group.bench_function("cpu_histogram", |b| {
         b.iter(|| histogram::cpu::column_histogram(&edges, &hp).unwrap())
     });

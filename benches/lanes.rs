@@ -8,7 +8,7 @@ use birdseye::gpu::{GpuImage, PixelFormat};
 use birdseye::lanes::{BevGeometry, LaneFinder, LaneFinderConfig};
 use birdseye::stages::edge_list;
 use birdseye::stages::lane_features::{self, LaneFeatureConfig};
-use birdseye::stages::warp::{self, Border, WarpSpec};
+use birdseye::stages::warp::{self, Border, WarpConfig};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn bench(c: &mut Criterion) {
@@ -24,7 +24,7 @@ fn bench(c: &mut Criterion) {
         &[[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]],
     )
     .expect("homography");
-    let spec = WarpSpec {
+    let spec = WarpConfig {
         homography: h,
         out_width: 1280,
         out_height: 720,

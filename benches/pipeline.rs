@@ -8,7 +8,7 @@ mod common;
 
 use birdseye::camera::{Distortion, Lens};
 use birdseye::pipeline::{Backend, EdgeConfig, FrameConfig, FramePipeline};
-use birdseye::stages::warp::{Border, WarpSpec};
+use birdseye::stages::warp::{Border, WarpConfig};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 
 const BATCH: u64 = 8;
@@ -29,7 +29,7 @@ fn config() -> FrameConfig {
     FrameConfig {
         src_width: 1280,
         src_height: 720,
-        warp: WarpSpec {
+        warp: WarpConfig {
             homography: birdseye::calib::homography::four_point(&src, &dst).expect("H"),
             out_width: 1280,
             out_height: 720,

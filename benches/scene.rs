@@ -2,8 +2,8 @@
 use std::time::Duration;
 
 use birdseye::camera::{Distortion, Lens};
-use birdseye::scene::auto::{self, AutoParams};
-use birdseye::scene::synth::{self, RenderParams, Scene};
+use birdseye::scene::auto::{self, AutoConfig};
+use birdseye::scene::synth::{self, RenderConfig, Scene};
 use birdseye::scene::{Pose, RoadCamera};
 use criterion::{criterion_group, criterion_main, Criterion};
 
@@ -28,16 +28,16 @@ fn bench(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(8))
         .warm_up_time(Duration::from_secs(1));
     for ss in [1u32, 3] {
-        let p = RenderParams {
+        let p = RenderConfig {
             supersample: ss,
-            ..RenderParams::new(1280, 720)
+            ..RenderConfig::new(1280, 720)
         };
         g.bench_function(format!("render_1280x720_ss{ss}"), |b| {
             b.iter(|| synth::render(&cam, &scene, &p).unwrap())
         });
     }
     let frame = birdseye::stages::gray::cpu::gray(
-        &synth::render(&cam, &scene, &RenderParams::new(1280, 720)).unwrap(),
+        &synth::render(&cam, &scene, &RenderConfig::new(1280, 720)).unwrap(),
     );
     g.bench_function("auto_detect_and_calibrate_1280x720", |b| {
         b.iter(|| {
@@ -48,7 +48,7 @@ fn bench(c: &mut Criterion) {
                 Some((639.5, 359.5)),
                 1.28,
                 None,
-                &AutoParams::default(),
+                &AutoConfig::default(),
             )
             .unwrap()
         })

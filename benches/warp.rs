@@ -7,10 +7,10 @@ use birdseye::frame::{Gray8, Rgba8};
 use birdseye::gpu::{GpuImage, PixelFormat};
 use birdseye::stages::bands::Threads;
 use birdseye::stages::gray;
-use birdseye::stages::warp::{self, Border, WarpSpec};
+use birdseye::stages::warp::{self, Border, WarpConfig};
 use criterion::{criterion_group, criterion_main, Criterion};
 
-fn specs() -> Vec<(&'static str, WarpSpec)> {
+fn specs() -> Vec<(&'static str, WarpConfig)> {
     let src = [
         [585.0, 455.0],
         [705.0, 455.0],
@@ -28,7 +28,7 @@ fn specs() -> Vec<(&'static str, WarpSpec)> {
         Distortion::from_slice(&[-0.24667, -0.025444, -0.00067022, 0.00013403, 0.010671]).unwrap(),
     )
     .unwrap();
-    let base = WarpSpec {
+    let base = WarpConfig {
         homography: h,
         out_width: 1280,
         out_height: 720,
@@ -39,7 +39,7 @@ fn specs() -> Vec<(&'static str, WarpSpec)> {
         ("bev", base.clone()),
         (
             "bev_fused_undistort",
-            WarpSpec {
+            WarpConfig {
                 lens: Some(lens),
                 ..base
             },

@@ -11,11 +11,11 @@ use crate::error::{Error, Result};
 use crate::frame::{Gray8, Rgba8};
 use crate::gpu::{GpuContext, GpuImage, PixelFormat};
 use crate::pipeline::{Backend, EdgeConfig, FrameConfig, FrameOutput, FramePipeline};
-use crate::stages::blur::Kernel;
-use crate::stages::canny::CannyParams;
-use crate::stages::hough::HoughParams;
-use crate::stages::segments::SegmentParams;
-use crate::stages::warp::{Border, WarpSpec};
+use crate::stages::blur::BlurConfig;
+use crate::stages::canny::CannyConfig;
+use crate::stages::hough::HoughConfig;
+use crate::stages::segments::SegmentConfig;
+use crate::stages::warp::{Border, WarpConfig};
 use crate::stages::{blur, canny, edge_list, gray, hough, segments, warp};
 
 /// Most repetitions one measurement may take (bounded: `--runs` is user input).
@@ -169,19 +169,19 @@ struct Inputs {
     gray: Gray8,
     blurred: Gray8,
     edges: Gray8,
-    kernel: Kernel,
-    bev: WarpSpec,
-    fused: WarpSpec,
-    canny: CannyParams,
-    hough: HoughParams,
-    segments: SegmentParams,
+    kernel: BlurConfig,
+    bev: WarpConfig,
+    fused: WarpConfig,
+    canny: CannyConfig,
+    hough: HoughConfig,
+    segments: SegmentConfig,
 }
 
 /// Times every stage and the pipeline on each backend, checking that their outputs agree.
 pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
     config.check()?;
     let (w, h) = (config.frame.width, config.frame.height);
-    let bev = WarpSpec {
+    let bev = WarpConfig {
         homography: config.homography,
         out_width: w,
         out_height: h,
@@ -190,12 +190,12 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
     };
     bev.uniform(w, h, true)?;
     let gray_frame = gray::cpu::gray(&config.frame);
-    let kernel = Kernel::gaussian(5, 0.0)?;
+    let kernel = BlurConfig::gaussian(5, 0.0)?;
     let blurred = blur::cpu::blur_with_kernel(&gray_frame, &kernel);
-    let canny_params = CannyParams::default();
-    let hough_params = HoughParams {
+    let canny_params = CannyConfig::default();
+    let hough_params = HoughConfig {
         max_lines: hough::gpu::GPU_MAX_LINES,
-        ..HoughParams::default()
+        ..HoughConfig::default()
     };
     let inputs = Inputs {
         frame: config.frame.clone(),
@@ -203,17 +203,17 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         gray: gray_frame,
         blurred,
         kernel,
-        fused: WarpSpec {
+        fused: WarpConfig {
             lens: Some(config.lens),
             ..bev.clone()
         },
         bev,
         canny: canny_params,
         hough: hough_params,
-        segments: SegmentParams {
-            hough: HoughParams {
+        segments: SegmentConfig {
+            hough: HoughConfig {
                 threshold: 50,
-                ..HoughParams::default()
+                ..HoughConfig::default()
             },
             min_length: 50.0,
             max_gap: 10.0,

@@ -87,11 +87,11 @@ fn cpu_blur_equals_the_naive_formula_for_every_size_and_path() {
         let data: Vec<u8> = (0..w * h).map(|i| (i * 97 % 253) as u8).collect();
         let img = Gray8::from_vec(w, h, data).unwrap();
         for (k, sigma) in kernels {
-            let kernel = blur::Kernel::gaussian(k, sigma).unwrap();
+            let kernel = blur::BlurConfig::gaussian(k, sigma).unwrap();
             let ours = blur::cpu::blur_with_kernel(&img, &kernel);
             assert_eq!(
                 ours.data,
-                naive_blur(&img, &kernel.taps),
+                naive_blur(&img, &kernel.taps()),
                 "{w}x{h} k={k} s={sigma}"
             );
         }
@@ -101,7 +101,7 @@ fn cpu_blur_equals_the_naive_formula_for_every_size_and_path() {
 #[test]
 fn blur_in_row_bands_equals_one_thread() {
     let gray = reference_gray();
-    let kernel = blur::Kernel::gaussian(5, 0.0).unwrap();
+    let kernel = blur::BlurConfig::gaussian(5, 0.0).unwrap();
     let one = blur::cpu::blur_with_kernel(&gray, &kernel);
     let mut banded = Gray8::new(gray.width, gray.height).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()

@@ -5,7 +5,7 @@ mod common;
 
 use std::sync::OnceLock;
 
-use birdseye::calib::chessboard::{find_chessboard, DetectParams, Rejection};
+use birdseye::calib::chessboard::{find_chessboard, ChessboardConfig, Rejection};
 use birdseye::calib::dataset::{calibrate_detections, detect_images, ImageDetection};
 use birdseye::calib::intrinsics::{calibrate_camera, Options, View};
 use birdseye::calib::Pattern;
@@ -24,7 +24,14 @@ fn detections() -> &'static Vec<ImageDetection> {
     static D: OnceLock<Vec<ImageDetection>> = OnceLock::new();
     D.get_or_init(|| {
         let paths: Vec<_> = reference().images.iter().map(|i| i.path.clone()).collect();
-        detect_images(&paths, pattern(), &DetectParams::default(), true, &|| {}).unwrap()
+        detect_images(
+            &paths,
+            pattern(),
+            &ChessboardConfig::default(),
+            true,
+            &|| {},
+        )
+        .unwrap()
     })
 }
 
@@ -175,7 +182,7 @@ fn calibration_matches_opencv() {
 fn a_board_cut_off_is_rejected_with_the_reason() {
     let r = reference();
     let img = Gray8::load(&r.images[3].path).unwrap(); // calibration4.jpg
-    match find_chessboard(&img, pattern(), &DetectParams::default()) {
+    match find_chessboard(&img, pattern(), &ChessboardConfig::default()) {
         Err(Rejection::CutOff { .. }) | Err(Rejection::Partial { .. }) => {}
         other => panic!("calibration4 must be rejected as cut off, got {other:?}"),
     }
@@ -188,7 +195,7 @@ fn a_board_cut_off_is_rejected_with_the_reason() {
         full.data[..(full.width * h) as usize].to_vec(),
     )
     .unwrap();
-    let e = find_chessboard(&cropped, pattern(), &DetectParams::default()).unwrap_err();
+    let e = find_chessboard(&cropped, pattern(), &ChessboardConfig::default()).unwrap_err();
     assert!(e.to_string().contains("not visible"), "{e}");
 }
 
@@ -196,13 +203,13 @@ fn a_board_cut_off_is_rejected_with_the_reason() {
 fn no_board_is_rejected() {
     let blank = Gray8::from_vec(640, 480, vec![128; 640 * 480]).unwrap();
     assert_eq!(
-        find_chessboard(&blank, pattern(), &DetectParams::default()),
+        find_chessboard(&blank, pattern(), &ChessboardConfig::default()),
         Err(Rejection::NoBoard)
     );
     let road =
         common::data_dir().join("udacity_advanced_lane_lines/test_images/straight_lines1.jpg");
     let img = Gray8::load(&road).unwrap();
-    assert!(find_chessboard(&img, pattern(), &DetectParams::default()).is_err());
+    assert!(find_chessboard(&img, pattern(), &ChessboardConfig::default()).is_err());
 }
 
 #[test]
@@ -212,12 +219,17 @@ fn a_wrong_pattern_size_is_never_returned() {
     for (c, rows) in [(8, 6), (9, 5), (7, 5), (10, 6)] {
         let p = Pattern::new(c, rows).unwrap();
         assert!(
-            find_chessboard(&img, p, &DetectParams::default()).is_err(),
+            find_chessboard(&img, p, &ChessboardConfig::default()).is_err(),
             "{c}x{rows}"
         );
     }
     // The transposed pattern finds the same board.
-    let t = find_chessboard(&img, Pattern::new(6, 9).unwrap(), &DetectParams::default()).unwrap();
+    let t = find_chessboard(
+        &img,
+        Pattern::new(6, 9).unwrap(),
+        &ChessboardConfig::default(),
+    )
+    .unwrap();
     assert_eq!(t.len(), 54);
 }
 
@@ -262,7 +274,7 @@ fn rendered_boards_rotated_and_small() {
             .iter()
             .map(|x| project(&Intrinsics::from_lens(&lens), &pose, x).unwrap())
             .collect();
-        let c = find_chessboard(&img, pattern(), &DetectParams::default())
+        let c = find_chessboard(&img, pattern(), &ChessboardConfig::default())
             .unwrap_or_else(|e| panic!("{rv:?} at {z} m: {e}"));
         let mean = c.iter().zip(&truth).map(|(a, b)| dist(*a, *b)).sum::<f64>() / 54.0;
         eprintln!("{rv:?} at {z} m: mean error {mean:.3} px");

@@ -5,7 +5,7 @@
 mod calib_ref;
 mod common;
 
-use birdseye::calib::chessboard::{find_chessboard, DetectParams};
+use birdseye::calib::chessboard::{find_chessboard, ChessboardConfig};
 use birdseye::calib::homography::{apply, find_homography, four_point, Mat3};
 use birdseye::calib::stereo::RectifyWarp;
 use birdseye::calib::{CalibError, Pattern};
@@ -120,8 +120,12 @@ fn our_corners_undistorted_give_opencv_homography() {
         &common::data_dir().join("udacity_advanced_lane_lines/camera_cal/calibration2.jpg"),
     )
     .unwrap();
-    let corners =
-        find_chessboard(&img, Pattern::new(9, 6).unwrap(), &DetectParams::default()).unwrap();
+    let corners = find_chessboard(
+        &img,
+        Pattern::new(9, 6).unwrap(),
+        &ChessboardConfig::default(),
+    )
+    .unwrap();
     let src: Vec<[f64; 2]> = corners
         .iter()
         .map(|p| {
@@ -160,7 +164,7 @@ fn from_two_photos_of_one_board() {
         pattern,
         Some(3.0),
         // The undistorted photo's outer squares leave the image: only the corners matter here.
-        &DetectParams {
+        &ChessboardConfig {
             outer_square_fraction: 0.0,
             ..Default::default()
         },

@@ -3,7 +3,7 @@
 mod calib_ref;
 mod common;
 
-use birdseye::calib::chessboard::{find_chessboard, DetectParams};
+use birdseye::calib::chessboard::{find_chessboard, ChessboardConfig};
 use birdseye::calib::intrinsics::{calibrate_camera, Options, View};
 use birdseye::calib::model::{project, rodrigues, Intrinsics, Pose};
 use birdseye::calib::stereo::{
@@ -109,9 +109,9 @@ fn build_rig() -> Rig {
         let pr = Pose::from_rt(&rr, &tr);
         let il = render_board(&ll, pl, pattern, SQUARE, SIZE, 11 + i as u64);
         let ir = render_board(&rl, &pr, pattern, SQUARE, SIZE, 101 + i as u64);
-        let cl = find_chessboard(&il, pattern, &DetectParams::default())
+        let cl = find_chessboard(&il, pattern, &ChessboardConfig::default())
             .unwrap_or_else(|e| panic!("left {i}: {e}"));
-        let cr = find_chessboard(&ir, pattern, &DetectParams::default())
+        let cr = find_chessboard(&ir, pattern, &ChessboardConfig::default())
             .unwrap_or_else(|e| panic!("right {i}: {e}"));
         left.push(View {
             object: obj.clone(),
@@ -291,8 +291,8 @@ fn rectified_warp_aligns_rendered_images() {
         .unwrap()
         .remap_gray(&ir)
         .unwrap();
-    let cl = find_chessboard(&ol, pattern, &DetectParams::default()).unwrap();
-    let cr = find_chessboard(&or, pattern, &DetectParams::default()).unwrap();
+    let cl = find_chessboard(&ol, pattern, &ChessboardConfig::default()).unwrap();
+    let cr = find_chessboard(&or, pattern, &ChessboardConfig::default()).unwrap();
     let d: Vec<f64> = cl
         .iter()
         .zip(&cr)

@@ -1,7 +1,7 @@
 mod common;
 
 use birdseye::frame::Gray8;
-use birdseye::stages::canny::{self, CannyParams};
+use birdseye::stages::canny::{self, CannyConfig};
 
 fn load(name: &str) -> Gray8 {
     Gray8::load(&common::opencv_ref(name)).expect(name)
@@ -23,7 +23,7 @@ fn overlap(ours: &Gray8, theirs: &Gray8) -> (usize, usize, usize) {
 fn cpu_canny_equals_opencv_on_blurred_frame() {
     let src = load("straight_lines1_blur5.png");
     let expected = load("straight_lines1_canny_50_150.png");
-    let ours = canny::cpu::canny(&src, &CannyParams::default()).unwrap();
+    let ours = canny::cpu::canny(&src, &CannyConfig::default()).unwrap();
     let (both, n_ours, n_cv) = overlap(&ours, &expected);
     eprintln!("ours {n_ours}, opencv {n_cv}, common {both}");
     assert_eq!(n_cv, 18433);
@@ -38,7 +38,7 @@ fn gpu_canny_equals_cpu_twin_and_opencv() {
     let ctx = common::gpu();
     let src = load("straight_lines1_blur5.png");
     let expected = load("straight_lines1_canny_50_150.png");
-    let params = CannyParams::default();
+    let params = CannyConfig::default();
     let gpu = canny::gpu::canny(&ctx, &src, &params).unwrap();
     let cpu = canny::cpu::canny(&src, &params).unwrap();
     assert_eq!(gpu, cpu);
@@ -51,7 +51,7 @@ fn cpu_canny_equals_opencv_on_birds_eye_frame() {
     let bev = load("straight_lines1_bev.png");
     let expected = load("straight_lines1_bev_canny_50_150.png");
     let blurred = blur::cpu::gaussian_blur(&bev, 5, 0.0).unwrap();
-    let ours = canny::cpu::canny(&blurred, &CannyParams::default()).unwrap();
+    let ours = canny::cpu::canny(&blurred, &CannyConfig::default()).unwrap();
     let (both, n_ours, n_cv) = overlap(&ours, &expected);
     eprintln!("bev: ours {n_ours}, opencv {n_cv}, common {both}");
     assert_eq!(n_cv, 2189);
@@ -93,12 +93,12 @@ fn gpu_canny_equals_cpu_on_odd_sizes_l1_and_l2() {
     for (w, h, seed) in [(1, 1, 1), (3, 2, 2), (203, 150, 3), (130, 67, 4)] {
         let img = texture(w, h, seed);
         for params in [
-            CannyParams {
+            CannyConfig {
                 low: 5.0,
                 high: 60.0,
                 l2: false,
             },
-            CannyParams {
+            CannyConfig {
                 low: 5.5,
                 high: 60.5,
                 l2: true,
@@ -133,7 +133,7 @@ fn hysteresis_keeps_weak_pixels_connected_to_strong_ones() {
             img.data[(y * w + x) as usize] = if y >= 4 { 100 + step } else { 100 };
         }
     }
-    let params = CannyParams {
+    let params = CannyConfig {
         low: 50.0,
         high: 150.0,
         l2: false,
@@ -159,7 +159,7 @@ fn bad_thresholds_are_errors_not_panics() {
         (10.0, f32::NAN, "high threshold"),
         (10.0, f32::INFINITY, "high threshold"),
     ] {
-        let p = CannyParams {
+        let p = CannyConfig {
             low,
             high,
             l2: false,
@@ -168,7 +168,7 @@ fn bad_thresholds_are_errors_not_panics() {
         assert!(err.contains(what), "{err}");
     }
     let ctx = common::gpu();
-    let p = CannyParams {
+    let p = CannyConfig {
         low: 150.0,
         high: 50.0,
         l2: false,
@@ -179,11 +179,11 @@ fn bad_thresholds_are_errors_not_panics() {
 #[test]
 fn flat_image_has_no_edges() {
     let img = Gray8::from_vec(33, 17, vec![77; 33 * 17]).unwrap();
-    let cpu = canny::cpu::canny(&img, &CannyParams::default()).unwrap();
+    let cpu = canny::cpu::canny(&img, &CannyConfig::default()).unwrap();
     assert!(cpu.data.iter().all(|&v| v == 0));
     let ctx = common::gpu();
     assert_eq!(
-        canny::gpu::canny(&ctx, &img, &CannyParams::default()).unwrap(),
+        canny::gpu::canny(&ctx, &img, &CannyConfig::default()).unwrap(),
         cpu
     );
 }

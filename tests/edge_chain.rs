@@ -4,9 +4,9 @@ use birdseye::frame::{Gray8, Rgba8};
 use birdseye::gpu::{GpuImage, Readback};
 use birdseye::pipeline::edges::EdgeStages;
 use birdseye::pipeline::{lane_bases, Backend, EdgeConfig, FrameConfig, FramePipeline};
-use birdseye::stages::histogram::HistogramParams;
-use birdseye::stages::hough::HoughParams;
-use birdseye::stages::warp::{Border, WarpSpec};
+use birdseye::stages::histogram::HistogramConfig;
+use birdseye::stages::hough::HoughConfig;
+use birdseye::stages::warp::{Border, WarpConfig};
 use birdseye::stages::{blur, canny, histogram, hough};
 
 /// The frame pipeline's edge chain (identity warp: exact) reads back under 64 KiB a frame and
@@ -17,18 +17,18 @@ fn chain_reads_back_little_and_equals_cpu() {
     let rgba = Rgba8::load(&common::opencv_ref("straight_lines1_decoded_bgr.png")).unwrap();
     let frame = birdseye::stages::gray::cpu::gray(&rgba);
     let edge_config = EdgeConfig {
-        canny: canny::CannyParams::default(),
-        hough: HoughParams {
+        canny: canny::CannyConfig::default(),
+        hough: HoughConfig {
             max_lines: 4096,
-            ..HoughParams::default()
+            ..HoughConfig::default()
         },
-        histogram: HistogramParams::lower_half(frame.height),
+        histogram: HistogramConfig::lower_half(frame.height),
         roi: None,
     };
     let config = FrameConfig {
         src_width: frame.width,
         src_height: frame.height,
-        warp: WarpSpec {
+        warp: WarpConfig {
             homography: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
             out_width: frame.width,
             out_height: frame.height,
@@ -82,13 +82,13 @@ fn chain_on_an_existing_gpu_image() {
     let blurred = blur::cpu::gaussian_blur(&bev, 5, 0.0).unwrap();
     let resident = GpuImage::upload_gray(&ctx, "bev", &blurred).unwrap();
     let config = EdgeConfig {
-        canny: canny::CannyParams::default(),
-        hough: HoughParams {
+        canny: canny::CannyConfig::default(),
+        hough: HoughConfig {
             threshold: 50,
             max_lines: 64,
-            ..HoughParams::default()
+            ..HoughConfig::default()
         },
-        histogram: HistogramParams::lower_half(bev.height),
+        histogram: HistogramConfig::lower_half(bev.height),
         roi: None,
     };
     let stages = EdgeStages::new(&ctx);

@@ -1,13 +1,13 @@
 mod common;
 
 use birdseye::frame::Gray8;
-use birdseye::stages::histogram::{self, HistogramParams};
+use birdseye::stages::histogram::{self, HistogramConfig};
 
 #[test]
 fn gpu_histogram_equals_cpu_on_edge_map() {
     let ctx = common::gpu();
     let edges = Gray8::load(&common::opencv_ref("straight_lines1_canny_50_150.png")).unwrap();
-    let params = HistogramParams::lower_half(edges.height);
+    let params = HistogramConfig::lower_half(edges.height);
     let cpu = histogram::cpu::column_histogram(&edges, &params).unwrap();
     let gpu = histogram::gpu::column_histogram(&ctx, &edges, &params).unwrap();
     assert_eq!(cpu.len(), 1280);
@@ -36,7 +36,7 @@ fn histogram_of_bright_pixels_in_a_synthetic_frame() {
             img.data[y * 13 + x] = v;
         }
     }
-    let params = HistogramParams {
+    let params = HistogramConfig {
         y0: 2,
         y1: 10,
         threshold: 100,
@@ -56,7 +56,7 @@ fn histogram_of_bright_pixels_in_a_synthetic_frame() {
 fn bad_row_ranges_are_errors() {
     let img = Gray8::new(8, 8).unwrap();
     for (y0, y1) in [(4, 4), (5, 2), (0, 9)] {
-        let p = HistogramParams {
+        let p = HistogramConfig {
             y0,
             y1,
             threshold: 0,

@@ -1,8 +1,8 @@
 mod common;
 
 use birdseye::frame::Gray8;
-use birdseye::stages::hough::{self, HoughParams};
-use birdseye::stages::segments::{self, Segment, SegmentParams};
+use birdseye::stages::hough::{self, HoughConfig};
+use birdseye::stages::segments::{self, Segment, SegmentConfig};
 
 fn pipeline() -> serde_json::Value {
     let path = common::opencv_ref("straight_lines1_pipeline.json");
@@ -18,7 +18,7 @@ fn cpu_hough_lines_equal_opencv() {
     let reference = pipeline();
     let expected: Vec<[f32; 2]> =
         serde_json::from_value(reference["HoughLines_full"]["lines_rho_theta"].clone()).unwrap();
-    let ours = hough::cpu::hough_lines(&edges(), &HoughParams::default()).unwrap();
+    let ours = hough::cpu::hough_lines(&edges(), &HoughConfig::default()).unwrap();
     eprintln!("ours {}, opencv {}", ours.len(), expected.len());
     let same = ours
         .iter()
@@ -45,7 +45,7 @@ fn cpu_segments_match_opencv_longest() {
         })
         .collect();
     expected.sort_by(|a, b| b.length().total_cmp(&a.length()));
-    let ours = segments::cpu::segments(&edges(), &SegmentParams::default()).unwrap();
+    let ours = segments::cpu::segments(&edges(), &SegmentConfig::default()).unwrap();
     eprintln!("ours {}, opencv {}", ours.len(), expected.len());
     let close = |a: &Segment, b: &Segment| {
         let d = |x1: f32, y1: f32, x2: f32, y2: f32| (x1 - x2).hypot(y1 - y2);
@@ -76,7 +76,7 @@ fn cpu_segments_identical_to_opencv() {
     let reference = pipeline();
     let expected: Vec<[f32; 4]> =
         serde_json::from_value(reference["HoughLinesP_full"]["segments_x1y1x2y2"].clone()).unwrap();
-    let ours: Vec<[f32; 4]> = segments::cpu::segments(&edges(), &SegmentParams::default())
+    let ours: Vec<[f32; 4]> = segments::cpu::segments(&edges(), &SegmentConfig::default())
         .unwrap()
         .iter()
         .map(|s| [s.x1, s.y1, s.x2, s.y2])
@@ -90,7 +90,7 @@ fn gpu_edge_list_accumulator_and_peaks_equal_cpu() {
     use birdseye::stages::edge_list;
     let ctx = common::gpu();
     let edges = edges();
-    let params = HoughParams::default();
+    let params = HoughConfig::default();
     let run = hough::gpu::HoughRun::new(&ctx, &edges, &params, None).unwrap();
     run.run(&ctx);
     let cpu_points = edge_list::cpu::edge_points(&edges, None).unwrap();
@@ -114,7 +114,7 @@ fn hough_on_opencv_roi_edges_equals_opencv_with_votes() {
         serde_json::from_value(reference["HoughLines_roi"]["lines_rho_theta_votes"].clone())
             .unwrap();
     let roi_edges = Gray8::load(&common::opencv_ref("straight_lines1_canny_roi.png")).unwrap();
-    let ours: Vec<[f32; 3]> = hough::cpu::hough_lines(&roi_edges, &HoughParams::default())
+    let ours: Vec<[f32; 3]> = hough::cpu::hough_lines(&roi_edges, &HoughConfig::default())
         .unwrap()
         .iter()
         .map(|l| [l.rho, l.theta, l.votes as f32])
@@ -179,7 +179,7 @@ fn polygon_roi_limits_voting_like_opencv_mask() {
         cpu_win
     );
     // Voting inside the polygon on the GPU equals the CPU on the same points.
-    let params = HoughParams::default();
+    let params = HoughConfig::default();
     let run = hough::gpu::HoughRun::new(&ctx, &edges, &params, Some(&roi)).unwrap();
     run.run(&ctx);
     let grid = hough::HoughGrid::new(edges.width, edges.height, &params).unwrap();
@@ -196,66 +196,66 @@ fn bad_hough_parameters_are_errors() {
     let img = Gray8::new(64, 48).unwrap();
     let cases = [
         (
-            HoughParams {
+            HoughConfig {
                 rho: 0.0,
-                ..HoughParams::default()
+                ..HoughConfig::default()
             },
             "rho",
         ),
         (
-            HoughParams {
+            HoughConfig {
                 rho: -1.0,
-                ..HoughParams::default()
+                ..HoughConfig::default()
             },
             "rho",
         ),
         (
-            HoughParams {
+            HoughConfig {
                 rho: f32::NAN,
-                ..HoughParams::default()
+                ..HoughConfig::default()
             },
             "rho",
         ),
         (
-            HoughParams {
+            HoughConfig {
                 theta: 0.0,
-                ..HoughParams::default()
+                ..HoughConfig::default()
             },
             "theta",
         ),
         (
-            HoughParams {
+            HoughConfig {
                 theta: -0.1,
-                ..HoughParams::default()
+                ..HoughConfig::default()
             },
             "theta",
         ),
         (
-            HoughParams {
+            HoughConfig {
                 min_theta: 2.0,
                 max_theta: 1.0,
-                ..HoughParams::default()
+                ..HoughConfig::default()
             },
             "theta range",
         ),
         (
-            HoughParams {
+            HoughConfig {
                 max_lines: 0,
-                ..HoughParams::default()
+                ..HoughConfig::default()
             },
             "max_lines",
         ),
         (
-            HoughParams {
+            HoughConfig {
                 rho: 1e-6,
-                ..HoughParams::default()
+                ..HoughConfig::default()
             },
             "rho",
         ),
         (
-            HoughParams {
+            HoughConfig {
                 theta: 1e-9,
-                ..HoughParams::default()
+                ..HoughConfig::default()
             },
             "theta",
         ),
@@ -270,19 +270,19 @@ fn bad_hough_parameters_are_errors() {
             .unwrap_err()
             .to_string();
         assert!(err.contains(what), "{params:?}: {err}");
-        let sp = SegmentParams {
+        let sp = SegmentConfig {
             hough: params,
-            ..SegmentParams::default()
+            ..SegmentConfig::default()
         };
         if params.max_lines > 0 && params.min_theta <= params.max_theta {
             assert!(segments::cpu::segments(&img, &sp).is_err(), "{params:?}");
         }
     }
     for (min_length, max_gap) in [(-1.0, 10.0), (50.0, -1.0), (f32::NAN, 1.0)] {
-        let sp = SegmentParams {
+        let sp = SegmentConfig {
             min_length,
             max_gap,
-            ..SegmentParams::default()
+            ..SegmentConfig::default()
         };
         assert!(segments::cpu::segments(&img, &sp).is_err());
     }
@@ -302,9 +302,9 @@ fn accumulator_larger_than_the_device_allows_is_an_error() {
     let cells_wanted = limit / 4 + 1024;
     let rows = 182.0f64; // 180 angles and the border
     let rho = (2.0 * 1120.0 + 1.0) * rows / cells_wanted as f64;
-    let params = HoughParams {
+    let params = HoughConfig {
         rho: rho as f32,
-        ..HoughParams::default()
+        ..HoughConfig::default()
     };
     let err = hough::gpu::hough_lines(&ctx, &img, &params)
         .unwrap_err()
@@ -317,17 +317,17 @@ fn accumulator_larger_than_the_device_allows_is_an_error() {
 fn empty_edge_map_gives_empty_results() {
     let img = Gray8::new(320, 240).unwrap();
     let ctx = common::gpu();
-    assert!(hough::cpu::hough_lines(&img, &HoughParams::default())
+    assert!(hough::cpu::hough_lines(&img, &HoughConfig::default())
         .unwrap()
         .is_empty());
-    assert!(hough::gpu::hough_lines(&ctx, &img, &HoughParams::default())
+    assert!(hough::gpu::hough_lines(&ctx, &img, &HoughConfig::default())
         .unwrap()
         .is_empty());
-    assert!(segments::cpu::segments(&img, &SegmentParams::default())
+    assert!(segments::cpu::segments(&img, &SegmentConfig::default())
         .unwrap()
         .is_empty());
     assert!(
-        segments::gpu::segments(&ctx, &img, &SegmentParams::default())
+        segments::gpu::segments(&ctx, &img, &SegmentConfig::default())
             .unwrap()
             .is_empty()
     );
@@ -337,7 +337,7 @@ fn empty_edge_map_gives_empty_results() {
 fn gpu_segments_equal_cpu() {
     let ctx = common::gpu();
     let edges = edges();
-    let p = SegmentParams::default();
+    let p = SegmentConfig::default();
     assert_eq!(
         segments::gpu::segments(&ctx, &edges, &p).unwrap(),
         segments::cpu::segments(&edges, &p).unwrap()

@@ -12,7 +12,7 @@ use birdseye::imu::{
     self, attitude_to_euler, attitude_to_file_quaternion, euler_attitude, ImuCorrection,
     ImuCsvReader, ImuFormat, ImuOptions, ImuReference, ImuTimeline,
 };
-use birdseye::scene::synth::{self, Oscillation, RenderParams, Scene, SequenceSpec, Truth};
+use birdseye::scene::synth::{self, Oscillation, RenderConfig, Scene, SequenceConfig, Truth};
 use birdseye::scene::{Pose, RoadCamera};
 use birdseye::Error;
 
@@ -45,15 +45,15 @@ fn camera() -> RoadCamera {
 fn the_synthetic_writer_reads_back_to_the_rendered_poses() {
     let dir = temp("roundtrip");
     let cam = camera();
-    let seq = SequenceSpec {
+    let seq = SequenceConfig {
         frames: 6,
         fps: 25.0,
         oscillation: Oscillation::default(),
         imu_hz: Some(100.0),
     };
-    let params = RenderParams {
+    let params = RenderConfig {
         supersample: 1,
-        ..RenderParams::new(64, 36)
+        ..RenderConfig::new(64, 36)
     };
     synth::write_sequence(&dir, &cam, &Scene::highway(), &params, &seq).unwrap();
     // The camera was calibrated at its rest pose, which the IMU reads as these angles.

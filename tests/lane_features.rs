@@ -3,7 +3,7 @@ mod common;
 use birdseye::camera::{Distortion, Lens};
 use birdseye::frame::{Gray8, Rgba8};
 use birdseye::stages::lane_features::{self, cpu, gpu, LaneFeatureConfig, PaintThreshold};
-use birdseye::stages::warp::{self, Border, WarpSpec};
+use birdseye::stages::warp::{self, Border, WarpConfig};
 
 /// The Udacity bird's-eye view of a test image (undistortion fused), 1280x720.
 fn udacity_bev(name: &str) -> Rgba8 {
@@ -35,7 +35,7 @@ fn udacity_bev(name: &str) -> Rgba8 {
             .join(name),
     )
     .unwrap();
-    let spec = WarpSpec {
+    let spec = WarpConfig {
         homography: h,
         out_width: 1280,
         out_height: 720,

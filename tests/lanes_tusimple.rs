@@ -26,7 +26,7 @@ use birdseye::calib::homography::{apply, four_point};
 use birdseye::frame::{Gray8, Rgba8};
 use birdseye::lanes::{overlay, BevGeometry, LaneFinder, LaneFinderConfig, LaneLine};
 use birdseye::stages::lane_features::{self, LaneFeatureConfig};
-use birdseye::stages::warp::{self, invert_homography, Border, WarpSpec};
+use birdseye::stages::warp::{self, invert_homography, Border, WarpConfig};
 use birdseye::stages::{edge_list, gray};
 
 const VP: [f64; 2] = [665.0, 233.0];
@@ -139,7 +139,7 @@ fn ego_lanes_reach_tusimple_accuracy() {
         let name = format!("{index:04}.png");
         let img = Rgba8::load(&dir.join("image").join(&name)).unwrap();
         let mask = Gray8::load(&dir.join("gt_instance_image").join(&name)).unwrap();
-        let spec = WarpSpec {
+        let spec = WarpConfig {
             homography: h,
             out_width: 800,
             out_height: 720,

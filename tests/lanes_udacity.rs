@@ -14,7 +14,7 @@ use birdseye::camera::{Distortion, Lens};
 use birdseye::frame::Rgba8;
 use birdseye::lanes::{overlay, BevGeometry, LaneFinder, LaneFinderConfig};
 use birdseye::stages::lane_features::{self, LaneFeatureConfig};
-use birdseye::stages::warp::{self, invert_homography, Border, WarpSpec};
+use birdseye::stages::warp::{self, invert_homography, Border, WarpConfig};
 use birdseye::stages::{edge_list, gray};
 
 const IMAGES: [&str; 8] = [
@@ -77,7 +77,7 @@ fn both_ego_lines_on_all_eight_test_images_with_a_plausible_width() {
                 .join(name),
         )
         .unwrap();
-        let spec = WarpSpec {
+        let spec = WarpConfig {
             homography: h,
             out_width: 1280,
             out_height: 720,
@@ -99,7 +99,7 @@ fn both_ego_lines_on_all_eight_test_images_with_a_plausible_width() {
         bev_overlay
             .save_rgb(&out_dir.join(format!("{stem}_bev.png")))
             .unwrap();
-        let undistort = WarpSpec {
+        let undistort = WarpConfig {
             homography: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
             ..spec.clone()
         };

@@ -16,7 +16,7 @@ use birdseye::frame::Rgba8;
 use birdseye::lanes::{overlay, BevGeometry, LaneFinder, LaneFinderConfig};
 use birdseye::source::FrameSource;
 use birdseye::stages::lane_features::{self, LaneFeatureConfig};
-use birdseye::stages::warp::{self, invert_homography, Border, WarpSpec};
+use birdseye::stages::warp::{self, invert_homography, Border, WarpConfig};
 use birdseye::stages::{edge_list, gray};
 
 #[test]
@@ -40,7 +40,7 @@ fn both_lines_on_nearly_every_frame_without_unexplained_jumps() {
     std::fs::create_dir_all(&out_dir).unwrap();
     let path = common::data_dir().join("udacity_lane_lines_p1/solidWhiteRight.mp4");
     let source = FrameSource::open(&[path]).unwrap();
-    let spec = WarpSpec {
+    let spec = WarpConfig {
         homography: h,
         out_width: 600,
         out_height: 720,

@@ -6,7 +6,7 @@ use birdseye::frame::Rgba8;
 use birdseye::pipeline::{
     lane_bases, Backend, CpuFramePipeline, EdgeConfig, FrameConfig, FramePipeline, GpuFramePipeline,
 };
-use birdseye::stages::warp::{Border, WarpSpec};
+use birdseye::stages::warp::{Border, WarpConfig};
 use birdseye::Error;
 
 fn frame() -> Rgba8 {
@@ -15,7 +15,7 @@ fn frame() -> Rgba8 {
 
 /// The lane trapezoid of straight_lines1, tilted a little more each frame (as an IMU pitch
 /// update would), so every frame has its own homography.
-fn spec_for(frame: u64) -> WarpSpec {
+fn spec_for(frame: u64) -> WarpConfig {
     let lift = frame as f64 * 3.0;
     let src = [
         [585.0, 455.0 - lift],
@@ -24,7 +24,7 @@ fn spec_for(frame: u64) -> WarpSpec {
         [190.0, 720.0],
     ];
     let dst = [[160.0, 0.0], [480.0, 0.0], [480.0, 360.0], [160.0, 360.0]];
-    WarpSpec {
+    WarpConfig {
         homography: four_point_homography(&src, &dst).unwrap(),
         out_width: 640,
         out_height: 360,
@@ -109,7 +109,7 @@ fn a_bad_frame_is_an_error_and_the_batch_goes_on() {
         cpu.process(0, &small, None),
         Err(Error::SizeMismatch { .. })
     ));
-    let resized = WarpSpec {
+    let resized = WarpConfig {
         out_width: 100,
         ..spec_for(1)
     };
@@ -138,7 +138,7 @@ fn edges_lines_and_histogram_of_the_frame_match_the_cpu_twin_exactly() {
     let ctx = common::gpu();
     let img = frame();
     let mut s = config(false);
-    s.warp = WarpSpec {
+    s.warp = WarpConfig {
         homography: [[1.0, 0.0, -320.0], [0.0, 1.0, -360.0], [0.0, 0.0, 1.0]],
         ..s.warp
     };
@@ -178,7 +178,7 @@ fn bird_s_eye_histogram_finds_both_lane_bases() {
     let s = FrameConfig {
         src_width: 1280,
         src_height: 720,
-        warp: WarpSpec {
+        warp: WarpConfig {
             homography: four_point_homography(&src, &dst).unwrap(),
             out_width: 1280,
             out_height: 720,
@@ -196,7 +196,7 @@ fn bird_s_eye_histogram_finds_both_lane_bases() {
         birdseye::Gray8::load(&common::opencv_ref("straight_lines1_bev_canny_50_150.png")).unwrap();
     let opencv_hist = birdseye::stages::histogram::cpu::column_histogram(
         &opencv_edges,
-        &birdseye::stages::histogram::HistogramParams::lower_half(720),
+        &birdseye::stages::histogram::HistogramConfig::lower_half(720),
     )
     .unwrap();
     let [cv_left, cv_right] = lane_bases(&opencv_hist).map(Option::unwrap);

@@ -5,18 +5,18 @@ mod common;
 mod scene_common;
 
 use birdseye::frame::Gray8;
-use birdseye::scene::auto::{self, AutoParams};
+use birdseye::scene::auto::{self, AutoConfig};
 use birdseye::scene::rng::Rng;
-use birdseye::scene::synth::{self, RenderParams, Scene};
+use birdseye::scene::synth::{self, RenderConfig, Scene};
 use birdseye::scene::vanishing::Segment;
 use birdseye::scene::RoadCamera;
 use birdseye::stages::gray::cpu::gray;
 use scene_common::*;
 
 fn frame(cam: &RoadCamera, w: u32, h: u32, seed: u64) -> Gray8 {
-    let p = RenderParams {
+    let p = RenderConfig {
         noise_seed: seed,
-        ..RenderParams::new(w, h)
+        ..RenderConfig::new(w, h)
     };
     gray(&synth::render(cam, &Scene::highway(), &p).unwrap())
 }
@@ -60,7 +60,7 @@ fn rendered_frames_calibrate_automatically() {
             .collect();
         let pp = Some((cam.lens.cx(), cam.lens.cy()));
         let seq =
-            auto::calibrate_sequence(&frames, pp, HEIGHT, None, &AutoParams::default()).unwrap();
+            auto::calibrate_sequence(&frames, pp, HEIGHT, None, &AutoConfig::default()).unwrap();
         assert!(seq.failed.is_empty(), "{:?}", seq.failed);
         eprintln!(
             "{name}: {} lane-like and {} near-vertical inliers; per frame {:?}",
@@ -120,7 +120,7 @@ fn truth_segments_with_clutter() {
         Some((639.5, 359.5)),
         HEIGHT,
         None,
-        &AutoParams::default(),
+        &AutoConfig::default(),
     )
     .unwrap();
     check("clutter", &cam, &r.calibration, 0.02, 0.2);
@@ -133,7 +133,7 @@ fn a_frame_without_vertical_structure_is_a_clear_error() {
     let mut scene = Scene::highway();
     scene.poles.clear();
     scene.vehicle = None;
-    let p = RenderParams::new(1280, 720);
+    let p = RenderConfig::new(1280, 720);
     let g = gray(&synth::render(&cam, &scene, &p).unwrap());
     let e = auto::calibrate_frame(
         &g,
@@ -141,7 +141,7 @@ fn a_frame_without_vertical_structure_is_a_clear_error() {
         None,
         HEIGHT,
         None,
-        &AutoParams::default(),
+        &AutoConfig::default(),
     )
     .unwrap_err();
     assert!(e.to_string().contains("near-vertical"), "{e}");
@@ -162,7 +162,7 @@ fn udacity_road_vanishing_point_and_missing_verticals() {
         birdseye::camera::Lens::new(k, birdseye::camera::Distortion::from_slice(&d).unwrap())
             .unwrap();
     let dir = common::data_dir().join("udacity_advanced_lane_lines/test_images");
-    let p = AutoParams::default();
+    let p = AutoConfig::default();
     for (name, reference) in [
         ("straight_lines1.jpg", Some((642.8, 416.2))),
         ("straight_lines2.jpg", None),

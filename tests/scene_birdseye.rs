@@ -5,10 +5,10 @@ mod scene_common;
 
 use birdseye::frame::Gray8;
 use birdseye::scene::pose::{to_rows, RoadRect};
-use birdseye::scene::synth::{self, RenderParams, Scene};
+use birdseye::scene::synth::{self, RenderConfig, Scene};
 use birdseye::scene::RoadCamera;
 use birdseye::stages::gray::cpu::gray;
-use birdseye::stages::warp::{cpu::warp_gray, Border, WarpSpec};
+use birdseye::stages::warp::{cpu::warp_gray, Border, WarpConfig};
 use nalgebra::Matrix3;
 use scene_common::*;
 
@@ -23,7 +23,7 @@ const H: u32 = 1250;
 
 fn birds_eye(cam: &RoadCamera, frame: &Gray8) -> Gray8 {
     let h = cam.birds_eye_homography(RECT, W, H).unwrap();
-    let spec = WarpSpec {
+    let spec = WarpConfig {
         homography: to_rows(&h),
         out_width: W,
         out_height: H,
@@ -76,9 +76,9 @@ fn birds_eye_view_of_a_distorted_frame_is_metric() {
     let cam = wide_camera();
     let mut scene = Scene::highway();
     scene.vehicle = None;
-    let p = RenderParams {
+    let p = RenderConfig {
         noise_sigma: 0.0,
-        ..RenderParams::new(1280, 720)
+        ..RenderConfig::new(1280, 720)
     };
     let frame = gray(&synth::render(&cam, &scene, &p).unwrap());
     check_markings(&birds_eye(&cam, &frame));
@@ -95,9 +95,9 @@ fn imu_rotation_update_keeps_the_birds_eye_view_still() {
     // A pitch about the camera's own x axis.
     let dr = Matrix3::new(1.0, 0.0, 0.0, 0.0, d.cos(), -d.sin(), 0.0, d.sin(), d.cos());
     let moved = RoadCamera::with_rotation(cam.lens, dr * cam.rotation, cam.pose.height).unwrap();
-    let p = RenderParams {
+    let p = RenderConfig {
         noise_sigma: 0.0,
-        ..RenderParams::new(1280, 720)
+        ..RenderConfig::new(1280, 720)
     };
     let frame = gray(&synth::render(&moved, &scene, &p).unwrap());
     check_markings(&birds_eye(&moved, &frame));

@@ -3,7 +3,7 @@
 mod scene_common;
 
 use birdseye::scene::measure;
-use birdseye::scene::vanishing::{self, RansacParams};
+use birdseye::scene::vanishing::{self, RansacConfig};
 use birdseye::scene::vp_calibration::{calibrate, calibrate_lines, Estimator, LineSet};
 use birdseye::scene::{Pose, RoadCamera, SceneError};
 use birdseye::Error;
@@ -45,7 +45,7 @@ fn fewer_than_two_lines_of_a_kind() {
             None,
             HEIGHT,
             None,
-            &Estimator::Ransac(RansacParams::default()),
+            &Estimator::Ransac(RansacConfig::default()),
         )
         .unwrap_err(),
     );

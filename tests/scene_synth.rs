@@ -3,7 +3,7 @@
 mod scene_common;
 
 use birdseye::frame::Rgba8;
-use birdseye::scene::synth::{self, Oscillation, RenderParams, Scene, Truth};
+use birdseye::scene::synth::{self, Oscillation, RenderConfig, Scene, Truth};
 use birdseye::scene::{imu_csv, RoadCamera};
 use scene_common::*;
 
@@ -18,10 +18,10 @@ fn luma(p: [u8; 3]) -> f64 {
 }
 
 fn render(cam: &RoadCamera, scene: &Scene, w: u32, h: u32) -> Rgba8 {
-    let params = RenderParams {
+    let params = RenderConfig {
         supersample: 2,
         noise_sigma: 0.0,
-        ..RenderParams::new(w, h)
+        ..RenderConfig::new(w, h)
     };
     synth::render(cam, scene, &params).unwrap()
 }
@@ -153,9 +153,9 @@ fn truth_round_trips_and_names_the_camera() {
 fn sequence_with_imu_csv() {
     let cam = wide_camera();
     let dir = std::env::temp_dir().join(format!("birdseye_seq_{}", std::process::id()));
-    let params = RenderParams {
+    let params = RenderConfig {
         supersample: 1,
-        ..RenderParams::new(160, 90)
+        ..RenderConfig::new(160, 90)
     };
     let osc = Oscillation::default();
     let mut small = cam;
@@ -165,7 +165,7 @@ fn sequence_with_imu_csv() {
         &small,
         &Scene::highway(),
         &params,
-        &synth::SequenceSpec {
+        &synth::SequenceConfig {
             frames: 4,
             fps: 10.0,
             oscillation: osc,
@@ -199,19 +199,19 @@ fn sequence_with_imu_csv() {
 fn bad_render_settings_are_errors() {
     let cam = wide_camera();
     let s = Scene::highway();
-    let mut p = RenderParams::new(64, 48);
+    let mut p = RenderConfig::new(64, 48);
     p.supersample = 0;
     assert!(synth::render(&cam, &s, &p)
         .unwrap_err()
         .to_string()
         .contains("supersample"));
-    let mut p = RenderParams::new(64, 48);
+    let mut p = RenderConfig::new(64, 48);
     p.noise_sigma = f64::NAN;
     assert!(synth::render(&cam, &s, &p).is_err());
-    assert!(synth::render(&cam, &s, &RenderParams::new(0, 48)).is_err());
+    assert!(synth::render(&cam, &s, &RenderConfig::new(0, 48)).is_err());
     let mut bad = s.clone();
     bad.markings[0].width = -1.0;
-    assert!(synth::render(&cam, &bad, &RenderParams::new(64, 48))
+    assert!(synth::render(&cam, &bad, &RenderConfig::new(64, 48))
         .unwrap_err()
         .to_string()
         .contains("marking"));

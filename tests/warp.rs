@@ -3,7 +3,7 @@ mod common;
 use birdseye::camera::{Distortion, Lens};
 use birdseye::frame::{Gray8, Rgba8};
 use birdseye::stages::bands::Threads;
-use birdseye::stages::warp::{self, Border, WarpSpec};
+use birdseye::stages::warp::{self, Border, WarpConfig};
 use birdseye::stages::{gray, warp::cpu, warp::gpu};
 
 #[derive(serde::Deserialize)]
@@ -63,7 +63,7 @@ fn bev_warp_matches_opencv_warpperspective() {
     let p = pipeline();
     let undistorted = Rgba8::load(&common::opencv_ref("straight_lines1_undistorted.png")).unwrap();
     let expected = Rgba8::load(&common::opencv_ref("straight_lines1_bev.png")).unwrap();
-    let spec = WarpSpec {
+    let spec = WarpConfig {
         homography: p.bev.h,
         out_width: 1280,
         out_height: 720,
@@ -98,7 +98,7 @@ fn fused_undistortion_matches_opencv_undistort() {
     let p = pipeline();
     let raw = Rgba8::load(&common::opencv_ref("straight_lines1_decoded_bgr.png")).unwrap();
     let expected = Rgba8::load(&common::opencv_ref("straight_lines1_undistorted.png")).unwrap();
-    let spec = WarpSpec {
+    let spec = WarpConfig {
         homography: IDENTITY,
         out_width: 1280,
         out_height: 720,
@@ -135,7 +135,7 @@ fn fused_undistort_and_bev_is_close_to_the_two_step_opencv_chain() {
     let p = pipeline();
     let raw = Rgba8::load(&common::opencv_ref("straight_lines1_decoded_bgr.png")).unwrap();
     let expected = Rgba8::load(&common::opencv_ref("straight_lines1_bev.png")).unwrap();
-    let spec = WarpSpec {
+    let spec = WarpConfig {
         homography: p.bev.h,
         out_width: 1280,
         out_height: 720,
@@ -178,7 +178,7 @@ fn gpu_warp_equals_cpu_twin_bit_for_bit() {
         ),
     ];
     for (h, lens, border, w, ht) in cases {
-        let spec = WarpSpec {
+        let spec = WarpConfig {
             homography: h,
             out_width: w,
             out_height: ht,
@@ -208,7 +208,7 @@ fn border_modes_behave_on_a_shifted_image() {
     // Shift by half the width: the left half comes from outside the source.
     let src = Gray8::from_vec(8, 2, (0..16).map(|v| v as u8 * 10 + 5).collect()).unwrap();
     let shift = [[1.0, 0.0, 4.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    let spec = |border| WarpSpec {
+    let spec = |border| WarpConfig {
         homography: shift,
         out_width: 8,
         out_height: 2,
@@ -234,26 +234,26 @@ fn border_modes_behave_on_a_shifted_image() {
 #[test]
 fn bad_warp_specs_are_errors_not_panics() {
     let src = Gray8::new(16, 16).unwrap();
-    let base = WarpSpec {
+    let base = WarpConfig {
         homography: IDENTITY,
         out_width: 16,
         out_height: 16,
         border: Border::Replicate,
         lens: None,
     };
-    let singular = WarpSpec {
+    let singular = WarpConfig {
         homography: [[1.0, 2.0, 0.0], [2.0, 4.0, 0.0], [0.0, 0.0, 0.0]],
         ..base.clone()
     };
-    let nan = WarpSpec {
+    let nan = WarpConfig {
         homography: [[f64::NAN, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
         ..base.clone()
     };
-    let zero = WarpSpec {
+    let zero = WarpConfig {
         out_width: 0,
         ..base.clone()
     };
-    let huge = WarpSpec {
+    let huge = WarpConfig {
         out_height: 20000,
         ..base.clone()
     };
@@ -299,7 +299,7 @@ fn fixed_point_reference(
     channels: usize,
     sw: u32,
     sh: u32,
-    spec: &WarpSpec,
+    spec: &WarpConfig,
 ) -> Vec<u8> {
     let u = spec.uniform(sw, sh, channels == 4).unwrap();
     let (sw, sh) = (sw as i32, sh as i32);
@@ -339,7 +339,7 @@ fn fixed_point_reference(
     out
 }
 
-fn parity_cases(p: &Pipeline) -> Vec<WarpSpec> {
+fn parity_cases(p: &Pipeline) -> Vec<WarpConfig> {
     let cases = [
         (
             p.bev.h,
@@ -362,7 +362,7 @@ fn parity_cases(p: &Pipeline) -> Vec<WarpSpec> {
     cases
         .into_iter()
         .map(
-            |(homography, lens, border, out_width, out_height)| WarpSpec {
+            |(homography, lens, border, out_width, out_height)| WarpConfig {
                 homography,
                 out_width,
                 out_height,
@@ -380,7 +380,7 @@ fn cpu_warp_equals_the_fixed_point_formula_on_every_path() {
     let raw_gray = gray::cpu::gray(&raw);
     let mut specs = parity_cases(&p);
     // A small source (taps at every edge, runs shorter than the SIMD widths) and a zoom.
-    specs.push(WarpSpec {
+    specs.push(WarpConfig {
         homography: [[3.1, 0.2, -2.0], [0.1, 2.9, -1.5], [0.0001, 0.0002, 1.0]],
         out_width: 37,
         out_height: 29,

@@ -18,7 +18,7 @@
 
 use std::fmt;
 
-use super::subpix::{corner_subpix, SubPixParams};
+use super::subpix::{corner_subpix, SubPixConfig};
 use super::Pattern;
 use crate::frame::Gray8;
 
@@ -68,8 +68,8 @@ impl fmt::Display for Rejection {
 }
 
 #[derive(Clone, Debug, PartialEq)]
-pub struct DetectParams {
-    pub subpix: SubPixParams,
+pub struct ChessboardConfig {
+    pub subpix: SubPixConfig,
     /// Candidates whose response is below this fraction of the strongest are dropped.
     pub relative_threshold: f32,
     /// How much of each outer square (in squares, extrapolated) must lie inside the image.
@@ -78,10 +78,10 @@ pub struct DetectParams {
     pub outer_square_fraction: f64,
 }
 
-impl Default for DetectParams {
+impl Default for ChessboardConfig {
     fn default() -> Self {
         Self {
-            subpix: SubPixParams::default(),
+            subpix: SubPixConfig::default(),
             relative_threshold: 0.08,
             outer_square_fraction: 0.2,
         }
@@ -92,7 +92,7 @@ impl Default for DetectParams {
 pub fn find_chessboard(
     img: &Gray8,
     pattern: Pattern,
-    params: &DetectParams,
+    params: &ChessboardConfig,
 ) -> Result<Vec<[f64; 2]>, Rejection> {
     let mut corners = find_chessboard_coarse(img, pattern, params)?;
     // cornerSubPix with a window reaching the next corner converges on the wrong edges (on a
@@ -107,7 +107,7 @@ pub fn find_chessboard(
     for w in sizes {
         let idx: Vec<usize> = (0..corners.len()).filter(|&i| halves[i] == w).collect();
         let mut group: Vec<[f64; 2]> = idx.iter().map(|&i| corners[i]).collect();
-        let sp = SubPixParams {
+        let sp = SubPixConfig {
             half_window: w,
             ..params.subpix
         };
@@ -147,7 +147,7 @@ fn adaptive_half_windows(c: &[[f64; 2]], pattern: Pattern, max: usize) -> Vec<us
 pub fn find_chessboard_coarse(
     img: &Gray8,
     pattern: Pattern,
-    params: &DetectParams,
+    params: &ChessboardConfig,
 ) -> Result<Vec<[f64; 2]>, Rejection> {
     // (downscale, ring): the half-size search first, then full resolution, then a smaller
     // ring for squares of 7 to 12 px.
@@ -843,7 +843,7 @@ pub fn homography_between(
     dst: &Gray8,
     pattern: Pattern,
     ransac_threshold: Option<f64>,
-    params: &DetectParams,
+    params: &ChessboardConfig,
 ) -> super::Result<super::homography::HomographyFit> {
     let a = find_chessboard(src, pattern, params).map_err(|r| super::CalibError::Board {
         image: "source image".into(),

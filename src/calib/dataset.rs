@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
-use super::chessboard::{find_chessboard, DetectParams};
+use super::chessboard::{find_chessboard, ChessboardConfig};
 use super::intrinsics::{
     calibrate_camera, view_distance, Calibration, Options, View, DUPLICATE_VIEW_RMS_PX,
 };
@@ -36,7 +36,7 @@ impl ImageDetection {
 pub fn detect_image(
     path: &Path,
     pattern: Pattern,
-    params: &DetectParams,
+    params: &ChessboardConfig,
 ) -> crate::Result<ImageDetection> {
     let img = Gray8::load(path)?;
     let corners = find_chessboard(&img, pattern, params).map_err(|r| r.to_string());
@@ -51,7 +51,7 @@ pub fn detect_image(
 pub fn detect_images(
     paths: &[PathBuf],
     pattern: Pattern,
-    params: &DetectParams,
+    params: &ChessboardConfig,
     parallel: bool,
     tick: &(dyn Fn() + Sync),
 ) -> crate::Result<Vec<ImageDetection>> {

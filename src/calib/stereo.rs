@@ -14,7 +14,7 @@ use super::zhang::initial_pose;
 use super::{CalibError, Result};
 use crate::camera::Lens;
 use crate::frame::Gray8;
-use crate::stages::warp::{Border, WarpSpec};
+use crate::stages::warp::{Border, WarpConfig};
 
 pub type Mat3 = [[f64; 3]; 3];
 
@@ -595,10 +595,10 @@ impl RectifyWarp {
         ])
     }
 
-    /// The same warp as a [`WarpSpec`] for the warp stage (GPU or its CPU twin): the
+    /// The same warp as a [`WarpConfig`] for the warp stage (GPU or its CPU twin): the
     /// homography maps the undistorted source pixel K·(x/w, y/w) to the output pixel, and the
     /// lens distorts in the same pass.
-    pub fn warp_spec(&self, border: Border) -> crate::Result<WarpSpec> {
+    pub fn warp_spec(&self, border: Border) -> crate::Result<WarpConfig> {
         let k = Matrix3::from_fn(|r, c| self.lens.k[r][c]);
         let out_to_src = k * to_mat(&self.out_to_normalized);
         let homography = out_to_src.try_inverse().ok_or_else(|| {
@@ -606,7 +606,7 @@ impl RectifyWarp {
                 "singular rectification matrix".into(),
             ))
         })?;
-        Ok(WarpSpec {
+        Ok(WarpConfig {
             homography: to_arr(&homography),
             out_width: self.size[0],
             out_height: self.size[1],

@@ -5,14 +5,14 @@
 use crate::frame::Gray8;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SubPixParams {
+pub struct SubPixConfig {
     /// Half the window side (OpenCV's winSize; 11 means a 23x23 window).
     pub half_window: usize,
     pub max_iterations: usize,
     pub epsilon: f64,
 }
 
-impl Default for SubPixParams {
+impl Default for SubPixConfig {
     /// The usual calibration settings: winSize (11, 11), 30 iterations, 0.001 px.
     fn default() -> Self {
         Self {
@@ -46,7 +46,7 @@ fn sample(img: &Gray8, x: f64, y: f64) -> f32 {
 }
 
 /// Refines every corner in place.
-pub fn corner_subpix(img: &Gray8, corners: &mut [[f64; 2]], p: &SubPixParams) {
+pub fn corner_subpix(img: &Gray8, corners: &mut [[f64; 2]], p: &SubPixConfig) {
     let half = p.half_window.max(1);
     let win = 2 * half + 1;
     let mut mask = vec![0f32; win * win];

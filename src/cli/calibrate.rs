@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use birdseye::calib::chessboard::{homography_between, DetectParams};
+use birdseye::calib::chessboard::{homography_between, ChessboardConfig};
 use birdseye::calib::dataset::{calibrate_detections, detect_images, ImageDetection};
 use birdseye::calib::files::{camera_file, load_camera, write_camera_yaml, StereoFile};
 use birdseye::calib::homography::find_homography;
@@ -183,7 +183,7 @@ fn detect_with_progress(paths: &[PathBuf], board: &BoardArgs) -> Result<Vec<Imag
     let out = detect_images(
         paths,
         board.pattern,
-        &DetectParams::default(),
+        &ChessboardConfig::default(),
         !board.single_thread,
         &tick,
     );
@@ -362,7 +362,7 @@ pub fn homography(a: HomographyArgs) -> Result<()> {
         (Some(s), Some(d), Some(p)) => {
             let (gs, gd) = (Gray8::load(s)?, Gray8::load(d)?);
             // Only the corners matter here: the outer squares may leave either photo.
-            let params = DetectParams {
+            let params = ChessboardConfig {
                 outer_square_fraction: 0.0,
                 ..Default::default()
             };

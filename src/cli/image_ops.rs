@@ -6,7 +6,7 @@ use birdseye::camera::CameraFile;
 use birdseye::frame::{Gray8, Rgba8};
 use birdseye::gpu;
 use birdseye::pipeline::Backend;
-use birdseye::stages::warp::{Border, WarpSpec};
+use birdseye::stages::warp::{Border, WarpConfig};
 use birdseye::{Error, Result};
 
 use super::common::{parse_size, BackendArg, HomographyArg};
@@ -67,7 +67,7 @@ pub struct BlurArgs {
 
 pub fn blur(args: BlurArgs) -> Result<()> {
     // Validate before touching the GPU, so a bad kernel is reported the same on both paths.
-    birdseye::stages::blur::Kernel::gaussian(args.ksize, args.sigma)?;
+    birdseye::stages::blur::BlurConfig::gaussian(args.ksize, args.sigma)?;
     let img = Gray8::load(&args.input)?;
     args.backend
         .backend()?
@@ -137,7 +137,7 @@ pub fn warp(args: WarpArgs) -> Result<()> {
     let border = parse_border(args.border, &args.border_value)?;
     let img = Rgba8::load(&args.input)?;
     let [out_width, out_height] = args.size.unwrap_or([img.width, img.height]);
-    let spec = WarpSpec {
+    let spec = WarpConfig {
         homography,
         out_width,
         out_height,

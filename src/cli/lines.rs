@@ -5,10 +5,10 @@ use std::path::PathBuf;
 
 use birdseye::frame::{Gray8, Rgba8};
 use birdseye::pipeline::LinesConfig;
-use birdseye::stages::canny::CannyParams;
+use birdseye::stages::canny::CannyConfig;
 use birdseye::stages::edge_list::Roi;
-use birdseye::stages::hough::{HoughLine, HoughParams, GPU_MAX_LINES};
-use birdseye::stages::segments::{Segment, SegmentParams};
+use birdseye::stages::hough::{HoughConfig, HoughLine, GPU_MAX_LINES};
+use birdseye::stages::segments::{Segment, SegmentConfig};
 use birdseye::Result;
 
 use super::common::{parse_point, BackendArg};
@@ -29,15 +29,15 @@ pub struct EdgeArgs {
 }
 
 impl EdgeArgs {
-    fn params(&self) -> Result<CannyParams> {
-        let p = CannyParams {
+    fn params(&self) -> Result<CannyConfig> {
+        let p = CannyConfig {
             low: self.low,
             high: self.high,
             l2: self.l2,
         };
         p.integer_thresholds()?;
         if self.blur > 0 {
-            birdseye::stages::blur::Kernel::gaussian(self.blur, 0.0)?;
+            birdseye::stages::blur::BlurConfig::gaussian(self.blur, 0.0)?;
         }
         Ok(p)
     }
@@ -116,7 +116,7 @@ struct LinesReport {
 
 pub fn lines(args: LinesArgs) -> Result<()> {
     let deg = std::f32::consts::PI / 180.0;
-    let hough_params = HoughParams {
+    let hough_params = HoughConfig {
         rho: args.rho,
         theta: args.theta_deg * deg,
         threshold: args.threshold,
@@ -124,7 +124,7 @@ pub fn lines(args: LinesArgs) -> Result<()> {
         max_theta: args.max_theta_deg * deg,
         max_lines: args.max_lines,
     };
-    let seg_params = SegmentParams {
+    let seg_params = SegmentConfig {
         hough: hough_params,
         min_length: args.min_length,
         max_gap: args.max_gap,

@@ -22,7 +22,7 @@ use birdseye::scene::drive::Drive;
 use birdseye::scene::pose::{to_rows, RoadCamera, RoadRect};
 use birdseye::source::{FrameFailure, FrameSource, SourceFrame};
 use birdseye::stages::lane_features::LaneFeatureConfig;
-use birdseye::stages::warp::{Border, WarpSpec};
+use birdseye::stages::warp::{Border, WarpConfig};
 use birdseye::vehicles::VehicleBoxes;
 use birdseye::{Error, Result};
 
@@ -144,7 +144,7 @@ type Frames = Box<dyn Iterator<Item = std::result::Result<SourceFrame, FrameFail
 
 /// The view of a run: its warp, the lane geometry, and the posed camera if any.
 struct View {
-    warp: WarpSpec,
+    warp: WarpConfig,
     geometry: BevGeometry,
     camera: Option<(RoadCamera, RoadRect)>,
     features: LaneFeatureConfig,
@@ -558,8 +558,8 @@ fn warp_spec(
     w: u32,
     h: u32,
     lens: Option<birdseye::camera::Lens>,
-) -> WarpSpec {
-    WarpSpec {
+) -> WarpConfig {
+    WarpConfig {
         homography,
         out_width: w,
         out_height: h,

@@ -4,9 +4,9 @@
 use std::path::{Path, PathBuf};
 
 use birdseye::camera::{CameraFile, Distortion, Lens};
-use birdseye::scene::auto::{self, AutoParams, DriveSettings};
+use birdseye::scene::auto::{self, AutoConfig, DriveSettings};
 use birdseye::scene::measure;
-use birdseye::scene::synth::{self, Oscillation, RenderParams, Scene};
+use birdseye::scene::synth::{self, Oscillation, RenderConfig, Scene};
 use birdseye::scene::vp_calibration::{
     self, Calibration, LaneSpacing, LineSet, Plausibility, Provenance, RollChoice, Source,
 };
@@ -186,7 +186,7 @@ pub fn calibrate_vanishing(a: VanishingArgs) -> Result<()> {
             serde_json::json!({"source": "auto", "inputs": a.auto, "frames_read": d.frames_read, "frames_used": d.used, "per_frame": d.per_frame, "rejected": d.rejected, "height": d.height}),
         )
     } else {
-        let params = AutoParams::default();
+        let params = AutoConfig::default();
         let mut frames = Vec::new();
         let mut names = Vec::new();
         let source = FrameSource::open(&a.auto)?;
@@ -469,10 +469,10 @@ pub fn synth(a: SynthArgs) -> Result<()> {
     } else {
         scene.vehicle = None;
     }
-    let params = RenderParams {
+    let params = RenderConfig {
         supersample: a.supersample,
         noise_sigma: a.noise,
-        ..RenderParams::new(w, h)
+        ..RenderConfig::new(w, h)
     };
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     match a.frames {
@@ -498,7 +498,7 @@ pub fn synth(a: SynthArgs) -> Result<()> {
                 &cam,
                 &scene,
                 &params,
-                &synth::SequenceSpec {
+                &synth::SequenceConfig {
                     frames: n,
                     fps: a.fps,
                     oscillation: Oscillation::default(),

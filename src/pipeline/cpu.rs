@@ -2,15 +2,15 @@ use super::MAX_FEATURE_POINTS;
 use super::{FrameConfig, FrameOutput};
 use crate::error::{Error, Result};
 use crate::frame::Rgba8;
-use crate::stages::blur::{self, Kernel};
-use crate::stages::warp::{self, WarpSpec};
+use crate::stages::blur::{self, BlurConfig};
+use crate::stages::warp::{self, WarpConfig};
 use crate::stages::{canny, edge_list, gray, histogram, hough, lane_features};
 
 /// The CPU twin of [`super::GpuFramePipeline`]: same stages, same results.
 #[derive(Debug)]
 pub struct CpuFramePipeline {
     config: FrameConfig,
-    kernel: Kernel,
+    kernel: BlurConfig,
 }
 
 impl CpuFramePipeline {
@@ -24,7 +24,7 @@ impl CpuFramePipeline {
         &mut self,
         index: u64,
         frame: &Rgba8,
-        warp: Option<&WarpSpec>,
+        warp: Option<&WarpConfig>,
     ) -> Result<FrameOutput> {
         check_frame(&self.config, frame)?;
         if let Some(w) = warp {

@@ -16,7 +16,7 @@ use crate::stages::edge_list::gpu::{parse_points, EdgeListBinding, EdgeListStage
 use crate::stages::gray::gpu::{GrayBinding, GrayStage};
 use crate::stages::lane_features::gpu::{LaneFeatureBinding, LaneFeatureStage};
 use crate::stages::warp::gpu::{WarpBinding, WarpStage};
-use crate::stages::warp::WarpSpec;
+use crate::stages::warp::WarpConfig;
 
 /// One frame's worth of device buffers, bindings and readback.
 struct Slot {
@@ -205,7 +205,7 @@ impl GpuFramePipeline {
         &mut self,
         index: u64,
         frame: &Rgba8,
-        warp: Option<&WarpSpec>,
+        warp: Option<&WarpConfig>,
     ) -> Result<Option<FrameOutput>> {
         check_frame(&self.config, frame)?;
         if let Some(w) = warp {
@@ -306,7 +306,7 @@ impl GpuFramePipeline {
         &mut self,
         index: u64,
         frame: &Rgba8,
-        warp: Option<&WarpSpec>,
+        warp: Option<&WarpConfig>,
     ) -> Result<FrameOutput> {
         let mut outputs: Vec<FrameOutput> = self.submit(index, frame, warp)?.into_iter().collect();
         outputs.extend(self.finish()?);

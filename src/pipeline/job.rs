@@ -14,7 +14,7 @@ use crate::error::{Error, Result};
 use crate::imu::{ImuCorrection, ImuTimeline};
 use crate::lanes::{BevGeometry, LaneFinder, LaneFinderConfig, LaneFrame, LaneLine};
 use crate::scene::pose::{to_rows, RoadCamera, RoadRect};
-use crate::stages::warp::WarpSpec;
+use crate::stages::warp::WarpConfig;
 use crate::vehicles::{VehicleBoxes, VehicleRecord};
 
 /// An IMU timeline read from a file.
@@ -30,7 +30,7 @@ pub struct LaneJobConfig {
     /// correction and the vehicle distances); `None` with a plain homography.
     pub camera: Option<(RoadCamera, RoadRect)>,
     /// The frame's warp before any IMU correction.
-    pub warp: WarpSpec,
+    pub warp: WarpConfig,
     /// The source frame size (vehicle boxes are checked against it).
     pub frame_size: (u32, u32),
     /// From the camera to the car's front bumper, metres (vehicle distances).
@@ -143,7 +143,7 @@ impl LaneJob {
 
     /// Before frame `index` is submitted: its warp (IMU-corrected at time `t` when there is
     /// an IMU) and what the record will need.
-    pub fn prepare(&mut self, index: u64, name: &str, t: Option<f64>) -> Result<WarpSpec> {
+    pub fn prepare(&mut self, index: u64, name: &str, t: Option<f64>) -> Result<WarpConfig> {
         let mut warp = self.config.warp.clone();
         let mut warnings = Vec::new();
         let mut camera = self.config.camera.map(|(c, _)| c);

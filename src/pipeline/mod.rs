@@ -23,22 +23,22 @@ pub use ops::LinesConfig;
 
 use crate::error::Result;
 use crate::frame::{check_size, Gray8, Rgba8};
-use crate::stages::blur::Kernel;
-use crate::stages::canny::CannyParams;
+use crate::stages::blur::BlurConfig;
+use crate::stages::canny::CannyConfig;
 use crate::stages::edge_list::Roi;
-use crate::stages::histogram::HistogramParams;
-use crate::stages::hough::{HoughLine, HoughParams};
+use crate::stages::histogram::HistogramConfig;
+use crate::stages::hough::{HoughConfig, HoughLine};
 use crate::stages::lane_features::LaneFeatureConfig;
 
 pub use crate::lanes::MAX_FEATURE_POINTS;
-use crate::stages::warp::WarpSpec;
+use crate::stages::warp::WarpConfig;
 
 /// The edges-and-lines stages run on the blurred bird's-eye frame.
 #[derive(Clone, Debug)]
 pub struct EdgeConfig {
-    pub canny: CannyParams,
-    pub hough: HoughParams,
-    pub histogram: HistogramParams,
+    pub canny: CannyConfig,
+    pub hough: HoughConfig,
+    pub histogram: HistogramConfig,
     /// Only edges inside it are listed, voted and counted.
     pub roi: Option<Roi>,
 }
@@ -48,12 +48,12 @@ impl EdgeConfig {
     /// histogram of the lower half: the lane search's usual start.
     pub fn lanes(bev_height: u32) -> Self {
         Self {
-            canny: CannyParams::default(),
-            hough: HoughParams {
+            canny: CannyConfig::default(),
+            hough: HoughConfig {
                 max_lines: 64,
-                ..HoughParams::default()
+                ..HoughConfig::default()
             },
-            histogram: HistogramParams::lower_half(bev_height),
+            histogram: HistogramConfig::lower_half(bev_height),
             roi: None,
         }
     }
@@ -67,7 +67,7 @@ pub struct FrameConfig {
     pub src_height: u32,
     /// The bird's-eye warp (and the lens to undistort with); per-frame updates may change
     /// the homography but not the output size.
-    pub warp: WarpSpec,
+    pub warp: WarpConfig,
     /// Gaussian blur of the bird's-eye frame (ksize 1: none).
     pub blur_ksize: u32,
     pub blur_sigma: f64,
@@ -84,7 +84,7 @@ pub struct FrameConfig {
 
 impl FrameConfig {
     /// Takes a per-frame warp update (e.g. from the IMU): same output size, valid matrix.
-    pub fn update_warp(&mut self, warp: &WarpSpec) -> Result<()> {
+    pub fn update_warp(&mut self, warp: &WarpConfig) -> Result<()> {
         if (warp.out_width, warp.out_height) != (self.warp.out_width, self.warp.out_height) {
             return Err(crate::error::Error::param(
                 "warp update",
@@ -96,7 +96,7 @@ impl FrameConfig {
         Ok(())
     }
 
-    pub fn validate(&self) -> Result<Kernel> {
+    pub fn validate(&self) -> Result<BlurConfig> {
         check_size(self.src_width, self.src_height)?;
         self.warp.uniform(self.src_width, self.src_height, false)?;
         if let Some(e) = &self.edges {
@@ -114,7 +114,7 @@ impl FrameConfig {
         if let Some(l) = &self.lanes {
             l.check()?;
         }
-        Kernel::gaussian(self.blur_ksize, self.blur_sigma)
+        BlurConfig::gaussian(self.blur_ksize, self.blur_sigma)
     }
 
     /// Whether the colour bird's-eye frame is warped at all.
@@ -202,7 +202,7 @@ impl FramePipeline {
         &mut self,
         index: u64,
         frame: &Rgba8,
-        warp: Option<&WarpSpec>,
+        warp: Option<&WarpConfig>,
     ) -> Result<Vec<FrameOutput>> {
         match self {
             FramePipeline::Cpu(cpu) => Ok(vec![cpu.process(index, frame, warp)?]),
@@ -223,7 +223,7 @@ impl FramePipeline {
         &mut self,
         index: u64,
         frame: &Rgba8,
-        warp: Option<&WarpSpec>,
+        warp: Option<&WarpConfig>,
     ) -> Result<FrameOutput> {
         match self {
             FramePipeline::Cpu(cpu) => cpu.process(index, frame, warp),

@@ -6,12 +6,12 @@ use super::Backend;
 use crate::error::Result;
 use crate::frame::{Gray8, Rgba8};
 use crate::gpu::{GpuContext, GpuImage, PixelFormat};
-use crate::stages::blur::Kernel;
-use crate::stages::canny::CannyParams;
+use crate::stages::blur::BlurConfig;
+use crate::stages::canny::CannyConfig;
 use crate::stages::edge_list::Roi;
-use crate::stages::hough::{HoughGrid, HoughLine, HoughParams};
-use crate::stages::segments::{Segment, SegmentParams};
-use crate::stages::warp::WarpSpec;
+use crate::stages::hough::{HoughConfig, HoughGrid, HoughLine};
+use crate::stages::segments::{Segment, SegmentConfig};
+use crate::stages::warp::WarpConfig;
 use crate::stages::{blur, canny, edge_list, gray, hough, segments, warp};
 
 /// What [`Backend::lines`] runs: edges (unless the input is an edge map), Hough lines, and
@@ -22,17 +22,17 @@ pub struct LinesConfig {
     pub edges_input: bool,
     /// Gaussian kernel size before Canny (0 or 1: none).
     pub blur_ksize: u32,
-    pub canny: CannyParams,
-    pub hough: HoughParams,
+    pub canny: CannyConfig,
+    pub hough: HoughConfig,
     /// Also find segments like `cv2.HoughLinesP` (with `hough`'s rho, theta and threshold).
-    pub segments: Option<SegmentParams>,
+    pub segments: Option<SegmentConfig>,
     pub roi: Option<Roi>,
 }
 
 /// The blur before Canny: none for ksize 0 or 1.
-fn pre_blur(ksize: u32) -> Result<Option<Kernel>> {
+fn pre_blur(ksize: u32) -> Result<Option<BlurConfig>> {
     (ksize > 1)
-        .then(|| Kernel::gaussian(ksize, 0.0))
+        .then(|| BlurConfig::gaussian(ksize, 0.0))
         .transpose()
 }
 
@@ -47,7 +47,7 @@ impl Backend {
 
     /// Gaussian blur like `cv2.GaussianBlur`.
     pub fn blur(&self, img: &Gray8, ksize: u32, sigma: f64) -> Result<Gray8> {
-        let kernel = Kernel::gaussian(ksize, sigma)?;
+        let kernel = BlurConfig::gaussian(ksize, sigma)?;
         match self {
             Backend::Cpu => Ok(blur::cpu::blur_with_kernel(img, &kernel)),
             Backend::Gpu(ctx) => blur::gpu::gaussian_blur(ctx, img, ksize, sigma),
@@ -55,7 +55,7 @@ impl Backend {
     }
 
     /// Perspective warp (and undistortion, with a lens) of a gray image.
-    pub fn warp_gray(&self, img: &Gray8, spec: &WarpSpec) -> Result<Gray8> {
+    pub fn warp_gray(&self, img: &Gray8, spec: &WarpConfig) -> Result<Gray8> {
         spec.uniform(img.width, img.height, false)?;
         match self {
             Backend::Cpu => warp::cpu::warp_gray(img, spec),
@@ -64,7 +64,7 @@ impl Backend {
     }
 
     /// Perspective warp (and undistortion, with a lens) of an RGBA image.
-    pub fn warp_rgba(&self, img: &Rgba8, spec: &WarpSpec) -> Result<Rgba8> {
+    pub fn warp_rgba(&self, img: &Rgba8, spec: &WarpConfig) -> Result<Rgba8> {
         spec.uniform(img.width, img.height, true)?;
         match self {
             Backend::Cpu => warp::cpu::warp_rgba(img, spec),
@@ -73,7 +73,7 @@ impl Backend {
     }
 
     /// Canny edge map like `cv2.Canny`, after a Gaussian blur of `blur_ksize` (0 or 1: none).
-    pub fn edges(&self, img: &Gray8, blur_ksize: u32, params: &CannyParams) -> Result<Gray8> {
+    pub fn edges(&self, img: &Gray8, blur_ksize: u32, params: &CannyConfig) -> Result<Gray8> {
         params.integer_thresholds()?;
         let kernel = pre_blur(blur_ksize)?;
         match self {
@@ -145,7 +145,7 @@ impl Backend {
     }
 }
 
-fn cpu_edges(img: &Gray8, kernel: Option<&Kernel>, params: &CannyParams) -> Result<Gray8> {
+fn cpu_edges(img: &Gray8, kernel: Option<&BlurConfig>, params: &CannyConfig) -> Result<Gray8> {
     match kernel {
         Some(k) => canny::cpu::canny(&blur::cpu::blur_with_kernel(img, k), params),
         None => canny::cpu::canny(img, params),
@@ -156,8 +156,8 @@ fn cpu_edges(img: &Gray8, kernel: Option<&Kernel>, params: &CannyParams) -> Resu
 fn gpu_edges(
     ctx: &GpuContext,
     img: &Gray8,
-    kernel: Option<&Kernel>,
-    params: &CannyParams,
+    kernel: Option<&BlurConfig>,
+    params: &CannyConfig,
 ) -> Result<GpuImage> {
     let src = GpuImage::upload_gray(ctx, "edges input", img)?;
     let edges = GpuImage::new(ctx, "edges", PixelFormat::Gray8, img.width, img.height)?;

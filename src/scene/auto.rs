@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::pose::Pose;
-use super::vanishing::{RansacParams, Segment};
+use super::vanishing::{RansacConfig, Segment};
 use super::vp_calibration::{
     self, Calibration, CalibrationStats, Estimator, HeightEstimate, LineSet, Provenance,
     RollChoice, Source,
@@ -30,7 +30,7 @@ impl<F: Fn(&Gray8) -> Result<Vec<Segment>>> SegmentSource for F {
 }
 
 #[derive(Clone, Copy, Debug)]
-pub struct AutoParams {
+pub struct AutoConfig {
     /// Segments shorter than this (pixels) are ignored.
     pub min_length: f64,
     /// Near-vertical: within this angle of the image vertical (allows for roll).
@@ -42,10 +42,10 @@ pub struct AutoParams {
     /// Lane-like segments must have their midpoint below this fraction of the image height
     /// (the road is in the lower part of a front view).
     pub lane_below_fraction: f64,
-    pub ransac: RansacParams,
+    pub ransac: RansacConfig,
 }
 
-impl Default for AutoParams {
+impl Default for AutoConfig {
     fn default() -> Self {
         Self {
             min_length: 25.0,
@@ -53,7 +53,7 @@ impl Default for AutoParams {
             lane_min_deg: 12.0,
             lane_from_vertical_min_deg: 12.0,
             lane_below_fraction: 0.35,
-            ransac: RansacParams {
+            ransac: RansacConfig {
                 max_angle: 0.6f64.to_radians(),
                 iterations: 2000,
                 min_inliers: 3,
@@ -65,7 +65,7 @@ impl Default for AutoParams {
 }
 
 /// Sorts segments into lane-like and near-vertical ones.
-pub fn classify(segs: &[Segment], image_size: [u32; 2], p: &AutoParams) -> LineSet {
+pub fn classify(segs: &[Segment], image_size: [u32; 2], p: &AutoConfig) -> LineSet {
     let mut out = LineSet {
         image_size,
         ..Default::default()
@@ -110,7 +110,7 @@ pub fn calibrate_frame(
     principal_point: Option<(f64, f64)>,
     height: f64,
     known_focal: Option<f64>,
-    p: &AutoParams,
+    p: &AutoConfig,
 ) -> Result<AutoFrame> {
     let segs = source.segments(frame)?;
     calibrate_segments(
@@ -130,7 +130,7 @@ pub fn calibrate_segments(
     principal_point: Option<(f64, f64)>,
     height: f64,
     known_focal: Option<f64>,
-    p: &AutoParams,
+    p: &AutoConfig,
 ) -> Result<AutoFrame> {
     let lines = classify(segs, image_size, p);
     let est = Estimator::Ransac(p.ransac);
@@ -199,7 +199,7 @@ pub fn calibrate_sequence(
     principal_point: Option<(f64, f64)>,
     height: f64,
     known_focal: Option<f64>,
-    p: &AutoParams,
+    p: &AutoConfig,
 ) -> Result<AutoSequence> {
     if frames.is_empty() {
         return Err(SceneError::NoFrames.into());
@@ -261,8 +261,8 @@ pub enum Straightness {
 
 /// Settings of the per-frame road estimate.
 #[derive(Clone, Copy, Debug)]
-pub struct RoadFrameParams {
-    pub auto: AutoParams,
+pub struct RoadFrameConfig {
+    pub auto: AutoConfig,
     /// Straight when the near and far vanishing points' rays differ by at most this (degrees).
     pub straight_tol_deg: f64,
     /// The far part of the road is the top `far_fraction` of the rows between the vanishing
@@ -275,10 +275,10 @@ pub struct RoadFrameParams {
     pub marking_max_deg: f64,
 }
 
-impl Default for RoadFrameParams {
+impl Default for RoadFrameConfig {
     fn default() -> Self {
         Self {
-            auto: AutoParams::default(),
+            auto: AutoConfig::default(),
             straight_tol_deg: 0.5,
             far_fraction: 0.2,
             straight_window_deg: 5.0,
@@ -316,7 +316,7 @@ pub fn road_frame(
     focal: f64,
     principal_point: (f64, f64),
     roll: f64,
-    p: &RoadFrameParams,
+    p: &RoadFrameConfig,
 ) -> Result<RoadFrame> {
     let lines = classify(segs, image_size, &p.auto);
     let est = Estimator::Ransac(p.auto.ransac);
@@ -364,7 +364,7 @@ pub fn road_frame_of_image(
     frame: &Gray8,
     lens: &crate::camera::Lens,
     roll: f64,
-    p: &RoadFrameParams,
+    p: &RoadFrameConfig,
 ) -> Result<RoadFrame> {
     let segs = detect_segments(frame, Some(lens))?;
     road_frame(
@@ -398,7 +398,7 @@ fn straightness(
     image_height: u32,
     focal: f64,
     _pp: (f64, f64),
-    p: &RoadFrameParams,
+    p: &RoadFrameConfig,
 ) -> Straightness {
     // Each lane-like segment's line crosses the vanishing point's row at some column; on a
     // straight road every marking's pieces cross at the point itself, on a curve the far pieces
@@ -473,7 +473,7 @@ pub struct DriveSettings {
     pub every: usize,
     /// ... and at most this many of them.
     pub max_frames: Option<usize>,
-    pub frame: RoadFrameParams,
+    pub frame: RoadFrameConfig,
     /// Frames whose tilt or pan lies beyond this many robust deviations of the median (at
     /// least `outlier_floor_deg`) are dropped.
     pub outlier_k: f64,
@@ -490,7 +490,7 @@ impl DriveSettings {
             lane_width: DEFAULT_LANE_WIDTH,
             every: 1,
             max_frames: None,
-            frame: RoadFrameParams::default(),
+            frame: RoadFrameConfig::default(),
             outlier_k: 3.0,
             outlier_floor_deg: 0.05,
         }
@@ -756,10 +756,10 @@ pub fn gray_frames(
 
 /// Settings of the crate's own segment detector for automatic mode.
 #[derive(Clone, Copy, Debug)]
-pub struct DetectParams {
+pub struct SegmentDetectConfig {
     pub blur_ksize: u32,
-    pub canny: crate::stages::canny::CannyParams,
-    pub segments: crate::stages::segments::SegmentParams,
+    pub canny: crate::stages::canny::CannyConfig,
+    pub segments: crate::stages::segments::SegmentConfig,
     /// Refit each segment to the edge pixels within this distance of it (0: keep Hough's).
     pub refine_radius: f64,
     /// Hough breaks long edges into pieces; pieces whose endpoints lie within this distance
@@ -771,15 +771,15 @@ pub struct DetectParams {
     pub merge_gap: f64,
 }
 
-impl Default for DetectParams {
+impl Default for SegmentDetectConfig {
     fn default() -> Self {
-        let mut segments = crate::stages::segments::SegmentParams::default();
+        let mut segments = crate::stages::segments::SegmentConfig::default();
         segments.hough.threshold = 25;
         segments.min_length = 25.0;
         segments.max_gap = 6.0;
         Self {
             blur_ksize: 5,
-            canny: crate::stages::canny::CannyParams {
+            canny: crate::stages::canny::CannyConfig {
                 low: 40.0,
                 high: 120.0,
                 l2: false,
@@ -799,13 +799,13 @@ impl Default for DetectParams {
 /// edge pixels are undistorted before the fit (a straight edge is curved in a distorted image),
 /// and the segments are returned in undistorted pixels.
 pub fn detect_segments(frame: &Gray8, lens: Option<&crate::camera::Lens>) -> Result<Vec<Segment>> {
-    detect_segments_with(frame, lens, &DetectParams::default())
+    detect_segments_with(frame, lens, &SegmentDetectConfig::default())
 }
 
 pub fn detect_segments_with(
     frame: &Gray8,
     lens: Option<&crate::camera::Lens>,
-    p: &DetectParams,
+    p: &SegmentDetectConfig,
 ) -> Result<Vec<Segment>> {
     let blurred = crate::stages::blur::cpu::gaussian_blur(frame, p.blur_ksize, 0.0)?;
     let edges = crate::stages::canny::cpu::canny(&blurred, &p.canny)?;

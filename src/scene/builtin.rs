@@ -2,7 +2,7 @@
 //! dash camera, so `birdseye run` and `birdseye bench` work on a fresh machine with no data.
 
 use super::pose::{to_rows, Pose, RoadCamera, RoadRect};
-use super::synth::{render, RenderParams, Scene};
+use super::synth::{render, RenderConfig, Scene};
 use crate::camera::{Distortion, Lens};
 use crate::error::Result;
 use crate::frame::Rgba8;
@@ -46,6 +46,6 @@ pub fn frame() -> Result<Rgba8> {
     render(
         &camera()?,
         &Scene::highway(),
-        &RenderParams::new(WIDTH, HEIGHT),
+        &RenderConfig::new(WIDTH, HEIGHT),
     )
 }

@@ -19,15 +19,15 @@ use serde::{Deserialize, Serialize};
 
 use super::imu_csv::{self, ImuSample};
 use super::pose::{Pose, RoadCamera};
-use super::synth::{self, Marking, Pole, RenderParams, Scene, Vehicle};
+use super::synth::{self, Marking, Pole, RenderConfig, Scene, Vehicle};
 use crate::camera::{Distortion, Lens};
 use crate::departure::{DepartureRecord, Warning, DEFAULT_HALF_WIDTH_M};
 use crate::error::{Error, Result};
 use crate::frame::Rgba8;
 
-/// What the drive is made of; [`DriveSpec::default`] is the built-in drive.
+/// What the drive is made of; [`DriveConfig::default`] is the built-in drive.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct DriveSpec {
+pub struct DriveConfig {
     pub frames: usize,
     pub fps: f64,
     pub width: u32,
@@ -61,7 +61,7 @@ pub struct DriveSpec {
     pub imu_hz: f64,
 }
 
-impl Default for DriveSpec {
+impl Default for DriveConfig {
     fn default() -> Self {
         Self {
             frames: 75,
@@ -126,7 +126,7 @@ pub struct DriveTruth {
 /// The built-in drive: its camera, IMU log and truth; frames are rendered on demand.
 #[derive(Clone, Debug)]
 pub struct Drive {
-    pub spec: DriveSpec,
+    pub spec: DriveConfig,
     /// The calibrated camera (lens and the mount's rest pose), the IMU's reference attitude.
     pub camera: RoadCamera,
     /// The IMU log (`t,roll,pitch,yaw`, the camera's own angles: an IMU aligned with it).
@@ -137,12 +137,12 @@ pub struct Drive {
 impl Drive {
     /// The drive `run` uses without `--input`.
     pub fn builtin() -> Result<Self> {
-        Self::new(DriveSpec::default())
+        Self::new(DriveConfig::default())
     }
 
     /// The dash camera of the built-in drive: f = 1000 px (65° across), barrel distortion,
     /// 1.4 m high, tilted 5.5° down, panned 0.8° left, rolled 0.4°.
-    pub fn dash_camera(spec: &DriveSpec) -> Result<RoadCamera> {
+    pub fn dash_camera(spec: &DriveConfig) -> Result<RoadCamera> {
         let lens = Lens::new(
             [
                 [1000.0, 0.0, (spec.width as f64 - 1.0) / 2.0],
@@ -160,7 +160,7 @@ impl Drive {
         RoadCamera::new(lens, Pose::from_degrees(0.4, 5.5, -0.8, 1.4))
     }
 
-    pub fn new(spec: DriveSpec) -> Result<Self> {
+    pub fn new(spec: DriveConfig) -> Result<Self> {
         if spec.frames == 0 {
             return Err(Error::param("drive frames", "must be at least 1"));
         }
@@ -343,12 +343,12 @@ impl Drive {
         })
     }
 
-    fn render_params(&self, k: usize) -> RenderParams {
-        RenderParams {
+    fn render_params(&self, k: usize) -> RenderConfig {
+        RenderConfig {
             supersample: self.spec.supersample,
             noise_sigma: self.spec.noise_sigma,
             noise_seed: 1000 + k as u64,
-            ..RenderParams::new(self.spec.width, self.spec.height)
+            ..RenderConfig::new(self.spec.width, self.spec.height)
         }
     }
 

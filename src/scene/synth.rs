@@ -183,7 +183,7 @@ impl Scene {
 
 /// How to render.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RenderParams {
+pub struct RenderConfig {
     pub width: u32,
     pub height: u32,
     /// Rays per pixel along each axis (1 = no anti-aliasing).
@@ -193,7 +193,7 @@ pub struct RenderParams {
     pub noise_seed: u64,
 }
 
-impl RenderParams {
+impl RenderConfig {
     pub fn new(width: u32, height: u32) -> Self {
         Self {
             width,
@@ -210,14 +210,14 @@ const PAINT: [f64; 3] = [225.0, 225.0, 218.0];
 const POLE: [f64; 3] = [120.0, 124.0, 130.0];
 
 /// Renders the scene as the camera records it (distorted, noisy), RGBA.
-pub fn render(cam: &RoadCamera, scene: &Scene, params: &RenderParams) -> Result<Rgba8> {
+pub fn render(cam: &RoadCamera, scene: &Scene, params: &RenderConfig) -> Result<Rgba8> {
     render_impl(cam, scene, params, true)
 }
 
 fn render_impl(
     cam: &RoadCamera,
     scene: &Scene,
-    params: &RenderParams,
+    params: &RenderConfig,
     cull: bool,
 ) -> Result<Rgba8> {
     check_size(params.width, params.height)?;
@@ -912,7 +912,7 @@ impl Oscillation {
 /// A sequence to render: `frames` frames at `fps`, the camera shaking by `oscillation`, and
 /// with `imu_hz` an `imu.csv` sampled at that rate over the same time span.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SequenceSpec {
+pub struct SequenceConfig {
     pub frames: usize,
     pub fps: f64,
     pub oscillation: Oscillation,
@@ -924,10 +924,10 @@ pub fn write_sequence(
     dir: &Path,
     cam: &RoadCamera,
     scene: &Scene,
-    params: &RenderParams,
-    seq: &SequenceSpec,
+    params: &RenderConfig,
+    seq: &SequenceConfig,
 ) -> Result<()> {
-    let SequenceSpec {
+    let SequenceConfig {
         frames,
         fps,
         oscillation: osc,
@@ -944,7 +944,7 @@ pub fn write_sequence(
         let t = k as f64 / fps;
         let pose = osc.pose_at(&cam.pose, t);
         let c = RoadCamera::new(cam.lens, pose)?;
-        let p = RenderParams {
+        let p = RenderConfig {
             noise_seed: params.noise_seed.wrapping_add(k as u64),
             ..*params
         };
@@ -998,9 +998,9 @@ mod tests {
 
     #[test]
     fn culling_objects_by_image_box_changes_no_pixel() {
-        let p = RenderParams {
+        let p = RenderConfig {
             supersample: 2,
-            ..RenderParams::new(320, 180)
+            ..RenderConfig::new(320, 180)
         };
         let a = render_impl(&cam(), &Scene::highway(), &p, true).unwrap();
         let b = render_impl(&cam(), &Scene::highway(), &p, false).unwrap();

@@ -249,7 +249,7 @@ fn check_distinct(segs: &[Segment], idx: &[usize], kind: &'static str) -> Result
 
 /// RANSAC settings.
 #[derive(Clone, Copy, Debug)]
-pub struct RansacParams {
+pub struct RansacConfig {
     /// A line is an inlier when it points at the candidate within this angle (radians).
     pub max_angle: f64,
     /// Random pairs tried when there are too many lines to try every pair.
@@ -263,7 +263,7 @@ pub struct RansacParams {
     pub weight_by_length: bool,
 }
 
-impl Default for RansacParams {
+impl Default for RansacConfig {
     fn default() -> Self {
         Self {
             max_angle: 1.0f64.to_radians(),
@@ -280,7 +280,7 @@ impl Default for RansacParams {
 /// the inliers of the refined point.
 pub fn ransac(
     segs: &[Segment],
-    params: &RansacParams,
+    params: &RansacConfig,
     kind: &'static str,
 ) -> Result<VanishingPoint> {
     require_two_lines(segs.len(), kind)?;
@@ -403,7 +403,7 @@ mod tests {
         }
         segs.push([0.0, 0.0, 100.0, 3.0]);
         segs.push([500.0, 100.0, 520.0, 400.0]);
-        let r = ransac(&segs, &RansacParams::default(), "road").unwrap();
+        let r = ransac(&segs, &RansacConfig::default(), "road").unwrap();
         assert!((r.u - vp.0).abs() < 1e-6 && (r.v - vp.1).abs() < 1e-6);
         assert_eq!(r.inliers.len(), 8);
     }

@@ -12,7 +12,7 @@ use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::pose::{Pose, RoadCamera};
-use super::vanishing::{self, RansacParams, Segment, VanishingPoint};
+use super::vanishing::{self, RansacConfig, Segment, VanishingPoint};
 use super::{finite, SceneError};
 use crate::error::{Error, Result};
 
@@ -135,7 +135,7 @@ pub enum Estimator {
     #[default]
     LeastSquares,
     /// RANSAC, then least squares on the inliers (detected lines).
-    Ransac(RansacParams),
+    Ransac(RansacConfig),
     /// Weighted least squares on every line, each weighted by its length (detected segments
     /// fitted to all their edge pixels, e.g. RANSAC inliers pooled over frames).
     LengthWeighted,

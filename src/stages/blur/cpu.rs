@@ -7,7 +7,7 @@
 //! `16 * [1, 4, 6, 4, 1]`), both passes fit 16 bits after taking that factor out, which doubles
 //! the SIMD width: `out = (g² Σ t'_i Σ t'_j src + 2^15) >> 16` with `t = g t'`, `g` a power of two.
 
-use super::{reflect_101, Kernel};
+use super::{reflect_101, BlurConfig};
 use crate::error::{Error, Result};
 use crate::frame::Gray8;
 use crate::stages::bands::{for_each_band, Threads};
@@ -18,12 +18,12 @@ const MAX_RADIUS: usize = super::MAX_KSIZE as usize / 2;
 
 /// `cv2.GaussianBlur(src, (ksize, ksize), sigma)` on an 8-bit image.
 pub fn gaussian_blur(src: &Gray8, ksize: u32, sigma: f64) -> Result<Gray8> {
-    let kernel = Kernel::gaussian(ksize, sigma)?;
+    let kernel = BlurConfig::gaussian(ksize, sigma)?;
     Ok(blur_with_kernel(src, &kernel))
 }
 
 /// Blur of `src` with `kernel`, on the calling thread.
-pub fn blur_with_kernel(src: &Gray8, kernel: &Kernel) -> Gray8 {
+pub fn blur_with_kernel(src: &Gray8, kernel: &BlurConfig) -> Gray8 {
     let mut dst = Gray8 {
         width: src.width,
         height: src.height,
@@ -34,7 +34,12 @@ pub fn blur_with_kernel(src: &Gray8, kernel: &Kernel) -> Gray8 {
 }
 
 /// Blur of `src` into `dst` (same size; no allocation), in row bands on `threads`.
-pub fn blur_into(src: &Gray8, kernel: &Kernel, dst: &mut Gray8, threads: Threads) -> Result<()> {
+pub fn blur_into(
+    src: &Gray8,
+    kernel: &BlurConfig,
+    dst: &mut Gray8,
+    threads: Threads,
+) -> Result<()> {
     if (dst.width, dst.height) != (src.width, src.height) || dst.data.len() != src.data.len() {
         return Err(Error::param(
             "blur destination",
@@ -59,11 +64,11 @@ struct Taps {
 }
 
 impl Taps {
-    fn new(kernel: &Kernel) -> Self {
+    fn new(kernel: &BlurConfig) -> Self {
         let mut taps = [0u16; 2 * MAX_RADIUS + 1];
-        let len = kernel.taps.len().min(taps.len());
+        let len = kernel.taps().len().min(taps.len());
         // Largest power of two dividing every tap (taps sum to 256, so it is at most 256).
-        let common = kernel.taps.iter().fold(256u32, |g, &t| {
+        let common = kernel.taps().iter().fold(256u32, |g, &t| {
             if t == 0 {
                 g
             } else {
@@ -72,7 +77,7 @@ impl Taps {
         });
         let narrow = common >= 16;
         let divisor = if narrow { common } else { 1 };
-        for (d, &t) in taps.iter_mut().zip(&kernel.taps) {
+        for (d, &t) in taps.iter_mut().zip(kernel.taps()) {
             *d = (t / divisor) as u16;
         }
         let narrow = narrow.then(|| {
@@ -85,7 +90,7 @@ impl Taps {
     }
 }
 
-fn blur_rows(src: &Gray8, kernel: &Kernel, out: &mut [u8], threads: Threads) {
+fn blur_rows(src: &Gray8, kernel: &BlurConfig, out: &mut [u8], threads: Threads) {
     let taps = Taps::new(kernel);
     let w = src.width as usize;
     for_each_band(out, w, threads, |first_row, band| {

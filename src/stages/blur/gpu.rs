@@ -1,4 +1,4 @@
-use super::Kernel;
+use super::BlurConfig;
 use crate::error::Result;
 use crate::frame::Gray8;
 use crate::gpu::{
@@ -46,7 +46,7 @@ impl BlurStage {
         ctx: &GpuContext,
         src: &GpuImage,
         dst: &GpuImage,
-        kernel: &Kernel,
+        kernel: &BlurConfig,
     ) -> Result<BlurBinding> {
         if src.format != PixelFormat::Gray8 || !src.same_shape(dst) {
             return Err(crate::Error::param(
@@ -55,7 +55,7 @@ impl BlurStage {
             ));
         }
         let mut taps = [0u32; 16];
-        taps[..kernel.taps.len()].copy_from_slice(&kernel.taps);
+        taps[..kernel.taps().len()].copy_from_slice(kernel.taps());
         let params = Params {
             width: src.width,
             height: src.height,
@@ -100,7 +100,7 @@ impl BlurStage {
 
 /// One-shot convenience: upload, blur, download.
 pub fn gaussian_blur(ctx: &GpuContext, img: &Gray8, ksize: u32, sigma: f64) -> Result<Gray8> {
-    let kernel = Kernel::gaussian(ksize, sigma)?;
+    let kernel = BlurConfig::gaussian(ksize, sigma)?;
     let stage = BlurStage::new(ctx);
     let src = GpuImage::upload_gray(ctx, "blur src", img)?;
     let dst = GpuImage::new(ctx, "blur dst", PixelFormat::Gray8, img.width, img.height)?;

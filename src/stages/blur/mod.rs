@@ -18,11 +18,17 @@ pub const MAX_KSIZE: u32 = 15;
 
 /// A validated Gaussian kernel in OpenCV's 8-bit fixed point (taps sum to 256).
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Kernel {
-    pub taps: Vec<u32>,
+pub struct BlurConfig {
+    taps: Vec<u32>,
 }
 
-impl Kernel {
+impl BlurConfig {
+    /// The fixed-point taps (8 fractional bits, summing to 256); only `gaussian` builds them,
+    /// so a config always has an odd count of at most `MAX_KSIZE` taps.
+    pub fn taps(&self) -> &[u32] {
+        &self.taps
+    }
+
     pub fn radius(&self) -> usize {
         self.taps.len() / 2
     }
@@ -144,10 +150,13 @@ mod tests {
 
     #[test]
     fn small_kernels_match_opencv_tables() {
-        assert_eq!(Kernel::gaussian(5, 0.0).unwrap().taps, [16, 64, 96, 64, 16]);
-        assert_eq!(Kernel::gaussian(3, 0.0).unwrap().taps, [64, 128, 64]);
         assert_eq!(
-            Kernel::gaussian(9, 0.0).unwrap().taps,
+            BlurConfig::gaussian(5, 0.0).unwrap().taps,
+            [16, 64, 96, 64, 16]
+        );
+        assert_eq!(BlurConfig::gaussian(3, 0.0).unwrap().taps, [64, 128, 64]);
+        assert_eq!(
+            BlurConfig::gaussian(9, 0.0).unwrap().taps,
             [4, 13, 30, 51, 60, 51, 30, 13, 4]
         );
     }
@@ -156,7 +165,7 @@ mod tests {
     fn kernels_sum_to_one_in_fixed_point() {
         for k in (1..=15).step_by(2) {
             for sigma in [0.0, 0.5, 1.0, 2.5, 7.0] {
-                let kernel = Kernel::gaussian(k, sigma).unwrap();
+                let kernel = BlurConfig::gaussian(k, sigma).unwrap();
                 assert_eq!(kernel.taps.iter().sum::<u32>(), 256, "k={k} sigma={sigma}");
                 let rev: Vec<u32> = kernel.taps.iter().rev().copied().collect();
                 assert_eq!(rev, kernel.taps);
@@ -166,10 +175,10 @@ mod tests {
 
     #[test]
     fn rejects_bad_parameters() {
-        assert!(Kernel::gaussian(4, 0.0).is_err());
-        assert!(Kernel::gaussian(17, 0.0).is_err());
-        assert!(Kernel::gaussian(0, 0.0).is_err());
-        assert!(Kernel::gaussian(5, f64::NAN).is_err());
+        assert!(BlurConfig::gaussian(4, 0.0).is_err());
+        assert!(BlurConfig::gaussian(17, 0.0).is_err());
+        assert!(BlurConfig::gaussian(0, 0.0).is_err());
+        assert!(BlurConfig::gaussian(5, f64::NAN).is_err());
     }
 
     #[test]

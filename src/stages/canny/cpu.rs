@@ -1,12 +1,12 @@
 //! CPU twin of the Canny stage: row-streaming Sobel + NMS (three rows of magnitude in a ring,
 //! as OpenCV does), then stack-based hysteresis over a bordered state map.
 
-use super::{CannyParams, STATE_NONE, STATE_STRONG, STATE_WEAK, TG22};
+use super::{CannyConfig, STATE_NONE, STATE_STRONG, STATE_WEAK, TG22};
 use crate::error::{Error, Result};
 use crate::frame::Gray8;
 
 /// Edge map (0 or 255) of `img`, identical to `cv2.Canny(img, low, high, L2gradient=l2)`.
-pub fn canny(img: &Gray8, params: &CannyParams) -> Result<Gray8> {
+pub fn canny(img: &Gray8, params: &CannyConfig) -> Result<Gray8> {
     let mut out = Gray8::new(img.width, img.height)?;
     canny_into(img, params, &mut out, &mut CannyScratch::default())?;
     Ok(out)
@@ -23,7 +23,7 @@ pub struct CannyScratch {
 /// Edge map of `img` into `dst` (same size), reusing `scratch`.
 pub fn canny_into(
     img: &Gray8,
-    params: &CannyParams,
+    params: &CannyConfig,
     dst: &mut Gray8,
     scratch: &mut CannyScratch,
 ) -> Result<()> {
@@ -94,7 +94,7 @@ pub fn sobel_row(
 
 /// The bordered state map after NMS and hysteresis: `(w + 2) x (h + 2)` bytes, pixel (x, y) at
 /// `(y + 1) * (w + 2) + x + 1`, with [`STATE_STRONG`] for edges. Exposed for parity tests.
-pub fn states(img: &Gray8, params: &CannyParams) -> Result<Vec<u8>> {
+pub fn states(img: &Gray8, params: &CannyConfig) -> Result<Vec<u8>> {
     let (low, high) = params.integer_thresholds()?;
     let (mut map, strong) = nms(img, low, high, params.l2);
     hysteresis(&mut map, img.width as usize, strong);

@@ -4,7 +4,7 @@
 //! needs no host round trip. The 12-byte [`HysteresisStatus`] says whether the loop settled;
 //! the rare frame that needs more dispatches is resumed by the host ([`CannyStage::record_resume`]).
 
-use super::CannyParams;
+use super::CannyConfig;
 use crate::error::Result;
 use crate::frame::Gray8;
 use crate::gpu::buffers::STORAGE_USAGE;
@@ -110,7 +110,7 @@ impl CannyStage {
         ctx: &GpuContext,
         src: &GpuImage,
         dst: &GpuImage,
-        params: &CannyParams,
+        params: &CannyConfig,
     ) -> Result<CannyBinding> {
         let (low, high) = params.integer_thresholds()?;
         if src.format != PixelFormat::Gray8 || !src.same_shape(dst) {
@@ -271,7 +271,7 @@ impl CannyStage {
 }
 
 /// One-shot convenience: upload, Canny, download.
-pub fn canny(ctx: &GpuContext, img: &Gray8, params: &CannyParams) -> Result<Gray8> {
+pub fn canny(ctx: &GpuContext, img: &Gray8, params: &CannyConfig) -> Result<Gray8> {
     let stage = CannyStage::new(ctx);
     let src = GpuImage::upload_gray(ctx, "canny src", img)?;
     let dst = GpuImage::new(ctx, "canny dst", PixelFormat::Gray8, img.width, img.height)?;

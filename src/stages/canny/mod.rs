@@ -28,7 +28,7 @@ pub const STATE_WEAK: u8 = 1;
 pub const STATE_STRONG: u8 = 2;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CannyParams {
+pub struct CannyConfig {
     /// Lower hysteresis threshold (a candidate needs a magnitude above it).
     pub low: f32,
     /// Upper threshold (a seed needs a magnitude above it).
@@ -37,7 +37,7 @@ pub struct CannyParams {
     pub l2: bool,
 }
 
-impl Default for CannyParams {
+impl Default for CannyConfig {
     fn default() -> Self {
         Self {
             low: 50.0,
@@ -47,7 +47,7 @@ impl Default for CannyParams {
     }
 }
 
-impl CannyParams {
+impl CannyConfig {
     /// Checks the thresholds and returns them in magnitude units (squared for L2), as OpenCV
     /// computes them. Unlike OpenCV, `low > high` is an error rather than a silent swap.
     pub fn integer_thresholds(&self) -> Result<(i32, i32)> {

@@ -1,9 +1,9 @@
-use super::HistogramParams;
+use super::HistogramConfig;
 use crate::error::Result;
 use crate::frame::Gray8;
 
 /// Per-column count of pixels above the threshold in rows `[y0, y1)`.
-pub fn column_histogram(img: &Gray8, params: &HistogramParams) -> Result<Vec<u32>> {
+pub fn column_histogram(img: &Gray8, params: &HistogramConfig) -> Result<Vec<u32>> {
     params.check(img.height)?;
     let mut counts = vec![0u32; img.width as usize];
     for y in params.y0..params.y1 {

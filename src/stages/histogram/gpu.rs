@@ -1,6 +1,6 @@
 //! GPU driver of the column histogram: `width` counts stay on the device until read.
 
-use super::HistogramParams;
+use super::HistogramConfig;
 use crate::error::Result;
 use crate::frame::Gray8;
 use crate::gpu::buffers::read_buffer;
@@ -46,7 +46,7 @@ impl HistogramStage {
         &self,
         ctx: &GpuContext,
         src: &GpuImage,
-        params: &HistogramParams,
+        params: &HistogramConfig,
     ) -> Result<HistogramBinding> {
         if src.format != PixelFormat::Gray8 {
             return Err(crate::Error::param("histogram image", "needs a gray image"));
@@ -112,7 +112,7 @@ impl HistogramBinding {
 pub fn column_histogram(
     ctx: &GpuContext,
     img: &Gray8,
-    params: &HistogramParams,
+    params: &HistogramConfig,
 ) -> Result<Vec<u32>> {
     params.check(img.height)?;
     let stage = HistogramStage::new(ctx);

@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 pub const SHADER: &str = include_str!("../../../shaders/histogram.wgsl");
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct HistogramParams {
+pub struct HistogramConfig {
     /// First row counted.
     pub y0: u32,
     /// One past the last row counted.
@@ -20,7 +20,7 @@ pub struct HistogramParams {
     pub threshold: u8,
 }
 
-impl HistogramParams {
+impl HistogramConfig {
     /// The lower half of an image (where the lane bases are), counting any non-zero pixel.
     pub fn lower_half(height: u32) -> Self {
         Self {

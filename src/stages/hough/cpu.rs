@@ -1,13 +1,13 @@
 //! CPU twin of the Hough stage: voting angle by angle (one accumulator row stays in cache
 //! while every point votes in it), then OpenCV's local-maximum test and sort.
 
-use super::{HoughGrid, HoughLine, HoughParams};
+use super::{HoughConfig, HoughGrid, HoughLine};
 use crate::error::Result;
 use crate::frame::Gray8;
 use crate::stages::edge_list;
 
 /// `cv2.HoughLines(edges, rho, theta, threshold, min_theta=, max_theta=)`, strongest first.
-pub fn hough_lines(edges: &Gray8, params: &HoughParams) -> Result<Vec<HoughLine>> {
+pub fn hough_lines(edges: &Gray8, params: &HoughConfig) -> Result<Vec<HoughLine>> {
     hough_lines_with(edges, params, &mut HoughScratch::default())
 }
 
@@ -26,7 +26,7 @@ pub struct HoughScratch {
 /// [`hough_lines`] reusing `scratch`.
 pub fn hough_lines_with(
     edges: &Gray8,
-    params: &HoughParams,
+    params: &HoughConfig,
     scratch: &mut HoughScratch,
 ) -> Result<Vec<HoughLine>> {
     let grid = HoughGrid::new(edges.width, edges.height, params)?;

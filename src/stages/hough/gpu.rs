@@ -2,7 +2,7 @@
 //! sized by the edge count), peaks and their order on the device; only the first `k` peaks
 //! (8 bytes each, plus a 4-byte count) come back.
 
-use super::{HoughGrid, HoughLine, HoughParams};
+use super::{HoughConfig, HoughGrid, HoughLine};
 use crate::error::{Error, Result};
 use crate::frame::Gray8;
 use crate::gpu::buffers::read_buffer;
@@ -86,7 +86,7 @@ impl HoughStage {
         list: &EdgeListBinding,
         width: u32,
         height: u32,
-        params: &HoughParams,
+        params: &HoughConfig,
     ) -> Result<HoughBinding> {
         let grid = HoughGrid::new(width, height, params)?;
         let cells = grid.cells() as u64;
@@ -293,7 +293,7 @@ impl HoughRun {
     pub fn new(
         ctx: &GpuContext,
         edges: &Gray8,
-        params: &HoughParams,
+        params: &HoughConfig,
         roi: Option<&crate::stages::edge_list::Roi>,
     ) -> Result<Self> {
         let list_stage = EdgeListStage::new(ctx);
@@ -320,7 +320,7 @@ impl HoughRun {
 pub fn hough_lines(
     ctx: &GpuContext,
     edges: &Gray8,
-    params: &HoughParams,
+    params: &HoughConfig,
 ) -> Result<Vec<HoughLine>> {
     let run = HoughRun::new(ctx, edges, params, None)?;
     run.run(ctx);

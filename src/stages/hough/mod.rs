@@ -24,7 +24,7 @@ pub const SHADER: &str = include_str!("../../../shaders/hough.wgsl");
 pub const MAX_CELLS: u64 = 1 << 27;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct HoughParams {
+pub struct HoughConfig {
     /// Distance resolution in pixels.
     pub rho: f32,
     /// Angle resolution in radians.
@@ -37,7 +37,7 @@ pub struct HoughParams {
     pub max_lines: usize,
 }
 
-impl Default for HoughParams {
+impl Default for HoughConfig {
     fn default() -> Self {
         Self {
             rho: 1.0,
@@ -81,7 +81,7 @@ pub fn round_half_even(v: f32) -> i32 {
 }
 
 impl HoughGrid {
-    pub fn new(width: u32, height: u32, p: &HoughParams) -> Result<Self> {
+    pub fn new(width: u32, height: u32, p: &HoughConfig) -> Result<Self> {
         crate::frame::check_size(width, height)?;
         if !(p.rho.is_finite() && p.rho > 0.0) {
             return Err(Error::param("rho", format!("{} (must be > 0)", p.rho)));

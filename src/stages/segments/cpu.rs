@@ -1,13 +1,13 @@
 //! OpenCV's progressive probabilistic Hough transform (see the module notes).
 
-use super::{Segment, SegmentParams};
+use super::{Segment, SegmentConfig};
 use crate::error::{Error, Result};
 use crate::frame::Gray8;
 use crate::stages::edge_list::{self, unpack};
 use crate::stages::hough::round_half_even;
 
 /// `cv2.HoughLinesP`: segments of an edge map.
-pub fn segments(edges: &Gray8, params: &SegmentParams) -> Result<Vec<Segment>> {
+pub fn segments(edges: &Gray8, params: &SegmentConfig) -> Result<Vec<Segment>> {
     let points = edge_list::cpu::edge_points(edges, None)?;
     segments_from_points(edges.width, edges.height, &points, params)
 }
@@ -37,7 +37,7 @@ pub fn segments_from_points(
     width: u32,
     height: u32,
     points: &[u32],
-    params: &SegmentParams,
+    params: &SegmentConfig,
 ) -> Result<Vec<Segment>> {
     params.check()?;
     crate::frame::check_size(width, height)?;

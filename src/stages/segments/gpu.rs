@@ -1,7 +1,7 @@
 //! Segments with the edge compaction on the GPU: the list is read back (sorted to raster
 //! order, the order OpenCV draws from) and the sequential search runs on the CPU.
 
-use super::{Segment, SegmentParams};
+use super::{Segment, SegmentConfig};
 use crate::error::Result;
 use crate::frame::Gray8;
 use crate::gpu::{GpuContext, GpuImage};
@@ -13,7 +13,7 @@ pub fn segments_from_list(
     list: &EdgeListBinding,
     width: u32,
     height: u32,
-    params: &SegmentParams,
+    params: &SegmentConfig,
 ) -> Result<Vec<Segment>> {
     params.check()?;
     let points = list.download(ctx)?;
@@ -21,7 +21,7 @@ pub fn segments_from_list(
 }
 
 /// One-shot convenience: upload an edge map, compact on the GPU, search on the CPU.
-pub fn segments(ctx: &GpuContext, edges: &Gray8, params: &SegmentParams) -> Result<Vec<Segment>> {
+pub fn segments(ctx: &GpuContext, edges: &Gray8, params: &SegmentConfig) -> Result<Vec<Segment>> {
     params.check()?;
     let stage = EdgeListStage::new(ctx);
     let img = GpuImage::upload_gray(ctx, "segments edges", edges)?;

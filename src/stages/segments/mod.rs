@@ -17,23 +17,23 @@ pub mod cpu;
 pub mod gpu;
 
 use crate::error::{Error, Result};
-use crate::stages::hough::HoughParams;
+use crate::stages::hough::HoughConfig;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SegmentParams {
-    pub hough: HoughParams,
+pub struct SegmentConfig {
+    pub hough: HoughConfig,
     /// Shortest segment kept, along its major axis (pixels).
     pub min_length: f32,
     /// Longest run of missing pixels bridged inside one segment.
     pub max_gap: f32,
 }
 
-impl Default for SegmentParams {
+impl Default for SegmentConfig {
     fn default() -> Self {
         Self {
-            hough: HoughParams {
+            hough: HoughConfig {
                 threshold: 50,
-                ..HoughParams::default()
+                ..HoughConfig::default()
             },
             min_length: 50.0,
             max_gap: 10.0,
@@ -41,7 +41,7 @@ impl Default for SegmentParams {
     }
 }
 
-impl SegmentParams {
+impl SegmentConfig {
     pub fn check(&self) -> Result<()> {
         if !(self.min_length.is_finite() && self.min_length >= 0.0) {
             return Err(Error::param(

@@ -4,7 +4,7 @@
 //! image an AVX2 kernel (gathers and 16-bit multiply-adds), and the scalar integer formula
 //! for the rest. Every path computes the same integers, so the result is the same on every CPU.
 
-use super::{WarpSpec, WarpUniform, INTER_BITS, INTER_TAB_SIZE};
+use super::{WarpConfig, WarpUniform, INTER_BITS, INTER_TAB_SIZE};
 use crate::error::{Error, Result};
 use crate::frame::{Gray8, Rgba8};
 use crate::stages::bands::{for_each_band, Threads};
@@ -135,12 +135,12 @@ fn check_destination(
 }
 
 /// Gray warp of `src` by `spec`.
-pub fn warp_gray(src: &Gray8, spec: &WarpSpec) -> Result<Gray8> {
+pub fn warp_gray(src: &Gray8, spec: &WarpConfig) -> Result<Gray8> {
     let u = spec.uniform(src.width, src.height, false)?;
     Ok(warp_gray_with(src, &u))
 }
 
-/// Gray warp by a prepared uniform (from [`WarpSpec::uniform`] for this source size).
+/// Gray warp by a prepared uniform (from [`WarpConfig::uniform`] for this source size).
 ///
 /// # Panics
 /// If `u` was built for another source size ([`warp_gray_into`] checks and returns an error).
@@ -276,12 +276,12 @@ fn warp_gray_band(src: &Gray8, u: &WarpUniform, first_row: usize, band: &mut [u8
 }
 
 /// RGBA warp of `src` by `spec` (each channel interpolated alike).
-pub fn warp_rgba(src: &Rgba8, spec: &WarpSpec) -> Result<Rgba8> {
+pub fn warp_rgba(src: &Rgba8, spec: &WarpConfig) -> Result<Rgba8> {
     let u = spec.uniform(src.width, src.height, true)?;
     Ok(warp_rgba_with(src, &u))
 }
 
-/// RGBA warp by a prepared uniform (from [`WarpSpec::uniform`] for this source size).
+/// RGBA warp by a prepared uniform (from [`WarpConfig::uniform`] for this source size).
 ///
 /// # Panics
 /// If `u` was built for another source size ([`warp_rgba_into`] checks and returns an error).

@@ -1,4 +1,4 @@
-use super::{WarpSpec, WarpUniform};
+use super::{WarpConfig, WarpUniform};
 use crate::error::Result;
 use crate::frame::{Gray8, Rgba8};
 use crate::gpu::{bind_group, entry, groups, uniform_buffer, GpuContext, GpuImage, PixelFormat};
@@ -37,7 +37,7 @@ impl WarpStage {
         ctx: &GpuContext,
         src: &GpuImage,
         dst: &GpuImage,
-        spec: &WarpSpec,
+        spec: &WarpConfig,
     ) -> Result<WarpBinding> {
         if src.format != dst.format {
             return Err(crate::Error::param(
@@ -96,7 +96,7 @@ impl WarpStage {
 
 impl WarpBinding {
     /// Replaces the homography (and lens, border) for the next frames: one uniform write.
-    pub fn update(&self, ctx: &GpuContext, spec: &WarpSpec) -> Result<()> {
+    pub fn update(&self, ctx: &GpuContext, spec: &WarpConfig) -> Result<()> {
         if [spec.out_width, spec.out_height] != self.dst_size {
             return Err(crate::Error::param(
                 "warp update",
@@ -115,7 +115,7 @@ impl WarpBinding {
 }
 
 /// One-shot gray warp: upload, warp, download.
-pub fn warp_gray(ctx: &GpuContext, img: &Gray8, spec: &WarpSpec) -> Result<Gray8> {
+pub fn warp_gray(ctx: &GpuContext, img: &Gray8, spec: &WarpConfig) -> Result<Gray8> {
     spec.uniform(img.width, img.height, false)?;
     let stage = WarpStage::new(ctx);
     let src = GpuImage::upload_gray(ctx, "warp src", img)?;
@@ -132,7 +132,7 @@ pub fn warp_gray(ctx: &GpuContext, img: &Gray8, spec: &WarpSpec) -> Result<Gray8
 }
 
 /// One-shot RGBA warp: upload, warp, download.
-pub fn warp_rgba(ctx: &GpuContext, img: &Rgba8, spec: &WarpSpec) -> Result<Rgba8> {
+pub fn warp_rgba(ctx: &GpuContext, img: &Rgba8, spec: &WarpConfig) -> Result<Rgba8> {
     spec.uniform(img.width, img.height, true)?;
     let stage = WarpStage::new(ctx);
     let src = GpuImage::upload_rgba(ctx, "warp src", img)?;

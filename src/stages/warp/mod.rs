@@ -50,7 +50,7 @@ impl Default for Border {
 /// A warp as the host describes it: `homography` maps a source pixel (undistorted, when a lens
 /// is given) to an output pixel, the matrix `cv2.warpPerspective` takes.
 #[derive(Clone, Debug, PartialEq)]
-pub struct WarpSpec {
+pub struct WarpConfig {
     pub homography: [[f64; 3]; 3],
     pub out_width: u32,
     pub out_height: u32,
@@ -110,7 +110,7 @@ pub fn invert_homography(h: &[[f64; 3]; 3], name: &'static str) -> Result<[[f64;
     Ok(inv.transpose().to_cols_array_2d())
 }
 
-impl WarpSpec {
+impl WarpConfig {
     /// Validates the spec for a source of the given size and builds the uniform.
     pub fn uniform(&self, src_width: u32, src_height: u32, rgba: bool) -> Result<WarpUniform> {
         check_size(src_width, src_height)?;
@@ -180,7 +180,7 @@ mod tests {
     fn output_size_is_checked() {
         let id = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         for (w, h) in [(0, 10), (10, 0), (16385, 10)] {
-            let spec = WarpSpec {
+            let spec = WarpConfig {
                 homography: id,
                 out_width: w,
                 out_height: h,
