@@ -2,6 +2,7 @@
 //! footage. Pixel stages run as WGSL compute shaders (`shaders/<stage>.wgsl`, driven by
 //! `stages::<stage>::gpu`), each with a CPU twin of the same semantics (`stages::<stage>::cpu`).
 
+pub mod batch;
 pub mod bench;
 pub mod calib;
 pub mod camera;

@@ -1,6 +1,7 @@
 //! The `birdseye` command line. Each command's arguments and handler live in the module of its
 //! area (image stages, lines, calibration, scene); this file only dispatches.
 
+mod batch;
 mod bench;
 mod calibrate;
 mod common;
@@ -28,6 +29,11 @@ pub enum Command {
     /// The batch job: frames -> gray -> undistort + bird's-eye warp -> blur -> edges, lines and
     /// lane-base histogram, on the GPU.
     Run(run::RunArgs),
+    /// A shard of a manifest of drives (Slurm, Kubernetes, AWS Batch arrays), resumable:
+    /// each drive into OUT/<id>/ like `run`, complete drives skipped.
+    Batch(batch::BatchArgs),
+    /// The fleet summary of a batch's output folder against its manifest.
+    Merge(batch::MergeArgs),
     /// Time every stage on the CPU twin and the GPU side by side (medians).
     Bench(bench::BenchArgs),
     /// List every GPU adapter found and the one birdseye would use.
@@ -55,6 +61,8 @@ pub enum Command {
 pub fn run(cli: Cli) -> birdseye::Result<()> {
     match cli.command {
         Command::Run(a) => run::run(a),
+        Command::Batch(a) => batch::batch(a),
+        Command::Merge(a) => batch::merge(a),
         Command::Bench(a) => bench::bench(a),
         Command::Info(a) => image_ops::info(a),
         Command::Gray(a) => image_ops::gray(a),

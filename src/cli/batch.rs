@@ -1,0 +1,261 @@
+//! `birdseye batch` (a shard of a manifest of drives, resumable) and `birdseye merge` (the
+//! fleet summary). The protocol lives in `birdseye::batch`; this file parses flags.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use birdseye::batch::{self, DriveEntry, Manifest, Shard, ShardConfig};
+use birdseye::scene::pose::RoadRect;
+use birdseye::{Error, Result};
+
+use super::common::{parse_point, parse_quad, parse_size, BackendArg, HomographyArg};
+use super::run::RunArgs;
+
+#[derive(clap::Args, Debug)]
+pub struct BatchArgs {
+    /// The drives, JSON Lines: {"id": ..., "input": [...], "camera": ..., "homography": ...,
+    /// "imu": ..., "vehicles": ...}, paths relative to the manifest; only input is required.
+    #[arg(long)]
+    pub manifest: PathBuf,
+    /// Output folder: one OUT/<id>/ per complete drive (results.jsonl, summary.json, marker).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// K/N: the drives at manifest positions i with i mod N = K. `auto`: from the array job's
+    /// variables (Slurm, Kubernetes Indexed Job, AWS Batch). Default: every drive.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// The number of shards, with --shard auto (needed on Kubernetes; with Slurm it makes the
+    /// array index the shard number, so a subset of shards can be resubmitted).
+    #[arg(long)]
+    pub shard_count: Option<u32>,
+    #[command(flatten)]
+    pub drive: DriveOptions,
+    /// Where the pixel stages run (not part of a drive's options: both give the same results).
+    #[command(flatten)]
+    pub backend: BackendArg,
+    /// Frames on the GPU at once.
+    #[arg(long, default_value_t = 3)]
+    pub in_flight: usize,
+}
+
+/// The options every drive of the batch runs with (those of `run`; the per-drive files come
+/// from the manifest). Their Debug text is hashed into each drive's marker: other options
+/// redo the drive.
+#[derive(clap::Args, Debug)]
+pub struct DriveOptions {
+    /// Road rectangle x0,x1,y0,y1 in metres of the metric bird's-eye view.
+    #[arg(long, value_parser = parse_road, allow_hyphen_values = true)]
+    pub road: Option<RoadRect>,
+    /// Bird's-eye size WxH.
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<[u32; 2]>,
+    /// With a plain homography: metres a bird's-eye pixel across and ahead.
+    #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+    pub metres_per_pixel: Option<[f64; 2]>,
+    /// Gaussian blur before Canny (odd; 1 disables).
+    #[arg(long, default_value_t = 5)]
+    pub blur: u32,
+    /// Fixed IMU-to-camera rotation roll,pitch,yaw in degrees.
+    #[arg(long, value_parser = parse_triple, allow_hyphen_values = true)]
+    pub imu_to_camera: Option<[f64; 3]>,
+    /// Frame rate for frame times.
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Half the car's width, metres.
+    #[arg(long, default_value_t = birdseye::departure::DEFAULT_HALF_WIDTH_M)]
+    pub half_width: f64,
+    /// From the camera to the car's front, metres.
+    #[arg(long, default_value_t = 1.5)]
+    pub front_offset: f64,
+    /// Skip the first N frames of each drive.
+    #[arg(long, default_value_t = 0)]
+    pub start: u64,
+    /// At most N frames a drive.
+    #[arg(long)]
+    pub frames: Option<u64>,
+    /// Take every Nth frame.
+    #[arg(long, default_value_t = 1)]
+    pub every: u64,
+    /// Overlays in OUT/<id>/overlays/.
+    #[arg(long)]
+    pub overlays: bool,
+    /// Skip Canny and Hough of the gray bird's-eye frame.
+    #[arg(long)]
+    pub no_edges: bool,
+    /// A drive with any failed frame (or an IMU gap) fails.
+    #[arg(long)]
+    pub strict: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct MergeArgs {
+    /// The batch's output folder.
+    pub out: PathBuf,
+    /// The manifest the batch ran.
+    #[arg(long)]
+    pub manifest: PathBuf,
+    /// The fleet summary, JSON.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Exit non-zero unless every drive is done.
+    #[arg(long)]
+    pub strict: bool,
+}
+
+fn shard(args: &BatchArgs) -> Result<Shard> {
+    match args.shard.as_deref() {
+        None => {
+            if args.shard_count.is_some() {
+                return Err(Error::param("--shard-count", "goes with --shard auto"));
+            }
+            Ok(Shard::WHOLE)
+        }
+        Some("auto") => {
+            let (shard, origin) =
+                Shard::from_scheduler(|name| std::env::var(name).ok(), args.shard_count)?;
+            eprintln!("shard {shard} from {origin}");
+            Ok(shard)
+        }
+        Some(text) => {
+            if args.shard_count.is_some() {
+                return Err(Error::param("--shard-count", "goes with --shard auto"));
+            }
+            Shard::parse(text)
+        }
+    }
+}
+
+pub fn batch(args: BatchArgs) -> Result<()> {
+    let shard = shard(&args)?;
+    let manifest = Manifest::load(&args.manifest)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        // SIGTERM (scancel, Kubernetes) and Ctrl-C: finish the drive in flight, then stop.
+        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)).map_err(|e| {
+            Error::param("batch", format!("cannot install the signal handler: {e}"))
+        })?;
+    }
+    let config = ShardConfig {
+        out: args.out.clone(),
+        shard,
+        options: format!("{:?}", args.drive),
+    };
+    let mut runner = |drive: &DriveEntry, dir: &Path| run_drive(&args, drive, dir);
+    let report = batch::run_shard(&manifest, &config, &stop, &mut runner)?;
+    println!(
+        "shard {shard}: {} done, {} skipped (complete), {} failed; {} frames in {:.1} s ({:.2} frames/s)",
+        report.done, report.skipped, report.failed, report.frames_ok, report.seconds, report.frames_per_second
+    );
+    if report.interrupted {
+        return Err(Error::param(
+            "batch",
+            "interrupted: rerun the same shard to finish it",
+        ));
+    }
+    if report.failed > 0 {
+        return Err(Error::param(
+            "batch",
+            format!(
+                "{} drives of shard {shard} failed (see OUT/<id>/failed.json)",
+                report.failed
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// One drive through the same job as `birdseye run`, its files in `dir`.
+fn run_drive(args: &BatchArgs, drive: &DriveEntry, dir: &Path) -> Result<()> {
+    let o = &args.drive;
+    super::run::run(RunArgs {
+        input: drive.input.clone(),
+        homography: HomographyArg {
+            homography: drive.homography.clone(),
+            src: None,
+            dst: None,
+        },
+        camera: drive.camera.clone(),
+        road: o.road,
+        size: o.size,
+        metres_per_pixel: o.metres_per_pixel,
+        blur: o.blur,
+        imu: drive.imu.clone(),
+        imu_to_camera: o.imu_to_camera,
+        fps: o.fps,
+        timestamps: None,
+        vehicles: drive.vehicles.clone(),
+        half_width: o.half_width,
+        front_offset: o.front_offset,
+        start: o.start,
+        frames: o.frames,
+        every: o.every,
+        overlays: o.overlays.then(|| dir.join("overlays")),
+        summary: Some(dir.join(batch::output::SUMMARY_FILE)),
+        results: Some(dir.join("results.jsonl")),
+        in_flight: args.in_flight,
+        no_edges: o.no_edges,
+        strict: o.strict,
+        quiet: true,
+        backend: args.backend.clone(),
+    })
+}
+
+pub fn merge(args: MergeArgs) -> Result<()> {
+    let manifest = Manifest::load(&args.manifest)?;
+    let summary = batch::merge(&args.out, &manifest)?;
+    birdseye::json::write_json(&args.output, &summary)?;
+    println!(
+        "{} drives: {} done, {} failed, {} missing; {} frames ({} failed), departure warnings on {}",
+        summary.drives_total,
+        summary.done,
+        summary.failed,
+        summary.missing,
+        summary.frames_ok,
+        summary.frames_failed,
+        summary.departure_warning_frames
+    );
+    for i in &summary.incomplete {
+        println!("  {} {} (manifest line {})", i.status, i.id, i.line);
+    }
+    if let Some(shards) = &summary.resubmit_shards {
+        if !shards.is_empty() {
+            let list: Vec<String> = shards.iter().map(|s| s.to_string()).collect();
+            println!("  resubmit shards: --array={}", list.join(","));
+        }
+    }
+    if args.strict && summary.done != summary.drives_total {
+        return Err(Error::param(
+            "--strict",
+            format!(
+                "{} of {} drives have no complete output",
+                summary.drives_total - summary.done,
+                summary.drives_total
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn parse_road(s: &str) -> std::result::Result<RoadRect, String> {
+    let [x0, x1, y0, y1] = parse_quad(s)?;
+    Ok(RoadRect { x0, x1, y0, y1 })
+}
+
+fn parse_triple(s: &str) -> std::result::Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("bad number in {s:?}"))
+        })
+        .collect::<std::result::Result<_, _>>()?;
+    match v[..] {
+        [a, b, c] if v.iter().all(|x| x.is_finite()) => Ok([a, b, c]),
+        _ => Err(format!(
+            "expected three finite comma-separated numbers, got {s:?}"
+        )),
+    }
+}
