@@ -172,6 +172,11 @@ pub fn merge(out: &Path, manifest: &Manifest) -> Result<FleetSummary> {
                     }
                 } else if let Some(m) = marker(FAILED_MARKER) {
                     state.status = "failed";
+                    if let Ok(s) = read_summary(&dir.join(SUMMARY_FILE)) {
+                        state.frames_ok = Some(s.0);
+                        state.frames_failed = Some(s.1);
+                        state.departure_warning_frames = Some(s.2);
+                    }
                     state.reason = Some(m.reason.unwrap_or_else(|| "failed".into()));
                 }
                 state

@@ -12,9 +12,9 @@
 //!
 //! So `OUT/<id>/` exists only whole, and a task killed at any moment leaves at most a hidden
 //! partial folder that the next run removes. A failed drive does not stop the shard, and the
-//! next run of the shard tries it again (a failure is not a completion). SIGTERM (what
-//! `scancel` and Kubernetes send) stops the shard after the drive in flight is finished or
-//! abandoned; it is never marked.
+//! next run of the shard tries it again (a failure is not a completion). The caller's `stop`
+//! flag ends the shard before the next drive; a drive that fails while it is set was cut short
+//! and is left unmarked (the CLI simply exits on SIGTERM: the same outcome).
 //!
 //! The task's own record goes to `OUT/_tasks/shard-<K>-of-<N>.json`: drives run, skipped and
 //! failed, frames and frames per second of this task.
@@ -36,10 +36,10 @@ pub const FAILED_MARKER: &str = "failed.json";
 pub const SUMMARY_FILE: &str = "summary.json";
 /// Folder of the per-task records.
 pub const TASKS_DIR: &str = "_tasks";
-/// Environment variable for the kill tests: `POINT:MILLISECONDS` pauses the task at `POINT`
-/// (`drive-start`: partial folder made, no frame read; `marker`: the drive's files written, no
-/// marker yet; `rename`: marker written, not yet renamed into place) so a test can kill it
-/// there. Never set in production; unset it costs nothing.
+/// Environment variable for the kill tests: `POINT:ID:MILLISECONDS` pauses the task at `POINT`
+/// of drive `ID` (`drive-start`: partial folder made, no frame read; `marker`: the drive's
+/// files written, summary included, no marker yet; `rename`: marker written, not yet renamed
+/// into place) so a test can kill it there. Never set in production; unset it costs nothing.
 pub const PAUSE_VARIABLE: &str = "BIRDSEYE_BATCH_PAUSE";
 
 /// Runs one drive, writing its outputs (results.jsonl, summary.json, overlays/) into the folder
@@ -128,7 +128,7 @@ pub struct ShardReport {
     pub frames_ok: u64,
     pub seconds: f64,
     pub frames_per_second: f64,
-    /// Stopped by SIGTERM/SIGINT before the shard's end.
+    /// Stopped by the caller's `stop` flag before the shard's end.
     pub interrupted: bool,
 }
 
@@ -194,7 +194,7 @@ pub fn run_shard(
         remove_leftovers(out, &drive.id)?;
         let partial = out.join(format!(".{}.partial-{}", drive.id, std::process::id()));
         std::fs::create_dir_all(&partial).map_err(|e| Error::write(&partial, e))?;
-        pause_at("drive-start");
+        pause_at("drive-start", &drive.id);
         eprintln!("drive {}: running (manifest line {})", drive.id, drive.line);
         let result = runner.run_drive(drive, &partial);
         if result.is_err() && stop.load(Ordering::SeqCst) {
@@ -203,10 +203,14 @@ pub fn run_shard(
             interrupted = true;
             break;
         }
-        pause_at("marker");
+        pause_at("marker", &drive.id);
         let marker = match &result {
             Ok(()) => expected,
-            Err(e) => Marker::new(drive, &config.options, Some(error_chain(e))),
+            Err(e) => Marker::new(
+                drive,
+                &config.options,
+                Some(failure_reason(e, &partial.join(SUMMARY_FILE))),
+            ),
         };
         let marker_name = if result.is_ok() {
             COMPLETE_MARKER
@@ -215,7 +219,7 @@ pub fn run_shard(
         };
         crate::json::write_json(&partial.join(marker_name), &marker)?;
         sync_tree(&partial)?;
-        pause_at("rename");
+        pause_at("rename", &drive.id);
         if final_dir.exists() {
             let aside = out.join(format!(".{}.old-{}", drive.id, std::process::id()));
             std::fs::rename(&final_dir, &aside).map_err(|e| Error::write(&final_dir, e))?;
@@ -289,6 +293,29 @@ fn error_chain(error: &Error) -> String {
     text
 }
 
+/// The drive's error, and the first frame failure its summary records (a drive that failed
+/// because no frame could be read says why the first one could not).
+fn failure_reason(error: &Error, summary: &Path) -> String {
+    let mut reason = error_chain(error);
+    let first = std::fs::read_to_string(summary)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| {
+            let f = v.get("failures")?.get(0)?;
+            Some(format!(
+                "frame {} ({}): {}",
+                f.get("index")?.as_u64()?,
+                f.get("name")?.as_str()?,
+                f.get("reason")?.as_str()?
+            ))
+        });
+    if let Some(first) = first {
+        reason.push_str("; first failure: ");
+        reason.push_str(&first);
+    }
+    reason
+}
+
 /// `frames_ok` of a summary.json, 0 when it cannot be read.
 pub fn summary_frames(path: &Path) -> u64 {
     std::fs::read_to_string(path)
@@ -347,14 +374,15 @@ fn sync_dir(dir: &Path) -> Result<()> {
 }
 
 /// The kill tests' pause (see [`PAUSE_VARIABLE`]).
-fn pause_at(point: &str) {
+fn pause_at(point: &str, id: &str) {
     let Ok(spec) = std::env::var(PAUSE_VARIABLE) else {
         return;
     };
-    if let Some((at, ms)) = spec.split_once(':') {
-        if at == point {
+    let mut parts = spec.splitn(3, ':');
+    if let (Some(at), Some(drive), Some(ms)) = (parts.next(), parts.next(), parts.next()) {
+        if at == point && drive == id {
             if let Ok(ms) = ms.parse::<u64>() {
-                eprintln!("paused at {point} for {ms} ms ({PAUSE_VARIABLE})");
+                eprintln!("drive {id}: paused at {point} for {ms} ms ({PAUSE_VARIABLE})");
                 std::thread::sleep(std::time::Duration::from_millis(ms));
             }
         }

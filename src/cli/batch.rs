@@ -2,8 +2,7 @@
 //! fleet summary). The protocol lives in `birdseye::batch`; this file parses flags.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use birdseye::batch::{self, DriveEntry, Manifest, Shard, ShardConfig};
 use birdseye::scene::pose::RoadRect;
@@ -129,14 +128,17 @@ fn shard(args: &BatchArgs) -> Result<Shard> {
 pub fn batch(args: BatchArgs) -> Result<()> {
     let shard = shard(&args)?;
     let manifest = Manifest::load(&args.manifest)?;
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = Arc::clone(&stop);
-        // SIGTERM (scancel, Kubernetes) and Ctrl-C: finish the drive in flight, then stop.
-        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)).map_err(|e| {
-            Error::param("batch", format!("cannot install the signal handler: {e}"))
-        })?;
-    }
+    // SIGTERM (scancel, Kubernetes, a Slurm time limit) and Ctrl-C stop the task at once:
+    // nothing of the drive in flight is visible until its folder is renamed into place, so it
+    // is simply redone by the next run. Installed before any drive runs, so the per-drive job
+    // does not install its own (which would finish the drive as if it were complete).
+    ctrlc::set_handler(|| {
+        eprintln!("batch: stopped by a signal; the drive in flight is left incomplete and is redone by the next run of this shard");
+        std::process::exit(143);
+    })
+    .map_err(|e| Error::param("batch", format!("cannot install the signal handler: {e}")))?;
+    // Never set here (the handler exits); the library's stop is for runners that can be cut short.
+    let stop = AtomicBool::new(false);
     let config = ShardConfig {
         out: args.out.clone(),
         shard,
