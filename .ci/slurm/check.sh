@@ -97,14 +97,15 @@ shard_of() {
 }
 # Checks the merged summary $1 and the outputs in $2 against the reference.
 check_outputs() {
-  python3 - "$1" <<'PY' || fail "merged summary $1 is wrong"
-import json, sys
-s = json.load(open(sys.argv[1]))
-assert s["drives_total"] == 6 and s["done"] == 5 and s["failed"] == 1 and s["missing"] == 0, s
-assert [f["id"] for f in s["failures"]] == ["corrupt-video"], s["failures"]
-assert [i["id"] for i in s["incomplete"]] == ["corrupt-video"], s["incomplete"]
-assert s["frames_ok"] == 20, s["frames_ok"]
-PY
+  # (grep, not a JSON tool: the CI image has none; merge writes one field a line)
+  local f="$1"
+  for want in '"drives_total": 6,' '"done": 5,' '"failed": 1,' '"missing": 0,' '"frames_ok": 20,'; do
+    grep -qF "  $want" "$f" || fail "merged summary $f lacks $want"
+  done
+  [ "$(grep -c '"status": "done"' "$f")" = 5 ] || fail "merged summary $f: not 5 drives done"
+  # The failed drive in drives, failures and incomplete, and nothing else there.
+  [ "$(grep -c '"id": "corrupt-video"' "$f")" = 3 ] || fail "merged summary $f does not report corrupt-video"
+  [ "$(grep -c '"status": "failed"' "$f")" = 2 ] || fail "merged summary $f: more than one drive failed"
   for id in "${good[@]}"; do
     cmp -s "ref/$id.jsonl" "$2/$id/results.jsonl" || fail "$2/$id/results.jsonl differs from a plain run"
     [ -f "$2/$id/complete.json" ] || fail "$2/$id has no complete.json"
@@ -116,12 +117,13 @@ PY
 timings=()
 for n in 1 2 4; do
   out="$work/out-$n"
-  t0=$(date +%s.%N)
+  t0=$(date +%s%N)
   job=$(submit "$n" "$out")
   wait_job "$job"
   "$B" merge "$out" --manifest "$work/drives.jsonl" -o "$work/fleet-$n.json" >/dev/null
-  t1=$(date +%s.%N)
-  timings+=("$n task(s): $(python3 -c "print(f'{$t1 - $t0:.1f}')") s from submit to merged summary")
+  t1=$(date +%s%N)
+  ms=$(((t1 - t0) / 1000000))
+  timings+=("$n task(s): $((ms / 1000)).$(printf %03d $((ms % 1000))) s from submit to merged summary")
   check_outputs "$work/fleet-$n.json" "$out"
   bad=$(shard_of corrupt-video "$n")
   expected=$(for k in $(seq 0 $((n - 1))); do

@@ -42,7 +42,10 @@ if [ ! -s /etc/munge/munge.key ]; then
 fi
 chown munge:munge /etc/munge/munge.key
 chmod 0400 /etc/munge/munge.key
-runuser -u munge -- /usr/sbin/munged --pid-file=/run/munge/munged.pid
+# A munged already answering (started by the package's init script) is used as it is.
+if ! munge -n </dev/null 2>/dev/null | unmunge >/dev/null 2>&1; then
+  runuser -u munge -- /usr/sbin/munged --pid-file=/run/munge/munged.pid
+fi
 for _ in $(seq 50); do munge -n </dev/null | unmunge >/dev/null 2>&1 && break; sleep 0.1; done
 munge -n </dev/null | unmunge >/dev/null || { echo "slurm CI: munged does not answer" >&2; exit 1; }
 

@@ -7,6 +7,9 @@
 #   kubectl apply -f deploy/kubernetes/birdseye-batch-job.yaml
 #   birdseye merge /data/out --manifest /data/drives.jsonl -o fleet.json
 #
+# The claim birdseye-data holds drives.jsonl and the footage and takes the outputs; pods on
+# several nodes need it ReadWriteMany (NFS, CephFS, EFS, Filestore).
+#
 # completions, parallelism and --shard-count go together: change all three. GPU nodes: one GPU
 # per pod (the nvidia.com/gpu limit); CPU-only clusters: drop that limit and set
 # BIRDSEYE_BACKEND to cpu.
