@@ -423,15 +423,9 @@ impl CameraFile {
 
     /// Parses and validates the JSON form (`path` names the file in errors).
     pub fn from_json_str(text: &str, path: &Path) -> Result<Self> {
-        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| Error::Json {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?;
+        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| Error::json(path, e))?;
         check_json_fields(&v, path)?;
-        let file: Self = serde_json::from_value(v).map_err(|e| Error::Json {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?;
+        let file: Self = serde_json::from_value(v).map_err(|e| Error::json(path, e))?;
         file.checked_lens(path)?;
         Ok(file)
     }

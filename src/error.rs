@@ -13,8 +13,19 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// An image file that is not a whole PNG or JPEG (bad signature, failed integrity check).
     #[error("cannot decode image {path}: {reason}")]
     ImageDecode { path: PathBuf, reason: String },
+    /// The image decoder's own error.
+    #[error("cannot decode image {path}: {source}")]
+    ImageDecoder {
+        path: PathBuf,
+        #[source]
+        source: image::ImageError,
+    },
+    /// A video ffmpeg cannot start on, that fails to decode or ends early, or without timestamps.
+    #[error("cannot decode video {path}: {reason}")]
+    Video { path: PathBuf, reason: String },
     /// An image whose header declares a size beyond [`crate::frame::MAX_SIDE`] (or zero): refused
     /// before any pixel is decoded, so a decompression bomb costs no memory.
     #[error("image {path} is {width}x{height}: each side must be 1 to {max_side} pixels (refused before decoding)")]
@@ -46,8 +57,12 @@ pub enum Error {
     },
     #[error("cannot write image {path}: {reason}")]
     ImageEncode { path: PathBuf, reason: String },
-    #[error("malformed JSON in {path}: {reason}")]
-    Json { path: PathBuf, reason: String },
+    #[error("malformed JSON in {path}: {source}")]
+    Json {
+        path: PathBuf,
+        #[source]
+        source: serde_json::Error,
+    },
     #[error(
         "image size mismatch: expected {expected_width}x{expected_height}, got {width}x{height}"
     )]
@@ -124,6 +139,13 @@ impl Error {
             path: path.to_path_buf(),
             field: field.into(),
             reason: reason.into(),
+        }
+    }
+    /// JSON that does not parse (or a value that does not serialize) in `path`.
+    pub fn json(path: impl Into<PathBuf>, source: serde_json::Error) -> Self {
+        Error::Json {
+            path: path.into(),
+            source,
         }
     }
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {

@@ -251,9 +251,13 @@ pub fn decode_bytes(bytes: &[u8], path: &Path) -> Result<image::DynamicImage> {
     fn reader(b: &[u8], f: image::ImageFormat) -> image::ImageReader<std::io::Cursor<&[u8]>> {
         image::ImageReader::with_format(std::io::Cursor::new(b), f)
     }
-    let (width, height) = reader(bytes, format)
-        .into_dimensions()
-        .map_err(|e| decode_error(path, format!("unreadable header: {e}")))?;
+    let (width, height) =
+        reader(bytes, format)
+            .into_dimensions()
+            .map_err(|source| Error::ImageDecoder {
+                path: path.to_path_buf(),
+                source,
+            })?;
     check_header_size(path, width, height)?;
     match format {
         image::ImageFormat::Png => check_png_stream(bytes, path, width, height)?,
@@ -267,7 +271,10 @@ pub fn decode_bytes(bytes: &[u8], path: &Path) -> Result<image::DynamicImage> {
     }
     let mut r = reader(bytes, format);
     r.limits(decoder_limits());
-    let img = r.decode().map_err(|e| decode_error(path, e.to_string()))?;
+    let img = r.decode().map_err(|source| Error::ImageDecoder {
+        path: path.to_path_buf(),
+        source,
+    })?;
     if (img.width(), img.height()) != (width, height) {
         return Err(decode_error(
             path,

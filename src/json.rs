@@ -31,18 +31,12 @@ pub fn read_text(path: &Path) -> Result<String> {
 
 pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     let text = read_text(path)?;
-    serde_json::from_str(&text).map_err(|e| Error::Json {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })
+    serde_json::from_str(&text).map_err(|e| Error::json(path, e))
 }
 
 /// Writes pretty JSON atomically (see [`write_atomic`]).
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
-    let text = serde_json::to_string_pretty(value).map_err(|e| Error::Json {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
+    let text = serde_json::to_string_pretty(value).map_err(|e| Error::json(path, e))?;
     write_atomic(path, (text + "\n").as_bytes())
 }
 

@@ -287,7 +287,7 @@ impl Drop for VideoReader {
 }
 
 fn video_error(path: &Path, reason: String) -> Error {
-    Error::ImageDecode {
+    Error::Video {
         path: path.to_path_buf(),
         reason,
     }

@@ -472,10 +472,7 @@ impl StereoFile {
 
     /// Parses and checks `stereo.json` text (`path` names it in errors).
     pub fn from_json_str(text: &str, path: &Path) -> Result<Self> {
-        let f: Self = serde_json::from_str(text).map_err(|e| Error::Json {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?;
+        let f: Self = serde_json::from_str(text).map_err(|e| Error::json(path, e))?;
         for (name, b) in [("left", &f.left), ("right", &f.right)] {
             let lens = Lens::new(
                 b.camera_matrix,
@@ -628,10 +625,7 @@ fn parse_json_object(
     text: &str,
     path: &Path,
 ) -> Result<serde_json::Map<String, serde_json::Value>> {
-    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| Error::Json {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
+    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| Error::json(path, e))?;
     match v {
         serde_json::Value::Object(m) => Ok(m),
         other => Err(Error::file(

@@ -89,13 +89,13 @@ pub fn from_video(path: &Path) -> Result<Vec<f64>> {
         ])
         .arg(path)
         .output()
-        .map_err(|_| Error::ImageDecode {
+        .map_err(|_| Error::Video {
             path: path.to_path_buf(),
             reason: "cannot start ffprobe (install ffmpeg)".into(),
         })?;
     if !out.status.success() {
         let why = String::from_utf8_lossy(&out.stderr);
-        return Err(Error::ImageDecode {
+        return Err(Error::Video {
             path: path.to_path_buf(),
             reason: format!("ffprobe failed: {}", why.trim()),
         });
@@ -108,14 +108,14 @@ pub fn from_video(path: &Path) -> Result<Vec<f64>> {
         if field.is_empty() {
             continue;
         }
-        let t: f64 = field.parse().map_err(|_| Error::ImageDecode {
+        let t: f64 = field.parse().map_err(|_| Error::Video {
             path: path.to_path_buf(),
             reason: format!("frame {} has no timestamp ({field:?})", times.len()),
         })?;
         times.push(t);
     }
     if times.is_empty() {
-        return Err(Error::ImageDecode {
+        return Err(Error::Video {
             path: path.to_path_buf(),
             reason: "no video frames".into(),
         });
