@@ -206,12 +206,25 @@ fn kill_and_rerun(name: &str, pause: Option<&str>, signal: &str, ready: impl Fn(
         !status.success(),
         "{name}: the killed batch exited {status}"
     );
-    // Killed while drive b is in flight: b does not look complete, its partial folder is there.
+    // Stopped while drive b is in flight: b does not look complete. SIGKILL leaves its partial
+    // folder; SIGTERM stops the drive after its frame, removes the folder and records the task
+    // as interrupted.
     assert!(!out.join("b").exists(), "{name}: b/ exists after the kill");
-    assert!(
-        partial(&out, "b").is_some(),
-        "{name}: no partial folder of b"
-    );
+    if signal == "-KILL" {
+        assert!(
+            partial(&out, "b").is_some(),
+            "{name}: no partial folder of b"
+        );
+    } else {
+        assert!(
+            partial(&out, "b").is_none(),
+            "{name}: SIGTERM left b's partial folder"
+        );
+        let task: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("_tasks/shard-0-of-1.json")).unwrap())
+                .unwrap();
+        assert_eq!(task["interrupted"], true, "{name}: {task}");
+    }
     assert!(
         out.join("a/complete.json").exists(),
         "{name}: a was complete before b"
@@ -267,7 +280,7 @@ fn killed_mid_drive_then_rerun_gives_the_same_outputs() {
 
 #[test]
 fn terminated_mid_drive_then_rerun_gives_the_same_outputs() {
-    // SIGTERM is what scancel and Kubernetes send: the task stops at once, b stays unmarked.
+    // SIGTERM is what scancel and Kubernetes send: b stops after its frame and stays unmarked.
     reference();
     kill_and_rerun("term-mid", None, "-TERM", |out| {
         partial(out, "b").is_some_and(|p| lines_in(&p.join("results.jsonl")) >= 3)

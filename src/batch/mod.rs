@@ -11,14 +11,16 @@
 //!   (`complete.json` or `failed.json`) and is renamed to `OUT/<id>/` in one step.
 //! - [`merge`]: the fleet summary (done / failed / missing against the manifest).
 //!
-//! The per-drive job itself is passed in as a [`output::DriveRunner`], so this module knows
-//! nothing of frames.
+//! The per-drive job is a [`output::DriveRunner`]: [`drive::PipelineRunner`] runs each drive with
+//! `pipeline::drive::run_drive` (the job of `birdseye run`); tests can pass any closure.
 
+pub mod drive;
 pub mod manifest;
 pub mod merge;
 pub mod output;
 pub mod shard;
 
+pub use drive::PipelineRunner;
 pub use manifest::{BadLine, DriveEntry, Entry, Manifest};
 pub use merge::{merge, FleetSummary};
 pub use output::{run_shard, DriveRunner, ShardConfig, ShardReport};

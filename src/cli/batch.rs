@@ -1,15 +1,16 @@
 //! `birdseye batch` (a shard of a manifest of drives, resumable) and `birdseye merge` (the
 //! fleet summary). The protocol lives in `birdseye::batch`; this file parses flags.
 
-use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
-use birdseye::batch::{self, DriveEntry, Manifest, Shard, ShardConfig};
+use birdseye::batch::{self, DriveEntry, Manifest, PipelineRunner, Shard, ShardConfig};
+use birdseye::pipeline::drive::{DriveEvent, DriveInput, DriveOptions};
 use birdseye::scene::pose::RoadRect;
 use birdseye::{Error, Result};
 
-use super::common::{parse_point, parse_quad, parse_size, BackendArg, HomographyArg};
-use super::run::RunArgs;
+use super::common::{parse_point, parse_quad, parse_size, BackendArg};
 
 #[derive(clap::Args, Debug)]
 pub struct BatchArgs {
@@ -29,7 +30,7 @@ pub struct BatchArgs {
     #[arg(long)]
     pub shard_count: Option<u32>,
     #[command(flatten)]
-    pub drive: DriveOptions,
+    pub drive: DriveFlags,
     /// Where the pixel stages run (not part of a drive's options: both give the same results).
     #[command(flatten)]
     pub backend: BackendArg,
@@ -39,10 +40,9 @@ pub struct BatchArgs {
 }
 
 /// The options every drive of the batch runs with (those of `run`; the per-drive files come
-/// from the manifest). Their Debug text is hashed into each drive's marker: other options
-/// redo the drive.
+/// from the manifest). They are hashed into each drive's marker: other options redo the drive.
 #[derive(clap::Args, Debug)]
-pub struct DriveOptions {
+pub struct DriveFlags {
     /// Road rectangle x0,x1,y0,y1 in metres of the metric bird's-eye view.
     #[arg(long, value_parser = parse_road, allow_hyphen_values = true)]
     pub road: Option<RoadRect>,
@@ -87,6 +87,30 @@ pub struct DriveOptions {
     pub strict: bool,
 }
 
+impl DriveFlags {
+    /// The options every drive shares (the per-drive files and outputs are the manifest's).
+    fn shared_options(&self, in_flight: usize) -> DriveOptions {
+        DriveOptions {
+            input: DriveInput::Files(Vec::new()),
+            road: self.road,
+            size: self.size,
+            metres_per_pixel: self.metres_per_pixel,
+            blur: self.blur,
+            imu_to_camera_deg: self.imu_to_camera,
+            fps: self.fps,
+            half_width_m: self.half_width,
+            front_offset_m: self.front_offset,
+            start: self.start,
+            frames: self.frames,
+            every: self.every,
+            in_flight,
+            edges: !self.no_edges,
+            strict: self.strict,
+            ..DriveOptions::default()
+        }
+    }
+}
+
 #[derive(clap::Args, Debug)]
 pub struct MergeArgs {
     /// The batch's output folder.
@@ -128,23 +152,45 @@ fn shard(args: &BatchArgs) -> Result<Shard> {
 pub fn batch(args: BatchArgs) -> Result<()> {
     let shard = shard(&args)?;
     let manifest = Manifest::load(&args.manifest)?;
-    // SIGTERM (scancel, Kubernetes, a Slurm time limit) and Ctrl-C stop the task at once:
-    // nothing of the drive in flight is visible until its folder is renamed into place, so it
-    // is simply redone by the next run. Installed before any drive runs, so the per-drive job
-    // does not install its own (which would finish the drive as if it were complete).
-    ctrlc::set_handler(|| {
-        eprintln!("batch: stopped by a signal; the drive in flight is left incomplete and is redone by the next run of this shard");
-        std::process::exit(143);
-    })
-    .map_err(|e| Error::param("batch", format!("cannot install the signal handler: {e}")))?;
-    // Never set here (the handler exits); the library's stop is for runners that can be cut short.
-    let stop = AtomicBool::new(false);
+    let shared = args.drive.shared_options(args.in_flight);
+    // The shared options' bounds before any drive runs (each drive's input is the manifest's).
+    DriveOptions {
+        input: DriveInput::Files(vec![args.manifest.clone()]),
+        ..shared.clone()
+    }
+    .validate()?;
+    let backend = args.backend.backend()?;
+    eprintln!("backend: {}", backend.describe());
+    // SIGTERM (scancel, Kubernetes, a Slurm time limit) and Ctrl-C: the drive in flight stops
+    // after its frame and is left unmarked (redone by the next run), the shard stops.
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)).map_err(|e| {
+            Error::param("batch", format!("cannot install the signal handler: {e}"))
+        })?;
+    }
     let config = ShardConfig {
         out: args.out.clone(),
         shard,
-        options: format!("{:?}", args.drive),
+        options: batch::drive::options_text(&shared, args.drive.overlays),
     };
-    let mut runner = |drive: &DriveEntry, dir: &Path| run_drive(&args, drive, dir);
+    let mut events = |drive: &DriveEntry, event: DriveEvent| match event {
+        DriveEvent::Note(text) => eprintln!("drive {}: {text}", drive.id),
+        DriveEvent::FrameFailed {
+            index,
+            name,
+            reason,
+        } => eprintln!("drive {}: frame {index} ({name}): {reason}", drive.id),
+        DriveEvent::FrameDone { .. } => {}
+    };
+    let mut runner = PipelineRunner {
+        shared: &shared,
+        backend: &backend,
+        stop: &stop,
+        overlays: args.drive.overlays,
+        events: &mut events,
+    };
     let report = batch::run_shard(&manifest, &config, &stop, &mut runner)?;
     println!(
         "shard {shard}: {} done, {} skipped (complete), {} failed; {} frames in {:.1} s ({:.2} frames/s)",
@@ -166,42 +212,6 @@ pub fn batch(args: BatchArgs) -> Result<()> {
         ));
     }
     Ok(())
-}
-
-/// One drive through the same job as `birdseye run`, its files in `dir`.
-fn run_drive(args: &BatchArgs, drive: &DriveEntry, dir: &Path) -> Result<()> {
-    let o = &args.drive;
-    super::run::run(RunArgs {
-        input: drive.input.clone(),
-        homography: HomographyArg {
-            homography: drive.homography.clone(),
-            src: None,
-            dst: None,
-        },
-        camera: drive.camera.clone(),
-        road: o.road,
-        size: o.size,
-        metres_per_pixel: o.metres_per_pixel,
-        blur: o.blur,
-        imu: drive.imu.clone(),
-        imu_to_camera: o.imu_to_camera,
-        fps: o.fps,
-        timestamps: None,
-        vehicles: drive.vehicles.clone(),
-        half_width: o.half_width,
-        front_offset: o.front_offset,
-        start: o.start,
-        frames: o.frames,
-        every: o.every,
-        overlays: o.overlays.then(|| dir.join("overlays")),
-        summary: Some(dir.join(batch::output::SUMMARY_FILE)),
-        results: Some(dir.join("results.jsonl")),
-        in_flight: args.in_flight,
-        no_edges: o.no_edges,
-        strict: o.strict,
-        quiet: true,
-        backend: args.backend.clone(),
-    })
 }
 
 pub fn merge(args: MergeArgs) -> Result<()> {
