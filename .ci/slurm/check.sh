@@ -123,7 +123,8 @@ for n in 1 2 4; do
   "$B" merge "$out" --manifest "$work/drives.jsonl" -o "$work/fleet-$n.json" >/dev/null
   t1=$(date +%s%N)
   ms=$(((t1 - t0) / 1000000))
-  timings+=("$n task(s): $((ms / 1000)).$(printf %03d $((ms % 1000))) s from submit to merged summary")
+  busy=$(grep -o '"seconds": [0-9.]*' "$work/fleet-$n.json" | cut -d' ' -f2 | sort -g | tail -n 1)
+  timings+=("$n task(s): $((ms / 1000)).$(printf %03d $((ms % 1000))) s from submit to merged summary (longest task's own drives: ${busy%.*}.$(cut -c1-2 <<<"${busy#*.}") s)")
   check_outputs "$work/fleet-$n.json" "$out"
   bad=$(shard_of corrupt-video "$n")
   expected=$(for k in $(seq 0 $((n - 1))); do

@@ -14,7 +14,7 @@
 //! partial folder that the next run removes. A failed drive does not stop the shard, and the
 //! next run of the shard tries it again (a failure is not a completion). The caller's `stop`
 //! flag ends the shard before the next drive; a drive that fails while it is set was cut short
-//! and is left unmarked (the CLI simply exits on SIGTERM: the same outcome).
+//! and is left unmarked (the CLI sets it on SIGTERM and SIGINT).
 //!
 //! The task's own record goes to `OUT/_tasks/shard-<K>-of-<N>.json`: drives run, skipped and
 //! failed, frames and frames per second of this task.
