@@ -273,7 +273,7 @@ fn killed_before_the_first_frame_then_rerun_gives_the_same_outputs() {
 #[test]
 fn killed_mid_drive_then_rerun_gives_the_same_outputs() {
     reference();
-    kill_and_rerun("kill-mid", None, "-KILL", |out| {
+    kill_and_rerun("kill-mid", Some("frame-3"), "-KILL", |out| {
         partial(out, "b").is_some_and(|p| lines_in(&p.join("results.jsonl")) >= 3)
     });
 }
@@ -282,7 +282,7 @@ fn killed_mid_drive_then_rerun_gives_the_same_outputs() {
 fn terminated_mid_drive_then_rerun_gives_the_same_outputs() {
     // SIGTERM is what scancel and Kubernetes send: b stops after its frame and stays unmarked.
     reference();
-    kill_and_rerun("term-mid", None, "-TERM", |out| {
+    kill_and_rerun("term-mid", Some("frame-3"), "-TERM", |out| {
         partial(out, "b").is_some_and(|p| lines_in(&p.join("results.jsonl")) >= 3)
     });
 }

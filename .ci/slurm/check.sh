@@ -53,7 +53,9 @@ cat > drives.jsonl <<JSONL
 {"id": "syn-pan", "input": "syn-pan", "camera": "syn-pan/camera.json"}
 JSONL
 good=(syn-straight udacity-test-images syn-curve solid-white-right syn-pan)
-options=(--size 160x400 --metres-per-pixel 0.04625,0.075 --frames 4 --backend cpu)
+# At most 12 frames a drive: the synthetic drives have 4, the test images 8, the clip gives 12
+# (long enough to be cancelled in the middle).
+options=(--size 160x400 --metres-per-pixel 0.04625,0.075 --frames 12 --backend cpu)
 
 # The reference: a plain `run` of each good drive, with the paths the batch resolves.
 declare -A args=(
@@ -71,10 +73,10 @@ for id in "${good[@]}"; do
   [ -s "ref/$id.jsonl" ] || fail "plain run of $id wrote no records"
 done
 
-# Submits the array of $1 tasks into $2; prints the job id.
+# Submits the array of $1 tasks into $2 (with $3: more variables); prints the job id.
 submit() {
   sbatch --parsable --array="0-$(($1 - 1))" --chdir="$work" --output="$work/slurm-%A_%a.out" \
-    --export="ALL,MANIFEST=$work/drives.jsonl,OUT=$2,SHARDS=$1,BIRDSEYE=$B" \
+    --export="ALL,MANIFEST=$work/drives.jsonl,OUT=$2,SHARDS=$1,BIRDSEYE=$B${3:+,$3}" \
     "$repo/deploy/slurm/birdseye-batch.sbatch" "${options[@]}"
 }
 # Waits until no task of job $1 is pending or running.
@@ -99,7 +101,7 @@ shard_of() {
 check_outputs() {
   # (grep, not a JSON tool: the CI image has none; merge writes one field a line)
   local f="$1"
-  for want in '"drives_total": 6,' '"done": 5,' '"failed": 1,' '"missing": 0,' '"frames_ok": 20,'; do
+  for want in '"drives_total": 6,' '"done": 5,' '"failed": 1,' '"missing": 0,' '"frames_ok": 32,'; do
     grep -qF "  $want" "$f" || fail "merged summary $f lacks $want"
   done
   [ "$(grep -c '"status": "done"' "$f")" = 5 ] || fail "merged summary $f: not 5 drives done"
@@ -133,14 +135,15 @@ for n in 1 2 4; do
   [ "$(task_states "$job")" = "$expected" ] ||
     fail "task states of $n-task job: $(task_states "$job" | tr '\n' ';') (expected only task $bad failed)"
 
-  # Interrupted: cancel the task running the video half-way (records written, drive not
-  # complete), let the others finish, resubmit the whole array.
+  # Interrupted: cancel the task running the video half-way (6 of its 12 records written; the
+  # task holds there, BIRDSEYE_BATCH_PAUSE, so the cancel cannot come after the drive's end),
+  # let the others finish, resubmit the whole array.
   out2="$work/out-$n-cancelled"
-  job=$(submit "$n" "$out2")
+  job=$(submit "$n" "$out2" "BIRDSEYE_BATCH_PAUSE=frame-6:solid-white-right:60000")
   victim=$(shard_of solid-white-right "$n")
   deadline=$((SECONDS + TIMEOUT_S))
-  until compgen -G "$out2/.solid-white-right.partial-*/results.jsonl" >/dev/null &&
-    [ -s "$(compgen -G "$out2/.solid-white-right.partial-*/results.jsonl" | head -n 1)" ]; do
+  records() { cat "$out2"/.solid-white-right.partial-*/results.jsonl 2>/dev/null | wc -l; }
+  until [ "$(records)" -ge 6 ]; do
     [ $SECONDS -lt $deadline ] || fail "the video drive never started in $out2"
     sleep 0.05
   done

@@ -86,7 +86,13 @@ impl DriveRunner for PipelineRunner<'_> {
     fn run_drive(&mut self, drive: &DriveEntry, dir: &Path) -> Result<()> {
         let options = drive_options(self.shared, drive, dir, self.overlays)?;
         let events = &mut *self.events;
-        let summary = run_drive(&options, self.backend, self.stop, &mut |e| events(drive, e))?;
+        let stop = self.stop;
+        let summary = run_drive(&options, self.backend, stop, &mut |e| {
+            if let DriveEvent::FrameDone { frames_ok, .. } = e {
+                super::output::pause_at(&format!("frame-{frames_ok}"), &drive.id, stop);
+            }
+            events(drive, e)
+        })?;
         summary.outcome(options.strict)
     }
 }

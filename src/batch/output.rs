@@ -37,9 +37,10 @@ pub const SUMMARY_FILE: &str = "summary.json";
 /// Folder of the per-task records.
 pub const TASKS_DIR: &str = "_tasks";
 /// Environment variable for the kill tests: `POINT:ID:MILLISECONDS` pauses the task at `POINT`
-/// of drive `ID` (`drive-start`: partial folder made, no frame read; `marker`: the drive's
-/// files written, summary included, no marker yet; `rename`: marker written, not yet renamed
-/// into place) so a test can kill it there. Never set in production; unset it costs nothing.
+/// of drive `ID` (`drive-start`: partial folder made, no frame read; `frame-N`: N records
+/// written ([`super::PipelineRunner`]); `marker`: the drive's files written, summary included,
+/// no marker yet; `rename`: marker written, not yet renamed into place) so a test can kill it
+/// there; the stop flag ends the pause. Never set in production; unset it costs nothing.
 pub const PAUSE_VARIABLE: &str = "BIRDSEYE_BATCH_PAUSE";
 
 /// Runs one drive, writing its outputs (results.jsonl, summary.json, overlays/) into the folder
@@ -194,7 +195,7 @@ pub fn run_shard(
         remove_leftovers(out, &drive.id)?;
         let partial = out.join(format!(".{}.partial-{}", drive.id, std::process::id()));
         std::fs::create_dir_all(&partial).map_err(|e| Error::write(&partial, e))?;
-        pause_at("drive-start", &drive.id);
+        pause_at("drive-start", &drive.id, stop);
         eprintln!("drive {}: running (manifest line {})", drive.id, drive.line);
         let result = runner.run_drive(drive, &partial);
         if result.is_err() && stop.load(Ordering::SeqCst) {
@@ -203,7 +204,7 @@ pub fn run_shard(
             interrupted = true;
             break;
         }
-        pause_at("marker", &drive.id);
+        pause_at("marker", &drive.id, stop);
         let marker = match &result {
             Ok(()) => expected,
             Err(e) => Marker::new(
@@ -219,7 +220,7 @@ pub fn run_shard(
         };
         crate::json::write_json(&partial.join(marker_name), &marker)?;
         sync_tree(&partial)?;
-        pause_at("rename", &drive.id);
+        pause_at("rename", &drive.id, stop);
         if final_dir.exists() {
             let aside = out.join(format!(".{}.old-{}", drive.id, std::process::id()));
             std::fs::rename(&final_dir, &aside).map_err(|e| Error::write(&final_dir, e))?;
@@ -373,8 +374,8 @@ fn sync_dir(dir: &Path) -> Result<()> {
         .map_err(|e| Error::write(dir, e))
 }
 
-/// The kill tests' pause (see [`PAUSE_VARIABLE`]).
-fn pause_at(point: &str, id: &str) {
+/// The kill tests' pause (see [`PAUSE_VARIABLE`]): sleeps while `stop` is not set.
+pub(crate) fn pause_at(point: &str, id: &str, stop: &AtomicBool) {
     let Ok(spec) = std::env::var(PAUSE_VARIABLE) else {
         return;
     };
@@ -383,7 +384,10 @@ fn pause_at(point: &str, id: &str) {
         if at == point && drive == id {
             if let Ok(ms) = ms.parse::<u64>() {
                 eprintln!("drive {id}: paused at {point} for {ms} ms ({PAUSE_VARIABLE})");
-                std::thread::sleep(std::time::Duration::from_millis(ms));
+                let until = Instant::now() + std::time::Duration::from_millis(ms);
+                while Instant::now() < until && !stop.load(Ordering::SeqCst) {
+                    std::thread::sleep(std::time::Duration::from_millis(5));
+                }
             }
         }
     }
