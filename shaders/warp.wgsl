@@ -85,27 +85,28 @@ fn taps_of(s: vec3<f32>) -> Taps {
     return Taps(qx >> 5u, qy >> 5u, u32(qx & 31), u32(qy & 31));
 }
 
-// Source texel index after the border rule (per tap, as OpenCV); -1 for "use the border value".
-fn texel_index(x: i32, y: i32) -> i32 {
+// Source texel position after the border rule (per tap, as OpenCV); x = -1 for "use the
+// border value". Kept as (x, y), not a flat index: splitting an index back into x and y takes
+// an integer division, which lavapipe runs as a scalar loop over its SIMD lanes.
+fn texel_at(x: i32, y: i32) -> vec2<i32> {
     let w = i32(params.src_width);
     let h = i32(params.src_height);
     if (x >= 0 && x < w && y >= 0 && y < h) {
-        return y * w + x;
+        return vec2<i32>(x, y);
     }
     if (params.border_mode == 1u) {
-        return clamp(y, 0, h - 1) * w + clamp(x, 0, w - 1);
+        return vec2<i32>(clamp(x, 0, w - 1), clamp(y, 0, h - 1));
     }
-    return -1;
+    return vec2<i32>(-1, 0);
 }
 
 fn gray_texel(x: i32, y: i32) -> u32 {
-    let i = texel_index(x, y);
-    if (i < 0) {
+    let t = texel_at(x, y);
+    if (t.x < 0) {
         return params.border_value & 0xffu;
     }
-    let xs = u32(i) % params.src_width;
-    let ys = u32(i) / params.src_width;
-    return (src[ys * params.src_stride + xs / 4u] >> (8u * (xs % 4u))) & 0xffu;
+    let xs = u32(t.x);
+    return (src[u32(t.y) * params.src_stride + xs / 4u] >> (8u * (xs % 4u))) & 0xffu;
 }
 
 fn bytes_of(word: u32) -> vec4<u32> {
@@ -113,11 +114,11 @@ fn bytes_of(word: u32) -> vec4<u32> {
 }
 
 fn rgba_texel(x: i32, y: i32) -> vec4<u32> {
-    let i = texel_index(x, y);
-    if (i < 0) {
+    let t = texel_at(x, y);
+    if (t.x < 0) {
         return bytes_of(params.border_value);
     }
-    return bytes_of(src[u32(i)]);
+    return bytes_of(src[u32(t.y) * params.src_width + u32(t.x)]);
 }
 
 // OpenCV's fixed-point bilinear blend (exact integers; at most 1024 * 255).

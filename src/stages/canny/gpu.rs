@@ -79,7 +79,6 @@ pub struct CannyBinding {
     resume: wgpu::BindGroup,
     control: wgpu::BindGroup,
     finalize: wgpu::BindGroup,
-    pixel_groups: [u32; 2],
     word_groups: [u32; 2],
     status: wgpu::Buffer,
     args: wgpu::Buffer,
@@ -177,7 +176,6 @@ impl CannyStage {
                 &self.finalize,
                 &[entry(0, &uniform), entry(3, &state), entry(4, &dst.buffer)],
             ),
-            pixel_groups: [groups(src.width, 64), groups(src.height, 4)],
             word_groups: [groups(stride, 64), groups(src.height, 4)],
             status,
             args,
@@ -190,7 +188,7 @@ impl CannyStage {
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, b: &CannyBinding) {
         pass.set_pipeline(&self.sobel);
         pass.set_bind_group(0, &b.sobel, &[]);
-        pass.dispatch_workgroups(b.pixel_groups[0], b.pixel_groups[1], 1);
+        pass.dispatch_workgroups(b.word_groups[0], b.word_groups[1], 1);
         pass.set_pipeline(&self.nms);
         pass.set_bind_group(0, &b.nms, &[]);
         pass.dispatch_workgroups(b.word_groups[0], b.word_groups[1], 1);
