@@ -6,11 +6,14 @@
 
 use std::time::Instant;
 
+use image::ImageEncoder;
+
 use crate::camera::Lens;
 use crate::error::{Error, Result};
 use crate::frame::{Gray8, Rgba8};
-use crate::gpu::{GpuContext, GpuImage, PixelFormat};
+use crate::gpu::{GpuContext, GpuImage, PixelFormat, Readback};
 use crate::pipeline::{Backend, EdgeConfig, FrameConfig, FrameOutput, FramePipeline};
+use crate::stages::bands::Threads;
 use crate::stages::blur::BlurConfig;
 use crate::stages::canny::CannyConfig;
 use crate::stages::hough::HoughConfig;
@@ -32,6 +35,8 @@ pub struct BenchConfig {
     pub runs: usize,
     /// Frames in flight for the whole-pipeline rows (the CPU path runs one at a time).
     pub in_flight: Vec<usize>,
+    /// CPU stage rows on one thread and/or in row bands on all of rayon's threads.
+    pub threads: Vec<Threads>,
 }
 
 /// A median and its spread over the runs, in milliseconds.
@@ -47,11 +52,16 @@ pub struct Timing {
 pub struct StageRow {
     pub stage: String,
     pub backend: String,
+    /// CPU threads the stage ran on (1 for the GPU rows: one host thread drives the device).
+    pub threads: usize,
     /// The whole one-shot call (upload, kernel, download on the GPU).
     pub total: Timing,
     pub upload: Option<Timing>,
     pub kernel: Option<Timing>,
     pub download: Option<Timing>,
+    /// The kernel as the device's timestamp queries measured it (adapters with
+    /// TIMESTAMP_QUERY): no submit or host wait in it.
+    pub device: Option<Timing>,
     /// FNV-1a of the stage's output: equal across backends (checked).
     pub digest: String,
 }
@@ -81,6 +91,9 @@ pub struct BenchReport {
     pub backends: Vec<String>,
     /// A software rasterizer (lavapipe, llvmpipe): its times are a CPU emulation's.
     pub software_gpu: bool,
+    /// The GPU rows' `device` times come from timestamp queries (false: the adapter has none,
+    /// and only the host-side kernel times are shown).
+    pub device_timestamps: bool,
     pub stages: Vec<StageRow>,
     pub pipeline: Vec<PipelineRow>,
 }
@@ -92,6 +105,9 @@ impl BenchConfig {
                 "runs",
                 format!("{} (allowed 1..={MAX_RUNS})", self.runs),
             ));
+        }
+        if self.threads.is_empty() {
+            return Err(Error::param("threads", "name at least one of 1, all"));
         }
         if self.in_flight.is_empty() || self.in_flight.iter().any(|&n| n == 0 || n > 64) {
             return Err(Error::param(
@@ -223,7 +239,11 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
     let mut pipeline = Vec::new();
     for backend in backends {
         match backend {
-            Backend::Cpu => stages.extend(cpu_rows(&inputs, config.runs)?),
+            Backend::Cpu => {
+                for &threads in &config.threads {
+                    stages.extend(cpu_rows(&inputs, config.runs, threads)?);
+                }
+            }
             Backend::Gpu(ctx) => stages.extend(gpu_rows(ctx, &inputs, config.runs)?),
         }
         for &in_flight in &config.in_flight {
@@ -243,6 +263,9 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         software_gpu: backends
             .iter()
             .any(|b| b.gpu().is_some_and(|c| c.adapter.software)),
+        device_timestamps: backends
+            .iter()
+            .any(|b| b.gpu().is_some_and(|c| c.timestamps)),
         stages,
         pipeline,
     })
@@ -278,64 +301,70 @@ fn check_digests(stages: &[StageRow], pipeline: &[PipelineRow]) -> Result<()> {
     Ok(())
 }
 
-fn cpu_row(stage: &str, total: Timing, digest: String) -> StageRow {
+fn cpu_row(stage: &str, threads: usize, total: Timing, digest: String) -> StageRow {
     StageRow {
         stage: stage.into(),
         backend: "cpu".into(),
+        threads,
         total,
         upload: None,
         kernel: None,
         download: None,
+        device: None,
         digest,
     }
 }
 
-fn cpu_rows(i: &Inputs, runs: usize) -> Result<Vec<StageRow>> {
+/// CPU rows on one thread or in row bands on rayon's pool; outputs go into buffers made once
+/// (as in the frame pipeline), so the times hold no allocation. Canny and the Hough stages
+/// have no row bands: they run on the calling thread either way.
+fn cpu_rows(i: &Inputs, runs: usize, threads: Threads) -> Result<Vec<StageRow>> {
+    let n = match threads {
+        Threads::One => 1,
+        Threads::Pool => rayon::current_num_threads(),
+    };
+    let (w, h) = (i.frame.width, i.frame.height);
     let mut rows = Vec::new();
-    let mut out = Gray8::new(1, 1)?;
+    let mut out = Gray8::new(w, h)?;
+    let t = measure(runs, || gray::cpu::gray_into(&i.frame, &mut out, threads))?;
+    rows.push(cpu_row("gray", n, t, digest(&out.data)));
     let t = measure(runs, || {
-        out = gray::cpu::gray(&i.frame);
-        Ok(())
+        blur::cpu::blur_into(&i.gray, &i.kernel, &mut out, threads)
     })?;
-    rows.push(cpu_row("gray", t, digest(&out.data)));
+    rows.push(cpu_row("blur 5x5", n, t, digest(&out.data)));
+    let bev = i.bev.uniform(w, h, false)?;
     let t = measure(runs, || {
-        out = blur::cpu::blur_with_kernel(&i.gray, &i.kernel);
-        Ok(())
+        warp::cpu::warp_gray_into(&i.gray, &bev, &mut out, threads)
     })?;
-    rows.push(cpu_row("blur 5x5", t, digest(&out.data)));
-    let t = measure(runs, || {
-        out = warp::cpu::warp_gray(&i.gray, &i.bev)?;
-        Ok(())
-    })?;
-    rows.push(cpu_row("warp gray", t, digest(&out.data)));
+    rows.push(cpu_row("warp gray", n, t, digest(&out.data)));
+    let bev_rgba = i.bev.uniform(w, h, true)?;
     let mut rgba = i.frame.clone();
     let t = measure(runs, || {
-        rgba = warp::cpu::warp_rgba(&i.frame, &i.bev)?;
-        Ok(())
+        warp::cpu::warp_rgba_into(&i.frame, &bev_rgba, &mut rgba, threads)
     })?;
-    rows.push(cpu_row("warp rgba", t, digest(&rgba.data)));
+    rows.push(cpu_row("warp rgba", n, t, digest(&rgba.data)));
+    let fused = i.fused.uniform(w, h, false)?;
     let t = measure(runs, || {
-        out = warp::cpu::warp_gray(&i.gray, &i.fused)?;
-        Ok(())
+        warp::cpu::warp_gray_into(&i.gray, &fused, &mut out, threads)
     })?;
-    rows.push(cpu_row("undistort + warp gray", t, digest(&out.data)));
+    rows.push(cpu_row("undistort + warp gray", n, t, digest(&out.data)));
+    let mut scratch = canny::cpu::CannyScratch::default();
     let t = measure(runs, || {
-        out = canny::cpu::canny(&i.blurred, &i.canny)?;
-        Ok(())
+        canny::cpu::canny_into(&i.blurred, &i.canny, &mut out, &mut scratch)
     })?;
-    rows.push(cpu_row("canny 50/150", t, digest(&out.data)));
+    rows.push(cpu_row("canny 50/150", n, t, digest(&out.data)));
     let mut lines = Vec::new();
     let t = measure(runs, || {
         lines = hough::cpu::hough_lines(&i.edges, &i.hough)?;
         Ok(())
     })?;
-    rows.push(cpu_row("hough lines", t, lines_digest(&lines)));
+    rows.push(cpu_row("hough lines", n, t, lines_digest(&lines)));
     let mut segs = Vec::new();
     let t = measure(runs, || {
         segs = segments::cpu::segments(&i.edges, &i.segments)?;
         Ok(())
     })?;
-    rows.push(cpu_row("hough segments", t, segments_digest(&segs)));
+    rows.push(cpu_row("hough segments", n, t, segments_digest(&segs)));
     Ok(rows)
 }
 
@@ -362,6 +391,87 @@ fn segments_digest(segs: &[segments::Segment]) -> String {
     digest(&bytes)
 }
 
+/// Kernel time on the device: one compute pass bracketed by two timestamp queries, resolved
+/// and read back after the pass (the host's submit and wait are outside the interval).
+struct DeviceTimer {
+    queries: wgpu::QuerySet,
+    resolved: wgpu::Buffer,
+    readback: Readback,
+    ns_per_tick: f64,
+}
+
+impl DeviceTimer {
+    /// `None` where the adapter has no TIMESTAMP_QUERY.
+    fn new(ctx: &GpuContext) -> Option<Self> {
+        if !ctx.timestamps {
+            return None;
+        }
+        let queries = ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("bench timestamps"),
+            ty: wgpu::QueryType::Timestamp,
+            count: 2,
+        });
+        let resolved = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("bench timestamps resolved"),
+            size: 16,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        Some(Self {
+            queries,
+            resolved,
+            readback: Readback::new(ctx, "bench timestamps", 16),
+            ns_per_tick: ctx.queue.get_timestamp_period() as f64,
+        })
+    }
+
+    /// Milliseconds between the start and the end of one pass recorded by `record`.
+    fn time(
+        &mut self,
+        ctx: &GpuContext,
+        record: &dyn Fn(&mut wgpu::ComputePass<'_>),
+    ) -> Result<f64> {
+        let mut encoder = ctx.encoder("bench timed pass");
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("bench timed pass"),
+                timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
+                    query_set: &self.queries,
+                    beginning_of_pass_write_index: Some(0),
+                    end_of_pass_write_index: Some(1),
+                }),
+            });
+            record(&mut pass);
+        }
+        encoder.resolve_query_set(&self.queries, 0..2, &self.resolved, 0);
+        self.readback.copy(&mut encoder, &self.resolved, 0, 0, 16);
+        self.readback.request(ctx.queue.submit([encoder.finish()]));
+        let ticks = self.readback.read(ctx, |b| {
+            let at = |i: usize| {
+                let mut word = [0u8; 8];
+                word.copy_from_slice(&b[8 * i..8 * i + 8]);
+                u64::from_le_bytes(word)
+            };
+            at(1).saturating_sub(at(0))
+        })?;
+        Ok(ticks as f64 * self.ns_per_tick / 1e6)
+    }
+
+    fn measure(
+        &mut self,
+        ctx: &GpuContext,
+        runs: usize,
+        record: &dyn Fn(&mut wgpu::ComputePass<'_>),
+    ) -> Result<Timing> {
+        self.time(ctx, record)?;
+        let mut ms = Vec::with_capacity(runs);
+        for _ in 0..runs {
+            ms.push(self.time(ctx, record)?);
+        }
+        Ok(timing(ms))
+    }
+}
+
 /// GPU rows: the one-shot total, and apart the upload, the kernel (recorded on resident
 /// buffers, submitted and waited for) and the download.
 fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> {
@@ -383,19 +493,28 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
     })?;
     let download_gray = measure(runs, || out.download_gray(ctx).map(drop))?;
     let download_rgba = measure(runs, || rgba_out.download_rgba(ctx).map(drop))?;
+    let mut timer = DeviceTimer::new(ctx);
+    let mut device_time = |record: &dyn Fn(&mut wgpu::ComputePass<'_>)| -> Result<Option<Timing>> {
+        timer
+            .as_mut()
+            .map(|t| t.measure(ctx, runs, record))
+            .transpose()
+    };
     let kernel = |record: &dyn Fn(&mut wgpu::ComputePass<'_>)| {
         measure(runs, || {
             let s = ctx.run_pass("bench", record);
             Ok(ctx.wait_for(Some(s))?)
         })
     };
-    let row = |stage: &str, total, up, k, down, digest| StageRow {
+    let row = |stage: &str, total, up, k, down, device, digest| StageRow {
         stage: stage.into(),
         backend: backend.clone(),
+        threads: 1,
         total,
         upload: Some(up),
         kernel: Some(k),
         download: Some(down),
+        device,
         digest,
     };
     let mut rows = Vec::new();
@@ -403,6 +522,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
     let stage = gray::gpu::GrayStage::new(ctx);
     let b = stage.bind(ctx, &rgba, &out)?;
     let k = kernel(&|p| stage.record(p, &b))?;
+    let d = device_time(&|p| stage.record(p, &b))?;
     let mut res = Gray8::new(1, 1)?;
     let total = measure(runs, || {
         res = gray::gpu::gray(ctx, &i.frame)?;
@@ -414,12 +534,14 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
         upload_rgba,
         k,
         download_gray,
+        d,
         digest(&res.data),
     ));
 
     let stage = blur::gpu::BlurStage::new(ctx);
     let b = stage.bind(ctx, &g, &out, &i.kernel)?;
     let k = kernel(&|p| stage.record(p, &b))?;
+    let d = device_time(&|p| stage.record(p, &b))?;
     let total = measure(runs, || {
         res = blur::gpu::gaussian_blur(ctx, &i.gray, 5, 0.0)?;
         Ok(())
@@ -430,6 +552,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
         upload_gray,
         k,
         download_gray,
+        d,
         digest(&res.data),
     ));
 
@@ -437,6 +560,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
     for (name, spec) in [("warp gray", &i.bev), ("undistort + warp gray", &i.fused)] {
         let b = stage.bind(ctx, &g, &out, spec)?;
         let k = kernel(&|p| stage.record(p, &b))?;
+        let d = device_time(&|p| stage.record(p, &b))?;
         let total = measure(runs, || {
             res = warp::gpu::warp_gray(ctx, &i.gray, spec)?;
             Ok(())
@@ -447,11 +571,13 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
             upload_gray,
             k,
             download_gray,
+            d,
             digest(&res.data),
         ));
     }
     let b = stage.bind(ctx, &rgba, &rgba_out, &i.bev)?;
     let k = kernel(&|p| stage.record(p, &b))?;
+    let d = device_time(&|p| stage.record(p, &b))?;
     let mut res_rgba = i.frame.clone();
     let total = measure(runs, || {
         res_rgba = warp::gpu::warp_rgba(ctx, &i.frame, &i.bev)?;
@@ -463,6 +589,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
         upload_rgba,
         k,
         download_rgba,
+        d,
         digest(&res_rgba.data),
     ));
 
@@ -470,6 +597,8 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
     let stage = canny::gpu::CannyStage::new(ctx);
     let b = stage.bind(ctx, &blurred, &out, &i.canny)?;
     let k = measure(runs, || stage.run(ctx, &b).map(drop))?;
+    // One pass of the whole stage: Sobel, NMS, the recorded hysteresis dispatches, the map.
+    let d = device_time(&|p| stage.record(p, &b))?;
     let total = measure(runs, || {
         res = canny::gpu::canny(ctx, &i.blurred, &i.canny)?;
         Ok(())
@@ -480,6 +609,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
         upload_gray,
         k,
         download_gray,
+        d,
         digest(&res.data),
     ));
 
@@ -494,6 +624,9 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
         Ok(ctx.wait_for(Some(s))?)
     })?;
     let peaks = measure(runs, || b.read_lines(ctx).map(drop))?;
+    // The edge list's counter is cleared outside a pass, so the timed pass holds the voting
+    // and peak kernels on the list left by the runs above.
+    let d = device_time(&|p| stage.record(p, &b))?;
     let mut lines = Vec::new();
     let total = measure(runs, || {
         lines = hough::gpu::hough_lines(ctx, &i.edges, &i.hough)?;
@@ -505,6 +638,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
         upload_gray,
         k,
         peaks,
+        d,
         lines_digest(&lines),
     ));
 
@@ -516,10 +650,12 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
     rows.push(StageRow {
         stage: "hough segments".into(),
         backend: backend.clone(),
+        threads: 1,
         total,
         upload: None,
         kernel: None,
         download: None,
+        device: None,
         digest: segments_digest(&segs),
     });
     Ok(rows)
@@ -589,4 +725,155 @@ fn pipeline_row(
         // Every frame is the same: one output stands for all.
         digest: output_digest(&outputs[..1]),
     })
+}
+
+/// One bar series of the chart: a backend at a thread count, or the GPU's kernel alone.
+fn plot_series(report: &BenchReport) -> Vec<(String, Vec<Option<f64>>)> {
+    let mut stages: Vec<&str> = Vec::new();
+    for row in &report.stages {
+        if !stages.contains(&row.stage.as_str()) {
+            stages.push(&row.stage);
+        }
+    }
+    let mut series: Vec<(String, Vec<Option<f64>>)> = Vec::new();
+    let mut put = |name: String, stage: &str, ms: f64| {
+        let at = stages.iter().position(|s| *s == stage).unwrap_or(0);
+        if let Some((_, v)) = series.iter_mut().find(|(n, _)| *n == name) {
+            v[at] = Some(ms);
+        } else {
+            let mut v = vec![None; stages.len()];
+            v[at] = Some(ms);
+            series.push((name, v));
+        }
+    };
+    for row in &report.stages {
+        if row.backend == "cpu" {
+            put(
+                format!("cpu, {} thread(s)", row.threads),
+                &row.stage,
+                row.total.median_ms,
+            );
+        } else {
+            put("gpu total".into(), &row.stage, row.total.median_ms);
+            if let Some(k) = row.device.or(row.kernel) {
+                put("gpu kernel".into(), &row.stage, k.median_ms);
+            }
+        }
+    }
+    series
+}
+
+/// Writes a PNG bar chart of every stage's median per backend (log scale: a software GPU's
+/// times are orders of magnitude above the CPU's).
+pub fn plot(report: &BenchReport, path: &std::path::Path) -> Result<()> {
+    use plotters::prelude::*;
+    static FONT: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let font = *FONT.get_or_init(|| {
+        plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            epaint_default_fonts::HACK_REGULAR,
+        )
+        .is_ok()
+    });
+    let fail = |source: Box<dyn std::error::Error + Send + Sync>| Error::Plot {
+        path: path.to_path_buf(),
+        source,
+    };
+    if !font {
+        return Err(fail("the embedded font does not parse".into()));
+    }
+    let mut stages: Vec<&str> = Vec::new();
+    for row in &report.stages {
+        if !stages.contains(&row.stage.as_str()) {
+            stages.push(&row.stage);
+        }
+    }
+    let series = plot_series(report);
+    if stages.is_empty() || series.is_empty() {
+        return Err(fail("the report has no stage rows".into()));
+    }
+    let values = series.iter().flat_map(|(_, v)| v.iter().flatten().copied());
+    let max = values.clone().fold(1e-3f64, f64::max) * 2.0;
+    let min = values.fold(f64::INFINITY, f64::min).clamp(1e-4, max / 4.0) / 2.0;
+    let (width, height) = (1200u32, 140 + 70 * stages.len() as u32);
+    let mut pixels = vec![255u8; width as usize * height as usize * 3];
+    let colors = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+    ];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
+        let draw = |e: DrawingAreaErrorKind<_>| fail(Box::new(e));
+        root.fill(&WHITE).map_err(draw)?;
+        let title = format!(
+            "birdseye bench {}x{}, median ms (log scale){}",
+            report.width,
+            report.height,
+            if report.software_gpu {
+                "; gpu = software emulation (lavapipe)"
+            } else {
+                ""
+            }
+        );
+        let n = stages.len() as f64;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(200)
+            .build_cartesian_2d((min..max).log_scale(), 0.0..n)
+            .map_err(draw)?;
+        chart
+            .configure_mesh()
+            .disable_y_mesh()
+            .y_labels(stages.len() * 2 + 1)
+            .y_label_formatter(&|y: &f64| {
+                let i = y.floor() as usize;
+                if (y - y.floor() - 0.5).abs() < 0.26 && i < stages.len() {
+                    stages[stages.len() - 1 - i].to_string()
+                } else {
+                    String::new()
+                }
+            })
+            .x_desc("milliseconds")
+            .label_style(("sans-serif", 15))
+            .draw()
+            .map_err(draw)?;
+        let slot = 0.8 / series.len() as f64;
+        for (k, (name, v)) in series.iter().enumerate() {
+            let color = colors[k % colors.len()];
+            let bars = v.iter().enumerate().filter_map(|(i, ms)| {
+                let ms = (*ms)?;
+                let top = (stages.len() - i) as f64 - 0.1 - slot * k as f64;
+                Some(Rectangle::new(
+                    [(min, top - slot * 0.9), (ms.max(min), top)],
+                    color.filled(),
+                ))
+            });
+            chart
+                .draw_series(bars)
+                .map_err(draw)?
+                .label(name.as_str())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], color.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 15))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(draw)?;
+        root.present().map_err(draw)?;
+    }
+    let mut png = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut png)
+        .write_image(&pixels, width, height, image::ExtendedColorType::Rgb8)
+        .map_err(|e| fail(Box::new(e)))?;
+    crate::json::write_atomic(path, &png)
 }

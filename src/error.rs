@@ -44,6 +44,12 @@ pub enum Error {
         field: String,
         value: f64,
     },
+    #[error("cannot draw the chart {path}: {source}")]
+    Plot {
+        path: PathBuf,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
     #[error("cannot write image {path}: {reason}")]
     ImageEncode { path: PathBuf, reason: String },
     #[error("malformed JSON in {path}: {reason}")]

@@ -8,6 +8,7 @@ use birdseye::camera::CameraFile;
 use birdseye::frame::Rgba8;
 use birdseye::pipeline::{Backend, BackendChoice};
 use birdseye::scene::builtin;
+use birdseye::stages::bands::Threads;
 use birdseye::{Error, Result};
 
 use super::common::HomographyArg;
@@ -16,6 +17,14 @@ use super::common::HomographyArg;
 pub enum BenchBackend {
     Cpu,
     Gpu,
+}
+
+/// `--threads`: the CPU rows on one thread, or in row bands on every core.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BenchThreads {
+    #[value(name = "1")]
+    One,
+    All,
 }
 
 #[derive(clap::Args, Debug)]
@@ -35,6 +44,10 @@ pub struct BenchArgs {
     /// Frames in flight for the whole-pipeline rows, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "1,3,8")]
     pub in_flight: Vec<usize>,
+    /// CPU threads for the stage rows, comma-separated: 1 (the calling thread), all (row
+    /// bands on every core).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "1")]
+    pub threads: Vec<BenchThreads>,
     /// Backends to time, comma-separated (the GPU one needs an adapter; a software one counts).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "cpu,gpu")]
     pub backend: Vec<BenchBackend>,
@@ -48,6 +61,9 @@ pub struct BenchArgs {
     /// Write the report as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Write a PNG bar chart of the per-stage medians, one bar per backend and thread count.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
 }
 
 /// OpenCV's single-thread medians by our stage names.
@@ -72,10 +88,16 @@ const OPENCV_KEYS: &[(&str, &[&str])] = &[
 ];
 
 fn opencv_ms(timings: &serde_json::Value, stage: &str) -> Option<f64> {
+    opencv_ms_threads(timings, stage, "threads_1")
+}
+
+/// OpenCV's median for our stage under the first `results` entry whose name starts with
+/// `threads` (`threads_1`; `threads_default` for `threads_default_<cores>`).
+fn opencv_ms_threads(timings: &serde_json::Value, stage: &str, threads: &str) -> Option<f64> {
     let keys = OPENCV_KEYS.iter().find(|(s, _)| *s == stage)?.1;
-    keys.iter()
-        .map(|k| timings["results"]["threads_1"][k]["median_ms"].as_f64())
-        .sum()
+    let results = timings["results"].as_object()?;
+    let (_, run) = results.iter().find(|(name, _)| name.starts_with(threads))?;
+    keys.iter().map(|k| run[k]["median_ms"].as_f64()).sum()
 }
 
 pub fn bench(args: BenchArgs) -> Result<()> {
@@ -109,6 +131,14 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         homography,
         runs: args.runs,
         in_flight: args.in_flight.clone(),
+        threads: args
+            .threads
+            .iter()
+            .map(|t| match t {
+                BenchThreads::One => Threads::One,
+                BenchThreads::All => Threads::Pool,
+            })
+            .collect(),
     };
     config.check()?;
     let mut backends = Vec::new();
@@ -133,6 +163,9 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     if let Some(path) = &args.json {
         birdseye::json::write_json(path, &report)?;
     }
+    if let Some(path) = &args.plot {
+        bench::plot(&report, path)?;
+    }
     Ok(())
 }
 
@@ -147,18 +180,34 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
     if r.software_gpu {
         println!("note: the GPU adapter is a software rasterizer (a CPU emulation, e.g. lavapipe): its times say nothing of a real GPU's speed");
     }
+    if r.backends.iter().any(|b| b.starts_with("gpu")) {
+        if r.device_timestamps {
+            println!("device ms: the kernel between two timestamp queries on the device (no submit or host wait)");
+        } else {
+            println!("device ms: - (the adapter has no TIMESTAMP_QUERY; kernel ms is submit + wait on the host)");
+        }
+    }
     let t = |t: &Option<Timing>| {
         t.map(|t| format!("{:.3}", t.median_ms))
             .unwrap_or_else(|| "-".into())
     };
     println!(
-        "{:<24} {:<10} {:>22} {:>9} {:>9} {:>9} {:>10}  digest",
-        "stage", "backend", "total ms", "up ms", "kernel ms", "down ms", "opencv ms"
+        "{:<24} {:<10} {:>22} {:>9} {:>9} {:>9} {:>9} {:>10}  digest",
+        "stage", "backend", "total ms", "up ms", "kernel ms", "device ms", "down ms", "opencv ms"
     );
     for s in &r.stages {
-        let backend = if s.backend == "cpu" { "cpu" } else { "gpu" };
+        let backend = if s.backend == "cpu" {
+            format!("cpu x{}", s.threads)
+        } else {
+            "gpu".to_string()
+        };
+        let opencv = if s.backend == "cpu" && s.threads > 1 {
+            opencv_ms_threads(timings, &s.stage, "threads_default")
+        } else {
+            opencv_ms(timings, &s.stage)
+        };
         println!(
-            "{:<24} {:<10} {:>8.3} [{:>5.2}-{:>5.2}] {:>9} {:>9} {:>9} {:>10}  {}",
+            "{:<24} {:<10} {:>8.3} [{:>5.2}-{:>5.2}] {:>9} {:>9} {:>9} {:>9} {:>10}  {}",
             s.stage,
             backend,
             s.total.median_ms,
@@ -166,8 +215,9 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
             s.total.p90_ms,
             t(&s.upload),
             t(&s.kernel),
+            t(&s.device),
             t(&s.download),
-            opencv_ms(timings, &s.stage)
+            opencv
                 .map(|v| format!("{v:.3}"))
                 .unwrap_or_else(|| "-".into()),
             s.digest
