@@ -80,7 +80,6 @@ JobCompType=jobcomp/none
 # Finished jobs stay visible to scontrol (state and exit code) for 30 minutes.
 MinJobAge=1800
 KillWait=5
-SchedulerParameters=defer_batch=0
 SlurmctldTimeout=30
 SlurmdTimeout=30
 $node State=UNKNOWN
