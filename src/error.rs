@@ -21,7 +21,7 @@ pub enum Error {
     ImageDecoder {
         path: PathBuf,
         #[source]
-        source: image::ImageError,
+        source: Box<image::ImageError>,
     },
     /// A video ffmpeg cannot start on, that fails to decode or ends early, or without timestamps.
     #[error("cannot decode video {path}: {reason}")]

@@ -256,7 +256,7 @@ pub fn decode_bytes(bytes: &[u8], path: &Path) -> Result<image::DynamicImage> {
             .into_dimensions()
             .map_err(|source| Error::ImageDecoder {
                 path: path.to_path_buf(),
-                source,
+                source: Box::new(source),
             })?;
     check_header_size(path, width, height)?;
     match format {
@@ -273,7 +273,7 @@ pub fn decode_bytes(bytes: &[u8], path: &Path) -> Result<image::DynamicImage> {
     r.limits(decoder_limits());
     let img = r.decode().map_err(|source| Error::ImageDecoder {
         path: path.to_path_buf(),
-        source,
+        source: Box::new(source),
     })?;
     if (img.width(), img.height()) != (width, height) {
         return Err(decode_error(

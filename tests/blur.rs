@@ -91,7 +91,7 @@ fn cpu_blur_equals_the_naive_formula_for_every_size_and_path() {
             let ours = blur::cpu::blur_with_kernel(&img, &kernel);
             assert_eq!(
                 ours.data,
-                naive_blur(&img, &kernel.taps()),
+                naive_blur(&img, kernel.taps()),
                 "{w}x{h} k={k} s={sigma}"
             );
         }

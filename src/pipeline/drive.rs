@@ -442,6 +442,9 @@ pub fn run_drive(
     Ok(summary)
 }
 
+// A failed frame carries its whole error to the frame's record; it is rare, and boxing it would
+// only move the size into every other caller of `FrameSource`.
+#[allow(clippy::result_large_err)]
 fn builtin_frames(drive: Drive) -> Frames {
     Box::new((0..drive.frame_count()).map(move |k| {
         let name = format!("built-in#{k}");
