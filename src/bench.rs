@@ -21,6 +21,10 @@ use crate::stages::segments::SegmentConfig;
 use crate::stages::warp::{Border, WarpConfig};
 use crate::stages::{blur, canny, edge_list, gray, hough, segments, warp};
 
+/// The CPU row of the whole chain gray -> undistort + bird's-eye warp -> blur 5x5 -> Canny ->
+/// HoughLines (the GPU's whole frame is the pipeline rows).
+pub const CHAIN: &str = "chain gray..hough";
+
 /// Most repetitions one measurement may take (bounded: `--runs` is user input).
 pub const MAX_RUNS: usize = 10_000;
 
@@ -365,6 +369,20 @@ fn cpu_rows(i: &Inputs, runs: usize, threads: Threads) -> Result<Vec<StageRow>> 
         Ok(())
     })?;
     rows.push(cpu_row("hough segments", n, t, segments_digest(&segs)));
+    // The chain OpenCV's `chain_gray_undistort_warp_blur_canny_hough` times, buffers reused.
+    let (mut gray_buf, mut bev_buf, mut blur_buf) =
+        (Gray8::new(w, h)?, Gray8::new(w, h)?, Gray8::new(w, h)?);
+    let mut hough_scratch = hough::cpu::HoughScratch::default();
+    let chain_hough = HoughConfig::default();
+    let t = measure(runs, || {
+        gray::cpu::gray_into(&i.frame, &mut gray_buf, threads)?;
+        warp::cpu::warp_gray_into(&gray_buf, &fused, &mut bev_buf, threads)?;
+        blur::cpu::blur_into(&bev_buf, &i.kernel, &mut blur_buf, threads)?;
+        canny::cpu::canny_into(&blur_buf, &i.canny, &mut out, &mut scratch)?;
+        lines = hough::cpu::hough_lines_with(&out, &chain_hough, &mut hough_scratch)?;
+        Ok(())
+    })?;
+    rows.push(cpu_row(CHAIN, n, t, lines_digest(&lines)));
     Ok(rows)
 }
 
@@ -859,7 +877,9 @@ pub fn plot(report: &BenchReport, path: &std::path::Path) -> Result<()> {
                 .draw_series(bars)
                 .map_err(draw)?
                 .label(name.as_str())
-                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], color.filled()));
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 6), (x + 14, y + 6)], color.filled())
+                });
         }
         chart
             .configure_series_labels()

@@ -85,6 +85,10 @@ const OPENCV_KEYS: &[(&str, &[&str])] = &[
         "hough segments",
         &["HoughLinesP_rho1_theta1deg_thr50_min50_gap10"],
     ),
+    (
+        bench::CHAIN,
+        &["chain_gray_undistort_warp_blur_canny_hough"],
+    ),
 ];
 
 fn opencv_ms(timings: &serde_json::Value, stage: &str) -> Option<f64> {
