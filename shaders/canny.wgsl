@@ -172,25 +172,21 @@ fn nms(@builtin(global_invocation_id) id: vec3<u32>) {
 // it become strong, carried along the word), and a round sweeps the tile four ways in place:
 // each invocation down then up its word column, then along its four rows right then left, so
 // a chain in any direction grows across the tile in one round instead of one pixel a round.
-// No word is read while another invocation may write it: the column sweeps run even columns,
-// then odd ones (a sweep reads its neighbour columns, which the other half owns), and the row
-// sweeps likewise even, then odd groups of four rows, each half after a barrier. Promotions
-// only turn weak into strong where a strong neighbour exists, so the sweep order changes how
-// fast, never where, the tile settles: a round that promotes nothing means every weak pixel
-// was checked against a stable tile. (A plain array, not atomics: lavapipe runs an atomic
-// once per SIMD lane.)
+// Promotions only turn weak into strong where a strong neighbour exists, so the order of the
+// in-place updates changes how fast, never where, the tile settles: a round that promotes
+// nothing means every weak pixel was checked against a stable tile.
 const TW: u32 = 16u;
 const TH: u32 = 64u;
 const HW: u32 = 18u;
 const HH: u32 = 66u;
 const STRONG_BITS: u32 = 0x02020202u;
 const WEAK_BITS: u32 = 0x01010101u;
-var<workgroup> tile: array<u32, 1188>;
+var<workgroup> tile: array<atomic<u32>, 1188>;
 var<workgroup> tile_changes: atomic<u32>;
 var<workgroup> tile_again: u32;
 
 fn tile_word(wx: u32, py: u32) -> u32 {
-    return tile[py * HW + wx];
+    return atomicLoad(&tile[py * HW + wx]);
 }
 
 // Strong bits of a row's word dilated one pixel left and right (l, c, r: the words at wx - 1,
@@ -226,7 +222,7 @@ fn promote(wx: u32, py: u32) -> bool {
     if (promoted == 0u) {
         return false;
     }
-    tile[py * HW + wx] = (word & ~(promoted >> 1u)) | promoted;
+    atomicStore(&tile[py * HW + wx], (word & ~(promoted >> 1u)) | promoted);
     return true;
 }
 
@@ -246,7 +242,7 @@ fn hysteresis(
         if (wx >= 0 && wy >= 0 && wx < i32(params.stride) && wy < i32(params.height)) {
             v = atomicLoad(&state[u32(wy) * params.stride + u32(wx)]);
         }
-        tile[i] = v;
+        atomicStore(&tile[i], v);
         let hx = i % HW;
         let hy = i / HW;
         // Weak pixels inside the tile (outside the frame every byte is 0).
@@ -269,30 +265,21 @@ fn hysteresis(
     // Each round that goes on promotes a pixel, and a tile holds 4096.
     for (var round = 0u; round < 4096u; round = round + 1u) {
         var changed = 0u;
-        for (var half = 0u; half < 2u; half = half + 1u) {
-            if (li % 2u == half) {
-                for (var py = 1u; py <= TH; py = py + 1u) {
-                    changed = changed + u32(promote(col, py));
-                }
-                for (var py = TH; py >= 1u; py = py - 1u) {
-                    changed = changed + u32(promote(col, py));
-                }
-            }
-            workgroupBarrier();
+        for (var py = 1u; py <= TH; py = py + 1u) {
+            changed = changed + u32(promote(col, py));
         }
-        for (var half = 0u; half < 2u; half = half + 1u) {
-            if (li % 2u == half) {
-                for (var j = 0u; j < 4u; j = j + 1u) {
-                    let py = li * 4u + j + 1u;
-                    for (var wx = 1u; wx <= TW; wx = wx + 1u) {
-                        changed = changed + u32(promote(wx, py));
-                    }
-                    for (var wx = TW; wx >= 1u; wx = wx - 1u) {
-                        changed = changed + u32(promote(wx, py));
-                    }
-                }
+        for (var py = TH; py >= 1u; py = py - 1u) {
+            changed = changed + u32(promote(col, py));
+        }
+        workgroupBarrier();
+        for (var j = 0u; j < 4u; j = j + 1u) {
+            let py = li * 4u + j + 1u;
+            for (var wx = 1u; wx <= TW; wx = wx + 1u) {
+                changed = changed + u32(promote(wx, py));
             }
-            workgroupBarrier();
+            for (var wx = TW; wx >= 1u; wx = wx - 1u) {
+                changed = changed + u32(promote(wx, py));
+            }
         }
         if (changed != 0u) {
             atomicAdd(&tile_changes, changed);
