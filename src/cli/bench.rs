@@ -29,11 +29,12 @@ pub struct BenchArgs {
     /// Bird's-eye homography to time (default: the built-in camera's road rectangle).
     #[command(flatten)]
     pub homography: HomographyArg,
-    /// Repetitions per measurement (the median is reported).
-    #[arg(long, default_value_t = 30)]
+    /// Repetitions per measurement (the median is reported; at most 10000).
+    #[arg(long, default_value_t = 30, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=bench::MAX_RUNS as u64))]
     pub runs: usize,
-    /// Frames in flight for the whole-pipeline rows, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "1,3,8")]
+    /// Frames in flight for the whole-pipeline rows, comma-separated (each 1 to 64, at most 8
+    /// entries).
+    #[arg(long, value_delimiter = ',', default_value = "1,3,8", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=64))]
     pub in_flight: Vec<usize>,
     /// Backends to time, comma-separated (the GPU one needs an adapter; a software one counts).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "cpu,gpu")]
@@ -79,12 +80,19 @@ fn opencv_ms(timings: &serde_json::Value, stage: &str) -> Option<f64> {
 }
 
 pub fn bench(args: BenchArgs) -> Result<()> {
+    // clap's num_args counts occurrences, not the values split at commas.
+    if args.in_flight.len() > 8 {
+        return Err(Error::param(
+            "--in-flight",
+            format!("{} entries (at most 8)", args.in_flight.len()),
+        ));
+    }
     let frame = match &args.input {
         Some(p) => Rgba8::load(p)?,
         None => builtin::frame()?,
     };
     let lens = match &args.camera {
-        Some(p) => CameraFile::load(p)?.lens()?,
+        Some(p) => CameraFile::load(p)?.checked_lens(p)?,
         None => builtin::lens()?,
     };
     let timings: serde_json::Value = match &args.opencv_timings {

@@ -54,7 +54,7 @@ pub struct BoardArgs {
 #[derive(clap::Args, Debug)]
 pub struct LensOptions {
     /// Hold fx/fy at this ratio (CALIB_FIX_ASPECT_RATIO; 1 when given without a value).
-    #[arg(long, num_args = 0..=1, default_missing_value = "1")]
+    #[arg(long, num_args = 0..=1, default_missing_value = "1", value_parser = super::common::number_in(0.1, 10.0))]
     pub fix_aspect_ratio: Option<f64>,
     /// Hold the principal point at the image centre (CALIB_FIX_PRINCIPAL_POINT).
     #[arg(long)]
@@ -120,7 +120,7 @@ pub struct StereoArgs {
     #[arg(long)]
     pub refine_intrinsics: bool,
     /// Rectification scaling: -1 OpenCV's default, 0 valid pixels only, 1 all source pixels.
-    #[arg(long, default_value_t = -1.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = -1.0, value_parser = super::common::number_in(-1.0, 1.0))]
     pub alpha: f64,
     /// stereo.json to write.
     #[arg(short, long)]
@@ -140,14 +140,14 @@ pub struct HomographyArgs {
     pub dst_image: Option<PathBuf>,
     #[arg(long, value_parser = parse_pattern)]
     pub pattern: Option<Pattern>,
-    /// Source points x,y ... (a negative first coordinate needs the --src=-5,3 form).
+    /// Source points x,y ... (negative coordinates in the plain form: `--src -5,3 ...`).
     #[arg(long, num_args = 1.., value_parser = parse_point, requires = "dst")]
     pub src: Vec<[f64; 2]>,
     /// Destination points x,y ... (same count and order).
     #[arg(long, num_args = 1.., value_parser = parse_point, requires = "src")]
     pub dst: Vec<[f64; 2]>,
     /// RANSAC inlier threshold in pixels; 0 fits all pairs by least squares.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, value_parser = super::common::number_in(0.0, 10_000.0))]
     pub ransac_threshold: f64,
     /// H.json to write: {"H": [[...], [...], [...]]}, source pixel to destination pixel.
     #[arg(short, long)]
@@ -213,7 +213,7 @@ fn print_lens(label: &str, lens: &birdseye::camera::Lens) {
 }
 
 fn write_overlays(dir: &Path, detections: &[ImageDetection], pattern: Pattern) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    std::fs::create_dir_all(dir).map_err(|e| Error::write(dir, e))?;
     for d in detections {
         if let Ok(c) = &d.corners {
             let mut img = Rgba8::load(&d.path)?;

@@ -1,5 +1,6 @@
 //! Arguments shared by every command: backend choice and small parsers.
 
+use birdseye::calib::files::HomographyFile;
 use birdseye::pipeline::{Backend, BackendChoice};
 use birdseye::{Error, Result};
 
@@ -41,8 +42,60 @@ impl BackendArg {
     }
 }
 
+/// A value parser for a finite number in `lo..=hi`: clap's error names the flag, this the
+/// range (`invalid value '1e12' for '--imu-hz <IMU_HZ>': 1e12 is outside 0 < x <= 10000`).
+pub fn number_in(
+    lo: f64,
+    hi: f64,
+) -> impl Fn(&str) -> std::result::Result<f64, String> + Clone + Send + Sync + 'static {
+    move |s| {
+        let v = parse_number(s)?;
+        if (lo..=hi).contains(&v) {
+            Ok(v)
+        } else {
+            Err(format!("{v} is outside {lo} <= x <= {hi}"))
+        }
+    }
+}
+
+/// A value parser for a finite number in `0 < x <= hi` (rates, lengths, focal lengths).
+pub fn positive_up_to(
+    hi: f64,
+) -> impl Fn(&str) -> std::result::Result<f64, String> + Clone + Send + Sync + 'static {
+    move |s| {
+        let v = parse_number(s)?;
+        if v > 0.0 && v <= hi {
+            Ok(v)
+        } else {
+            Err(format!("{v} is outside 0 < x <= {hi}"))
+        }
+    }
+}
+
+fn parse_number(s: &str) -> std::result::Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{:?} is not a number", s.trim()))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not a finite number"))
+    }
+}
+
+/// A library error about a field of the file at `path` (`Error::InvalidParameter` naming the
+/// field) as an error naming the file too; other errors unchanged.
+pub fn in_file(path: &std::path::Path) -> impl FnOnce(Error) -> Error + '_ {
+    move |e| match e {
+        Error::InvalidParameter { name, reason } => Error::file(path, name, reason),
+        other => other,
+    }
+}
+
 /// Parses `x,y`.
 pub fn parse_point(s: &str) -> std::result::Result<[f64; 2], String> {
+    let s = s.trim();
     let parts: Vec<&str> = s.split(',').collect();
     if parts.len() != 2 {
         return Err(format!("expected x,y, got {s:?}"));
@@ -63,6 +116,7 @@ pub fn parse_point(s: &str) -> std::result::Result<[f64; 2], String> {
 
 /// Parses four comma-separated finite numbers.
 pub fn parse_quad(s: &str) -> std::result::Result<[f64; 4], String> {
+    let s = s.trim();
     let v: Vec<f64> = s
         .split(',')
         .map(|p| {
@@ -82,6 +136,7 @@ pub fn parse_quad(s: &str) -> std::result::Result<[f64; 4], String> {
 
 /// Parses `WxH`.
 pub fn parse_size(s: &str) -> std::result::Result<[u32; 2], String> {
+    let s = s.trim();
     let (w, h) = s
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("expected WxH, got {s:?}"))?;
@@ -102,18 +157,13 @@ pub struct HomographyArg {
     /// JSON file {"H": [[...],[...],[...]]}: source pixel to output pixel, row-major.
     #[arg(long, conflicts_with_all = ["src", "dst"])]
     pub homography: Option<std::path::PathBuf>,
-    /// Four source points x,y (with --dst: the exact four-point homography).
-    #[arg(long, num_args = 4, value_parser = parse_point, requires = "dst", allow_hyphen_values = true)]
+    /// Four source points x,y (with --dst: the exact four-point homography). Negative
+    /// coordinates in the plain form: `--src -5,3 ...`.
+    #[arg(long, num_args = 4, value_parser = parse_point, requires = "dst")]
     pub src: Option<Vec<[f64; 2]>>,
     /// Four destination points x,y.
-    #[arg(long, num_args = 4, value_parser = parse_point, requires = "src", allow_hyphen_values = true)]
+    #[arg(long, num_args = 4, value_parser = parse_point, requires = "src")]
     pub dst: Option<Vec<[f64; 2]>>,
-}
-
-#[derive(serde::Deserialize, serde::Serialize)]
-pub struct HomographyFile {
-    #[serde(rename = "H")]
-    pub h: [[f64; 3]; 3],
 }
 
 impl HomographyArg {
@@ -133,7 +183,7 @@ impl HomographyArg {
     /// The homography the arguments name.
     pub fn resolve(&self) -> Result<[[f64; 3]; 3]> {
         match (&self.homography, &self.src, &self.dst) {
-            (Some(path), _, _) => Ok(birdseye::json::read_json::<HomographyFile>(path)?.h),
+            (Some(path), _, _) => Ok(HomographyFile::load(path)?.h),
             (None, Some(s), Some(d)) => {
                 let s: &[[f64; 2]; 4] = s
                     .as_slice()

@@ -59,7 +59,7 @@ pub struct BlurArgs {
     #[arg(long, default_value_t = 5)]
     pub ksize: u32,
     /// Gaussian sigma; 0 derives it from ksize as OpenCV does.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = super::common::number_in(0.0, 1000.0))]
     pub sigma: f64,
     #[command(flatten)]
     pub backend: BackendArg,
@@ -131,7 +131,7 @@ pub fn warp(args: WarpArgs) -> Result<()> {
         (None, None) => args.homography.resolve()?,
     };
     let lens = match &args.camera {
-        Some(path) => Some(CameraFile::load(path)?.lens()?),
+        Some(path) => Some(CameraFile::load(path)?.checked_lens(path)?),
         None => None,
     };
     let border = parse_border(args.border, &args.border_value)?;

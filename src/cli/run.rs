@@ -48,7 +48,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub camera: Option<PathBuf>,
     /// Road rectangle x0,x1,y0,y1 in metres (x right, y ahead) of the metric bird's-eye view.
-    #[arg(long, value_parser = parse_road, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_road)]
     pub road: Option<RoadRect>,
     /// Bird's-eye size WxH (default: 2.5 cm a pixel over the road rectangle, or the input
     /// frame's size with a plain homography).
@@ -56,7 +56,7 @@ pub struct RunArgs {
     pub size: Option<[u32; 2]>,
     /// With a plain homography: metres a bird's-eye pixel across and ahead (default 3.7/640 and
     /// 30/720, the Udacity trapezoid's, said in one line).
-    #[arg(long, value_parser = parse_pair, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_pair)]
     pub metres_per_pixel: Option<[f64; 2]>,
     /// Gaussian blur of the gray bird's-eye frame before Canny (odd; 1 disables).
     #[arg(long, default_value_t = 5)]
@@ -66,10 +66,10 @@ pub struct RunArgs {
     #[arg(long)]
     pub imu: Option<PathBuf>,
     /// Fixed IMU-to-camera rotation roll,pitch,yaw in degrees.
-    #[arg(long, value_parser = parse_triple, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_triple)]
     pub imu_to_camera: Option<[f64; 3]>,
     /// Frame rate for frame times (default: the video's timestamps, via ffprobe, with --imu).
-    #[arg(long)]
+    #[arg(long, value_parser = super::common::positive_up_to(1000.0))]
     pub fps: Option<f64>,
     /// Frame times, one per line (seconds), instead of the video's or --fps.
     #[arg(long)]
@@ -78,19 +78,19 @@ pub struct RunArgs {
     #[arg(long)]
     pub vehicles: Option<PathBuf>,
     /// Half the car's width, metres (departure distances are from the car's sides).
-    #[arg(long, default_value_t = birdseye::departure::DEFAULT_HALF_WIDTH_M)]
+    #[arg(long, default_value_t = birdseye::departure::DEFAULT_HALF_WIDTH_M, value_parser = super::common::positive_up_to(10.0))]
     pub half_width: f64,
     /// From the camera to the car's front, metres (vehicle distances).
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(long, default_value_t = 1.5, value_parser = super::common::number_in(0.0, 1000.0))]
     pub front_offset: f64,
     /// Skip the first N frames.
     #[arg(long, default_value_t = 0)]
     pub start: u64,
     /// Run at most N frames.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub frames: Option<u64>,
     /// Take every Nth frame.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub every: u64,
     /// Overlays as PNG per frame: the lane area on the camera frame, and the colour bird's-eye
     /// view with windows and fits.
@@ -102,8 +102,8 @@ pub struct RunArgs {
     /// One JSON line per frame.
     #[arg(long)]
     pub results: Option<PathBuf>,
-    /// Frames on the GPU at once.
-    #[arg(long, default_value_t = 3)]
+    /// Frames on the GPU at once (1 to 64).
+    #[arg(long, default_value_t = 3, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=64))]
     pub in_flight: usize,
     /// Skip Canny and Hough of the gray bird's-eye frame (the lanes use the colour features).
     #[arg(long)]

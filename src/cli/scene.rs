@@ -14,7 +14,18 @@ use birdseye::scene::{Pose, RoadCamera};
 use birdseye::source::FrameSource;
 use birdseye::{Error, Result};
 
-use super::common::{parse_point, parse_quad};
+use super::common::{in_file, number_in, parse_point, parse_quad, positive_up_to};
+
+/// Largest focal length a flag takes, pixels (the camera files' limit).
+const MAX_FOCAL_PX: f64 = birdseye::camera::limits::FOCAL_PX.1;
+/// Largest camera height, metres (the camera files' limit).
+const MAX_HEIGHT_M: f64 = birdseye::camera::limits::HEIGHT_M.1;
+/// Longest distance on the road a flag takes, metres.
+const MAX_DISTANCE_M: f64 = 1_000.0;
+/// Largest half width of a car or lateral offset, metres.
+const MAX_HALF_WIDTH_M: f64 = 10.0;
+/// Most frames `--every` may skip.
+const MAX_EVERY: u64 = 1_000_000;
 
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["lines", "auto"])))]
@@ -32,12 +43,12 @@ pub struct VanishingArgs {
     #[arg(long, value_parser = parse_point)]
     pub principal_point: Option<[f64; 2]>,
     /// Camera height above the road, metres (default: measured from --lane-width).
-    #[arg(long)]
+    #[arg(long, value_parser = positive_up_to(MAX_HEIGHT_M))]
     pub height: Option<f64>,
     /// Width of the ego lane, metres, centre to centre of its two markings, from which the
     /// height is measured when --height is not given (3.7: US interstate lanes are 12 ft =
     /// 3.66 m, European motorway lanes 3.5 to 3.75 m).
-    #[arg(long, default_value_t = birdseye::scene::auto::DEFAULT_LANE_WIDTH)]
+    #[arg(long, default_value_t = birdseye::scene::auto::DEFAULT_LANE_WIDTH, value_parser = positive_up_to(MAX_HALF_WIDTH_M))]
     pub lane_width: f64,
     /// A checkerboard camera.json: its focal length, principal point and distortion are used
     /// (auto mode undistorts the detected segments with it).
@@ -45,11 +56,11 @@ pub struct VanishingArgs {
     pub intrinsics: Option<PathBuf>,
     /// The focal length in pixels (road-only mode: the road's vanishing point gives tilt and
     /// pan, the vertical one only the roll).
-    #[arg(long)]
+    #[arg(long, value_parser = positive_up_to(MAX_FOCAL_PX))]
     pub focal: Option<f64>,
     /// The horizontal field of view in degrees (from the camera's data sheet), instead of
     /// --focal.
-    #[arg(long)]
+    #[arg(long, value_parser = number_in(0.1, 179.9))]
     pub hfov_deg: Option<f64>,
     /// Kept for old scripts: with --intrinsics the focal length is now known by default.
     #[arg(long, hide = true)]
@@ -60,7 +71,7 @@ pub struct VanishingArgs {
     pub measure_focal: bool,
     /// The camera's roll in degrees (0: level). Default: measured from near-vertical edges when
     /// there are enough, else assumed 0 (said in the output).
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, value_parser = number_in(-180.0, 180.0))]
     pub roll_deg: Option<f64>,
     /// Take the roll from the spacing of the ego lane and ONE neighbour lane, trusting that
     /// they are equally wide (by default the spacing is used only when both neighbours are seen
@@ -68,14 +79,14 @@ pub struct VanishingArgs {
     #[arg(long, conflicts_with = "roll_deg")]
     pub roll_from_lanes: bool,
     /// With --auto: use every N-th frame.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=MAX_EVERY))]
     pub every: usize,
     /// With --auto: use at most this many frames.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub max_frames: Option<usize>,
     /// With --auto and a known focal length: a frame is used when its lane markings' near and
     /// far vanishing points are within this angle (degrees), i.e. the road is straight.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, value_parser = positive_up_to(45.0))]
     pub straight_tol_deg: f64,
     /// Keep a calibration the plausibility checks refuse (roll beyond 10 deg, a field of view
     /// outside 10..150 deg, a road direction 30 deg off axis, frames that disagree by 2 deg).
@@ -87,8 +98,11 @@ pub struct VanishingArgs {
 }
 
 pub fn calibrate_vanishing(a: VanishingArgs) -> Result<()> {
-    let intr = a.intrinsics.as_deref().map(CameraFile::load).transpose()?;
-    let intr_lens = intr.as_ref().map(|f| f.lens()).transpose()?;
+    let intr_lens = a
+        .intrinsics
+        .as_deref()
+        .map(|path| CameraFile::load(path)?.checked_lens(path))
+        .transpose()?;
     if a.measure_focal && (a.focal.is_some() || a.hfov_deg.is_some()) {
         return Err(Error::param(
             "--measure-focal",
@@ -115,7 +129,7 @@ pub fn calibrate_vanishing(a: VanishingArgs) -> Result<()> {
     let lines: Option<LineSet> = a
         .lines
         .as_deref()
-        .map(birdseye::json::read_json)
+        .map(birdseye::calib::files::load_line_set)
         .transpose()?;
     // The image size, for --hfov-deg, the plausibility of the field of view and the file.
     let image_size = match &lines {
@@ -335,16 +349,16 @@ pub struct MeasureArgs {
     #[arg(long, value_parser = parse_quad)]
     pub lane: Option<[f64; 4]>,
     /// Half the car's width, metres.
-    #[arg(long, default_value_t = 0.9)]
+    #[arg(long, default_value_t = 0.9, value_parser = positive_up_to(MAX_HALF_WIDTH_M))]
     pub half_width: f64,
     /// How far the camera sits right of the car's centre line, metres.
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 0.0, value_parser = number_in(-MAX_HALF_WIDTH_M, MAX_HALF_WIDTH_M))]
     pub lateral_offset: f64,
     /// Bounding box of the vehicle ahead, recorded pixels: x,y,w,h.
     #[arg(long, value_parser = parse_quad)]
     pub vehicle_box: Option<[f64; 4]>,
     /// Distance from the camera to the host car's front bumper, metres.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = number_in(0.0, MAX_DISTANCE_M))]
     pub front_offset: f64,
     /// Print JSON instead of text.
     #[arg(long)]
@@ -352,7 +366,8 @@ pub struct MeasureArgs {
 }
 
 pub fn measure(a: MeasureArgs) -> Result<()> {
-    let cam = RoadCamera::from_camera_file(&CameraFile::load(&a.camera)?)?;
+    let cam =
+        RoadCamera::from_camera_file(&CameraFile::load(&a.camera)?).map_err(in_file(&a.camera))?;
     if let Some(l) = a.lane {
         let r = measure::lane_departure(
             &cam,
@@ -396,48 +411,49 @@ pub struct SynthArgs {
     /// truth_NNNN.json (and imu.csv).
     #[arg(long)]
     pub out: PathBuf,
-    #[arg(long, default_value_t = 1280)]
+    #[arg(long, default_value_t = 1280, value_parser = clap::value_parser!(u32).range(1..=birdseye::frame::MAX_SIDE as i64))]
     pub width: u32,
-    #[arg(long, default_value_t = 720)]
+    #[arg(long, default_value_t = 720, value_parser = clap::value_parser!(u32).range(1..=birdseye::frame::MAX_SIDE as i64))]
     pub height: u32,
     /// Focal length, pixels (square pixels, principal point at the image centre).
-    #[arg(long, default_value_t = 1000.0)]
+    #[arg(long, default_value_t = 1000.0, value_parser = positive_up_to(MAX_FOCAL_PX))]
     pub focal: f64,
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 0.0, value_parser = number_in(-180.0, 180.0))]
     pub roll_deg: f64,
-    #[arg(long, default_value_t = 4.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 4.0, value_parser = number_in(-180.0, 180.0))]
     pub tilt_deg: f64,
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 0.0, value_parser = number_in(-180.0, 180.0))]
     pub pan_deg: f64,
     /// Camera height above the road, metres.
-    #[arg(long, default_value_t = 1.28)]
+    #[arg(long, default_value_t = 1.28, value_parser = positive_up_to(MAX_HEIGHT_M))]
     pub height_m: f64,
-    /// Radial distortion k1, k2 (OpenCV's model).
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    /// Radial distortion k1, k2 (OpenCV's model; the camera files' limits).
+    #[arg(long, default_value_t = 0.0, value_parser = number_in(-birdseye::camera::limits::K1, birdseye::camera::limits::K1))]
     pub k1: f64,
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 0.0, value_parser = number_in(-birdseye::camera::limits::K2, birdseye::camera::limits::K2))]
     pub k2: f64,
-    /// Road curvature, 1/m (positive bends right).
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    /// Road curvature, 1/m (positive bends right; 1 is a 1 m radius).
+    #[arg(long, default_value_t = 0.0, value_parser = number_in(-1.0, 1.0))]
     pub curvature: f64,
     /// Distance to the vehicle ahead, metres (0: no vehicle).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 20.0, value_parser = number_in(0.0, MAX_DISTANCE_M))]
     pub vehicle_distance: f64,
     /// Sensor noise, grey levels.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, value_parser = number_in(0.0, 255.0))]
     pub noise: f64,
     /// Rays per pixel along each axis.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=16))]
     pub supersample: u32,
-    /// Render a sequence of N frames with a pitch and roll oscillation.
-    #[arg(long)]
+    /// Render a sequence of N frames with a pitch and roll oscillation (at most 100000).
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=synth::MAX_SEQUENCE_FRAMES as u64))]
     pub frames: Option<usize>,
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = positive_up_to(synth::MAX_FPS))]
     pub fps: f64,
     /// With --frames: also write imu.csv (t,roll,pitch,yaw in degrees) at --imu-hz.
     #[arg(long)]
     pub imu: bool,
-    #[arg(long, default_value_t = 200.0)]
+    /// IMU rate, Hz (at most 10000, and at most 2^22 samples over the sequence).
+    #[arg(long, default_value_t = 200.0, value_parser = positive_up_to(synth::MAX_IMU_HZ))]
     pub imu_hz: f64,
 }
 
@@ -474,8 +490,18 @@ pub fn synth(a: SynthArgs) -> Result<()> {
         noise_sigma: a.noise,
         ..RenderConfig::new(w, h)
     };
-    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
-    match a.frames {
+    let sequence = a.frames.map(|frames| synth::SequenceConfig {
+        frames,
+        fps: a.fps,
+        oscillation: Oscillation::default(),
+        imu_hz: a.imu.then_some(a.imu_hz),
+    });
+    // Before the output folder exists: `--frames` x `--imu-hz` may be too many samples.
+    if let Some(s) = &sequence {
+        s.check()?;
+    }
+    std::fs::create_dir_all(&a.out).map_err(|e| Error::write(&a.out, e))?;
+    match sequence {
         None => {
             if a.imu {
                 return Err(Error::param("--imu", "needs --frames"));
@@ -492,22 +518,11 @@ pub fn synth(a: SynthArgs) -> Result<()> {
                 a.out.display()
             );
         }
-        Some(n) => {
-            synth::write_sequence(
-                &a.out,
-                &cam,
-                &scene,
-                &params,
-                &synth::SequenceConfig {
-                    frames: n,
-                    fps: a.fps,
-                    oscillation: Oscillation::default(),
-                    imu_hz: a.imu.then_some(a.imu_hz),
-                },
-            )?;
+        Some(sequence) => {
+            synth::write_sequence(&a.out, &cam, &scene, &params, &sequence)?;
             cam.to_camera_file(Some([w, h]))
                 .save(&a.out.join("camera.json"))?;
-            println!("wrote {n} frames to {}", a.out.display());
+            println!("wrote {} frames to {}", sequence.frames, a.out.display());
         }
     }
     Ok(())

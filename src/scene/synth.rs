@@ -919,6 +919,67 @@ pub struct SequenceConfig {
     pub imu_hz: Option<f64>,
 }
 
+/// Most frames a sequence may have (about an hour at 30 frames a second: a test or demo
+/// sequence, not a render farm; `synth --frames 2^64-1` used to render until killed).
+pub const MAX_SEQUENCE_FRAMES: usize = 100_000;
+/// Highest frame rate of a sequence.
+pub const MAX_FPS: f64 = 1_000.0;
+/// Highest IMU rate (real automotive IMUs run at 100 Hz to 1 kHz).
+pub const MAX_IMU_HZ: f64 = 10_000.0;
+/// Most IMU samples a sequence may write: 2^22 (the samples are held in memory, 32 bytes
+/// each, and written as about 50 bytes a line: 134 MB of samples, 210 MB of CSV at most;
+/// `--imu-hz 1e9` used to take 2.5 GB and write 1.5 GB).
+pub const MAX_IMU_SAMPLES: usize = 1 << 22;
+
+impl SequenceConfig {
+    /// The number of IMU samples the sequence writes (0 without IMU).
+    pub fn imu_samples(&self) -> usize {
+        match self.imu_hz {
+            Some(hz) => {
+                let span = self.frames.saturating_sub(1) as f64 / self.fps;
+                // Saturating float-to-int: a huge product is caught by the bound, not wrapped.
+                ((span * hz).floor() as usize).saturating_add(1)
+            }
+            None => 0,
+        }
+    }
+
+    /// Refuses a sequence outside the limits above, before anything is rendered.
+    pub fn check(&self) -> Result<()> {
+        if self.frames == 0 || self.frames > MAX_SEQUENCE_FRAMES {
+            return Err(Error::param(
+                "frames",
+                format!("{} (allowed 1..={MAX_SEQUENCE_FRAMES})", self.frames),
+            ));
+        }
+        if !(self.fps.is_finite() && self.fps > 0.0 && self.fps <= MAX_FPS) {
+            return Err(Error::param(
+                "fps",
+                format!("{} (allowed 0 < fps <= {MAX_FPS})", self.fps),
+            ));
+        }
+        if let Some(hz) = self.imu_hz {
+            if !(hz.is_finite() && hz > 0.0 && hz <= MAX_IMU_HZ) {
+                return Err(Error::param(
+                    "imu rate",
+                    format!("{hz} Hz (allowed 0 < rate <= {MAX_IMU_HZ})"),
+                ));
+            }
+            let n = self.imu_samples();
+            if n > MAX_IMU_SAMPLES {
+                return Err(Error::param(
+                    "imu rate",
+                    format!(
+                        "{hz} Hz over {} frames at {} fps is {n} samples (at most {MAX_IMU_SAMPLES}: lower the rate or the frames)",
+                        self.frames, self.fps
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Renders a sequence into `dir` (`frame_0000.png`, `truth_0000.json`, optionally `imu.csv`).
 pub fn write_sequence(
     dir: &Path,
@@ -933,12 +994,7 @@ pub fn write_sequence(
         oscillation: osc,
         imu_hz,
     } = *seq;
-    if frames == 0 {
-        return Err(Error::param("frames", "must be at least 1"));
-    }
-    if !(fps.is_finite() && fps > 0.0) {
-        return Err(Error::param("fps", "must be positive"));
-    }
+    seq.check()?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     for k in 0..frames {
         let t = k as f64 / fps;
@@ -954,11 +1010,7 @@ pub fn write_sequence(
         crate::json::write_json(&dir.join(format!("truth_{k:04}.json")), &tr)?;
     }
     if let Some(hz) = imu_hz {
-        if !(hz.is_finite() && hz > 0.0) {
-            return Err(Error::param("imu rate", "must be positive"));
-        }
-        let span = (frames - 1) as f64 / fps;
-        let n = (span * hz).floor() as usize + 1;
+        let n = seq.imu_samples();
         let samples: Vec<super::imu_csv::ImuSample> = (0..n)
             .map(|k| {
                 let t = k as f64 / hz;

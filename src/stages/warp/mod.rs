@@ -94,16 +94,23 @@ pub fn invert_homography(h: &[[f64; 3]; 3], name: &'static str) -> Result<[[f64;
     }
     // glam is column-major: build from the transpose of the row-major input.
     let m = glam::DMat3::from_cols_array_2d(h).transpose();
-    let scale = h.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    let scale = h.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
     if scale == 0.0 {
         return Err(Error::matrix(name, "all entries are zero"));
     }
     let normalized = m * (1.0 / scale);
+    // Scale-aware: |det| over the product of the column norms is 1 for a rotation, 1/|t| for
+    // a pure translation by t and 0 for a singular matrix. (|det| of the matrix over its
+    // Frobenius norm cubed called a shift of 10^5 pixels "singular".) The same test as
+    // `calib::files::homography_defect`, which H.json files pass.
+    let columns =
+        normalized.x_axis.length() * normalized.y_axis.length() * normalized.z_axis.length();
     let det = normalized.determinant();
-    if det.abs() < 1e-12 {
+    let ratio = det.abs() / columns;
+    if ratio.is_nan() || ratio <= 1e-12 {
         return Err(Error::matrix(
             name,
-            format!("singular (normalized determinant {det:.3e})"),
+            format!("singular (|det| / product of column norms = {ratio:.3e}, needs > 1e-12)"),
         ));
     }
     let inv = normalized.inverse() * (1.0 / scale);
