@@ -859,7 +859,9 @@ pub fn plot(report: &BenchReport, path: &std::path::Path) -> Result<()> {
                 .draw_series(bars)
                 .map_err(draw)?
                 .label(name.as_str())
-                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], color.filled()));
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 6), (x + 14, y + 6)], color.filled())
+                });
         }
         chart
             .configure_series_labels()

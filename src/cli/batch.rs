@@ -34,8 +34,8 @@ pub struct BatchArgs {
     /// Where the pixel stages run (not part of a drive's options: both give the same results).
     #[command(flatten)]
     pub backend: BackendArg,
-    /// Frames on the GPU at once.
-    #[arg(long, default_value_t = 3)]
+    /// Frames on the GPU at once (1 to 64).
+    #[arg(long, default_value_t = 3, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=64))]
     pub in_flight: usize,
 }
 
@@ -44,37 +44,37 @@ pub struct BatchArgs {
 #[derive(clap::Args, Debug)]
 pub struct DriveFlags {
     /// Road rectangle x0,x1,y0,y1 in metres of the metric bird's-eye view.
-    #[arg(long, value_parser = parse_road, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_road)]
     pub road: Option<RoadRect>,
     /// Bird's-eye size WxH.
     #[arg(long, value_parser = parse_size)]
     pub size: Option<[u32; 2]>,
     /// With a plain homography: metres a bird's-eye pixel across and ahead.
-    #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_point)]
     pub metres_per_pixel: Option<[f64; 2]>,
     /// Gaussian blur before Canny (odd; 1 disables).
     #[arg(long, default_value_t = 5)]
     pub blur: u32,
     /// Fixed IMU-to-camera rotation roll,pitch,yaw in degrees.
-    #[arg(long, value_parser = parse_triple, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_triple)]
     pub imu_to_camera: Option<[f64; 3]>,
     /// Frame rate for frame times.
-    #[arg(long)]
+    #[arg(long, value_parser = super::common::positive_up_to(1000.0))]
     pub fps: Option<f64>,
     /// Half the car's width, metres.
-    #[arg(long, default_value_t = birdseye::departure::DEFAULT_HALF_WIDTH_M)]
+    #[arg(long, default_value_t = birdseye::departure::DEFAULT_HALF_WIDTH_M, value_parser = super::common::positive_up_to(10.0))]
     pub half_width: f64,
     /// From the camera to the car's front, metres.
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(long, default_value_t = 1.5, value_parser = super::common::number_in(0.0, 1000.0))]
     pub front_offset: f64,
     /// Skip the first N frames of each drive.
     #[arg(long, default_value_t = 0)]
     pub start: u64,
     /// At most N frames a drive.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub frames: Option<u64>,
     /// Take every Nth frame.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub every: u64,
     /// Overlays in OUT/<id>/overlays/.
     #[arg(long)]
