@@ -100,3 +100,50 @@ fn sigterm_mid_batch_leaves_whole_result_lines_and_the_summary() {
     let done = s["frames_ok"].as_u64().unwrap() + s["frames_failed"].as_u64().unwrap();
     assert_eq!(done as usize, indices.len(), "{s}");
 }
+
+/// Max RSS of `birdseye run` over the first `frames` frames of `video`, kB (`/usr/bin/time -v`).
+fn run_max_rss_kb(video: &Path, frames: u32, dir: &Path) -> u64 {
+    let results = dir.join(format!("results_{frames}.jsonl"));
+    let o = Command::new("/usr/bin/time")
+        .arg("-v")
+        .arg(env!("CARGO_BIN_EXE_birdseye"))
+        .args([
+            "run",
+            "--input",
+            text(video),
+            "--frames",
+            &frames.to_string(),
+        ])
+        .args(["--backend", "cpu", "--quiet", "--results", text(&results)])
+        .args(["--src", "100,100", "220,100", "300,179", "20,179"])
+        .args(["--dst", "80,0", "240,0", "240,179", "80,179"])
+        .output()
+        .expect("/usr/bin/time");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert_eq!(complete_lines(&results), frames as usize);
+    err.lines()
+        .find_map(|l| l.trim().strip_prefix("Maximum resident set size (kbytes):"))
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no max RSS in: {err}"))
+}
+
+#[test]
+fn memory_over_1000_frames_stays_within_10_percent_of_100() {
+    let dir = scratch("memory");
+    let video = dir.join("drive.mp4");
+    let o = Command::new("ffmpeg")
+        .args(["-loglevel", "error", "-y", "-f", "lavfi"])
+        .args(["-i", "testsrc=size=320x180:rate=25", "-frames:v", "1000"])
+        .args(["-pix_fmt", "yuv420p", text(&video)])
+        .output()
+        .expect("ffmpeg");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let short = run_max_rss_kb(&video, 100, &dir);
+    let long = run_max_rss_kb(&video, 1000, &dir);
+    println!("max RSS: 100 frames {short} kB, 1000 frames {long} kB");
+    assert!(
+        (long as f64) <= 1.10 * short as f64,
+        "1000 frames {long} kB against 100 frames {short} kB"
+    );
+}

@@ -244,6 +244,11 @@ impl GpuContext {
         Ok(())
     }
 
+    /// Whether the device-lost callback has run (the device is gone for good).
+    pub fn is_lost(&self) -> bool {
+        self.health.lost.lock().map_or(true, |s| s.is_some())
+    }
+
     /// Compute pipelines built on this context so far (they are built once per pipeline
     /// object, never per frame: tests hold that).
     pub fn pipelines_built(&self) -> usize {

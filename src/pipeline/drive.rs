@@ -1,5 +1,5 @@
 //! One drive, end to end: frames (images, folders, videos, or the built-in drive) through a
-//! [`FramePipeline`] and a [`LaneJob`], one JSON line per frame, overlays and a summary.
+//! [`FramePipeline`](crate::pipeline::FramePipeline) and a [`LaneJob`], one JSON line per frame, overlays and a summary.
 //!
 //! This is the job behind `birdseye run` and, per drive, behind `birdseye batch`: the CLI only
 //! turns flags into [`DriveOptions`]. A bad frame gets an error record and the drive goes on;
@@ -21,9 +21,10 @@ use crate::error::{Error, Result};
 use crate::frame::Rgba8;
 use crate::imu::{ImuOptions, ImuTimeline};
 use crate::lanes::{overlay, BevGeometry, LaneFinderConfig};
+use crate::pipeline::fallback::{DeviceSwitch, FallbackPipeline};
 use crate::pipeline::job::{failed_record, FrameRecord, LaneJob, LaneJobConfig};
 use crate::pipeline::view::{birds_eye_homography, posed_camera};
-use crate::pipeline::{Backend, EdgeConfig, FrameConfig, FrameOutput, FramePipeline};
+use crate::pipeline::{Backend, EdgeConfig, FrameConfig, FrameOutput};
 use crate::scene::drive::{Drive, DriveScore};
 use crate::scene::pose::{to_rows, RoadCamera, RoadRect};
 use crate::source::{FrameFailure, FrameSource, SourceFrame};
@@ -190,6 +191,9 @@ pub struct DriveSummary {
     /// One-line notes: assumptions made (a default scale), the input used.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub notes: Vec<String>,
+    /// The GPU was lost mid-batch and the CPU twins finished the drive (same results).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub device_switch: Option<DeviceSwitch>,
 }
 
 impl DriveSummary {
@@ -333,7 +337,8 @@ pub fn run_drive(
     let backend_name = backend.describe();
     note(format!("backend: {backend_name}"), events);
 
-    let mut state: Option<(FramePipeline, LaneJob, View)> = None;
+    // A lost GPU hands its frames in flight and the rest of the drive to the CPU twins.
+    let mut state: Option<(FallbackPipeline, LaneJob, View)> = None;
     let mut tally = Tally::default();
     let mut in_flight_frames: VecDeque<Rgba8> = VecDeque::new();
     let started = Instant::now();
@@ -376,7 +381,7 @@ pub fn run_drive(
                 imu,
                 vehicles.clone(),
             )?;
-            let pipeline = FramePipeline::new(
+            let pipeline = FallbackPipeline::new(
                 backend,
                 frame_config(options, &view, &frame.image),
                 options.in_flight,
@@ -406,7 +411,17 @@ pub fn run_drive(
         }
         for out in outputs {
             let image = in_flight_frames.pop_front();
-            save_frame(options, job, view, &out, image, &mut sink, &mut tally)?;
+            let switch_note = pipeline.take_switch_note(out.index);
+            save_frame(
+                options,
+                job,
+                view,
+                &out,
+                image,
+                switch_note,
+                &mut sink,
+                &mut tally,
+            )?;
             events(DriveEvent::FrameDone {
                 frames_ok: tally.ok,
                 elapsed_s: started.elapsed().as_secs_f64(),
@@ -416,10 +431,30 @@ pub fn run_drive(
     if let Some((pipeline, job, view)) = state.as_mut() {
         for out in pipeline.finish()? {
             let image = in_flight_frames.pop_front();
-            save_frame(options, job, view, &out, image, &mut sink, &mut tally)?;
+            let switch_note = pipeline.take_switch_note(out.index);
+            save_frame(
+                options,
+                job,
+                view,
+                &out,
+                image,
+                switch_note,
+                &mut sink,
+                &mut tally,
+            )?;
         }
     }
     sink.finish()?;
+    let device_switch = state.as_ref().and_then(|s| s.0.switch().cloned());
+    if let Some(s) = &device_switch {
+        note(
+            format!(
+                "the GPU ({}) was lost at frame {} ({}): the CPU twins finished the drive",
+                s.from, s.first_cpu_frame, s.reason
+            ),
+            events,
+        );
+    }
     let seconds = started.elapsed().as_secs_f64();
     let mut failures = sink.failures;
     failures.sort_by_key(|f| f.index);
@@ -435,6 +470,7 @@ pub fn run_drive(
         failures,
         builtin_score: drive.as_ref().map(|d| d.score(&tally.departures)),
         notes,
+        device_switch,
     };
     if let Some(path) = &options.summary {
         crate::json::write_json(path, &summary)?;
@@ -694,16 +730,19 @@ impl RecordSink {
 }
 
 /// A finished frame: its record, the tally, and its overlays.
+#[allow(clippy::too_many_arguments)]
 fn save_frame(
     options: &DriveOptions,
     job: &mut LaneJob,
     view: &View,
     out: &FrameOutput,
     image: Option<Rgba8>,
+    switch_note: Option<String>,
     sink: &mut RecordSink,
     tally: &mut Tally,
 ) -> Result<()> {
-    let (record, lanes) = job.record(out)?;
+    let (mut record, lanes) = job.record(out)?;
+    record.warnings.extend(switch_note);
     tally.add(out.index, &record);
     sink.line(&record)?;
     if let (Some(dir), Some(mut bev)) = (&options.overlays, out.bev_rgba.clone()) {

@@ -12,6 +12,7 @@ mod backend;
 pub mod cpu;
 pub mod drive;
 pub mod edges;
+pub mod fallback;
 pub mod gpu;
 pub mod job;
 mod ops;
