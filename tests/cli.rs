@@ -148,7 +148,7 @@ fn bad_homographies_and_sizes_are_clear_errors() {
     for (file, needle) in [
         (&singular, "singular"),
         (&malformed, "malformed"),
-        (&wrong_shape, "malformed"),
+        (&wrong_shape, "field H"),
     ] {
         for backend in ["cpu", "gpu"] {
             let o = birdseye(&[
