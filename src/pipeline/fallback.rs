@@ -128,7 +128,7 @@ impl FallbackPipeline {
                     image: frame.clone(),
                     warp: warp.cloned(),
                 });
-                self.to_cpu(&ctx, &e)
+                self.switch_to_cpu(&ctx, &e)
             }
             Err(e) => Err(e),
         }
@@ -144,7 +144,7 @@ impl FallbackPipeline {
                 self.returned(&outputs);
                 Ok(outputs)
             }
-            Err(e) if is_device_lost(&e, &ctx) => self.to_cpu(&ctx, &e),
+            Err(e) if is_device_lost(&e, &ctx) => self.switch_to_cpu(&ctx, &e),
             Err(e) => Err(e),
         }
     }
@@ -159,7 +159,7 @@ impl FallbackPipeline {
     }
 
     /// Replaces the GPU pipeline by the CPU twins and runs the frames that were in flight.
-    fn to_cpu(&mut self, ctx: &GpuContext, error: &Error) -> Result<Vec<FrameOutput>> {
+    fn switch_to_cpu(&mut self, ctx: &GpuContext, error: &Error) -> Result<Vec<FrameOutput>> {
         let mut cpu = FramePipeline::new(&Backend::Cpu, self.config.clone(), 1)?;
         let resubmitted: Vec<u64> = self.in_flight.iter().map(|f| f.index).collect();
         let mut outputs = Vec::with_capacity(self.in_flight.len());
