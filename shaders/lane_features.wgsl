@@ -6,7 +6,8 @@
 // pixels on each side by `margin`, the windows starting `gap` pixels away (paint is a stripe at
 // most `gap` wide; concrete, asphalt and shadows are wide). Compared as sums: C*win >= S + margin*win.
 // A pixel needs both windows inside the row. With `thin`, only the centre of each horizontal run
-// of features is kept (floor of the middle), and runs longer than gap on either side are dropped.
+// of features is kept (the middle pixel, both middle pixels of an even run), and runs longer than
+// gap on either side are dropped.
 
 struct Params {
     width: u32,
@@ -120,7 +121,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
                 while (r <= gap && bit(c + 1 + r)) {
                     r = r + 1;
                 }
-                if (l <= gap && r <= gap && (r == l || r == l + 1)) {
+                if (l <= gap && r <= gap && abs(r - l) <= 1) {
                     packed = packed | (255u << (8u * u32(k)));
                 }
             }

@@ -73,7 +73,7 @@ impl Default for DepartureOptions {
             half_width_m: DEFAULT_HALF_WIDTH_M,
             look_ahead_m: 0.0,
             warn_distance_m: 0.0,
-            release_margin_m: 0.05,
+            release_margin_m: 0.03,
             min_warning_s: 0.3,
             confirm_s: 0.0,
             tlc_warn_s: None,

@@ -79,6 +79,16 @@ pub enum Error {
         #[source]
         source: Option<Box<dyn std::error::Error + Send + Sync>>,
     },
+    /// An external program (ffmpeg for `--video-out`) that could not be started.
+    #[error(
+        "cannot start {program} to write {path} (is {program} installed and on PATH?): {source}"
+    )]
+    Program {
+        program: String,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
     #[error(transparent)]
     Scene(#[from] crate::scene::SceneError),
     #[error(transparent)]

@@ -103,3 +103,163 @@ pub fn fill_polygon(img: &mut Rgba8, polygon: &[(f32, f32)], rgb: [u8; 3], alpha
         }
     }
 }
+
+/// Glyph height and advance of the built-in font, in font pixels (5x7 glyphs, one column and
+/// one row of spacing).
+pub const GLYPH_ROWS: u32 = 7;
+pub const GLYPH_ADVANCE: u32 = 6;
+const LINE_ADVANCE: u32 = 9;
+
+/// A 5x7 bitmap of `c` (bit 4 is the left column), upper case for lower case; `?` for a
+/// character the font lacks. Built in: no system font exists on CI machines.
+pub fn glyph(c: char) -> [u8; 7] {
+    match c.to_ascii_uppercase() {
+        '0' => [0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E],
+        '1' => [0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E],
+        '2' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F],
+        '3' => [0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E],
+        '4' => [0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02],
+        '5' => [0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E],
+        '6' => [0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E],
+        '7' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08],
+        '8' => [0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E],
+        '9' => [0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C],
+        'A' => [0x0E, 0x11, 0x11, 0x11, 0x1F, 0x11, 0x11],
+        'B' => [0x1E, 0x11, 0x11, 0x1E, 0x11, 0x11, 0x1E],
+        'C' => [0x0E, 0x11, 0x10, 0x10, 0x10, 0x11, 0x0E],
+        'D' => [0x1C, 0x12, 0x11, 0x11, 0x11, 0x12, 0x1C],
+        'E' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x1F],
+        'F' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x10],
+        'G' => [0x0E, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0F],
+        'H' => [0x11, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
+        'I' => [0x0E, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E],
+        'J' => [0x07, 0x02, 0x02, 0x02, 0x02, 0x12, 0x0C],
+        'K' => [0x11, 0x12, 0x14, 0x18, 0x14, 0x12, 0x11],
+        'L' => [0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1F],
+        'M' => [0x11, 0x1B, 0x15, 0x15, 0x11, 0x11, 0x11],
+        'N' => [0x11, 0x11, 0x19, 0x15, 0x13, 0x11, 0x11],
+        'O' => [0x0E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
+        'P' => [0x1E, 0x11, 0x11, 0x1E, 0x10, 0x10, 0x10],
+        'Q' => [0x0E, 0x11, 0x11, 0x11, 0x15, 0x12, 0x0D],
+        'R' => [0x1E, 0x11, 0x11, 0x1E, 0x14, 0x12, 0x11],
+        'S' => [0x0F, 0x10, 0x10, 0x0E, 0x01, 0x01, 0x1E],
+        'T' => [0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04],
+        'U' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
+        'V' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x0A, 0x04],
+        'W' => [0x11, 0x11, 0x11, 0x15, 0x15, 0x15, 0x0A],
+        'X' => [0x11, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x11],
+        'Y' => [0x11, 0x11, 0x11, 0x0A, 0x04, 0x04, 0x04],
+        'Z' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1F],
+        ' ' => [0; 7],
+        '.' => [0, 0, 0, 0, 0, 0x0C, 0x0C],
+        ',' => [0, 0, 0, 0, 0x0C, 0x04, 0x08],
+        ':' => [0, 0x0C, 0x0C, 0, 0x0C, 0x0C, 0],
+        '-' => [0, 0, 0, 0x1F, 0, 0, 0],
+        '+' => [0, 0x04, 0x04, 0x1F, 0x04, 0x04, 0],
+        '%' => [0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03],
+        '/' => [0, 0x01, 0x02, 0x04, 0x08, 0x10, 0],
+        '(' => [0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02],
+        ')' => [0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08],
+        '=' => [0, 0, 0x1F, 0, 0x1F, 0, 0],
+        '!' => [0x04, 0x04, 0x04, 0x04, 0x04, 0, 0x04],
+        '<' => [0x02, 0x04, 0x08, 0x10, 0x08, 0x04, 0x02],
+        '>' => [0x08, 0x04, 0x02, 0x01, 0x02, 0x04, 0x08],
+        _ => [0x0E, 0x11, 0x01, 0x02, 0x04, 0, 0x04],
+    }
+}
+
+/// Width and height in image pixels of `text` (lines split at `\n`) drawn at `scale`.
+pub fn text_size(text: &str, scale: u32) -> (u32, u32) {
+    let lines = text.split('\n');
+    let (mut w, mut n) = (0u32, 0u32);
+    for line in lines {
+        let chars = line.chars().count() as u32;
+        w = w.max((chars * GLYPH_ADVANCE).saturating_sub(1) * scale);
+        n += 1;
+    }
+    (w, ((n - 1) * LINE_ADVANCE + GLYPH_ROWS) * scale)
+}
+
+/// `text` in the built-in 5x7 font with its top-left corner at (x, y), each font pixel a
+/// `scale`x`scale` block, clipped to the image (RGB only; alpha is kept).
+pub fn draw_text(img: &mut Rgba8, x: i64, y: i64, text: &str, scale: u32, rgb: [u8; 3]) {
+    let s = scale.max(1) as i64;
+    let (w, h) = (img.width as i64, img.height as i64);
+    for (row, line) in text.split('\n').enumerate() {
+        let top = y + row as i64 * LINE_ADVANCE as i64 * s;
+        for (col, c) in line.chars().enumerate() {
+            let left = x + col as i64 * GLYPH_ADVANCE as i64 * s;
+            for (gy, bits) in glyph(c).iter().enumerate() {
+                for gx in 0..5i64 {
+                    if bits & (0x10 >> gx) == 0 {
+                        continue;
+                    }
+                    for py in top + gy as i64 * s..top + (gy as i64 + 1) * s {
+                        for px in left + gx * s..left + (gx + 1) * s {
+                            if px >= 0 && py >= 0 && px < w && py < h {
+                                let o = 4 * (py * w + px) as usize;
+                                img.data[o..o + 3].copy_from_slice(&rgb);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Blends `rgb` at `alpha` (0..=255) into the rectangle `[x, x + w) x [y, y + h)`, clipped.
+pub fn fill_rect(img: &mut Rgba8, x: i64, y: i64, w: u32, h: u32, rgb: [u8; 3], alpha: u8) {
+    let (iw, ih) = (img.width as i64, img.height as i64);
+    let a = alpha as u32;
+    for py in y.max(0)..(y + h as i64).min(ih) {
+        for px in x.max(0)..(x + w as i64).min(iw) {
+            let o = 4 * (py * iw + px) as usize;
+            for (v, &c) in img.data[o..o + 3].iter_mut().zip(&rgb) {
+                *v = ((*v as u32 * (255 - a) + c as u32 * a + 127) / 255) as u8;
+            }
+        }
+    }
+}
+
+/// `text` on a translucent dark box with a margin of one font pixel: legible on any frame.
+pub fn draw_label(img: &mut Rgba8, x: i64, y: i64, text: &str, scale: u32, rgb: [u8; 3]) {
+    let (w, h) = text_size(text, scale);
+    let m = 2 * scale.max(1);
+    fill_rect(img, x, y, w + 2 * m, h + 2 * m, [0, 0, 0], 160);
+    draw_text(img, x + m as i64, y + m as i64, text, scale, rgb);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lit(img: &Rgba8, x: u32, y: u32) -> bool {
+        img.data[4 * (y * img.width + x) as usize] == 255
+    }
+
+    #[test]
+    fn text_draws_its_glyphs_scaled_and_clipped() {
+        let mut img = Rgba8::from_vec(40, 20, vec![0; 40 * 20 * 4]).unwrap();
+        draw_text(&mut img, 1, 2, "1-", 2, [255, 255, 255]);
+        let one = glyph('1');
+        for gy in 0..7 {
+            for gx in 0..5 {
+                let on = one[gy as usize] & (0x10 >> gx) != 0;
+                for (dx, dy) in [(0, 0), (1, 1)] {
+                    assert_eq!(lit(&img, 1 + 2 * gx + dx, 2 + 2 * gy + dy), on, "{gx},{gy}");
+                }
+            }
+        }
+        // The dash: the middle row of the second glyph, 12 pixels to the right.
+        assert!(lit(&img, 13, 8) && lit(&img, 21, 9) && !lit(&img, 13, 6));
+        assert_eq!(text_size("1-", 2), (22, 14));
+        assert_eq!(text_size("ab\nc", 1), (11, 16));
+        assert_eq!(glyph('m'), glyph('M'));
+        assert_ne!(glyph('#'), glyph(' '));
+        // Off the image on every side: nothing to draw, no panic.
+        draw_text(&mut img, -100, -100, "WARNING", 3, [255, 0, 0]);
+        draw_text(&mut img, 39, 19, "WARNING", 3, [255, 0, 0]);
+        draw_label(&mut img, -5, 15, "X", 1, [0, 255, 0]);
+    }
+}

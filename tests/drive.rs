@@ -275,3 +275,53 @@ fn the_vehicle_boxes_measure_the_truths_distance() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn video_out_encodes_frames_that_decode_and_names_a_missing_ffmpeg() {
+    use birdseye::pipeline::drive_video::VideoWriter;
+    use birdseye::source::FrameSource;
+    let dir = temp("video");
+    let path = dir.join("out.mp4");
+    // An odd width: padded to even for yuv420p.
+    let (w, h) = (65u32, 48u32);
+    let mut writer = VideoWriter::create(&path, w, h, 25.0).unwrap();
+    for k in 0..5u8 {
+        let mut data = vec![0u8; (4 * w * h) as usize];
+        for px in data.chunks_exact_mut(4) {
+            px.copy_from_slice(&[200, 40 * k, 30, 255]);
+        }
+        writer.write(&Rgba8::from_vec(w, h, data).unwrap()).unwrap();
+    }
+    let wrong = Rgba8::from_vec(4, 4, vec![0; 64]).unwrap();
+    assert!(writer.write(&wrong).is_err());
+    assert_eq!(writer.finish().unwrap(), 5);
+    let frames: Vec<_> = FrameSource::open(std::slice::from_ref(&path))
+        .unwrap()
+        .map(|f| f.unwrap_or_else(|f| panic!("{}", f.error)).image)
+        .collect();
+    assert_eq!(frames.len(), 5);
+    for (k, f) in frames.iter().enumerate() {
+        assert_eq!((f.width, f.height), (66, 48));
+        let i = 4 * (24 * 66 + 30);
+        let (r, g) = (f.data[i] as i32, f.data[i + 1] as i32);
+        assert!(
+            (r - 200).abs() < 12 && (g - 40 * k as i32).abs() < 12,
+            "{k}: {r} {g}"
+        );
+    }
+    let err = VideoWriter::with_program("/nonexistent/ffmpeg", &path, w, h, 25.0).unwrap_err();
+    assert!(matches!(err, birdseye::Error::Program { .. }), "{err}");
+    assert!(err.to_string().contains("installed"), "{err}");
+    // ffmpeg starts but cannot write: its exit and its words come back.
+    let bad = dir.join("no/such/dir/out.mp4");
+    let mut writer = VideoWriter::create(&bad, w, h, 25.0).unwrap();
+    let frame = Rgba8::from_vec(w, h, vec![0; (4 * w * h) as usize]).unwrap();
+    let failed = (0..50).try_for_each(|_| writer.write(&frame)).err();
+    let err = match failed {
+        Some(e) => e,
+        None => writer.finish().unwrap_err(),
+    };
+    assert!(err.to_string().contains("ffmpeg"), "{err}");
+    assert!(VideoWriter::create(&path, w, h, 0.0).is_err());
+    std::fs::remove_dir_all(&dir).ok();
+}

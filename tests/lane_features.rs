@@ -187,8 +187,9 @@ fn finds_yellow_on_concrete_and_white_stripes_but_not_edges_or_shadows() {
     );
     let thin = cpu::lane_features(&img, &config).unwrap();
     let row: Vec<u32> = (0..img.width).filter(|&x| thin.get(x, 3) != 0).collect();
-    // Run centres: 60..=71 -> 65 (left of the middle), 200..=209 -> 204.
-    assert_eq!(row, vec![65, 204]);
+    // Run centres: 60..=71 -> 65 and 66 (both middle pixels: their mean is the centre),
+    // 200..=209 -> 204 and 205.
+    assert_eq!(row, vec![65, 66, 204, 205]);
     // Gray luma of the yellow stripe and the concrete differ by only a few levels: the
     // yellow channel is what finds it.
     let luma = |p: [u8; 3]| birdseye::stages::gray::cpu::luma(p[0], p[1], p[2]) as i32;

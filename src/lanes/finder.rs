@@ -1,7 +1,7 @@
 //! The lane finder: bases, sliding windows, search around the previous fit, sanity checks and
 //! smoothing (see the module docs of `lanes`).
 
-use super::fit::{fit_to_metres, least_squares, rms};
+use super::fit::{fit_to_metres, least_squares, rms, shared_curvature};
 use super::{
     BevGeometry, LaneFinderConfig, LaneFrame, LaneLine, Sanity, SanityCheck, SearchMode,
     SearchWindow, MAX_RADIUS_M,
@@ -64,13 +64,51 @@ struct Candidate {
     windows: Vec<SearchWindow>,
 }
 
+/// Outlier passes after a fit.
+const TRIM_PASSES: usize = 2;
+
+/// A line fitted on its own, with every point its search collected (for the shared fit).
+struct Fitted {
+    line: LaneLine,
+    points: Vec<(f64, f64)>,
+}
+
+/// The tracked pair of fits: an alpha-beta tracker per coefficient, so that the smoothing
+/// follows a line that moves at a steady rate (a drift, a curve coming in) without lagging.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Track {
+    fits: [[f64; 3]; 2],
+    /// Change of each coefficient per frame (zero on a fresh search).
+    rates: [[f64; 3]; 2],
+}
+
+impl Track {
+    fn new(fits: [[f64; 3]; 2]) -> Self {
+        Self {
+            fits,
+            rates: [[0.0; 3]; 2],
+        }
+    }
+
+    /// Where the fits are expected on the next frame.
+    fn predicted(&self) -> [[f64; 3]; 2] {
+        let mut p = self.fits;
+        for (fit, rate) in p.iter_mut().zip(&self.rates) {
+            for (c, r) in fit.iter_mut().zip(rate) {
+                *c += r;
+            }
+        }
+        p
+    }
+}
+
 /// Finds the ego lane's lines frame after frame (it keeps the previous fits).
 #[derive(Clone, Debug)]
 pub struct LaneFinder {
     config: LaneFinderConfig,
     geometry: BevGeometry,
     margin_px: f64,
-    previous: Option<[[f64; 3]; 2]>,
+    previous: Option<Track>,
 }
 
 impl LaneFinder {
@@ -115,29 +153,32 @@ impl LaneFinder {
         }
         let rows = Rows::new(points, &self.geometry)?;
         let mut sanity = Sanity::default();
-        if let Some([prev_l, prev_r]) = self.previous {
-            let left = self.finish(self.around(&rows, &prev_l));
-            let right = self.finish(self.around(&rows, &prev_r));
+        if let Some(track) = self.previous {
+            let [prev_l, prev_r] = track.predicted();
+            let (left, right) = self.pair(
+                self.finish(self.around(&rows, &prev_l)),
+                self.finish(self.around(&rows, &prev_r)),
+            );
             let failed = match (&left, &right) {
                 (Some(l), Some(r)) => self.checks(l, r),
                 _ => vec![SanityCheck::LostLine],
             };
             if let (true, Some(mut l), Some(mut r)) = (failed.is_empty(), left, right) {
-                self.smooth(&mut l, &prev_l);
-                self.smooth(&mut r, &prev_r);
-                self.previous = Some([l.fit_px, r.fit_px]);
+                self.previous = Some(self.smooth(&mut l, &mut r, &track));
                 return Ok(self.frame(Some(l), Some(r), SearchMode::AroundPrevious, sanity));
             }
             sanity.around_previous_failed = failed;
         }
         let (base_l, base_r) = self.bases(&rows);
-        let mut left = base_l.and_then(|b| self.finish(self.slide(&rows, b)));
-        let mut right = base_r.and_then(|b| self.finish(self.slide(&rows, b)));
+        let (mut left, mut right) = self.pair(
+            base_l.and_then(|b| self.finish(self.slide(&rows, b))),
+            base_r.and_then(|b| self.finish(self.slide(&rows, b))),
+        );
         self.previous = None;
         if let (Some(l), Some(r)) = (&mut left, &mut right) {
             sanity.failed = self.checks(l, r);
             if sanity.failed.is_empty() {
-                self.previous = Some([l.fit_px, r.fit_px]);
+                self.previous = Some(Track::new([l.fit_px, r.fit_px]));
             } else {
                 l.confidence *= 0.5;
                 r.confidence *= 0.5;
@@ -199,12 +240,24 @@ impl LaneFinder {
         }
     }
 
-    fn smooth(&self, line: &mut LaneLine, previous: &[f64; 3]) {
-        let s = self.config.smoothing;
-        for (c, p) in line.fit_px.iter_mut().zip(previous) {
-            *c = s * p + (1.0 - s) * *c;
+    /// Smooths both fits with the alpha-beta tracker (gain `1 - smoothing` on the position,
+    /// the critically damped rate gain with it) and returns the updated track.
+    fn smooth(&self, left: &mut LaneLine, right: &mut LaneLine, track: &Track) -> Track {
+        let alpha = 1.0 - self.config.smoothing;
+        let beta = alpha * alpha / (2.0 - alpha);
+        let predicted = track.predicted();
+        let mut rates = track.rates;
+        let mut fits = predicted;
+        for (k, line) in [left, right].into_iter().enumerate() {
+            for i in 0..3 {
+                let residual = line.fit_px[i] - predicted[k][i];
+                line.fit_px[i] = predicted[k][i] + alpha * residual;
+                rates[k][i] += beta * residual;
+            }
+            line.fit_m = fit_to_metres(&line.fit_px, &self.geometry);
+            fits[k] = line.fit_px;
         }
-        line.fit_m = fit_to_metres(&line.fit_px, &self.geometry);
+        Track { fits, rates }
     }
 
     /// The failed checks of a pair of lines.
@@ -390,19 +443,14 @@ impl LaneFinder {
     }
 
     /// The fitted line of a search, or `None` when its points are too few or span too few rows.
-    fn finish(&self, candidate: Candidate) -> Option<LaneLine> {
+    fn finish(&self, candidate: Candidate) -> Option<Fitted> {
         let c = &self.config;
         let h = self.geometry.height as f64;
         let points = candidate.points;
         if points.len() < c.min_line_points as usize {
             return None;
         }
-        let (lo, hi) = points
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                (lo.min(p.1), hi.max(p.1))
-            });
-        let span = (hi - lo + 1.0) / h;
+        let span = span(&points) / h;
         if span < c.min_span {
             return None;
         }
@@ -419,40 +467,122 @@ impl LaneFinder {
                 }
             }
         }
-        let mut used = points.len();
-        // One pass without the outliers (another marking crossing a window, noise).
-        let limit = (2.5 * rms(&points, &fit)).max(2.0);
-        let kept: Vec<(f64, f64)> = points
-            .iter()
-            .copied()
-            .filter(|&(x, y)| (x - super::eval(&fit, y)).abs() <= limit)
-            .collect();
-        if kept.len() < points.len() && kept.len() >= c.min_line_points as usize {
+        // Two passes without the outliers, each refitted.
+        let mut used = points.clone();
+        for _ in 0..TRIM_PASSES {
+            let kept = inliers(&points, &fit);
+            if kept.len() < c.min_line_points as usize {
+                break;
+            }
             if let Some(refit) = least_squares(&kept, quadratic, h) {
                 fit = refit;
-                used = kept.len();
+                used = kept;
             }
         }
-        let residual = if used == points.len() {
-            rms(&points, &fit)
-        } else {
-            rms(&kept, &fit)
-        };
-        let covered = candidate
-            .windows
+        Some(Fitted {
+            line: self.line(fit, &used, candidate.windows),
+            points,
+        })
+    }
+
+    /// The line of a fit, its points and its windows (see the module docs for the confidence).
+    fn line(&self, fit: [f64; 3], used: &[(f64, f64)], windows: Vec<SearchWindow>) -> LaneLine {
+        let c = &self.config;
+        let covered = windows
             .iter()
             .filter(|w| w.points >= c.min_window_points)
             .count() as f64;
-        let coverage = covered / candidate.windows.len().max(1) as f64;
-        let spread = residual / (self.margin_px / 4.0);
-        Some(LaneLine {
+        let coverage = covered / windows.len().max(1) as f64;
+        let spread = rms(used, &fit) / (self.margin_px / 4.0);
+        LaneLine {
             fit_px: fit,
             fit_m: fit_to_metres(&fit, &self.geometry),
-            points: used,
+            points: used.len(),
             confidence: coverage / (1.0 + spread * spread),
-            windows: candidate.windows,
-        })
+            windows,
+        }
     }
+
+    /// Both lines refitted with one shared curvature when both were found and either spans
+    /// the rows a curvature needs (then the solid line's many points carry the curvature of a
+    /// dashed one, whose few dashes alone bend a fit either way); a line found alone, or a
+    /// pair too short for a curvature, keeps its own fit.
+    fn pair(
+        &self,
+        left: Option<Fitted>,
+        right: Option<Fitted>,
+    ) -> (Option<LaneLine>, Option<LaneLine>) {
+        let (l, r) = match (left, right) {
+            (Some(l), Some(r)) => (l, r),
+            (l, r) => return (l.map(|f| f.line), r.map(|f| f.line)),
+        };
+        let c = &self.config;
+        let rows = span(&l.points).max(span(&r.points)) / self.geometry.height as f64;
+        let shared = (rows >= c.quadratic_span)
+            .then(|| self.shared(&l.points, &r.points))
+            .flatten();
+        let Some([fl, fr]) = shared else {
+            return (Some(l.line), Some(r.line));
+        };
+        // Passes without the outliers of either line, the shape refitted after each.
+        let keep = |fitted: &Fitted, fit: &[f64; 3], used: &Vec<(f64, f64)>| {
+            let kept = inliers(&fitted.points, fit);
+            if kept.len() >= c.min_line_points as usize {
+                kept
+            } else {
+                used.clone()
+            }
+        };
+        let (mut fl, mut fr) = (fl, fr);
+        let (mut ul, mut ur) = (l.points.clone(), r.points.clone());
+        for _ in 0..TRIM_PASSES {
+            let (kl, kr) = (keep(&l, &fl, &ul), keep(&r, &fr, &ur));
+            let Some([a, b]) = self.shared(&kl, &kr) else {
+                break;
+            };
+            (fl, fr, ul, ur) = (a, b, kl, kr);
+        }
+        (
+            Some(self.line(fl, &ul, l.line.windows)),
+            Some(self.line(fr, &ur, r.line.windows)),
+        )
+    }
+
+    fn shared(&self, left: &[(f64, f64)], right: &[(f64, f64)]) -> Option<[[f64; 3]; 2]> {
+        shared_curvature(left, right, self.geometry.height as f64)
+    }
+}
+
+/// Rows spanned by the points (pixels).
+fn span(points: &[(f64, f64)]) -> f64 {
+    let (lo, hi) = points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.1), hi.max(p.1))
+        });
+    hi - lo + 1.0
+}
+
+/// The points within 3 robust standard deviations (1.4826 times the median absolute residual,
+/// at least a third of a pixel: thinned features sit on whole pixels) of a fit. The median is
+/// not pulled by the outliers themselves, as the rms is: paint partly hidden by a vehicle, a
+/// stripe's end, another marking crossing the band.
+fn inliers(points: &[(f64, f64)], fit: &[f64; 3]) -> Vec<(f64, f64)> {
+    if points.is_empty() {
+        return Vec::new();
+    }
+    let mut residuals: Vec<f64> = points
+        .iter()
+        .map(|&(x, y)| (x - super::eval(fit, y)).abs())
+        .collect();
+    let mid = residuals.len() / 2;
+    let (_, median, _) = residuals.select_nth_unstable_by(mid, f64::total_cmp);
+    let limit = 3.0 * (1.4826 * *median).max(1.0 / 3.0);
+    points
+        .iter()
+        .copied()
+        .filter(|&(x, y)| (x - super::eval(fit, y)).abs() <= limit)
+        .collect()
 }
 
 #[cfg(test)]

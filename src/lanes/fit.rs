@@ -1,6 +1,6 @@
 //! Second-order polynomial fits `x = a·y² + b·y + c` and their conversion to road metres.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use super::BevGeometry;
 
@@ -66,6 +66,38 @@ pub(crate) fn least_squares(
     }
 }
 
+/// Least-squares fit of two lines sharing their curvature: `x = a·y² + b_l·y + c_l` through
+/// `left` and `x = a·y² + b_r·y + c_r` through `right` (rows scaled by `scale`). The lines of
+/// a lane bend together, so the line with more paint (a solid line) carries the curvature of
+/// one with little (a few dashes), while each keeps its own heading and offset (a bird's-eye
+/// view from an inexact homography splays parallel lines). `None` when singular.
+pub(crate) fn shared_curvature(
+    left: &[(f64, f64)],
+    right: &[(f64, f64)],
+    scale: f64,
+) -> Option<[[f64; 3]; 2]> {
+    if left.len() < 2 || right.len() < 2 {
+        return None;
+    }
+    let mut m = SMatrix::<f64, 5, 5>::zeros();
+    let mut v = SVector::<f64, 5>::zeros();
+    for (points, side) in [(left, 0), (right, 1)] {
+        for &(x, y) in points {
+            let t = y / scale;
+            let mut basis = SVector::<f64, 5>::zeros();
+            basis[0] = t * t;
+            basis[1 + 2 * side] = t;
+            basis[2 + 2 * side] = 1.0;
+            m += basis * basis.transpose();
+            v += basis * x;
+        }
+    }
+    let s = m.lu().solve(&v)?;
+    let a = s[0] / (scale * scale);
+    let fits = [[a, s[1] / scale, s[2]], [a, s[3] / scale, s[4]]];
+    fits.iter().flatten().all(|c| c.is_finite()).then_some(fits)
+}
+
 /// Root-mean-square residual of a fit over the points.
 pub(crate) fn rms(points: &[(f64, f64)], fit: &[f64; 3]) -> f64 {
     if points.is_empty() {
@@ -99,6 +131,30 @@ mod tests {
             let x_m = g.x_m(eval(&fit, row));
             assert!((eval(&m, g.y_m(row)) - x_m).abs() < 1e-9, "row {row}");
         }
+    }
+
+    #[test]
+    fn shared_curvature_recovers_both_lines() {
+        let (l, r) = ([2e-4, -0.3, 400.0], [2e-4, -0.1, 900.0]);
+        let pts = |f: [f64; 3], step: usize| -> Vec<(f64, f64)> {
+            (0..720)
+                .step_by(step)
+                .map(|y| (eval(&f, y as f64), y as f64))
+                .collect()
+        };
+        // The right line: two short dashes only, which alone give no curvature.
+        let right: Vec<_> = pts(r, 1)
+            .into_iter()
+            .filter(|p| (100.0..140.0).contains(&p.1) || (500.0..540.0).contains(&p.1))
+            .collect();
+        let [fl, fr] = shared_curvature(&pts(l, 3), &right, 720.0).unwrap();
+        for (got, want) in fl.iter().zip(&l).chain(fr.iter().zip(&r)) {
+            assert!(
+                (got - want).abs() <= 1e-8 * want.abs().max(1.0),
+                "{fl:?} {fr:?}"
+            );
+        }
+        assert!(shared_curvature(&pts(l, 3), &right[..1], 720.0).is_none());
     }
 
     #[test]

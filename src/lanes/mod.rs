@@ -39,6 +39,40 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
+/// How far around a vehicle's box (source pixels) feature points count as hidden by it.
+pub const OCCLUSION_MARGIN_PX: f64 = 5.0;
+
+/// Drops the feature points (packed `x | y << 16`) that the camera sees on or right beside a
+/// vehicle's box (`[x, y, w, h]` in recorded pixels, grown by `margin_px`): paint partly
+/// hidden by a vehicle leaves a narrowed stripe whose centre is not the line's, which would
+/// bend the fit where the vehicle ends it. `bev_to_source` maps bird's-eye pixels to
+/// undistorted source pixels; `lens` distorts them as recorded (`None`: no distortion).
+pub fn drop_occluded(
+    points: &mut Vec<u32>,
+    boxes: &[[f64; 4]],
+    bev_to_source: &[[f64; 3]; 3],
+    lens: Option<&crate::camera::Lens>,
+    margin_px: f64,
+) {
+    if boxes.is_empty() {
+        return;
+    }
+    points.retain(|&p| {
+        let (x, y) = crate::stages::edge_list::unpack(p);
+        let Some([u, v]) = crate::calib::homography::apply(bev_to_source, [x as f64, y as f64])
+        else {
+            return true;
+        };
+        let (u, v) = lens.map_or((u, v), |l| l.distort_pixel(u, v));
+        !boxes.iter().any(|b| {
+            u >= b[0] - margin_px
+                && u <= b[0] + b[2] + margin_px
+                && v >= b[1] - margin_px
+                && v <= b[1] + b[3] + margin_px
+        })
+    });
+}
+
 /// Most feature points one frame may hand the lane finder (4 bytes each: 64 KiB).
 pub const MAX_FEATURE_POINTS: usize = 16384;
 
@@ -187,7 +221,7 @@ impl Default for LaneFinderConfig {
             lane_width_nominal_m: 3.6,
             parallel_tolerance_m: 0.7,
             curvature_tolerance_per_m: 0.004,
-            smoothing: 0.5,
+            smoothing: 0.4,
             max_points: MAX_FEATURE_POINTS,
         }
     }

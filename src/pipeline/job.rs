@@ -12,9 +12,12 @@ use super::FrameOutput;
 use crate::departure::{DepartureOptions, DepartureRecord, DepartureTracker, LaneLines, Warning};
 use crate::error::{Error, Result};
 use crate::imu::{ImuCorrection, ImuTimeline};
-use crate::lanes::{BevGeometry, LaneFinder, LaneFinderConfig, LaneFrame, LaneLine};
+use crate::lanes::{
+    drop_occluded, BevGeometry, LaneFinder, LaneFinderConfig, LaneFrame, LaneLine,
+    OCCLUSION_MARGIN_PX,
+};
 use crate::scene::pose::{to_rows, RoadCamera, RoadRect};
-use crate::stages::warp::WarpConfig;
+use crate::stages::warp::{invert_homography, WarpConfig};
 use crate::vehicles::{VehicleBoxes, VehicleRecord};
 
 /// An IMU timeline read from a file.
@@ -193,7 +196,24 @@ impl LaneJob {
         let lanes = if out.lane_point_count as usize > crate::lanes::MAX_FEATURE_POINTS {
             self.finder.overflowed(out.lane_point_count as usize)
         } else {
-            self.finder.process(&out.lane_points)?
+            let boxes = self
+                .vehicles
+                .as_ref()
+                .map_or(&[][..], |v| v.boxes(out.index));
+            if boxes.is_empty() {
+                self.finder.process(&out.lane_points)?
+            } else {
+                let mut points = out.lane_points.clone();
+                let bev_to_source = invert_homography(&meta.homography, "homography")?;
+                drop_occluded(
+                    &mut points,
+                    boxes,
+                    &bev_to_source,
+                    self.config.warp.lens.as_ref(),
+                    OCCLUSION_MARGIN_PX,
+                );
+                self.finder.process(&points)?
+            }
         };
         let t = meta.t.unwrap_or(out.index as f64);
         let departure: DepartureRecord = self.tracker.update(

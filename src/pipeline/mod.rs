@@ -10,6 +10,7 @@
 
 mod backend;
 pub mod cpu;
+pub mod drive_video;
 pub mod edges;
 pub mod gpu;
 pub mod job;

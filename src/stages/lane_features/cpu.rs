@@ -87,8 +87,9 @@ impl RowScratch {
         }
     }
 
-    /// Keeps the centre of each run of features (floor of the middle) whose half-lengths are at
-    /// most `gap`; `dst` gets 255 there and 0 elsewhere.
+    /// Keeps the centre of each run of features (the middle pixel, or both middle pixels of an
+    /// even run, so that the mean is the run's centre) whose half-lengths are at most `gap`;
+    /// `dst` gets 255 there and 0 elsewhere.
     fn keep_run_centres(&mut self, gap: usize, dst: &mut [u8]) {
         let mut run = 0;
         for (left, &f) in self.left_run.iter_mut().zip(&self.feature) {
@@ -97,7 +98,7 @@ impl RowScratch {
         }
         let mut right = 0;
         for ((d, &f), &l) in dst.iter_mut().zip(&self.feature).zip(&self.left_run).rev() {
-            let centre = l <= gap && right <= gap && (right == l || right == l + 1);
+            let centre = l <= gap && right <= gap && l.abs_diff(right) <= 1;
             *d = if f && centre { 255 } else { 0 };
             right = if f { right + 1 } else { 0 };
         }

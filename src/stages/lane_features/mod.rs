@@ -14,9 +14,10 @@
 //!   (`C * win >= S + margin * win`), so nothing is rounded. A pixel needs both windows inside
 //!   its row (a band `stripe_max_px + side_window_px - 1` wide at each side is never a feature).
 //! - A pixel is a feature when either channel passes.
-//! - With `thin` (the default), only the centre of each horizontal run of features is kept (the
-//!   left-of-middle pixel for even runs), and a pixel whose run extends more than `stripe_max_px`
-//!   to either side is dropped: one point per stripe and row, so the compacted list of a frame
+//! - With `thin` (the default), only the centre of each horizontal run of features is kept (both
+//!   middle pixels of an even run: one alone would put every even stripe half a pixel left, a
+//!   bias the lane fit would inherit), and a pixel whose run extends more than `stripe_max_px`
+//!   to either side is dropped: one or two points per stripe and row, so the compacted list of a frame
 //!   stays small (the lane finder reads at most 16384 points, 64 KiB) and the fit is not biased
 //!   by the stripe's width.
 
