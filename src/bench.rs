@@ -686,7 +686,7 @@ fn pipeline_row(
     pipeline.process(0, &i.frame, None)?;
     let waits_before = match &pipeline {
         FramePipeline::Gpu(g) => g.stats().device_waits,
-        FramePipeline::Cpu(_) => 0,
+        FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => 0,
     };
     let frames = runs.max(3 * in_flight);
     let mut outputs = Vec::with_capacity(frames);
@@ -707,7 +707,7 @@ fn pipeline_row(
             Some((g.stats().device_waits - waits_before) as f64 / frames as f64),
             Some(g.readback_bytes()),
         ),
-        FramePipeline::Cpu(_) => (None, None),
+        FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => (None, None),
     };
     Ok(PipelineRow {
         backend: backend.describe(),
@@ -859,7 +859,9 @@ pub fn plot(report: &BenchReport, path: &std::path::Path) -> Result<()> {
                 .draw_series(bars)
                 .map_err(draw)?
                 .label(name.as_str())
-                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], color.filled()));
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 6), (x + 14, y + 6)], color.filled())
+                });
         }
         chart
             .configure_series_labels()

@@ -110,6 +110,12 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// The worker threads of the CPU path across frames could not be started.
+    #[error("cannot start the worker threads: {source}")]
+    Threads {
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
     #[error(transparent)]
     Scene(#[from] crate::scene::SceneError),
     #[error(transparent)]

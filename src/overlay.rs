@@ -230,6 +230,31 @@ pub fn draw_label(img: &mut Rgba8, x: i64, y: i64, text: &str, scale: u32, rgb: 
     draw_text(img, x + m as i64, y + m as i64, text, scale, rgb);
 }
 
+/// `left` with `right` beside it, scaled (nearest pixel) to `left`'s height: a camera frame and
+/// its bird's-eye view as one video frame.
+pub fn side_by_side(left: &Rgba8, right: &Rgba8) -> Rgba8 {
+    let h = left.height as usize;
+    let rw =
+        ((right.width as f64 * left.height as f64 / right.height as f64).round() as usize).max(1);
+    let w = left.width as usize + rw;
+    let mut data = vec![0u8; 4 * w * h];
+    for (y, row) in data.chunks_exact_mut(4 * w).enumerate() {
+        let l = 4 * left.width as usize;
+        row[..l].copy_from_slice(&left.data[y * l..(y + 1) * l]);
+        let sy = (y * right.height as usize / h).min(right.height as usize - 1);
+        for x in 0..rw {
+            let sx = (x * right.width as usize / rw).min(right.width as usize - 1);
+            let s = 4 * (sy * right.width as usize + sx);
+            row[l + 4 * x..l + 4 * x + 4].copy_from_slice(&right.data[s..s + 4]);
+        }
+    }
+    Rgba8 {
+        width: w as u32,
+        height: h as u32,
+        data,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -261,5 +286,17 @@ mod tests {
         draw_text(&mut img, -100, -100, "WARNING", 3, [255, 0, 0]);
         draw_text(&mut img, 39, 19, "WARNING", 3, [255, 0, 0]);
         draw_label(&mut img, -5, 15, "X", 1, [0, 255, 0]);
+    }
+
+    #[test]
+    fn side_by_side_scales_the_right_image_to_the_left_height() {
+        let left = Rgba8::from_vec(4, 2, vec![10; 32]).unwrap();
+        let mut right = Rgba8::from_vec(2, 4, vec![0; 32]).unwrap();
+        right.data[4 * 7] = 200; // bottom-right pixel
+        let both = side_by_side(&left, &right);
+        assert_eq!((both.width, both.height), (5, 2));
+        assert_eq!(both.data[0], 10);
+        assert_eq!(both.data[4 * (5 + 4)], 200);
+        assert_eq!(both.data[4 * 4], 0);
     }
 }

@@ -75,6 +75,17 @@ pub struct RunArgs {
     /// view with windows and fits.
     #[arg(long, alias = "out")]
     pub overlays: Option<PathBuf>,
+    /// The overlays as one MP4 (camera frame with lanes and measures, bird's-eye view beside
+    /// it), encoded by ffmpeg.
+    #[arg(long)]
+    pub video_out: Option<PathBuf>,
+    /// Ignore the IMU (the built-in drive's, or --imu's): the calibrated pose on every frame.
+    #[arg(long)]
+    pub no_imu: bool,
+    /// CPU backend: frames processed at once on N threads (0: one per core); the results are
+    /// the same whatever N.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
     /// The run summary (frames, failures, warnings, frames per second) as JSON.
     #[arg(long)]
     pub summary: Option<PathBuf>,
@@ -123,6 +134,9 @@ impl RunArgs {
             frames: self.frames,
             every: self.every,
             overlays: self.overlays.clone(),
+            video_out: self.video_out.clone(),
+            ignore_imu: self.no_imu,
+            threads: self.threads,
             results: self.results.clone(),
             summary: self.summary.clone(),
             in_flight: self.in_flight,

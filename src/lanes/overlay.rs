@@ -3,7 +3,9 @@
 
 use super::{LaneFrame, LaneLine};
 use crate::calib::homography::{apply, Mat3};
+use crate::departure::{DepartureRecord, Warning};
 use crate::frame::Rgba8;
+use crate::overlay::{draw_label, text_size};
 use crate::stages::edge_list::unpack;
 use crate::stages::warp::invert_homography;
 
@@ -113,4 +115,49 @@ fn bev_to_source_w(bev_to_source: &Mat3, to_bev: &Mat3, bev_rows: u32) -> f64 {
         Some([u, v]) => (to_bev[2][0] * u + to_bev[2][1] * v + to_bev[2][2]).signum(),
         None => 0.0,
     }
+}
+
+/// Colours of the measures' text: white, and red for a departure warning.
+const TEXT: [u8; 3] = [255, 255, 255];
+const ALERT: [u8; 3] = [255, 60, 40];
+
+/// The frame's measures as text in the top-left corner (offset, lane width, curvature radius,
+/// distances to the lines), and the departure warning in red under them when one is shown.
+/// Sized to the frame: a font pixel is about 1/240 of its height.
+pub fn draw_measures(img: &mut Rgba8, d: &DepartureRecord) {
+    let scale = (img.height / 240).max(1);
+    let metres = |v: Option<f64>| v.map_or("--".to_string(), |v| format!("{v:.2} M"));
+    let offset = match d.lateral_offset_m {
+        Some(v) if v > 0.005 => format!("{v:.2} M RIGHT"),
+        Some(v) if v < -0.005 => format!("{:.2} M LEFT", -v),
+        Some(_) => "CENTRED".to_string(),
+        None => "--".to_string(),
+    };
+    let radius = match d.curvature_radius_m {
+        Some(r) => format!("{r:.0} M"),
+        None if d.lane_width_m.is_some() => "STRAIGHT".to_string(),
+        None => "--".to_string(),
+    };
+    let text = format!(
+        "OFFSET {offset}\nLANE WIDTH {}\nRADIUS {radius}\nTO LINES L {} R {}",
+        metres(d.lane_width_m),
+        metres(d.left_m),
+        metres(d.right_m),
+    );
+    let m = 4 * scale as i64;
+    draw_label(img, m, m, &text, scale, TEXT);
+    let side = match d.warning {
+        Warning::None => return,
+        Warning::Left => "LEFT",
+        Warning::Right => "RIGHT",
+    };
+    let (_, h) = text_size(&text, scale);
+    draw_label(
+        img,
+        m,
+        2 * m + h as i64 + 4 * scale as i64,
+        &format!("LANE DEPARTURE {side}"),
+        2 * scale,
+        ALERT,
+    );
 }

@@ -7,7 +7,7 @@ use crate::stages::warp::{self, WarpConfig};
 use crate::stages::{canny, edge_list, gray, histogram, hough, lane_features};
 
 /// The CPU twin of [`super::GpuFramePipeline`]: same stages, same results.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct CpuFramePipeline {
     config: FrameConfig,
     kernel: BlurConfig,

@@ -21,6 +21,7 @@ use crate::error::{Error, Result};
 use crate::frame::Rgba8;
 use crate::imu::{ImuOptions, ImuTimeline};
 use crate::lanes::{overlay, BevGeometry, LaneFinderConfig};
+use crate::pipeline::drive_video::VideoWriter;
 use crate::pipeline::job::{failed_record, FrameRecord, LaneJob, LaneJobConfig};
 use crate::pipeline::view::{birds_eye_homography, posed_camera};
 use crate::pipeline::{Backend, EdgeConfig, FrameConfig, FrameOutput, FramePipeline};
@@ -95,6 +96,14 @@ pub struct DriveOptions {
     pub every: u64,
     /// Overlays as PNG per frame.
     pub overlays: Option<PathBuf>,
+    /// The overlays as one video (camera frame and bird's-eye view side by side), encoded by
+    /// ffmpeg.
+    pub video_out: Option<PathBuf>,
+    /// Ignore the IMU (the built-in drive's, or `imu`): the calibrated pose on every frame.
+    pub ignore_imu: bool,
+    /// CPU backend: frames processed at once on this many threads (0: one per core; 1: one
+    /// frame at a time). The results are the same bytes whatever the count.
+    pub threads: usize,
     /// One JSON line per frame.
     pub results: Option<PathBuf>,
     /// The drive's summary as JSON.
@@ -128,6 +137,9 @@ impl Default for DriveOptions {
             frames: None,
             every: 1,
             overlays: None,
+            video_out: None,
+            ignore_imu: false,
+            threads: 0,
             results: None,
             summary: None,
             in_flight: 3,
@@ -147,6 +159,16 @@ impl DriveOptions {
             return Err(Error::param(
                 "in-flight",
                 format!("{} (must be 1..={MAX_IN_FLIGHT})", self.in_flight),
+            ));
+        }
+        if self.threads > super::drive_threads::MAX_THREADS {
+            return Err(Error::param(
+                "threads",
+                format!(
+                    "{} (must be 0..={}; 0 is one per core)",
+                    self.threads,
+                    super::drive_threads::MAX_THREADS
+                ),
             ));
         }
         if matches!(&self.input, DriveInput::Files(f) if f.is_empty()) {
@@ -310,7 +332,14 @@ pub fn run_drive(
             _ => None,
         }
     };
+    if options.ignore_imu {
+        note(
+            "IMU ignored: the calibrated pose on every frame".into(),
+            events,
+        );
+    }
     let imu_path = match (&options.imu, &drive) {
+        _ if options.ignore_imu => None,
         (Some(p), _) => Some(p.clone()),
         (None, Some(d)) => {
             let dir = std::env::temp_dir().join(format!("birdseye-drive-{}", std::process::id()));
@@ -330,6 +359,7 @@ pub fn run_drive(
         std::fs::create_dir_all(dir).map_err(|e| Error::write(dir, e))?;
     }
     let mut sink = RecordSink::create(options.results.as_deref())?;
+    let mut video = VideoOut::new(options, drive.as_ref(), times.as_deref());
     let backend_name = backend.describe();
     note(format!("backend: {backend_name}"), events);
 
@@ -376,11 +406,13 @@ pub fn run_drive(
                 imu,
                 vehicles.clone(),
             )?;
-            let pipeline = FramePipeline::new(
-                backend,
-                frame_config(options, &view, &frame.image),
-                options.in_flight,
-            )?;
+            let config = frame_config(options, &view, &frame.image);
+            let pipeline = match backend {
+                Backend::Cpu if options.threads != 1 => FramePipeline::CpuFrames(
+                    super::drive_threads::CpuFrameWindow::new(config, options.threads)?,
+                ),
+                _ => FramePipeline::new(backend, config, options.in_flight)?,
+            };
             state = Some((pipeline, job, view));
         }
         let Some((pipeline, job, view)) = state.as_mut() else {
@@ -401,12 +433,14 @@ pub fn run_drive(
                 continue;
             }
         };
-        if options.overlays.is_some() {
+        if draws_overlays(options) {
             in_flight_frames.push_back(frame.image);
         }
         for out in outputs {
             let image = in_flight_frames.pop_front();
-            save_frame(options, job, view, &out, image, &mut sink, &mut tally)?;
+            save_frame(
+                options, job, view, &out, image, &mut sink, &mut tally, &mut video,
+            )?;
             events(DriveEvent::FrameDone {
                 frames_ok: tally.ok,
                 elapsed_s: started.elapsed().as_secs_f64(),
@@ -416,10 +450,25 @@ pub fn run_drive(
     if let Some((pipeline, job, view)) = state.as_mut() {
         for out in pipeline.finish()? {
             let image = in_flight_frames.pop_front();
-            save_frame(options, job, view, &out, image, &mut sink, &mut tally)?;
+            save_frame(
+                options, job, view, &out, image, &mut sink, &mut tally, &mut video,
+            )?;
         }
     }
     sink.finish()?;
+    if let Some(frames) = video.finish()? {
+        note(
+            format!(
+                "video: {frames} frames in {}",
+                options
+                    .video_out
+                    .as_deref()
+                    .unwrap_or(Path::new(""))
+                    .display()
+            ),
+            events,
+        );
+    }
     let seconds = started.elapsed().as_secs_f64();
     let mut failures = sink.failures;
     failures.sort_by_key(|f| f.index);
@@ -553,7 +602,7 @@ fn frame_config(options: &DriveOptions, view: &View, frame: &Rgba8) -> FrameConf
             .edges
             .then(|| EdgeConfig::lanes(view.warp.out_height)),
         lanes: Some(view.features),
-        read_back_bev_rgba: options.overlays.is_some(),
+        read_back_bev_rgba: draws_overlays(options),
     }
 }
 
@@ -614,19 +663,24 @@ impl Tally {
         if self.departures.len() <= index {
             self.departures.resize(index + 1, None);
         }
-        self.departures[index] = Some(DepartureRecord {
-            t: record.t.unwrap_or(0.0),
-            lane_width_held: false,
-            lateral_speed_mps: None,
-            curvature_per_m: None,
-            lane_width_m: record.lane_width_m,
-            lateral_offset_m: record.lateral_offset_m,
-            left_m: record.departure.left_m,
-            right_m: record.departure.right_m,
-            time_to_crossing_s: record.departure.time_to_crossing_s,
-            curvature_radius_m: record.curvature_radius_m,
-            warning: record.departure.warning,
-        });
+        self.departures[index] = Some(departure_of(record));
+    }
+}
+
+/// The departure measures a frame's record holds.
+fn departure_of(record: &FrameRecord) -> DepartureRecord {
+    DepartureRecord {
+        t: record.t.unwrap_or(0.0),
+        lane_width_held: false,
+        lateral_speed_mps: None,
+        curvature_per_m: None,
+        lane_width_m: record.lane_width_m,
+        lateral_offset_m: record.lateral_offset_m,
+        left_m: record.departure.left_m,
+        right_m: record.departure.right_m,
+        time_to_crossing_s: record.departure.time_to_crossing_s,
+        curvature_radius_m: record.curvature_radius_m,
+        warning: record.departure.warning,
     }
 }
 
@@ -693,7 +747,65 @@ impl RecordSink {
     }
 }
 
+/// Whether frames are drawn on (PNG overlays or the video).
+fn draws_overlays(options: &DriveOptions) -> bool {
+    options.overlays.is_some() || options.video_out.is_some()
+}
+
+/// The `video_out` encoder, started at the first frame (when the overlay's size is known).
+struct VideoOut {
+    path: Option<PathBuf>,
+    fps: f64,
+    writer: Option<VideoWriter>,
+}
+
+impl VideoOut {
+    /// The video's frame rate: `fps`, the built-in drive's, the frame times' mean step, or 25.
+    fn new(options: &DriveOptions, drive: Option<&Drive>, times: Option<&[f64]>) -> Self {
+        let from_times = times.and_then(|t| {
+            let (first, last) = (t.first()?, t.last()?);
+            let step = (last - first) / (t.len().saturating_sub(1).max(1)) as f64;
+            (step > 0.0).then(|| 1.0 / step)
+        });
+        let fps = options
+            .fps
+            .or(drive.map(|d| d.spec.fps))
+            .or(from_times)
+            .filter(|f| f.is_finite() && *f > 0.0 && *f <= 1000.0)
+            .unwrap_or(25.0);
+        Self {
+            path: options.video_out.clone(),
+            fps,
+            writer: None,
+        }
+    }
+
+    fn write(&mut self, frame: &Rgba8) -> Result<()> {
+        let Some(path) = &self.path else {
+            return Ok(());
+        };
+        if self.writer.is_none() {
+            self.writer = Some(VideoWriter::create(
+                path,
+                frame.width,
+                frame.height,
+                self.fps,
+            )?);
+        }
+        match self.writer.as_mut() {
+            Some(w) => w.write(frame),
+            None => Ok(()),
+        }
+    }
+
+    /// The frame count of a finished video (`None` without one).
+    fn finish(&mut self) -> Result<Option<u64>> {
+        self.writer.take().map(VideoWriter::finish).transpose()
+    }
+}
+
 /// A finished frame: its record, the tally, and its overlays.
+#[allow(clippy::too_many_arguments)]
 fn save_frame(
     options: &DriveOptions,
     job: &mut LaneJob,
@@ -702,19 +814,24 @@ fn save_frame(
     image: Option<Rgba8>,
     sink: &mut RecordSink,
     tally: &mut Tally,
+    video: &mut VideoOut,
 ) -> Result<()> {
     let (record, lanes) = job.record(out)?;
     tally.add(out.index, &record);
     sink.line(&record)?;
-    if let (Some(dir), Some(mut bev)) = (&options.overlays, out.bev_rgba.clone()) {
-        overlay::draw_bev(&mut bev, &lanes, &out.lane_points);
+    let (Some(mut bev), Some(mut frame)) = (out.bev_rgba.clone(), image) else {
+        return Ok(());
+    };
+    overlay::draw_bev(&mut bev, &lanes, &out.lane_points);
+    let bev_to_source = crate::stages::warp::invert_homography(&record.homography, "homography")?;
+    overlay::draw_on_source(&mut frame, &lanes, &bev_to_source, view.warp.out_height);
+    overlay::draw_measures(&mut frame, &departure_of(&record));
+    if let Some(dir) = &options.overlays {
         bev.save_rgb(&dir.join(format!("bev_{:06}.png", out.index)))?;
-        if let Some(mut frame) = image {
-            let bev_to_source =
-                crate::stages::warp::invert_homography(&record.homography, "homography")?;
-            overlay::draw_on_source(&mut frame, &lanes, &bev_to_source, view.warp.out_height);
-            frame.save_rgb(&dir.join(format!("frame_{:06}.png", out.index)))?;
-        }
+        frame.save_rgb(&dir.join(format!("frame_{:06}.png", out.index)))?;
+    }
+    if options.video_out.is_some() {
+        video.write(&crate::overlay::side_by_side(&frame, &bev))?;
     }
     Ok(())
 }

@@ -11,6 +11,7 @@
 mod backend;
 pub mod cpu;
 pub mod drive;
+pub mod drive_threads;
 pub mod drive_video;
 pub mod edges;
 pub mod gpu;
@@ -184,6 +185,8 @@ pub fn lane_bases(histogram: &[u32]) -> [Option<usize>; 2] {
 #[allow(clippy::large_enum_variant)] // one per run, never in a collection
 pub enum FramePipeline {
     Cpu(CpuFramePipeline),
+    /// The CPU twins with frames across cores (outputs in order, the same bytes).
+    CpuFrames(drive_threads::CpuFrameWindow),
     Gpu(Box<GpuFramePipeline>),
 }
 
@@ -208,6 +211,7 @@ impl FramePipeline {
     ) -> Result<Vec<FrameOutput>> {
         match self {
             FramePipeline::Cpu(cpu) => Ok(vec![cpu.process(index, frame, warp)?]),
+            FramePipeline::CpuFrames(cpu) => cpu.submit(index, frame, warp),
             FramePipeline::Gpu(gpu) => Ok(gpu.submit(index, frame, warp)?.into_iter().collect()),
         }
     }
@@ -216,6 +220,7 @@ impl FramePipeline {
     pub fn finish(&mut self) -> Result<Vec<FrameOutput>> {
         match self {
             FramePipeline::Cpu(_) => Ok(Vec::new()),
+            FramePipeline::CpuFrames(cpu) => cpu.finish(),
             FramePipeline::Gpu(gpu) => gpu.finish(),
         }
     }
@@ -229,6 +234,7 @@ impl FramePipeline {
     ) -> Result<FrameOutput> {
         match self {
             FramePipeline::Cpu(cpu) => cpu.process(index, frame, warp),
+            FramePipeline::CpuFrames(cpu) => cpu.process(index, frame, warp),
             FramePipeline::Gpu(gpu) => gpu.process(index, frame, warp),
         }
     }
