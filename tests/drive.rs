@@ -325,3 +325,64 @@ fn video_out_encodes_frames_that_decode_and_names_a_missing_ffmpeg() {
     assert!(VideoWriter::create(&path, w, h, 0.0).is_err());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The whole job on the built-in drive (CPU twins, frames across cores, IMU on): every bound of
+/// the issue against the truth. Then the same drive with the IMU ignored must miss them (what
+/// the correction buys), and a prefix on one thread gives the same result lines byte for byte.
+#[test]
+fn the_builtin_drive_meets_every_bound_with_the_imu_and_not_without() {
+    use birdseye::pipeline::drive::{run_drive, DriveOptions};
+    use birdseye::pipeline::Backend;
+    use std::sync::atomic::AtomicBool;
+    let dir = temp("bounds");
+    let stop = AtomicBool::new(false);
+    let run = |name: &str, options: DriveOptions| {
+        let results = dir.join(format!("{name}.jsonl"));
+        let options = DriveOptions {
+            results: Some(results.clone()),
+            edges: false,
+            ..options
+        };
+        let summary = run_drive(&options, &Backend::Cpu, &stop, &mut |_| {}).unwrap();
+        (summary, std::fs::read_to_string(&results).unwrap())
+    };
+    let (with_imu, lines) = run("imu", DriveOptions::default());
+    let score = with_imu.builtin_score.clone().unwrap();
+    eprintln!("IMU on: {score:?}");
+    assert_eq!(score.frames_measured, 75);
+    assert!(score.max_offset_error_m <= 0.05, "{score:?}");
+    assert!(score.max_departure_error_m <= 0.05, "{score:?}");
+    assert!(
+        score.frames_curved > 40 && score.max_curvature_error <= 0.10,
+        "{score:?}"
+    );
+    assert_eq!(score.true_crossings.len(), 1);
+    assert_eq!(score.warnings.len(), 1, "{score:?}");
+    assert_eq!(score.warning_errors, 0, "{score:?}");
+    assert!(score.pass);
+    assert_eq!(with_imu.frames_with_both_lines, 75);
+
+    let (without, _) = run(
+        "no_imu",
+        DriveOptions {
+            ignore_imu: true,
+            ..DriveOptions::default()
+        },
+    );
+    let plain = without.builtin_score.unwrap();
+    eprintln!("IMU ignored: {plain:?}");
+    assert!(!plain.pass, "{plain:?}");
+    assert!(plain.max_offset_error_m > 2.0 * score.max_offset_error_m);
+
+    let (_, one_thread) = run(
+        "one_thread",
+        DriveOptions {
+            threads: 1,
+            frames: Some(12),
+            ..DriveOptions::default()
+        },
+    );
+    let first: Vec<&str> = lines.lines().take(12).collect();
+    assert_eq!(one_thread.lines().collect::<Vec<_>>(), first);
+    std::fs::remove_dir_all(&dir).ok();
+}
