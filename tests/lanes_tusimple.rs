@@ -259,4 +259,11 @@ fn ego_lanes_reach_tusimple_accuracy() {
         out_dir.display()
     );
     assert!(accuracy >= 0.90, "accuracy {:.1} %", accuracy * 100.0);
+    // The bound holds for the flat 20 px tolerance too, not only TuSimple's angled one.
+    let strict = strict_points as f64 / truth_points as f64;
+    assert!(
+        strict >= 0.90,
+        "strict 20 px accuracy {:.1} %",
+        strict * 100.0
+    );
 }

@@ -9,18 +9,23 @@
 //! 2. **Sliding windows** (count, margin and minimum points from [`LaneFinderConfig`]) from each
 //!    base upwards, recentred on the mean of the points they hold (keeping the last shift through
 //!    empty windows, so a dashed line on a curve is followed).
-//! 3. **Fit** `x = a·y² + b·y + c` per line by least squares in bird's-eye pixels, one pass
-//!    dropping outliers; linear when the points span too few rows for a curvature; the line is
-//!    **missing** (`None`) when it has too few points or spans too few rows. The same fit in road
-//!    metres (`x` right of the car's centre line, `y` ahead, as in `scene` and
+//! 3. **Fit** `x = a·y² + b·y + c` per line by least squares in bird's-eye pixels, then two
+//!    passes dropping outliers (beyond three robust deviations, from the median residual);
+//!    linear when the points span too few rows for a curvature; the line is **missing** (`None`)
+//!    when it has too few points or spans too few rows. With both lines found, they are refitted
+//!    **together with one shared curvature** `a` (each keeps its own `b` and `c`): a solid line's
+//!    many points carry the curvature that a dashed line's few dashes cannot. The same fit in
+//!    road metres (`x` right of the car's centre line, `y` ahead, as in `scene` and
 //!    docs/conventions.md) follows exactly from the [`BevGeometry`].
-//! 4. On the next frame, a **search around the previous fit** (a band of the window margin).
+//! 4. On the next frame, a **search around the predicted fit** (a band of the window margin).
 //!    **Sanity checks**: lane width at the car, parallelism (spread of the width over the view),
 //!    curvature agreement. When the search around the previous fit fails one (or loses a line),
 //!    the frame is searched afresh with windows. Fits found around a previous fit that passed are
-//!    **smoothed** (exponentially, weight [`LaneFinderConfig::smoothing`] on the previous).
-//!    Fits that fail a check are still reported, with the failed checks named and half the
-//!    confidence, and the next frame starts from windows.
+//!    **smoothed** by an alpha-beta tracker per coefficient (gain `1 - smoothing`, see
+//!    [`LaneFinderConfig::smoothing`]), which follows a steady drift or a curve coming in
+//!    without the lag of an exponential average. Fits that fail a check are still reported,
+//!    with the failed checks named and half the confidence, and the next frame starts from
+//!    windows.
 //! 5. **Confidence** per line: the share of its windows holding enough points times
 //!    `1 / (1 + (rms / (margin / 4))²)` with `rms` the fit's residual in pixels.
 //!
@@ -198,7 +203,8 @@ pub struct LaneFinderConfig {
     pub parallel_tolerance_m: f64,
     /// Largest difference of the two lines' curvatures at the car (1/m).
     pub curvature_tolerance_per_m: f64,
-    /// Weight of the previous fit in the temporal smoothing (0: none, below 1).
+    /// Temporal smoothing, 0 (none) to below 1: the alpha-beta tracker's position gain is
+    /// `1 - smoothing` and its rate gain the critically damped `α²/(2 - α)`.
     pub smoothing: f64,
     /// Frames with more feature points are not fitted.
     pub max_points: usize,
