@@ -105,7 +105,7 @@ pub enum Error {
         "cannot start {program} to write {path} (is {program} installed and on PATH?): {source}"
     )]
     Program {
-        program: String,
+        program: &'static str,
         path: PathBuf,
         #[source]
         source: std::io::Error,

@@ -34,7 +34,7 @@ impl VideoWriter {
 
     /// [`create`](Self::create) with another ffmpeg binary (a path, or a name on `PATH`).
     pub fn with_program(
-        program: &str,
+        program: &'static str,
         path: &Path,
         width: u32,
         height: u32,
@@ -59,7 +59,7 @@ impl VideoWriter {
             .stderr(Stdio::piped())
             .spawn()
             .map_err(|source| Error::Program {
-                program: program.to_string(),
+                program,
                 path: path.to_path_buf(),
                 source,
             })?;
