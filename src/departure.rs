@@ -406,6 +406,7 @@ mod tests {
     fn warning_fires_holds_and_releases_with_hysteresis() {
         let o = DepartureOptions {
             min_warning_s: 0.2,
+            release_margin_m: 0.05,
             ..Default::default()
         };
         let mut tr = DepartureTracker::new(o).unwrap();

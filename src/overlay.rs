@@ -292,7 +292,7 @@ mod tests {
     fn side_by_side_scales_the_right_image_to_the_left_height() {
         let left = Rgba8::from_vec(4, 2, vec![10; 32]).unwrap();
         let mut right = Rgba8::from_vec(2, 4, vec![0; 32]).unwrap();
-        right.data[4 * 7] = 200; // bottom-right pixel
+        right.data[4 * 4] = 200; // (0, 2): what the second row samples
         let both = side_by_side(&left, &right);
         assert_eq!((both.width, both.height), (5, 2));
         assert_eq!(both.data[0], 10);
