@@ -704,7 +704,7 @@ fn pipeline_row(
     pipeline.process(0, &i.frame, None)?;
     let waits_before = match &pipeline {
         FramePipeline::Gpu(g) => g.stats().device_waits,
-        FramePipeline::Cpu(_) => 0,
+        FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => 0,
     };
     let frames = runs.max(3 * in_flight);
     let mut outputs = Vec::with_capacity(frames);
@@ -725,7 +725,7 @@ fn pipeline_row(
             Some((g.stats().device_waits - waits_before) as f64 / frames as f64),
             Some(g.readback_bytes()),
         ),
-        FramePipeline::Cpu(_) => (None, None),
+        FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => (None, None),
     };
     Ok(PipelineRow {
         backend: backend.describe(),

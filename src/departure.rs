@@ -73,7 +73,7 @@ impl Default for DepartureOptions {
             half_width_m: DEFAULT_HALF_WIDTH_M,
             look_ahead_m: 0.0,
             warn_distance_m: 0.0,
-            release_margin_m: 0.05,
+            release_margin_m: 0.03,
             min_warning_s: 0.3,
             confirm_s: 0.0,
             tlc_warn_s: None,
@@ -406,6 +406,7 @@ mod tests {
     fn warning_fires_holds_and_releases_with_hysteresis() {
         let o = DepartureOptions {
             min_warning_s: 0.2,
+            release_margin_m: 0.05,
             ..Default::default()
         };
         let mut tr = DepartureTracker::new(o).unwrap();

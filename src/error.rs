@@ -100,6 +100,22 @@ pub enum Error {
         #[source]
         source: Option<Box<dyn std::error::Error + Send + Sync>>,
     },
+    /// An external program (ffmpeg for `--video-out`) that could not be started.
+    #[error(
+        "cannot start {program} to write {path} (is {program} installed and on PATH?): {source}"
+    )]
+    Program {
+        program: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The worker threads of the CPU path across frames could not be started.
+    #[error("cannot start the worker threads: {source}")]
+    Threads {
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
     #[error(transparent)]
     Scene(#[from] crate::scene::SceneError),
     #[error(transparent)]

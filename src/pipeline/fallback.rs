@@ -84,6 +84,18 @@ impl FallbackPipeline {
         })
     }
 
+    /// A pipeline already on the CPU (frames across cores, say): nothing to fall back from.
+    pub fn on_cpu(pipeline: FramePipeline, config: FrameConfig) -> Self {
+        Self {
+            pipeline,
+            config,
+            gpu: None,
+            in_flight: VecDeque::new(),
+            switch: None,
+            unreported: false,
+        }
+    }
+
     /// The switch to the CPU, if the device was lost.
     pub fn switch(&self) -> Option<&DeviceSwitch> {
         self.switch.as_ref()
