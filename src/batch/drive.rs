@@ -43,8 +43,8 @@ pub fn drive_options(
 }
 
 /// The text of the shared options that the markers hash: every option that changes a drive's
-/// outputs (the per-drive files and output paths cleared, frames in flight left out: they change
-/// the speed, not the results).
+/// outputs (the per-drive files and output paths cleared; frames in flight and CPU threads left
+/// out: they change the speed, not the results).
 pub fn options_text(shared: &DriveOptions, overlays: bool) -> String {
     let options = DriveOptions {
         input: DriveInput::Files(Vec::new()),
@@ -57,6 +57,7 @@ pub fn options_text(shared: &DriveOptions, overlays: bool) -> String {
         summary: None,
         overlays: None,
         in_flight: 0,
+        threads: 0,
         ..shared.clone()
     };
     format!("{options:?} overlays={overlays}")

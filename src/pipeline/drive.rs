@@ -449,17 +449,12 @@ pub fn run_drive(
         for out in outputs {
             let image = in_flight_frames.pop_front();
             let switch_note = pipeline.take_switch_note(out.index);
-            save_frame(
-                options,
-                job,
-                view,
-                &out,
+            let frame = FinishedFrame {
+                out: &out,
                 image,
                 switch_note,
-                &mut sink,
-                &mut tally,
-                &mut video,
-            )?;
+            };
+            save_frame(options, job, view, frame, &mut sink, &mut tally, &mut video)?;
             events(DriveEvent::FrameDone {
                 frames_ok: tally.ok,
                 elapsed_s: started.elapsed().as_secs_f64(),
@@ -470,17 +465,12 @@ pub fn run_drive(
         for out in pipeline.finish()? {
             let image = in_flight_frames.pop_front();
             let switch_note = pipeline.take_switch_note(out.index);
-            save_frame(
-                options,
-                job,
-                view,
-                &out,
+            let frame = FinishedFrame {
+                out: &out,
                 image,
                 switch_note,
-                &mut sink,
-                &mut tally,
-                &mut video,
-            )?;
+            };
+            save_frame(options, job, view, frame, &mut sink, &mut tally, &mut video)?;
         }
     }
     sink.finish()?;
@@ -846,19 +836,29 @@ impl VideoOut {
     }
 }
 
+/// A frame whose output came back: the output, its camera image (when drawn on) and the note
+/// of a device switch that this frame is the first of.
+struct FinishedFrame<'a> {
+    out: &'a FrameOutput,
+    image: Option<Rgba8>,
+    switch_note: Option<String>,
+}
+
 /// A finished frame: its record, the tally, and its overlays.
-#[allow(clippy::too_many_arguments)]
 fn save_frame(
     options: &DriveOptions,
     job: &mut LaneJob,
     view: &View,
-    out: &FrameOutput,
-    image: Option<Rgba8>,
-    switch_note: Option<String>,
+    finished: FinishedFrame,
     sink: &mut RecordSink,
     tally: &mut Tally,
     video: &mut VideoOut,
 ) -> Result<()> {
+    let FinishedFrame {
+        out,
+        image,
+        switch_note,
+    } = finished;
     let (mut record, lanes) = job.record(out)?;
     record.warnings.extend(switch_note);
     tally.add(out.index, &record);

@@ -94,7 +94,9 @@ pub fn invert_homography(h: &[[f64; 3]; 3], name: &'static str) -> Result<[[f64;
     }
     // glam is column-major: build from the transpose of the row-major input.
     let m = glam::DMat3::from_cols_array_2d(h).transpose();
-    let scale = h.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
+    // The Frobenius norm: the inverse's rounding (and so every warped pixel) depends on it, and
+    // the singularity test below does not.
+    let scale = h.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
     if scale == 0.0 {
         return Err(Error::matrix(name, "all entries are zero"));
     }
