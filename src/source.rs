@@ -178,24 +178,7 @@ impl VideoReader {
             .stdout
             .take()
             .ok_or_else(|| video_error(path, "ffmpeg gave no output pipe".into()))?;
-        let stderr = child.stderr.take().map(|mut pipe| {
-            std::thread::spawn(move || {
-                let mut kept = Vec::new();
-                let mut buf = [0u8; 4096];
-                loop {
-                    match pipe.read(&mut buf) {
-                        Ok(0) => break,
-                        Ok(n) => {
-                            let room = STDERR_KEPT_BYTES.saturating_sub(kept.len());
-                            kept.extend_from_slice(&buf[..n.min(room)]);
-                        }
-                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                        Err(_) => break,
-                    }
-                }
-                String::from_utf8_lossy(&kept).trim().to_string()
-            })
-        });
+        let stderr = child.stderr.take().map(keep_stderr);
         Ok(Self {
             path: path.to_path_buf(),
             child,
@@ -284,6 +267,27 @@ impl Drop for VideoReader {
             let _ = t.join();
         }
     }
+}
+
+/// Reads an ffmpeg child's stderr on its own thread (so a chatty child never blocks on a full
+/// pipe), keeping the first `STDERR_KEPT_BYTES` for the error message.
+pub(crate) fn keep_stderr(mut pipe: std::process::ChildStderr) -> std::thread::JoinHandle<String> {
+    std::thread::spawn(move || {
+        let mut kept = Vec::new();
+        let mut buf = [0u8; 4096];
+        loop {
+            match pipe.read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => {
+                    let room = STDERR_KEPT_BYTES.saturating_sub(kept.len());
+                    kept.extend_from_slice(&buf[..n.min(room)]);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(_) => break,
+            }
+        }
+        String::from_utf8_lossy(&kept).trim().to_string()
+    })
 }
 
 fn video_error(path: &Path, reason: String) -> Error {

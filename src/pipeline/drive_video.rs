@@ -2,15 +2,12 @@
 //! frames go to its stdin; its error output is collected on a thread (so the pipe never fills
 //! and stalls the encoder), and its exit status and errors decide whether the file is whole.
 
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
 
 use crate::error::{Error, Result};
 use crate::frame::Rgba8;
-
-/// Most of ffmpeg's error output kept for a failure message.
-const STDERR_KEPT_BYTES: usize = 4096;
 
 /// An ffmpeg encoder fed one frame at a time: H.264 (yuv420p, odd sizes padded to even) in the
 /// container the file's extension names.
@@ -64,24 +61,7 @@ impl VideoWriter {
                 source,
             })?;
         let stdin = child.stdin.take();
-        let stderr = child.stderr.take().map(|mut pipe| {
-            std::thread::spawn(move || {
-                let mut kept = Vec::new();
-                let mut buf = [0u8; 4096];
-                loop {
-                    match pipe.read(&mut buf) {
-                        Ok(0) => break,
-                        Ok(n) => {
-                            let room = STDERR_KEPT_BYTES.saturating_sub(kept.len());
-                            kept.extend_from_slice(&buf[..n.min(room)]);
-                        }
-                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                        Err(_) => break,
-                    }
-                }
-                String::from_utf8_lossy(&kept).trim().to_string()
-            })
-        });
+        let stderr = child.stderr.take().map(crate::source::keep_stderr);
         Ok(Self {
             path: path.to_path_buf(),
             child,
