@@ -22,8 +22,12 @@ use crate::stages::warp::{Border, WarpConfig};
 use crate::stages::{blur, canny, edge_list, gray, hough, segments, warp};
 
 /// The CPU row of the whole chain gray -> undistort + bird's-eye warp -> blur 5x5 -> Canny ->
-/// HoughLines (the GPU's whole frame is the pipeline rows).
+/// HoughLines (the GPU's whole frame is the pipeline rows). A fixed camera: the warp's source
+/// positions are mapped once ([`MAPPED`]), as OpenCV's chain takes its remap maps ready made.
 pub const CHAIN: &str = "chain gray..hough";
+
+/// The fused undistort + warp by a [`warp::cpu::WarpMap`] computed once.
+pub const MAPPED: &str = "undistort + warp, map";
 
 /// Most repetitions one measurement may take (bounded: `--runs` is user input).
 pub const MAX_RUNS: usize = 10_000;
@@ -352,6 +356,19 @@ fn cpu_rows(i: &Inputs, runs: usize, threads: Threads) -> Result<Vec<StageRow>> 
         warp::cpu::warp_gray_into(&i.gray, &fused, &mut out, threads)
     })?;
     rows.push(cpu_row("undistort + warp gray", n, t, digest(&out.data)));
+    // A fixed camera: the positions computed once (as OpenCV's remap maps are), the same bytes.
+    let map = warp::cpu::WarpMap::new(&fused);
+    let t = measure(runs, || {
+        warp::cpu::warp_gray_mapped_into(&i.gray, &map, &mut out, threads)
+    })?;
+    let mapped = digest(&out.data);
+    if rows.last().is_some_and(|r| r.digest != mapped) {
+        return Err(Error::param(
+            "bench",
+            "the mapped warp's output differs from the computed one's",
+        ));
+    }
+    rows.push(cpu_row(MAPPED, n, t, mapped));
     let mut scratch = canny::cpu::CannyScratch::default();
     let t = measure(runs, || {
         canny::cpu::canny_into(&i.blurred, &i.canny, &mut out, &mut scratch)
@@ -376,7 +393,7 @@ fn cpu_rows(i: &Inputs, runs: usize, threads: Threads) -> Result<Vec<StageRow>> 
     let chain_hough = HoughConfig::default();
     let t = measure(runs, || {
         gray::cpu::gray_into(&i.frame, &mut gray_buf, threads)?;
-        warp::cpu::warp_gray_into(&gray_buf, &fused, &mut bev_buf, threads)?;
+        warp::cpu::warp_gray_mapped_into(&gray_buf, &map, &mut bev_buf, threads)?;
         blur::cpu::blur_into(&bev_buf, &i.kernel, &mut blur_buf, threads)?;
         canny::cpu::canny_into(&blur_buf, &i.canny, &mut out, &mut scratch)?;
         lines = hough::cpu::hough_lines_with(&out, &chain_hough, &mut hough_scratch)?;
@@ -679,8 +696,28 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
     Ok(rows)
 }
 
-/// The whole frame (gray, undistort + bird's-eye warp, blur, Canny, Hough, histogram) over
-/// `max(runs, 3 * in_flight)` frames, wall time from the first submit to the last output.
+/// The lane finder of the bench's bird's-eye view: a lane 640 columns (3.7 m) wide and 30 m
+/// deep, the car at the view of the frame's bottom centre (as `benches/lanes.rs`).
+fn lane_finder(i: &Inputs) -> Result<crate::lanes::LaneFinder> {
+    let (w, h) = (i.frame.width as f64, i.frame.height as f64);
+    let car = crate::calib::homography::apply(&i.bev.homography, [w / 2.0, h - 0.5])
+        .ok_or_else(|| Error::param("homography", "sends the frame's bottom centre to infinity"))?;
+    let geometry = crate::lanes::BevGeometry::new(
+        i.frame.width,
+        i.frame.height,
+        3.7 / 640.0,
+        30.0 / h,
+        car[0],
+        h - 0.5,
+    )?;
+    crate::lanes::LaneFinder::new(crate::lanes::LaneFinderConfig::default(), geometry)
+}
+
+/// The whole frame (gray, undistort + bird's-eye warp, blur, Canny, Hough, histogram, lane
+/// features) and, on the host as each frame comes back, the lane fit and its measures (the
+/// sliding windows or the search around the previous fit, sanity checks, width, curvature,
+/// offset), over `max(runs, 3 * in_flight)` frames, wall time from the first submit to the last
+/// lane result. With frames in flight, a frame's lane fit overlaps the device's work on the next.
 fn pipeline_row(
     backend: &Backend,
     i: &Inputs,
@@ -707,13 +744,32 @@ fn pipeline_row(
         FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => 0,
     };
     let frames = runs.max(3 * in_flight);
+    let mut finder = lane_finder(i)?;
+    let mut lanes_found = 0usize;
+    let mut fit = |outputs: &[FrameOutput]| -> Result<()> {
+        for out in outputs {
+            let lanes = finder.process(&out.lane_points)?;
+            lanes_found += lanes.left.is_some() as usize + lanes.right.is_some() as usize;
+        }
+        Ok(())
+    };
     let mut outputs = Vec::with_capacity(frames);
     let start = Instant::now();
     for n in 0..frames {
-        outputs.extend(pipeline.submit(n as u64 + 1, &i.frame, None)?);
+        let done = pipeline.submit(n as u64 + 1, &i.frame, None)?;
+        fit(&done)?;
+        outputs.extend(done);
     }
-    outputs.extend(pipeline.finish()?);
+    let done = pipeline.finish()?;
+    fit(&done)?;
+    outputs.extend(done);
     let seconds = start.elapsed().as_secs_f64();
+    if lanes_found == 0 {
+        return Err(Error::param(
+            "bench",
+            "the lane fit found no line on the frame: the whole-frame row would time nothing",
+        ));
+    }
     if outputs.len() != frames {
         return Err(Error::param(
             "bench",

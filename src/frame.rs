@@ -118,6 +118,16 @@ impl Gray8 {
 }
 
 impl Rgba8 {
+    /// A transparent black image.
+    pub fn new(width: u32, height: u32) -> Result<Self> {
+        check_size(width, height)?;
+        Ok(Self {
+            width,
+            height,
+            data: vec![0; 4 * width as usize * height as usize],
+        })
+    }
+
     pub fn from_vec(width: u32, height: u32, data: Vec<u8>) -> Result<Self> {
         check_size(width, height)?;
         if data.len() != 4 * width as usize * height as usize {

@@ -98,7 +98,8 @@ fn run_ok(cmd: &mut Command) -> Output {
 }
 
 /// Every file under `out` but the task records, with its bytes; summary.json without its
-/// timings (seconds and frames per second differ between runs, the rest may not).
+/// timings (seconds, frames per second and the stage times differ between runs, the rest may
+/// not).
 fn final_outputs(out: &Path) -> BTreeMap<String, Vec<u8>> {
     let mut files = BTreeMap::new();
     let mut stack = vec![out.to_path_buf()];
@@ -119,6 +120,7 @@ fn final_outputs(out: &Path) -> BTreeMap<String, Vec<u8>> {
                 let o = v.as_object_mut().unwrap();
                 assert!(o.remove("seconds").is_some());
                 assert!(o.remove("frames_per_second").is_some());
+                assert!(o.remove("stage_ms").is_some());
                 bytes = serde_json::to_vec(&v).unwrap();
             }
             files.insert(rel, bytes);

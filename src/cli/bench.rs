@@ -67,30 +67,62 @@ pub struct BenchArgs {
     pub plot: Option<PathBuf>,
 }
 
-/// OpenCV's single-thread medians by our stage names.
-const OPENCV_KEYS: &[(&str, &[&str])] = &[
-    ("gray", &["cvtColor_BGR2GRAY"]),
-    ("blur 5x5", &["GaussianBlur_5x5_sigma0_gray"]),
-    ("warp gray", &["warpPerspective_gray_bilinear_1280x720"]),
-    ("warp rgba", &["warpPerspective_bgr_bilinear_1280x720"]),
+/// OpenCV's operations by our stage names: the first alternative the timings file has, its
+/// operations' medians summed. The first alternative is the like-for-like one (the same
+/// channels, the same source); older timings files lack it.
+const OPENCV_KEYS: &[(&str, &[&[&str]])] = &[
+    ("gray", &[&["cvtColor_BGR2GRAY"]]),
+    ("blur 5x5", &[&["GaussianBlur_5x5_sigma0_gray"]]),
+    ("warp gray", &[&["warpPerspective_gray_bilinear_1280x720"]]),
+    (
+        "warp rgba",
+        &[
+            &["warpPerspective_bgra_bilinear_1280x720"],
+            &["warpPerspective_bgr_bilinear_1280x720"],
+        ],
+    ),
     (
         "undistort + warp gray",
         &[
-            "undistort_remap_bgr_16SC2_bilinear",
-            "warpPerspective_gray_bilinear_1280x720",
+            &[
+                "undistort_remap_gray_16SC2_bilinear",
+                "warpPerspective_gray_bilinear_1280x720",
+            ],
+            &[
+                "undistort_remap_bgr_16SC2_bilinear",
+                "warpPerspective_gray_bilinear_1280x720",
+            ],
         ],
     ),
-    ("canny 50/150", &["Canny_50_150_gray"]),
-    ("hough lines", &["HoughLines_rho1_theta1deg_thr100"]),
+    (
+        bench::MAPPED,
+        &[
+            &[
+                "undistort_remap_gray_16SC2_bilinear",
+                "warpPerspective_gray_bilinear_1280x720",
+            ],
+            &[
+                "undistort_remap_bgr_16SC2_bilinear",
+                "warpPerspective_gray_bilinear_1280x720",
+            ],
+        ],
+    ),
+    ("canny 50/150", &[&["Canny_50_150_gray"]]),
+    ("hough lines", &[&["HoughLines_rho1_theta1deg_thr100"]]),
     (
         "hough segments",
-        &["HoughLinesP_rho1_theta1deg_thr50_min50_gap10"],
+        &[&["HoughLinesP_rho1_theta1deg_thr50_min50_gap10"]],
     ),
     (
         bench::CHAIN,
-        &["chain_gray_undistort_warp_blur_canny_hough"],
+        &[&["chain_gray_undistort_warp_blur_canny_hough"]],
     ),
+    (WHOLE_FRAME, &[&["full_chain_with_undistort_remap"]]),
 ];
+
+/// OpenCV's nearest counterpart of the whole frame: remap (undistort) of the colour frame,
+/// cvtColor, warpPerspective, GaussianBlur, Canny, HoughLines, HoughLinesP.
+const WHOLE_FRAME: &str = "whole frame";
 
 fn opencv_ms(timings: &serde_json::Value, stage: &str) -> Option<f64> {
     opencv_ms_threads(timings, stage, "threads_1")
@@ -99,10 +131,12 @@ fn opencv_ms(timings: &serde_json::Value, stage: &str) -> Option<f64> {
 /// OpenCV's median for our stage under the first `results` entry whose name starts with
 /// `threads` (`threads_1`; `threads_default` for `threads_default_<cores>`).
 fn opencv_ms_threads(timings: &serde_json::Value, stage: &str, threads: &str) -> Option<f64> {
-    let keys = OPENCV_KEYS.iter().find(|(s, _)| *s == stage)?.1;
+    let alternatives = OPENCV_KEYS.iter().find(|(s, _)| *s == stage)?.1;
     let results = timings["results"].as_object()?;
     let (_, run) = results.iter().find(|(name, _)| name.starts_with(threads))?;
-    keys.iter().map(|k| run[k]["median_ms"].as_f64()).sum()
+    alternatives
+        .iter()
+        .find_map(|keys| keys.iter().map(|k| run[k]["median_ms"].as_f64()).sum())
 }
 
 pub fn bench(args: BenchArgs) -> Result<()> {
@@ -235,7 +269,10 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
             s.digest
         );
     }
-    println!("whole frame (gray, undistort + bird's-eye warp, blur 5x5, Canny, Hough, histogram):");
+    println!(
+        "whole frame (gray, undistort + bird's-eye warp, blur 5x5, Canny, Hough, histogram, lane \
+         features; lane fit and measures on the host):"
+    );
     for p in &r.pipeline {
         println!(
             "  {:<40} in flight {:>2}: {:>8.3} ms/frame, {:>7.1} frames/s, waits/frame {}, read back {} B/frame",
@@ -249,6 +286,12 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
             p.readback_bytes
                 .map(|b| b.to_string())
                 .unwrap_or_else(|| "-".into()),
+        );
+    }
+    if let Some(ms) = opencv_ms(timings, WHOLE_FRAME) {
+        println!(
+            "  opencv, one thread (remap, cvtColor, warpPerspective, GaussianBlur, Canny, \
+             HoughLines, HoughLinesP): {ms:.3} ms/frame"
         );
     }
     println!("every stage's output digest is equal across backends (checked)");

@@ -104,6 +104,10 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Per-frame stage times in each record of --results (`timings_ms`: source, pipeline,
+    /// lanes); without it the same input gives the same results file byte for byte.
+    #[arg(long)]
+    pub timings: bool,
     #[command(flatten)]
     pub backend: BackendArg,
 }
@@ -142,6 +146,7 @@ impl RunArgs {
             in_flight: self.in_flight,
             edges: !self.no_edges,
             strict: self.strict,
+            timings: self.timings,
         })
     }
 }

@@ -1,22 +1,81 @@
 use super::MAX_FEATURE_POINTS;
 use super::{FrameConfig, FrameOutput};
 use crate::error::{Error, Result};
-use crate::frame::Rgba8;
+use crate::frame::{Gray8, Rgba8};
+use crate::stages::bands::Threads;
 use crate::stages::blur::{self, BlurConfig};
 use crate::stages::warp::{self, WarpConfig};
 use crate::stages::{canny, edge_list, gray, histogram, hough, lane_features};
 
-/// The CPU twin of [`super::GpuFramePipeline`]: same stages, same results.
-#[derive(Clone, Debug)]
+/// The CPU twin of [`super::GpuFramePipeline`]: same stages, same results. Every per-frame
+/// buffer is made once, with the pipeline, so a frame allocates only its outputs.
+#[derive(Debug)]
 pub struct CpuFramePipeline {
     config: FrameConfig,
     kernel: BlurConfig,
+    buffers: FrameBuffers,
+    /// The warp's source positions, once a frame has repeated its predecessor's warp (a fixed
+    /// camera): later frames with that warp skip the position arithmetic.
+    map: Option<warp::cpu::WarpMap>,
+    previous: Option<warp::WarpUniform>,
+}
+
+/// The frame's intermediate images and the stages' working memory.
+#[derive(Debug)]
+struct FrameBuffers {
+    gray: Gray8,
+    bev: Gray8,
+    blurred: Gray8,
+    edges: Gray8,
+    bev_rgba: Rgba8,
+    edge_points: Vec<u32>,
+    canny: canny::cpu::CannyScratch,
+    hough: hough::cpu::HoughScratch,
+    features: lane_features::cpu::LaneFeatureScratch,
+}
+
+impl FrameBuffers {
+    fn new(config: &FrameConfig) -> Result<Self> {
+        let (w, h) = (config.warp.out_width, config.warp.out_height);
+        Ok(Self {
+            gray: Gray8::new(config.src_width, config.src_height)?,
+            bev: Gray8::new(w, h)?,
+            blurred: Gray8::new(w, h)?,
+            edges: Gray8::new(w, h)?,
+            bev_rgba: Rgba8::new(w, h)?,
+            edge_points: Vec::new(),
+            canny: Default::default(),
+            hough: Default::default(),
+            features: Default::default(),
+        })
+    }
+}
+
+impl Clone for CpuFramePipeline {
+    /// A pipeline with the same configuration and its own buffers (no warp map yet).
+    fn clone(&self) -> Self {
+        Self {
+            config: self.config.clone(),
+            kernel: self.kernel.clone(),
+            buffers: FrameBuffers::new(&self.config)
+                .expect("the configuration was validated when the pipeline was built"),
+            map: None,
+            previous: None,
+        }
+    }
 }
 
 impl CpuFramePipeline {
     pub fn new(config: FrameConfig) -> Result<Self> {
         let kernel = config.validate()?;
-        Ok(Self { config, kernel })
+        let buffers = FrameBuffers::new(&config)?;
+        Ok(Self {
+            config,
+            kernel,
+            buffers,
+            map: None,
+            previous: None,
+        })
     }
 
     /// Processes one frame; `warp` replaces the homography from this frame on.
@@ -30,35 +89,67 @@ impl CpuFramePipeline {
         if let Some(w) = warp {
             self.config.update_warp(w)?;
         }
-        let gray = gray::cpu::gray(frame);
-        let bev = warp::cpu::warp_gray(&gray, &self.config.warp)?;
-        let blurred = blur::cpu::blur_with_kernel(&bev, &self.kernel);
+        let b = &mut self.buffers;
+        let one = Threads::One;
+        gray::cpu::gray_into(frame, &mut b.gray, one)?;
+        let uniform = self.config.warp.uniform(frame.width, frame.height, false)?;
+        if self.map.as_ref().is_some_and(|m| !m.matches(&uniform)) {
+            self.map = None;
+        }
+        if self.map.is_none() && self.previous == Some(uniform) {
+            self.map = Some(warp::cpu::WarpMap::new(&uniform));
+        }
+        self.previous = Some(uniform);
+        // One position pass (or none, with the map) for both bird's-eye frames.
+        match (&self.map, self.config.warps_rgba()) {
+            (Some(map), true) => warp::cpu::warp_gray_and_rgba_mapped_into(
+                &b.gray,
+                frame,
+                map,
+                &mut b.bev,
+                &mut b.bev_rgba,
+                one,
+            )?,
+            (Some(map), false) => warp::cpu::warp_gray_mapped_into(&b.gray, map, &mut b.bev, one)?,
+            (None, true) => warp::cpu::warp_gray_and_rgba_into(
+                &b.gray,
+                frame,
+                &uniform,
+                &mut b.bev,
+                &mut b.bev_rgba,
+                one,
+            )?,
+            (None, false) => warp::cpu::warp_gray_into(&b.gray, &uniform, &mut b.bev, one)?,
+        }
+        blur::cpu::blur_into(&b.bev, &self.kernel, &mut b.blurred, one)?;
         let mut out = FrameOutput::empty(index);
         if let Some(e) = &self.config.edges {
-            let edges = canny::cpu::canny(&blurred, &e.canny)?;
-            let points = edge_list::cpu::edge_points(&edges, e.roi.as_ref())?;
-            out.edge_count = points.len() as u32;
-            let grid = hough::HoughGrid::new(edges.width, edges.height, &e.hough)?;
-            let accum = hough::cpu::accumulate(&grid, &points);
-            out.lines = hough::cpu::lines(&grid, &accum, e.hough.threshold, e.hough.max_lines);
-            out.histogram = histogram::cpu::column_histogram(&edges, &e.histogram)?;
+            canny::cpu::canny_into(&b.blurred, &e.canny, &mut b.edges, &mut b.canny)?;
+            edge_list::cpu::edge_points_into(&b.edges, e.roi.as_ref(), &mut b.edge_points)?;
+            out.edge_count = b.edge_points.len() as u32;
+            let grid = hough::HoughGrid::new(b.edges.width, b.edges.height, &e.hough)?;
+            let accum = hough::cpu::accumulate_with(&grid, &b.edge_points, &mut b.hough);
+            out.lines = hough::cpu::lines(&grid, accum, e.hough.threshold, e.hough.max_lines);
+            out.histogram = histogram::cpu::column_histogram(&b.edges, &e.histogram)?;
         }
         if self.config.read_back_bev {
-            out.bev = Some(blurred);
+            out.bev = Some(b.blurred.clone());
         }
-        if self.config.warps_rgba() {
-            let bev_rgba = warp::cpu::warp_rgba(frame, &self.config.warp)?;
-            if let Some(features) = &self.config.lanes {
-                let mask = lane_features::cpu::lane_features(&bev_rgba, features)?;
-                let points = edge_list::cpu::edge_points(&mask, None)?;
-                out.lane_point_count = points.len() as u32;
-                if points.len() <= MAX_FEATURE_POINTS {
-                    out.lane_points = points;
-                }
+        if let Some(features) = &self.config.lanes {
+            let mut points = Vec::new();
+            lane_features::cpu::lane_feature_points_into(
+                &b.bev_rgba,
+                features,
+                &mut points,
+                &mut b.features,
+            )?;
+            out.lane_point_count = points.len() as u32;
+            if points.len() <= MAX_FEATURE_POINTS {
+                out.lane_points = points;
             }
-            if self.config.read_back_bev_rgba {
-                out.bev_rgba = Some(bev_rgba);
-            }
+        }
+        if self.config.read_back_bev_rgba {
+            out.bev_rgba = Some(b.bev_rgba.clone());
         }
         Ok(out)
     }

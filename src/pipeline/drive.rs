@@ -115,6 +115,9 @@ pub struct DriveOptions {
     pub edges: bool,
     /// IMU gaps are errors instead of held attitudes.
     pub strict: bool,
+    /// Per-frame stage times in each record (`timings_ms`); off by default, so that the same
+    /// input gives the same results file byte for byte.
+    pub timings: bool,
 }
 
 impl Default for DriveOptions {
@@ -146,6 +149,7 @@ impl Default for DriveOptions {
             in_flight: 3,
             edges: true,
             strict: false,
+            timings: false,
         }
     }
 }
@@ -207,6 +211,9 @@ pub struct DriveSummary {
     pub interrupted: bool,
     pub seconds: f64,
     pub frames_per_second: f64,
+    /// Where the time went, per stage over the frames that finished (see [`StageTimes`]).
+    #[serde(default)]
+    pub stage_ms: Vec<StageTotal>,
     /// The built-in drive's errors against its truth.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub builtin_score: Option<DriveScore>,
@@ -374,7 +381,13 @@ pub fn run_drive(
     let started = Instant::now();
     let mut interrupted = false;
 
-    for item in source.by_ref() {
+    let mut clock = StageClock::default();
+    loop {
+        let asked = Instant::now();
+        let Some(item) = source.next() else {
+            break;
+        };
+        let source_ms = ms_since(asked);
         if stop.load(Ordering::SeqCst) {
             interrupted = true;
             break;
@@ -435,7 +448,10 @@ pub fn run_drive(
                 continue;
             }
         };
-        let outputs = match pipeline.submit(frame.index, &frame.image, Some(&warp)) {
+        let submitted = Instant::now();
+        let submit = pipeline.submit(frame.index, &frame.image, Some(&warp));
+        clock.submitted(frame.index, source_ms, ms_since(submitted));
+        let outputs = match submit {
             Ok(o) => o,
             Err(e) => {
                 job.forget(frame.index);
@@ -453,6 +469,7 @@ pub fn run_drive(
                 out: &out,
                 image,
                 switch_note,
+                clock: &mut clock,
             };
             save_frame(options, job, view, frame, &mut sink, &mut tally, &mut video)?;
             events(DriveEvent::FrameDone {
@@ -469,6 +486,7 @@ pub fn run_drive(
                 out: &out,
                 image,
                 switch_note,
+                clock: &mut clock,
             };
             save_frame(options, job, view, frame, &mut sink, &mut tally, &mut video)?;
         }
@@ -509,6 +527,7 @@ pub fn run_drive(
         interrupted,
         seconds,
         frames_per_second: tally.ok as f64 / seconds.max(1e-9),
+        stage_ms: clock.totals(),
         failures,
         builtin_score: drive.as_ref().map(|d| d.score(&tally.departures)),
         notes,
@@ -842,6 +861,83 @@ struct FinishedFrame<'a> {
     out: &'a FrameOutput,
     image: Option<Rgba8>,
     switch_note: Option<String>,
+    clock: &'a mut StageClock,
+}
+
+/// One frame's stage times in milliseconds (`--timings`). `source`: reading (or rendering)
+/// the frame; `pipeline`: the frame pipeline's submit call that took the frame in (on the CPU
+/// the frame's pixel stages; on the GPU the upload and submission, plus the wait for the oldest
+/// frame when all slots are busy); `lanes`: the lane fit, tracking and measures.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct StageTimes {
+    pub source: f64,
+    pub pipeline: f64,
+    pub lanes: f64,
+}
+
+/// A stage's time over the frames that finished: median and total (milliseconds).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageTotal {
+    pub stage: String,
+    pub frames: usize,
+    pub median_ms: f64,
+    pub total_ms: f64,
+}
+
+fn ms_since(start: Instant) -> f64 {
+    start.elapsed().as_secs_f64() * 1e3
+}
+
+/// The stage times of the frames in flight (by index, in submission order) and of the
+/// finished ones.
+#[derive(Debug, Default)]
+struct StageClock {
+    in_flight: VecDeque<(u64, f64, f64)>,
+    source: Vec<f64>,
+    pipeline: Vec<f64>,
+    lanes: Vec<f64>,
+    overlays: Vec<f64>,
+}
+
+impl StageClock {
+    fn submitted(&mut self, index: u64, source_ms: f64, pipeline_ms: f64) {
+        self.in_flight.push_back((index, source_ms, pipeline_ms));
+    }
+
+    /// The source and pipeline times of frame `index` (frames come back in order; a frame
+    /// whose submission failed never does).
+    fn came_back(&mut self, index: u64) -> (f64, f64) {
+        while let Some((i, source, pipeline)) = self.in_flight.pop_front() {
+            if i == index {
+                self.source.push(source);
+                self.pipeline.push(pipeline);
+                return (source, pipeline);
+            }
+        }
+        (0.0, 0.0)
+    }
+
+    fn totals(&self) -> Vec<StageTotal> {
+        [
+            ("source", &self.source),
+            ("pipeline", &self.pipeline),
+            ("lanes", &self.lanes),
+            ("overlays", &self.overlays),
+        ]
+        .into_iter()
+        .filter(|(_, times)| !times.is_empty())
+        .map(|(stage, times)| {
+            let mut sorted = times.clone();
+            sorted.sort_by(f64::total_cmp);
+            StageTotal {
+                stage: stage.to_string(),
+                frames: sorted.len(),
+                median_ms: sorted[sorted.len() / 2],
+                total_ms: sorted.iter().sum(),
+            }
+        })
+        .collect()
+    }
 }
 
 /// A finished frame: its record, the tally, and its overlays.
@@ -858,14 +954,27 @@ fn save_frame(
         out,
         image,
         switch_note,
+        clock,
     } = finished;
+    let (source, pipeline) = clock.came_back(out.index);
+    let started = Instant::now();
     let (mut record, lanes) = job.record(out)?;
+    let lanes_ms = ms_since(started);
+    clock.lanes.push(lanes_ms);
+    if options.timings {
+        record.timings_ms = Some(StageTimes {
+            source,
+            pipeline,
+            lanes: lanes_ms,
+        });
+    }
     record.warnings.extend(switch_note);
     tally.add(out.index, &record);
     sink.line(&record)?;
     let (Some(mut bev), Some(mut frame)) = (out.bev_rgba.clone(), image) else {
         return Ok(());
     };
+    let started = Instant::now();
     overlay::draw_bev(&mut bev, &lanes, &out.lane_points);
     let bev_to_source = crate::stages::warp::invert_homography(&record.homography, "homography")?;
     overlay::draw_on_source(&mut frame, &lanes, &bev_to_source, view.warp.out_height);
@@ -877,5 +986,6 @@ fn save_frame(
     if options.video_out.is_some() {
         video.write(&crate::overlay::side_by_side(&frame, &bev))?;
     }
+    clock.overlays.push(ms_since(started));
     Ok(())
 }

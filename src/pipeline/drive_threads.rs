@@ -4,6 +4,8 @@
 //! submission order before the window runs), so the outputs are the same bytes on any number of
 //! threads, one included.
 
+use std::sync::Mutex;
+
 use rayon::prelude::*;
 
 use super::cpu::{check_frame, CpuFramePipeline};
@@ -23,6 +25,10 @@ pub const MAX_THREADS: usize = 256;
 #[derive(Debug)]
 pub struct CpuFrameWindow {
     pipeline: CpuFramePipeline,
+    /// One pipeline per worker thread, kept across windows: its buffers (and its warp map,
+    /// for a fixed camera) serve every frame that thread runs. The locks are never contended:
+    /// worker i only takes `workers[i]`.
+    workers: Vec<Mutex<CpuFramePipeline>>,
     /// The configuration with the warp in force (the latest one submitted).
     config: FrameConfig,
     pool: rayon::ThreadPool,
@@ -46,8 +52,12 @@ impl CpuFrameWindow {
             .build()
             .map_err(|source| Error::Threads { source })?;
         let window = FRAMES_PER_THREAD * pool.current_num_threads().max(1);
+        let workers = (0..pool.current_num_threads().max(1))
+            .map(|_| Mutex::new(pipeline.clone()))
+            .collect();
         Ok(Self {
             pipeline,
+            workers,
             config,
             pool,
             window,
@@ -103,10 +113,18 @@ impl CpuFrameWindow {
 
     fn run(&mut self) -> Result<Vec<FrameOutput>> {
         let jobs = std::mem::take(&mut self.queued);
-        let template = &self.pipeline;
+        let workers = &self.workers;
         let outputs: Vec<Result<FrameOutput>> = self.pool.install(|| {
             jobs.par_iter()
-                .map(|(index, frame, warp)| template.clone().process(*index, frame, Some(warp)))
+                .map(|(index, frame, warp)| {
+                    let worker = rayon::current_thread_index().unwrap_or(0) % workers.len();
+                    // A worker that panicked mid-frame left only scratch memory behind: every
+                    // buffer is rewritten before it is read.
+                    let mut pipeline = workers[worker]
+                        .lock()
+                        .unwrap_or_else(|poisoned| poisoned.into_inner());
+                    pipeline.process(*index, frame, Some(warp))
+                })
                 .collect()
         });
         outputs.into_iter().collect()

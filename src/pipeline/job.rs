@@ -87,6 +87,9 @@ pub struct FrameRecord {
     /// IMU gaps, frames outside its span, vehicles outside the image, ...
     pub warnings: Vec<String>,
     pub error: Option<String>,
+    /// Stage times (`--timings` only: times differ between runs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timings_ms: Option<super::drive::StageTimes>,
 }
 
 /// What is known of a frame when it is submitted, kept until its output comes back.
@@ -272,6 +275,7 @@ impl LaneJob {
             edge_count: out.edge_count,
             warnings,
             error: None,
+            timings_ms: None,
         };
         Ok((record, lanes))
     }

@@ -44,3 +44,27 @@ pub fn for_each_band<T: Send>(
         }
     }
 }
+
+/// [`for_each_band`] over two outputs of the same height cut at the same rows: `f(first_row,
+/// band_a, band_b)`.
+pub fn for_each_band_pair<A: Send, B: Send>(
+    (a, a_row): (&mut [A], usize),
+    (b, b_row): (&mut [B], usize),
+    threads: Threads,
+    f: impl Fn(usize, &mut [A], &mut [B]) + Send + Sync,
+) {
+    if a_row == 0 || b_row == 0 || a.is_empty() {
+        return;
+    }
+    let height = a.len() / a_row;
+    match threads {
+        Threads::One => f(0, a, b),
+        Threads::Pool => {
+            let rows = band_rows(height);
+            a.par_chunks_mut(rows * a_row)
+                .zip(b.par_chunks_mut(rows * b_row))
+                .enumerate()
+                .for_each(|(i, (band_a, band_b))| f(i * rows, band_a, band_b));
+        }
+    }
+}

@@ -52,6 +52,7 @@ pub fn canny_into(
 }
 
 /// Sobel 3x3 (BORDER_REPLICATE) of one row: `dx`, `dy` as OpenCV's CV_16S results.
+#[inline(always)]
 pub fn sobel_row(
     img: &Gray8,
     y: usize,
@@ -127,6 +128,9 @@ struct NmsRows {
     dys: [Vec<i16>; 2],
 }
 
+// Compiled for AVX2 where the CPU has it (16-bit Sobel sums and 32-bit magnitudes in wider
+// lanes); integer arithmetic, so the same map on every path.
+crate::simd::avx2_dispatch! {
 fn nms_into(
     img: &Gray8,
     low: i32,
@@ -231,9 +235,9 @@ fn nms_into(
             }
         }
     }
-}
+}}
 
-#[inline]
+#[inline(always)]
 fn candidates16(c: &[i32; 16], low: i32) -> u32 {
     let mut mask = 0u32;
     for (i, &m) in c.iter().enumerate() {

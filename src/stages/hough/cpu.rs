@@ -49,6 +49,16 @@ pub fn accumulate(grid: &HoughGrid, points: &[u32]) -> Vec<u32> {
     scratch.accum
 }
 
+/// [`accumulate`] into `scratch`'s accumulator (no allocation once it has grown to the grid).
+pub fn accumulate_with<'a>(
+    grid: &HoughGrid,
+    points: &[u32],
+    scratch: &'a mut HoughScratch,
+) -> &'a [u32] {
+    accumulate_into(grid, points, scratch);
+    &scratch.accum
+}
+
 fn accumulate_into(grid: &HoughGrid, points: &[u32], s: &mut HoughScratch) {
     s.accum.clear();
     s.accum.resize(grid.cells(), 0);

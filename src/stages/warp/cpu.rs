@@ -7,7 +7,7 @@
 use super::{WarpConfig, WarpUniform, INTER_BITS, INTER_TAB_SIZE};
 use crate::error::{Error, Result};
 use crate::frame::{Gray8, Rgba8};
-use crate::stages::bands::{for_each_band, Threads};
+use crate::stages::bands::{for_each_band, for_each_band_pair, Threads};
 
 /// Output pixels per tile: the tile's positions live on the stack.
 const TILE: usize = 256;
@@ -93,7 +93,12 @@ fn split(qx: i32, qy: i32) -> (i32, i32, u32, u32) {
     )
 }
 
-/// Quantized positions of output pixels x0.., y.
+/// The quantized x of a position on the line at infinity (w = 0), which takes the border value:
+/// no finite position quantizes to it (they are pinned to +-2^21).
+const AT_INFINITY: i32 = i32::MIN;
+
+/// Quantized positions of output pixels x0.., y ([`AT_INFINITY`] in `qx` on the line at
+/// infinity).
 #[inline(always)]
 fn tile_positions(
     u: &WarpUniform,
@@ -106,7 +111,11 @@ fn tile_positions(
 ) {
     row_positions(u, x0 as u32, y as u32, xs, ys);
     for (q, &s) in qx.iter_mut().zip(xs.iter()) {
-        *q = quantize_position(s);
+        *q = if s.is_nan() {
+            AT_INFINITY
+        } else {
+            quantize_position(s)
+        };
     }
     for (q, &s) in qy.iter_mut().zip(ys.iter()) {
         *q = quantize_position(s);
@@ -196,6 +205,64 @@ fn warp_gray_rows(src: &Gray8, u: &WarpUniform, out: &mut [u8], threads: Threads
 
 crate::simd::avx2_dispatch! {
 fn warp_gray_band(src: &Gray8, u: &WarpUniform, first_row: usize, band: &mut [u8]) {
+    let n = u.dst_width as usize;
+    let mut tile = Tile::new();
+    for (dy, row) in band.chunks_exact_mut(n).enumerate() {
+        for x0 in (0..n).step_by(TILE) {
+            let len = (n - x0).min(TILE);
+            tile.positions(u, x0, first_row + dy, len);
+            let (qx, qy) = tile.quantized();
+            gray_run(src, u, qx, qy, &mut row[x0..x0 + len], tile.simd);
+        }
+    }
+}
+}
+
+/// One tile's source positions, f32 and quantized.
+struct Tile {
+    xs: [f32; TILE],
+    ys: [f32; TILE],
+    qx: [i32; TILE],
+    qy: [i32; TILE],
+    len: usize,
+    simd: bool,
+}
+
+impl Tile {
+    fn new() -> Self {
+        Self {
+            xs: [0.0; TILE],
+            ys: [0.0; TILE],
+            qx: [0; TILE],
+            qy: [0; TILE],
+            len: 0,
+            simd: simd_gather::available(),
+        }
+    }
+
+    #[inline(always)]
+    fn positions(&mut self, u: &WarpUniform, x0: usize, y: usize, len: usize) {
+        self.len = len;
+        tile_positions(
+            u,
+            x0,
+            y,
+            &mut self.xs[..len],
+            &mut self.ys[..len],
+            &mut self.qx[..len],
+            &mut self.qy[..len],
+        );
+    }
+
+    fn quantized(&self) -> (&[i32], &[i32]) {
+        (&self.qx[..self.len], &self.qy[..self.len])
+    }
+}
+
+/// The gray pixels of a run of quantized positions: the AVX2 kernel (with `simd`) for runs of
+/// 16 whose taps are inside, the scalar formula for the rest.
+#[inline(always)]
+fn gray_run(src: &Gray8, u: &WarpUniform, qx: &[i32], qy: &[i32], out: &mut [u8], simd: bool) {
     let (sw, sh) = (u.src_width as i32, u.src_height as i32);
     let replicate = u.border_mode == 1;
     let border = u.border_value & 0xff;
@@ -211,68 +278,55 @@ fn warp_gray_band(src: &Gray8, u: &WarpUniform, first_row: usize, band: &mut [u8
             border
         }
     };
-    let n = u.dst_width as usize;
-    let (mut xs, mut ys) = ([0f32; TILE], [0f32; TILE]);
-    let (mut qx, mut qy) = ([0i32; TILE], [0i32; TILE]);
-    let simd = simd_gather::available();
-    for (dy, row) in band.chunks_exact_mut(n).enumerate() {
-        let y = first_row + dy;
-        for x0 in (0..n).step_by(TILE) {
-            let len = (n - x0).min(TILE);
-            let (xs, ys, qx, qy) = (&mut xs[..len], &mut ys[..len], &mut qx[..len], &mut qy[..len]);
-            tile_positions(u, x0, y, xs, ys, qx, qy);
-            let out = &mut row[x0..x0 + len];
-            let scalar = |k: usize, out: &mut [u8]| {
-                if xs[k].is_nan() {
-                    out[k] = outside;
-                    return;
-                }
-                let (tx, ty, ax, ay) = split(qx[k], qy[k]);
-                out[k] = if tx >= 0 && ty >= 0 && tx < sw - 1 && ty < sh - 1 {
-                    let (c, s) = ((ty * sw + tx) as usize, sw as usize);
-                    blend(
-                        texels[c] as u32,
-                        texels[c + 1] as u32,
-                        texels[c + s] as u32,
-                        texels[c + s + 1] as u32,
-                        ax,
-                        ay,
-                    )
-                } else {
-                    blend(
-                        pixel(tx, ty),
-                        pixel(tx + 1, ty),
-                        pixel(tx, ty + 1),
-                        pixel(tx + 1, ty + 1),
-                        ax,
-                        ay,
-                    )
-                };
-            };
-            let mut i = 0;
-            while i + 16 <= len {
-                // SAFETY: AVX2 is present (`simd`); the kernel gathers only after checking that
-                // every tap of the run lies inside `texels`.
-                let done = simd
-                    && unsafe {
-                        simd_gather::gray16(
-                            texels,
-                            sw,
-                            sh,
-                            &qx[i..i + 16],
-                            &qy[i..i + 16],
-                            &mut out[i..i + 16],
-                        )
-                    };
-                if !done {
-                    (i..i + 16).for_each(|k| scalar(k, out));
-                }
-                i += 16;
-            }
-            (i..len).for_each(|k| scalar(k, out));
+    let len = qx.len();
+    let scalar = |k: usize, out: &mut [u8]| {
+        if qx[k] == AT_INFINITY {
+            out[k] = outside;
+            return;
         }
+        let (tx, ty, ax, ay) = split(qx[k], qy[k]);
+        out[k] = if tx >= 0 && ty >= 0 && tx < sw - 1 && ty < sh - 1 {
+            let (c, s) = ((ty * sw + tx) as usize, sw as usize);
+            blend(
+                texels[c] as u32,
+                texels[c + 1] as u32,
+                texels[c + s] as u32,
+                texels[c + s + 1] as u32,
+                ax,
+                ay,
+            )
+        } else {
+            blend(
+                pixel(tx, ty),
+                pixel(tx + 1, ty),
+                pixel(tx, ty + 1),
+                pixel(tx + 1, ty + 1),
+                ax,
+                ay,
+            )
+        };
+    };
+    let mut i = 0;
+    while i + 16 <= len {
+        // SAFETY: AVX2 is present (`simd`); the kernel gathers only after checking that every
+        // tap of the run lies inside `texels`.
+        let done = simd
+            && unsafe {
+                simd_gather::gray16(
+                    texels,
+                    sw,
+                    sh,
+                    &qx[i..i + 16],
+                    &qy[i..i + 16],
+                    &mut out[i..i + 16],
+                )
+            };
+        if !done {
+            (i..i + 16).for_each(|k| scalar(k, out));
+        }
+        i += 16;
     }
-}
+    (i..len).for_each(|k| scalar(k, out));
 }
 
 /// RGBA warp of `src` by `spec` (each channel interpolated alike).
@@ -316,6 +370,23 @@ fn warp_rgba_rows(src: &Rgba8, u: &WarpUniform, out: &mut [u8], threads: Threads
 
 crate::simd::avx2_dispatch! {
 fn warp_rgba_band(src: &Rgba8, u: &WarpUniform, first_row: usize, band: &mut [u8]) {
+    let n = u.dst_width as usize;
+    let mut tile = Tile::new();
+    for (dy, row) in band.chunks_exact_mut(4 * n).enumerate() {
+        for x0 in (0..n).step_by(TILE) {
+            let len = (n - x0).min(TILE);
+            tile.positions(u, x0, first_row + dy, len);
+            let (qx, qy) = tile.quantized();
+            rgba_run(src, u, qx, qy, &mut row[4 * x0..4 * (x0 + len)], tile.simd);
+        }
+    }
+}
+}
+
+/// The RGBA pixels of a run of quantized positions: the AVX2 kernel (with `simd`) for runs of
+/// 8 whose taps are inside, the scalar formula for the rest.
+#[inline(always)]
+fn rgba_run(src: &Rgba8, u: &WarpUniform, qx: &[i32], qy: &[i32], out: &mut [u8], simd: bool) {
     let (sw, sh) = (u.src_width as i32, u.src_height as i32);
     let replicate = u.border_mode == 1;
     let border = u.border_value.to_le_bytes();
@@ -329,59 +400,248 @@ fn warp_rgba_band(src: &Rgba8, u: &WarpUniform, first_row: usize, band: &mut [u8
         } else {
             return border;
         };
-        [texels[4 * i], texels[4 * i + 1], texels[4 * i + 2], texels[4 * i + 3]]
+        [
+            texels[4 * i],
+            texels[4 * i + 1],
+            texels[4 * i + 2],
+            texels[4 * i + 3],
+        ]
     };
+    let len = qx.len();
+    let scalar = |k: usize, out: &mut [u8]| {
+        let o = &mut out[4 * k..4 * k + 4];
+        if qx[k] == AT_INFINITY {
+            o.copy_from_slice(&outside);
+            return;
+        }
+        let (tx, ty, ax, ay) = split(qx[k], qy[k]);
+        let taps = [
+            pixel(tx, ty),
+            pixel(tx + 1, ty),
+            pixel(tx, ty + 1),
+            pixel(tx + 1, ty + 1),
+        ];
+        for (c, v) in o.iter_mut().enumerate() {
+            *v = blend(
+                taps[0][c] as u32,
+                taps[1][c] as u32,
+                taps[2][c] as u32,
+                taps[3][c] as u32,
+                ax,
+                ay,
+            );
+        }
+    };
+    let mut i = 0;
+    while i + 8 <= len {
+        // SAFETY: AVX2 is present (`simd`); the kernel gathers only after checking that every
+        // tap of the run lies inside `texels`.
+        let done = simd
+            && unsafe {
+                simd_gather::rgba8(
+                    texels,
+                    sw,
+                    sh,
+                    &qx[i..i + 8],
+                    &qy[i..i + 8],
+                    &mut out[4 * i..4 * (i + 8)],
+                )
+            };
+        if !done {
+            (i..i + 8).for_each(|k| scalar(k, out));
+        }
+        i += 8;
+    }
+    (i..len).for_each(|k| scalar(k, out));
+}
+
+/// The quantized source position of every output pixel for one uniform, computed once and
+/// reused while the homography and the lens stay the same (a fixed camera), as OpenCV's remap
+/// maps are: warping by it skips the position arithmetic (with a lens, most of the warp's work)
+/// and gives the same bytes. 8 bytes an output pixel.
+#[derive(Clone, Debug)]
+pub struct WarpMap {
+    uniform: WarpUniform,
+    qx: Vec<i32>,
+    qy: Vec<i32>,
+}
+
+/// The fields a warp's positions and border depend on (not the GPU's row strides).
+fn positions_key(u: &WarpUniform) -> WarpUniform {
+    WarpUniform {
+        src_stride: 0,
+        dst_stride: 0,
+        ..*u
+    }
+}
+
+impl WarpMap {
+    pub fn new(u: &WarpUniform) -> Self {
+        let n = u.dst_width as usize * u.dst_height as usize;
+        let (mut qx, mut qy) = (vec![0; n], vec![0; n]);
+        let w = u.dst_width as usize;
+        map_rows(u, w, &mut qx, &mut qy);
+        Self {
+            uniform: positions_key(u),
+            qx,
+            qy,
+        }
+    }
+
+    /// Whether this map holds the positions of warps by `u` (gray or RGBA alike).
+    pub fn matches(&self, u: &WarpUniform) -> bool {
+        self.uniform == positions_key(u)
+    }
+
+    fn rows(&self, first_row: usize, rows: usize) -> (&[i32], &[i32]) {
+        let w = self.uniform.dst_width as usize;
+        let range = first_row * w..(first_row + rows) * w;
+        (&self.qx[range.clone()], &self.qy[range])
+    }
+}
+
+crate::simd::avx2_dispatch! {
+fn map_rows(u: &WarpUniform, w: usize, qx: &mut [i32], qy: &mut [i32]) {
+    let mut tile = Tile::new();
+    for (y, (row_x, row_y)) in qx.chunks_exact_mut(w).zip(qy.chunks_exact_mut(w)).enumerate() {
+        for x0 in (0..w).step_by(TILE) {
+            let len = (w - x0).min(TILE);
+            tile.positions(u, x0, y, len);
+            let (tx, ty) = tile.quantized();
+            row_x[x0..x0 + len].copy_from_slice(tx);
+            row_y[x0..x0 + len].copy_from_slice(ty);
+        }
+    }
+}
+}
+
+/// [`warp_gray_into`] by a [`WarpMap`] of the same uniform.
+pub fn warp_gray_mapped_into(
+    src: &Gray8,
+    map: &WarpMap,
+    dst: &mut Gray8,
+    threads: Threads,
+) -> Result<()> {
+    let u = &map.uniform;
+    check_source(u, src.width, src.height, src.data.len(), 1)?;
+    check_destination(u, dst.width, dst.height, dst.data.len(), 1)?;
     let n = u.dst_width as usize;
-    let (mut xs, mut ys) = ([0f32; TILE], [0f32; TILE]);
-    let (mut qx, mut qy) = ([0i32; TILE], [0i32; TILE]);
+    for_each_band(&mut dst.data, n, threads, |first_row, band| {
+        let (qx, qy) = map.rows(first_row, band.len() / n);
+        mapped_gray_band(src, u, qx, qy, band)
+    });
+    Ok(())
+}
+
+crate::simd::avx2_dispatch! {
+fn mapped_gray_band(src: &Gray8, u: &WarpUniform, qx: &[i32], qy: &[i32], band: &mut [u8]) {
     let simd = simd_gather::available();
-    for (dy, row) in band.chunks_exact_mut(4 * n).enumerate() {
-        let y = first_row + dy;
+    for ((out, qx), qy) in band.chunks_mut(TILE).zip(qx.chunks(TILE)).zip(qy.chunks(TILE)) {
+        gray_run(src, u, qx, qy, out, simd);
+    }
+}
+}
+
+/// [`warp_gray_and_rgba_into`] by a [`WarpMap`] of the same uniform.
+pub fn warp_gray_and_rgba_mapped_into(
+    gray: &Gray8,
+    rgba: &Rgba8,
+    map: &WarpMap,
+    gray_dst: &mut Gray8,
+    rgba_dst: &mut Rgba8,
+    threads: Threads,
+) -> Result<()> {
+    let u = &map.uniform;
+    check_source(u, gray.width, gray.height, gray.data.len(), 1)?;
+    check_source(u, rgba.width, rgba.height, rgba.data.len(), 4)?;
+    check_destination(u, gray_dst.width, gray_dst.height, gray_dst.data.len(), 1)?;
+    check_destination(u, rgba_dst.width, rgba_dst.height, rgba_dst.data.len(), 4)?;
+    let n = u.dst_width as usize;
+    for_each_band_pair(
+        (&mut gray_dst.data, n),
+        (&mut rgba_dst.data, 4 * n),
+        threads,
+        |first_row, gray_band, rgba_band| {
+            let (qx, qy) = map.rows(first_row, gray_band.len() / n);
+            mapped_pair_band(gray, rgba, u, (qx, qy), gray_band, rgba_band)
+        },
+    );
+    Ok(())
+}
+
+crate::simd::avx2_dispatch! {
+fn mapped_pair_band(
+    gray: &Gray8,
+    rgba: &Rgba8,
+    u: &WarpUniform,
+    positions: (&[i32], &[i32]),
+    gray_band: &mut [u8],
+    rgba_band: &mut [u8],
+) {
+    let simd = simd_gather::available();
+    let (qx, qy) = positions;
+    for (((g, c), qx), qy) in gray_band
+        .chunks_mut(TILE)
+        .zip(rgba_band.chunks_mut(4 * TILE))
+        .zip(qx.chunks(TILE))
+        .zip(qy.chunks(TILE))
+    {
+        gray_run(gray, u, qx, qy, g, simd);
+        rgba_run(rgba, u, qx, qy, c, simd);
+    }
+}
+}
+
+/// The gray and the RGBA warp of one frame by one uniform (the gray frame is the RGBA one's
+/// gray stage output, both the same size): each tile's positions are computed once and used
+/// by both blends, so the pair costs one position pass. The same bytes as
+/// [`warp_gray_into`] and [`warp_rgba_into`] with that uniform.
+pub fn warp_gray_and_rgba_into(
+    gray: &Gray8,
+    rgba: &Rgba8,
+    u: &WarpUniform,
+    gray_dst: &mut Gray8,
+    rgba_dst: &mut Rgba8,
+    threads: Threads,
+) -> Result<()> {
+    check_source(u, gray.width, gray.height, gray.data.len(), 1)?;
+    check_source(u, rgba.width, rgba.height, rgba.data.len(), 4)?;
+    check_destination(u, gray_dst.width, gray_dst.height, gray_dst.data.len(), 1)?;
+    check_destination(u, rgba_dst.width, rgba_dst.height, rgba_dst.data.len(), 4)?;
+    let n = u.dst_width as usize;
+    for_each_band_pair(
+        (&mut gray_dst.data, n),
+        (&mut rgba_dst.data, 4 * n),
+        threads,
+        |first_row, gray_band, rgba_band| {
+            warp_gray_and_rgba_band(gray, rgba, u, first_row, gray_band, rgba_band)
+        },
+    );
+    Ok(())
+}
+
+crate::simd::avx2_dispatch! {
+fn warp_gray_and_rgba_band(
+    gray: &Gray8,
+    rgba: &Rgba8,
+    u: &WarpUniform,
+    first_row: usize,
+    gray_band: &mut [u8],
+    rgba_band: &mut [u8],
+) {
+    let n = u.dst_width as usize;
+    let mut tile = Tile::new();
+    for (dy, (gray_row, rgba_row)) in gray_band
+        .chunks_exact_mut(n)
+        .zip(rgba_band.chunks_exact_mut(4 * n))
+        .enumerate()
+    {
         for x0 in (0..n).step_by(TILE) {
             let len = (n - x0).min(TILE);
-            let (xs, ys, qx, qy) = (&mut xs[..len], &mut ys[..len], &mut qx[..len], &mut qy[..len]);
-            tile_positions(u, x0, y, xs, ys, qx, qy);
-            let out = &mut row[4 * x0..4 * (x0 + len)];
-            let scalar = |k: usize, out: &mut [u8]| {
-                let o = &mut out[4 * k..4 * k + 4];
-                if xs[k].is_nan() {
-                    o.copy_from_slice(&outside);
-                    return;
-                }
-                let (tx, ty, ax, ay) = split(qx[k], qy[k]);
-                let taps = [pixel(tx, ty), pixel(tx + 1, ty), pixel(tx, ty + 1), pixel(tx + 1, ty + 1)];
-                for (c, v) in o.iter_mut().enumerate() {
-                    *v = blend(
-                        taps[0][c] as u32,
-                        taps[1][c] as u32,
-                        taps[2][c] as u32,
-                        taps[3][c] as u32,
-                        ax,
-                        ay,
-                    );
-                }
-            };
-            let mut i = 0;
-            while i + 8 <= len {
-                // SAFETY: AVX2 is present (`simd`); the kernel gathers only after checking that
-                // every tap of the run lies inside `texels`.
-                let done = simd
-                    && unsafe {
-                        simd_gather::rgba8(
-                            texels,
-                            sw,
-                            sh,
-                            &qx[i..i + 8],
-                            &qy[i..i + 8],
-                            &mut out[4 * i..4 * (i + 8)],
-                        )
-                    };
-                if !done {
-                    (i..i + 8).for_each(|k| scalar(k, out));
-                }
-                i += 8;
-            }
-            (i..len).for_each(|k| scalar(k, out));
+            tile.positions(u, x0, first_row + dy, len);
+            let (qx, qy) = tile.quantized();
+            gray_run(gray, u, qx, qy, &mut gray_row[x0..x0 + len], tile.simd);
+            rgba_run(rgba, u, qx, qy, &mut rgba_row[4 * x0..4 * (x0 + len)], tile.simd);
         }
     }
 }
@@ -516,7 +776,10 @@ mod simd_gather {
         true
     }
 
-    /// 8 RGBA pixels from quantized positions `qx`, `qy`.
+    /// 8 RGBA pixels from quantized positions `qx`, `qy`: per pixel two 8-byte loads (the
+    /// left and right taps of its top row, and of its bottom row), a byte shuffle that pairs
+    /// each channel's left and right values, `maddubs` for the horizontal blend and `madd` for
+    /// the vertical one. Half the loads of four 4-byte gathers, and no per-channel masking.
     ///
     /// # Safety
     /// The CPU must have AVX2.
@@ -541,51 +804,73 @@ mod simd_gather {
         }
         let mask5 = _mm256_set1_epi32(31);
         let (ax, ay) = (_mm256_and_si256(qxv, mask5), _mm256_and_si256(qyv, mask5));
-        let stride = _mm256_set1_epi32(sw);
-        let one = _mm256_set1_epi32(1);
-        let idx = _mm256_add_epi32(_mm256_mullo_epi32(y0, stride), x0);
-        let below = _mm256_add_epi32(idx, stride);
-        let base = texels.as_ptr() as *const i32;
-        // SAFETY: the four taps of every lane are whole pixels inside `texels` (`inside`).
-        let (g00, g01, g10, g11) = unsafe {
-            (
-                gather::<4>(base, idx),
-                gather::<4>(base, _mm256_add_epi32(idx, one)),
-                gather::<4>(base, below),
-                gather::<4>(base, _mm256_add_epi32(below, one)),
-            )
+        let idx = _mm256_add_epi32(_mm256_mullo_epi32(y0, _mm256_set1_epi32(sw)), x0);
+        let mut lanes = [0i32; 8];
+        // SAFETY: 8 lanes fit the array.
+        unsafe { _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, idx) };
+        let (base, row) = (texels.as_ptr(), 4 * sw as usize);
+        // SAFETY (both): the four taps of every lane are whole pixels inside `texels`
+        // (`inside`): the 8 bytes at the top-left tap, and at the bottom-left one.
+        let top = |k: usize| unsafe {
+            std::ptr::read_unaligned(base.add(4 * lanes[k] as usize) as *const i64)
         };
-        // Channels R, B (and G, A) as the two 16-bit halves of each pixel's word.
-        let m = _mm256_set1_epi32(0x00ff_00ff);
-        let rb = |g: __m256i| _mm256_and_si256(g, m);
-        let ga = |g: __m256i| _mm256_and_si256(_mm256_srli_epi32::<8>(g), m);
+        let bottom = |k: usize| unsafe {
+            std::ptr::read_unaligned(base.add(4 * lanes[k] as usize + row) as *const i64)
+        };
+        // Pixels (0, 1 | 4, 5) and (2, 3 | 6, 7) per register: the order in which the
+        // weights' 32-bit unpacks below come out, so no permute is needed at the end.
+        let top_a = _mm256_set_epi64x(top(5), top(4), top(1), top(0));
+        let top_b = _mm256_set_epi64x(top(7), top(6), top(3), top(2));
+        let bottom_a = _mm256_set_epi64x(bottom(5), bottom(4), bottom(1), bottom(0));
+        let bottom_b = _mm256_set_epi64x(bottom(7), bottom(6), bottom(3), bottom(2));
+        // [r0 g0 b0 a0 r1 g1 b1 a1] -> [r0 r1 g0 g1 b0 b1 a0 a1] in each 8-byte lane.
+        let pair_channels = _mm256_setr_epi8(
+            0, 4, 1, 5, 2, 6, 3, 7, 8, 12, 9, 13, 10, 14, 11, 15, 0, 4, 1, 5, 2, 6, 3, 7, 8, 12, 9,
+            13, 10, 14, 11, 15,
+        );
+        // Per pixel the bytes [32 - ax, ax] once per channel; the weights are at most 32, so
+        // `maddubs` (u8 x i8) sums at most 32 * 255 and never saturates.
         let thirty_two = _mm256_set1_epi32(32);
-        let both = |v: __m256i| _mm256_or_si256(v, _mm256_slli_epi32::<16>(v));
-        let (wl, wr) = (both(_mm256_sub_epi32(thirty_two, ax)), both(ax));
-        // Horizontal blend per channel, 16 bits (at most 32 * 255).
-        let horizontal = |l: __m256i, r: __m256i| {
-            _mm256_add_epi16(_mm256_mullo_epi16(l, wl), _mm256_mullo_epi16(r, wr))
+        let wx_pair = _mm256_or_si256(_mm256_sub_epi32(thirty_two, ax), _mm256_slli_epi32::<8>(ax));
+        let wx = _mm256_or_si256(wx_pair, _mm256_slli_epi32::<16>(wx_pair));
+        let (wx_a, wx_b) = (_mm256_unpacklo_epi32(wx, wx), _mm256_unpackhi_epi32(wx, wx));
+        let horizontal = |taps: __m256i, w: __m256i| {
+            _mm256_maddubs_epi16(_mm256_shuffle_epi8(taps, pair_channels), w)
         };
-        let (t_rb, b_rb) = (horizontal(rb(g00), rb(g01)), horizontal(rb(g10), rb(g11)));
-        let (t_ga, b_ga) = (horizontal(ga(g00), ga(g01)), horizontal(ga(g10), ga(g11)));
-        // Vertical blend in 32 bits: pair each top sum with its bottom sum, multiply-add by
-        // [32 - ay, ay] of the same pixel.
+        let (t_a, t_b) = (horizontal(top_a, wx_a), horizontal(top_b, wx_b));
+        let (b_a, b_b) = (horizontal(bottom_a, wx_a), horizontal(bottom_b, wx_b));
+        // Vertical: each channel's [top, bottom] pair times [32 - ay, ay] of its pixel.
         let wy = _mm256_or_si256(
             _mm256_sub_epi32(thirty_two, ay),
             _mm256_slli_epi32::<16>(ay),
         );
-        let (wy_lo, wy_hi) = (_mm256_unpacklo_epi32(wy, wy), _mm256_unpackhi_epi32(wy, wy));
         let round = _mm256_set1_epi32(512);
-        let vertical = |t: __m256i, b: __m256i| {
-            let lo = _mm256_madd_epi16(_mm256_unpacklo_epi16(t, b), wy_lo);
-            let hi = _mm256_madd_epi16(_mm256_unpackhi_epi16(t, b), wy_hi);
-            let lo = _mm256_srli_epi32::<10>(_mm256_add_epi32(lo, round));
-            let hi = _mm256_srli_epi32::<10>(_mm256_add_epi32(hi, round));
-            // [c0 pixel 0, c1 pixel 0, c0 pixel 1, ...] in 16 bits, pixels in order per half.
-            _mm256_packs_epi32(lo, hi)
+        let vertical = |pairs: __m256i, w: __m256i| {
+            _mm256_srli_epi32::<10>(_mm256_add_epi32(_mm256_madd_epi16(pairs, w), round))
         };
-        let (v_rb, v_ga) = (vertical(t_rb, b_rb), vertical(t_ga, b_ga));
-        let pixels = _mm256_or_si256(v_rb, _mm256_slli_epi16::<8>(v_ga));
+        // The low 8 bytes of each half hold pixels 0 | 4 (a) or 2 | 6 (b), the high ones
+        // 1 | 5 or 3 | 7: one pixel's four channels per 128-bit half after the unpacks.
+        let a_lo = vertical(
+            _mm256_unpacklo_epi16(t_a, b_a),
+            _mm256_shuffle_epi32::<0x00>(wy),
+        );
+        let a_hi = vertical(
+            _mm256_unpackhi_epi16(t_a, b_a),
+            _mm256_shuffle_epi32::<0x55>(wy),
+        );
+        let b_lo = vertical(
+            _mm256_unpacklo_epi16(t_b, b_b),
+            _mm256_shuffle_epi32::<0xaa>(wy),
+        );
+        let b_hi = vertical(
+            _mm256_unpackhi_epi16(t_b, b_b),
+            _mm256_shuffle_epi32::<0xff>(wy),
+        );
+        // Halves [0 1 | 4 5] and [2 3 | 6 7] pack to [0 1 2 3 | 4 5 6 7].
+        let pixels = _mm256_packus_epi16(
+            _mm256_packs_epi32(a_lo, a_hi),
+            _mm256_packs_epi32(b_lo, b_hi),
+        );
         // SAFETY: 32 bytes fit (asserted).
         unsafe { _mm256_storeu_si256(out.as_mut_ptr() as *mut __m256i, pixels) };
         true
@@ -599,5 +884,100 @@ mod simd_gather {
     #[cfg(not(target_arch = "x86_64"))]
     pub unsafe fn rgba8(_: &[u8], _: i32, _: i32, _: &[i32], _: &[i32], _: &mut [u8]) -> bool {
         false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::Border;
+    use super::*;
+    use crate::camera::{Distortion, Lens};
+
+    fn noise_frame(width: u32, height: u32) -> Rgba8 {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let data = (0..4 * width as usize * height as usize)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state >> 24) as u8
+            })
+            .collect();
+        Rgba8::from_vec(width, height, data).unwrap()
+    }
+
+    /// Warps whose output has pixels inside, across the border, outside, and (the last
+    /// homography) on both sides of the line it sends to infinity.
+    fn configs(width: u32, height: u32) -> Vec<WarpConfig> {
+        let lens = Lens::new(
+            [[300.0, 0.0, 80.0], [0.0, 310.0, 50.0], [0.0, 0.0, 1.0]],
+            Distortion {
+                k1: -0.25,
+                k2: 0.05,
+                p1: 0.001,
+                p2: -0.0005,
+                k3: 0.0,
+            },
+        )
+        .unwrap();
+        let homographies = [
+            [[0.9, 0.1, 8.0], [-0.05, 1.1, -6.0], [0.0004, 0.0002, 1.0]],
+            [[1.3, 0.0, -30.0], [0.0, 1.3, -20.0], [0.0, 0.004, 1.0]],
+            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.02, 1.0]],
+        ];
+        let mut out = Vec::new();
+        for homography in homographies {
+            for border in [Border::Constant([9, 20, 30, 40]), Border::Replicate] {
+                for lens in [None, Some(lens)] {
+                    out.push(WarpConfig {
+                        homography,
+                        out_width: width + 13,
+                        out_height: height - 7,
+                        border,
+                        lens,
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn shared_and_mapped_positions_give_the_same_bytes() {
+        let rgba = noise_frame(161, 97);
+        let gray = crate::stages::gray::cpu::gray(&rgba);
+        for config in configs(rgba.width, rgba.height) {
+            let u = config.uniform(rgba.width, rgba.height, false).unwrap();
+            let want_gray = warp_gray(&gray, &config).unwrap();
+            let want_rgba = warp_rgba(&rgba, &config).unwrap();
+            let map = WarpMap::new(&u);
+            assert!(map.matches(&config.uniform(rgba.width, rgba.height, true).unwrap()));
+            for threads in [Threads::One, Threads::Pool] {
+                let mut g = Gray8::new(u.dst_width, u.dst_height).unwrap();
+                let mut c = Rgba8::new(u.dst_width, u.dst_height).unwrap();
+                warp_gray_and_rgba_into(&gray, &rgba, &u, &mut g, &mut c, threads).unwrap();
+                assert_eq!((&g, &c), (&want_gray, &want_rgba), "{config:?}");
+                g.data.fill(0);
+                c.data.fill(0);
+                warp_gray_and_rgba_mapped_into(&gray, &rgba, &map, &mut g, &mut c, threads)
+                    .unwrap();
+                assert_eq!((&g, &c), (&want_gray, &want_rgba), "{config:?}");
+                g.data.fill(0);
+                warp_gray_mapped_into(&gray, &map, &mut g, threads).unwrap();
+                assert_eq!(g, want_gray, "{config:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_map_matches_only_its_own_warp() {
+        let all = configs(161, 97);
+        let u = |c: &WarpConfig| c.uniform(161, 97, false).unwrap();
+        let map = WarpMap::new(&u(&all[0]));
+        assert!(map.matches(&u(&all[0])));
+        assert!(all[1..].iter().all(|c| !map.matches(&u(c))));
+        let mut gray = Gray8::new(10, 10).unwrap();
+        let src = Gray8::new(161, 97).unwrap();
+        assert!(warp_gray_mapped_into(&src, &map, &mut gray, Threads::One).is_err());
     }
 }
