@@ -1,15 +1,21 @@
 //! The whole frame pipeline (gray, undistort + bird's-eye warp, blur, Canny, edge list, Hough,
-//! histogram) on 1280x720: the CPU twin, and the GPU at 1, 3 and 8 frames in flight. Each
-//! iteration pushes a batch of frames through and waits for the last output, so the time per
-//! frame falls with more frames in flight where the device overlaps them (one device wait a
-//! frame either way: `GpuPipelineStats`).
+//! histogram, lane features) on 1280x720: the CPU twin, and the GPU at 1, 3 and 8 frames in
+//! flight. Each iteration pushes a batch of frames through and waits for the last output (one
+//! device wait a frame whatever the number in flight: `GpuPipelineStats`).
+//!
+//! Two groups: `frame_pipeline` submits the same decoded frame again and again (the device's
+//! share alone), `drive_png_frames` does what a drive over image files does on the host for
+//! each frame (decode the PNG, then the lane fit on the frame that comes back). With frames in
+//! flight the host's decoding and fitting overlap the device's work on the frames before, so
+//! the time per frame falls from 1 to 3 in flight; with one in flight they take turns.
 
 mod common;
 
 use birdseye::camera::{Distortion, Lens};
+use birdseye::lanes::{BevGeometry, LaneFinder, LaneFinderConfig};
 use birdseye::pipeline::{Backend, EdgeConfig, FrameConfig, FramePipeline};
 use birdseye::stages::warp::{Border, WarpConfig};
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
 
 const BATCH: u64 = 8;
 
@@ -53,6 +59,60 @@ fn run_batch(pipeline: &mut FramePipeline, frame: &birdseye::Rgba8) -> usize {
     n + pipeline.finish().expect("finish").len()
 }
 
+/// One frame as a drive over PNG files has it: decoded from the file's bytes on the host.
+fn decode(png: &[u8]) -> birdseye::Rgba8 {
+    let img = image::load_from_memory(png).expect("png").to_rgba8();
+    let (w, h) = img.dimensions();
+    birdseye::Rgba8::from_vec(w, h, img.into_raw()).expect("frame")
+}
+
+/// A batch of the drive's host work around the pipeline: decode each frame, submit it, fit the
+/// lanes of every frame that comes back.
+fn run_drive_batch(pipeline: &mut FramePipeline, png: &[u8], finder: &mut LaneFinder) -> usize {
+    let mut fitted = 0;
+    let mut fit = |outputs: Vec<birdseye::pipeline::FrameOutput>| {
+        for out in outputs {
+            finder.process(&out.lane_points).expect("lanes");
+            fitted += 1;
+        }
+    };
+    for i in 0..BATCH {
+        let frame = decode(png);
+        fit(pipeline.submit(i, &frame, None).expect("frame"));
+    }
+    fit(pipeline.finish().expect("finish"));
+    fitted
+}
+
+fn lane_finder() -> LaneFinder {
+    let geometry =
+        BevGeometry::new(1280, 720, 3.7 / 640.0, 30.0 / 720.0, 640.0, 719.5).expect("geometry");
+    LaneFinder::new(LaneFinderConfig::default(), geometry).expect("finder")
+}
+
+fn drive_bench(c: &mut Criterion) {
+    let path = common::data_dir().join("opencv_ref/straight_lines1_decoded_bgr.png");
+    let png = std::fs::read(&path).expect("frame file");
+    let mut group = c.benchmark_group("drive_png_frames_1280x720");
+    group.throughput(Throughput::Elements(BATCH));
+    // A batch takes seconds on a software GPU: a few equal samples, not a growing series.
+    group.sampling_mode(SamplingMode::Flat).sample_size(10);
+    let mut finder = lane_finder();
+    let mut cpu = FramePipeline::new(&Backend::Cpu, config(), 1).expect("cpu pipeline");
+    group.bench_function("cpu", |b| {
+        b.iter(|| run_drive_batch(&mut cpu, &png, &mut finder))
+    });
+    let gpu = Backend::Gpu(common::gpu());
+    for in_flight in [1, 3, 8] {
+        let mut p = FramePipeline::new(&gpu, config(), in_flight).expect("gpu pipeline");
+        assert_eq!(run_drive_batch(&mut p, &png, &mut finder), BATCH as usize);
+        group.bench_function(format!("gpu_in_flight_{in_flight}"), |b| {
+            b.iter(|| run_drive_batch(&mut p, &png, &mut finder))
+        });
+    }
+    group.finish();
+}
+
 fn bench(c: &mut Criterion) {
     let frame = common::road_frame();
     let mut group = c.benchmark_group("frame_pipeline_1280x720");
@@ -78,5 +138,5 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group! { name = benches; config = common::config(); targets = bench }
+criterion_group! { name = benches; config = common::config(); targets = bench, drive_bench }
 criterion_main!(benches);
