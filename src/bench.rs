@@ -258,7 +258,17 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
             if matches!(backend, Backend::Cpu) && in_flight != config.in_flight[0] {
                 continue; // the CPU path has no frames in flight
             }
-            pipeline.push(pipeline_row(backend, &inputs, config.runs, in_flight)?);
+            pipeline.push(pipeline_row(
+                backend,
+                &inputs,
+                config.runs,
+                in_flight,
+                false,
+            )?);
+        }
+        if matches!(backend, Backend::Cpu) && config.threads.contains(&Threads::Pool) {
+            // The CPU path on every core: whole frames side by side (`run --threads 0`).
+            pipeline.push(pipeline_row(backend, &inputs, config.runs, 1, true)?);
         }
     }
     check_digests(&stages, &pipeline)?;
@@ -723,6 +733,7 @@ fn pipeline_row(
     i: &Inputs,
     runs: usize,
     in_flight: usize,
+    frames_across_cores: bool,
 ) -> Result<PipelineRow> {
     let (w, h) = (i.frame.width, i.frame.height);
     let config = FrameConfig {
@@ -736,7 +747,17 @@ fn pipeline_row(
         lanes: Some(crate::stages::lane_features::LaneFeatureConfig::default()),
         read_back_bev_rgba: false,
     };
-    let mut pipeline = FramePipeline::new(backend, config, in_flight)?;
+    let mut pipeline = if frames_across_cores {
+        FramePipeline::CpuFrames(crate::pipeline::drive_threads::CpuFrameWindow::new(
+            config, 0,
+        )?)
+    } else {
+        FramePipeline::new(backend, config, in_flight)?
+    };
+    let label = match &pipeline {
+        FramePipeline::CpuFrames(w) => format!("cpu, frames across {} cores", w.threads()),
+        _ => backend.describe(),
+    };
     // Warm-up: shaders compiled, buffers touched.
     pipeline.process(0, &i.frame, None)?;
     let waits_before = match &pipeline {
@@ -784,7 +805,7 @@ fn pipeline_row(
         FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => (None, None),
     };
     Ok(PipelineRow {
-        backend: backend.describe(),
+        backend: label,
         in_flight: if matches!(backend, Backend::Cpu) {
             1
         } else {

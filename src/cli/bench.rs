@@ -294,5 +294,8 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
              HoughLines, HoughLinesP): {ms:.3} ms/frame"
         );
     }
+    if let Some(ms) = opencv_ms_threads(timings, WHOLE_FRAME, "threads_default") {
+        println!("  opencv, all threads (the same chain): {ms:.3} ms/frame");
+    }
     println!("every stage's output digest is equal across backends (checked)");
 }
