@@ -46,6 +46,25 @@ pub struct Rgba8 {
 }
 
 impl Gray8 {
+    /// The checks of [`Gray8::from_vec`] on an image whose public fields were set by hand: every
+    /// library entry point runs them, so a bad image is an error, never a panic.
+    pub fn check(&self) -> Result<()> {
+        check_size(self.width, self.height)?;
+        let expected = self.width as usize * self.height as usize;
+        if self.data.len() != expected {
+            return Err(Error::param(
+                "image data",
+                format!(
+                    "{} bytes for a {}x{} gray image (expected {expected})",
+                    self.data.len(),
+                    self.width,
+                    self.height
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     pub fn new(width: u32, height: u32) -> Result<Self> {
         check_size(width, height)?;
         Ok(Self {
@@ -118,6 +137,25 @@ impl Gray8 {
 }
 
 impl Rgba8 {
+    /// The checks of [`Rgba8::from_vec`] on an image whose public fields were set by hand (see
+    /// [`Gray8::check`]).
+    pub fn check(&self) -> Result<()> {
+        check_size(self.width, self.height)?;
+        let expected = 4 * self.width as usize * self.height as usize;
+        if self.data.len() != expected {
+            return Err(Error::param(
+                "image data",
+                format!(
+                    "{} bytes for a {}x{} RGBA image (expected {expected})",
+                    self.data.len(),
+                    self.width,
+                    self.height
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// A transparent black image.
     pub fn new(width: u32, height: u32) -> Result<Self> {
         check_size(width, height)?;

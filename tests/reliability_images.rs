@@ -347,3 +347,75 @@ fn mp4_cut_in_half_is_recorded_as_a_failure() {
         println!("faststart {faststart}: {ok} frames, then: {}", failed[0]);
     }
 }
+
+/// Images built by hand around their validating constructors (public fields, the wrong number
+/// of bytes, or a zero side) are errors at every library entry point, on both backends, never
+/// a panic inside a stage.
+#[test]
+fn hand_built_images_with_the_wrong_size_are_errors_on_both_backends() {
+    use birdseye::pipeline::{Backend, FrameConfig, FramePipeline, LinesConfig};
+    use birdseye::stages::canny::CannyConfig;
+    use birdseye::stages::hough::HoughConfig;
+    use birdseye::stages::warp::{Border, WarpConfig};
+    let short_gray = Gray8 {
+        width: 64,
+        height: 48,
+        data: vec![0; 64 * 47],
+    };
+    let empty_gray = Gray8 {
+        width: 0,
+        height: 48,
+        data: Vec::new(),
+    };
+    let short_rgba = Rgba8 {
+        width: 64,
+        height: 48,
+        data: vec![0; 4 * 64 * 48 - 1],
+    };
+    let spec = WarpConfig {
+        homography: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        out_width: 64,
+        out_height: 48,
+        border: Border::Replicate,
+        lens: None,
+    };
+    let lines = LinesConfig {
+        edges_input: false,
+        blur_ksize: 5,
+        canny: CannyConfig::default(),
+        hough: HoughConfig::default(),
+        segments: None,
+        roi: None,
+    };
+    for backend in [Backend::Cpu, Backend::Gpu(common::gpu())] {
+        let name = backend.describe();
+        for gray in [&short_gray, &empty_gray] {
+            assert!(backend.blur(gray, 5, 0.0).is_err(), "{name}: blur");
+            assert!(backend.warp_gray(gray, &spec).is_err(), "{name}: warp");
+            assert!(
+                backend.edges(gray, 5, &CannyConfig::default()).is_err(),
+                "{name}: edges"
+            );
+            assert!(backend.lines(gray, &lines).is_err(), "{name}: lines");
+        }
+        assert!(backend.gray(&short_rgba).is_err(), "{name}: gray");
+        assert!(
+            backend.warp_rgba(&short_rgba, &spec).is_err(),
+            "{name}: warp rgba"
+        );
+        let config = FrameConfig {
+            src_width: 64,
+            src_height: 48,
+            warp: spec.clone(),
+            blur_ksize: 5,
+            blur_sigma: 0.0,
+            read_back_bev: false,
+            edges: None,
+            lanes: None,
+            read_back_bev_rgba: false,
+        };
+        let mut pipeline = FramePipeline::new(&backend, config, 1).unwrap();
+        let err = pipeline.submit(0, &short_rgba, None).unwrap_err();
+        assert!(err.to_string().contains("image data"), "{name}: {err}");
+    }
+}

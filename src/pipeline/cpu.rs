@@ -156,6 +156,7 @@ impl CpuFramePipeline {
 }
 
 pub(super) fn check_frame(config: &FrameConfig, frame: &Rgba8) -> Result<()> {
+    frame.check()?;
     if (frame.width, frame.height) != (config.src_width, config.src_height) {
         return Err(Error::SizeMismatch {
             expected_width: config.src_width,

@@ -39,6 +39,7 @@ fn pre_blur(ksize: u32) -> Result<Option<BlurConfig>> {
 impl Backend {
     /// RGBA to gray with OpenCV's weights.
     pub fn gray(&self, img: &Rgba8) -> Result<Gray8> {
+        img.check()?;
         match self {
             Backend::Cpu => Ok(gray::cpu::gray(img)),
             Backend::Gpu(ctx) => gray::gpu::gray(ctx, img),
@@ -47,6 +48,7 @@ impl Backend {
 
     /// Gaussian blur like `cv2.GaussianBlur`.
     pub fn blur(&self, img: &Gray8, ksize: u32, sigma: f64) -> Result<Gray8> {
+        img.check()?;
         let kernel = BlurConfig::gaussian(ksize, sigma)?;
         match self {
             Backend::Cpu => Ok(blur::cpu::blur_with_kernel(img, &kernel)),
@@ -56,6 +58,7 @@ impl Backend {
 
     /// Perspective warp (and undistortion, with a lens) of a gray image.
     pub fn warp_gray(&self, img: &Gray8, spec: &WarpConfig) -> Result<Gray8> {
+        img.check()?;
         spec.uniform(img.width, img.height, false)?;
         match self {
             Backend::Cpu => warp::cpu::warp_gray(img, spec),
@@ -65,6 +68,7 @@ impl Backend {
 
     /// Perspective warp (and undistortion, with a lens) of an RGBA image.
     pub fn warp_rgba(&self, img: &Rgba8, spec: &WarpConfig) -> Result<Rgba8> {
+        img.check()?;
         spec.uniform(img.width, img.height, true)?;
         match self {
             Backend::Cpu => warp::cpu::warp_rgba(img, spec),
@@ -74,6 +78,7 @@ impl Backend {
 
     /// Canny edge map like `cv2.Canny`, after a Gaussian blur of `blur_ksize` (0 or 1: none).
     pub fn edges(&self, img: &Gray8, blur_ksize: u32, params: &CannyConfig) -> Result<Gray8> {
+        img.check()?;
         params.integer_thresholds()?;
         let kernel = pre_blur(blur_ksize)?;
         match self {
@@ -88,6 +93,7 @@ impl Backend {
         img: &Gray8,
         config: &LinesConfig,
     ) -> Result<(Vec<HoughLine>, Vec<Segment>)> {
+        img.check()?;
         let grid = HoughGrid::new(img.width, img.height, &config.hough)?;
         if let Some(s) = &config.segments {
             s.check()?;
