@@ -7,10 +7,10 @@ use std::sync::Arc;
 
 use birdseye::batch::{self, DriveEntry, Manifest, PipelineRunner, Shard, ShardConfig};
 use birdseye::pipeline::drive::{DriveEvent, DriveInput, DriveOptions};
-use birdseye::scene::pose::RoadRect;
 use birdseye::{Error, Result};
 
-use super::common::{parse_point, parse_quad, parse_size, BackendArg};
+use super::common::BackendArg;
+use super::drive_flags::DriveFlags;
 
 #[derive(clap::Args, Debug)]
 pub struct BatchArgs {
@@ -29,86 +29,20 @@ pub struct BatchArgs {
     /// array index the shard number, so a subset of shards can be resubmitted).
     #[arg(long)]
     pub shard_count: Option<u32>,
+    /// The options every drive of the batch runs with (those of `run`; the per-drive files
+    /// come from the manifest). They are hashed into each drive's marker: other options redo
+    /// the drive.
     #[command(flatten)]
     pub drive: DriveFlags,
+    /// Overlays in OUT/<id>/overlays/.
+    #[arg(long)]
+    pub overlays: bool,
     /// Where the pixel stages run (not part of a drive's options: both give the same results).
     #[command(flatten)]
     pub backend: BackendArg,
     /// Frames on the GPU at once (1 to 64).
     #[arg(long, default_value_t = 3, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=64))]
     pub in_flight: usize,
-}
-
-/// The options every drive of the batch runs with (those of `run`; the per-drive files come
-/// from the manifest). They are hashed into each drive's marker: other options redo the drive.
-#[derive(clap::Args, Debug)]
-pub struct DriveFlags {
-    /// Road rectangle x0,x1,y0,y1 in metres of the metric bird's-eye view.
-    #[arg(long, value_parser = parse_road)]
-    pub road: Option<RoadRect>,
-    /// Bird's-eye size WxH.
-    #[arg(long, value_parser = parse_size)]
-    pub size: Option<[u32; 2]>,
-    /// With a plain homography: metres a bird's-eye pixel across and ahead.
-    #[arg(long, value_parser = parse_point)]
-    pub metres_per_pixel: Option<[f64; 2]>,
-    /// Gaussian blur before Canny (odd; 1 disables).
-    #[arg(long, default_value_t = 5)]
-    pub blur: u32,
-    /// Fixed IMU-to-camera rotation roll,pitch,yaw in degrees.
-    #[arg(long, value_parser = parse_triple)]
-    pub imu_to_camera: Option<[f64; 3]>,
-    /// Frame rate for frame times.
-    #[arg(long, value_parser = super::common::positive_up_to(1000.0))]
-    pub fps: Option<f64>,
-    /// Half the car's width, metres.
-    #[arg(long, default_value_t = birdseye::departure::DEFAULT_HALF_WIDTH_M, value_parser = super::common::positive_up_to(10.0))]
-    pub half_width: f64,
-    /// From the camera to the car's front, metres.
-    #[arg(long, default_value_t = 1.5, value_parser = super::common::number_in(0.0, 1000.0))]
-    pub front_offset: f64,
-    /// Skip the first N frames of each drive.
-    #[arg(long, default_value_t = 0)]
-    pub start: u64,
-    /// At most N frames a drive.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
-    pub frames: Option<u64>,
-    /// Take every Nth frame.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
-    pub every: u64,
-    /// Overlays in OUT/<id>/overlays/.
-    #[arg(long)]
-    pub overlays: bool,
-    /// Skip Canny and Hough of the gray bird's-eye frame.
-    #[arg(long)]
-    pub no_edges: bool,
-    /// A drive with any failed frame (or an IMU gap) fails.
-    #[arg(long)]
-    pub strict: bool,
-}
-
-impl DriveFlags {
-    /// The options every drive shares (the per-drive files and outputs are the manifest's).
-    fn shared_options(&self, in_flight: usize) -> DriveOptions {
-        DriveOptions {
-            input: DriveInput::Files(Vec::new()),
-            road: self.road,
-            size: self.size,
-            metres_per_pixel: self.metres_per_pixel,
-            blur: self.blur,
-            imu_to_camera_deg: self.imu_to_camera,
-            fps: self.fps,
-            half_width_m: self.half_width,
-            front_offset_m: self.front_offset,
-            start: self.start,
-            frames: self.frames,
-            every: self.every,
-            in_flight,
-            edges: !self.no_edges,
-            strict: self.strict,
-            ..DriveOptions::default()
-        }
-    }
 }
 
 #[derive(clap::Args, Debug)]
@@ -152,7 +86,10 @@ fn shard(args: &BatchArgs) -> Result<Shard> {
 pub fn batch(args: BatchArgs) -> Result<()> {
     let shard = shard(&args)?;
     let manifest = Manifest::load(&args.manifest)?;
-    let shared = args.drive.shared_options(args.in_flight);
+    let shared = DriveOptions {
+        in_flight: args.in_flight,
+        ..args.drive.options()
+    };
     // The shared options' bounds before any drive runs (each drive's input is the manifest's).
     DriveOptions {
         input: DriveInput::Files(vec![args.manifest.clone()]),
@@ -173,7 +110,7 @@ pub fn batch(args: BatchArgs) -> Result<()> {
     let config = ShardConfig {
         out: args.out.clone(),
         shard,
-        options: batch::drive::options_text(&shared, args.drive.overlays),
+        options: batch::drive::options_text(&shared, args.overlays),
     };
     let mut events = |drive: &DriveEntry, event: DriveEvent| match event {
         DriveEvent::Note(text) => eprintln!("drive {}: {text}", drive.id),
@@ -188,7 +125,7 @@ pub fn batch(args: BatchArgs) -> Result<()> {
         shared: &shared,
         backend: &backend,
         stop: &stop,
-        overlays: args.drive.overlays,
+        overlays: args.overlays,
         events: &mut events,
     };
     let report = batch::run_shard(&manifest, &config, &stop, &mut runner)?;
@@ -248,26 +185,4 @@ pub fn merge(args: MergeArgs) -> Result<()> {
         ));
     }
     Ok(())
-}
-
-fn parse_road(s: &str) -> std::result::Result<RoadRect, String> {
-    let [x0, x1, y0, y1] = parse_quad(s)?;
-    Ok(RoadRect { x0, x1, y0, y1 })
-}
-
-fn parse_triple(s: &str) -> std::result::Result<[f64; 3], String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|p| {
-            p.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("bad number in {s:?}"))
-        })
-        .collect::<std::result::Result<_, _>>()?;
-    match v[..] {
-        [a, b, c] if v.iter().all(|x| x.is_finite()) => Ok([a, b, c]),
-        _ => Err(format!(
-            "expected three finite comma-separated numbers, got {s:?}"
-        )),
-    }
 }

@@ -5,6 +5,7 @@ mod batch;
 mod bench;
 mod calibrate;
 mod common;
+mod drive_flags;
 mod image_ops;
 mod lines;
 mod run;

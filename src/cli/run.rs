@@ -7,10 +7,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use birdseye::pipeline::drive::{run_drive, DriveEvent, DriveInput, DriveOptions};
-use birdseye::scene::pose::RoadRect;
 use birdseye::Result;
 
-use super::common::{parse_quad, parse_size, BackendArg, HomographyArg};
+use super::common::{BackendArg, HomographyArg};
+use super::drive_flags::DriveFlags;
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
@@ -26,51 +26,18 @@ pub struct RunArgs {
     /// bird's-eye view is metric and the IMU and vehicle distances can be used.
     #[arg(long)]
     pub camera: Option<PathBuf>,
-    /// Road rectangle x0,x1,y0,y1 in metres (x right, y ahead) of the metric bird's-eye view.
-    #[arg(long, value_parser = parse_road)]
-    pub road: Option<RoadRect>,
-    /// Bird's-eye size WxH (default: 2.5 cm a pixel over the road rectangle, or the input
-    /// frame's size with a plain homography).
-    #[arg(long, value_parser = parse_size)]
-    pub size: Option<[u32; 2]>,
-    /// With a plain homography: metres a bird's-eye pixel across and ahead (default 3.7/640 and
-    /// 30/720, the Udacity trapezoid's, said in one line).
-    #[arg(long, value_parser = parse_pair)]
-    pub metres_per_pixel: Option<[f64; 2]>,
-    /// Gaussian blur of the gray bird's-eye frame before Canny (odd; 1 disables).
-    #[arg(long, default_value_t = 5)]
-    pub blur: u32,
+    #[command(flatten)]
+    pub drive: DriveFlags,
     /// IMU CSV (`t,roll,pitch,yaw` degrees or `t,qw,qx,qy,qz`, with a header): the bird's-eye
     /// homography follows the attitude at each frame's time.
     #[arg(long)]
     pub imu: Option<PathBuf>,
-    /// Fixed IMU-to-camera rotation roll,pitch,yaw in degrees.
-    #[arg(long, value_parser = parse_triple)]
-    pub imu_to_camera: Option<[f64; 3]>,
-    /// Frame rate for frame times (default: the video's timestamps, via ffprobe, with --imu).
-    #[arg(long, value_parser = super::common::positive_up_to(1000.0))]
-    pub fps: Option<f64>,
     /// Frame times, one per line (seconds), instead of the video's or --fps.
     #[arg(long)]
     pub timestamps: Option<PathBuf>,
     /// Vehicles ahead, JSON Lines: {"frame": N, "boxes": [[x, y, w, h], ...]}.
     #[arg(long)]
     pub vehicles: Option<PathBuf>,
-    /// Half the car's width, metres (departure distances are from the car's sides).
-    #[arg(long, default_value_t = birdseye::departure::DEFAULT_HALF_WIDTH_M, value_parser = super::common::positive_up_to(10.0))]
-    pub half_width: f64,
-    /// From the camera to the car's front, metres (vehicle distances).
-    #[arg(long, default_value_t = 1.5, value_parser = super::common::number_in(0.0, 1000.0))]
-    pub front_offset: f64,
-    /// Skip the first N frames.
-    #[arg(long, default_value_t = 0)]
-    pub start: u64,
-    /// Run at most N frames.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
-    pub frames: Option<u64>,
-    /// Take every Nth frame.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
-    pub every: u64,
     /// Overlays as PNG per frame: the lane area on the camera frame, and the colour bird's-eye
     /// view with windows and fits.
     #[arg(long, alias = "out")]
@@ -95,12 +62,6 @@ pub struct RunArgs {
     /// Frames on the GPU at once (1 to 64).
     #[arg(long, default_value_t = 3, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=64))]
     pub in_flight: usize,
-    /// Skip Canny and Hough of the gray bird's-eye frame (the lanes use the colour features).
-    #[arg(long)]
-    pub no_edges: bool,
-    /// Fail (non-zero exit) when any frame failed, and on IMU gaps instead of holding.
-    #[arg(long)]
-    pub strict: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -123,20 +84,9 @@ impl RunArgs {
             },
             homography: self.homography.given()?,
             camera: self.camera.clone(),
-            road: self.road,
-            size: self.size,
-            metres_per_pixel: self.metres_per_pixel,
-            blur: self.blur,
             imu: self.imu.clone(),
-            imu_to_camera_deg: self.imu_to_camera,
-            fps: self.fps,
             timestamps: self.timestamps.clone(),
             vehicles: self.vehicles.clone(),
-            half_width_m: self.half_width,
-            front_offset_m: self.front_offset,
-            start: self.start,
-            frames: self.frames,
-            every: self.every,
             overlays: self.overlays.clone(),
             video_out: self.video_out.clone(),
             ignore_imu: self.no_imu,
@@ -144,9 +94,8 @@ impl RunArgs {
             results: self.results.clone(),
             summary: self.summary.clone(),
             in_flight: self.in_flight,
-            edges: !self.no_edges,
-            strict: self.strict,
             timings: self.timings,
+            ..self.drive.options()
         })
     }
 }
@@ -240,36 +189,5 @@ pub fn run(args: RunArgs) -> Result<()> {
     for f in &summary.failures {
         println!("  failed frame {} ({}): {}", f.index, f.name, f.reason);
     }
-    summary.outcome(args.strict)
-}
-
-fn parse_road(s: &str) -> std::result::Result<RoadRect, String> {
-    let [x0, x1, y0, y1] = parse_quad(s)?;
-    Ok(RoadRect { x0, x1, y0, y1 })
-}
-
-fn parse_numbers<const N: usize>(s: &str) -> std::result::Result<[f64; N], String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|p| {
-            p.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("bad number in {s:?}"))
-        })
-        .collect::<std::result::Result<_, _>>()?;
-    let arr: [f64; N] = v
-        .try_into()
-        .map_err(|_| format!("expected {N} comma-separated numbers, got {s:?}"))?;
-    if arr.iter().any(|x| !x.is_finite()) {
-        return Err(format!("non-finite value in {s:?}"));
-    }
-    Ok(arr)
-}
-
-fn parse_pair(s: &str) -> std::result::Result<[f64; 2], String> {
-    parse_numbers::<2>(s)
-}
-
-fn parse_triple(s: &str) -> std::result::Result<[f64; 3], String> {
-    parse_numbers::<3>(s)
+    summary.outcome(args.drive.strict)
 }
