@@ -1,363 +1,515 @@
-// canny: cv2.Canny (aperture 3) on packed 8-bit gray, in four entry points:
-//   sobel      one invocation a word (4 pixels): dx, dy (BORDER_REPLICATE) packed as two i16
-//   nms        one invocation a word (4 pixels): magnitude, OpenCV's sector test, thresholds;
-//              writes the state map (0 none, 1 weak, 2 strong, one byte a pixel)
-//   hysteresis a word column an invocation, 64x64 pixels a workgroup: promotes weak pixels
-//              next to strong ones inside the tile until nothing changes, then publishes it;
-//              it is dispatched indirectly, again and again, until a dispatch changes nothing
-//              (a fixed point equals OpenCV's stack-based result: every weak pixel
-//              8-connected to a strong one)
-//   hysteresis_start, hysteresis_control  one invocation each, between the hysteresis
-//              dispatches: the control kernel turns the next dispatches into empty ones once a
-//              dispatch changed nothing, so the whole loop is recorded up front and runs
-//              without a host round trip; `control` tells the host whether it settled
-//   finalize   state 2 -> 255, else 0, into a packed gray edge image
+// canny: cv2.Canny (aperture 3) on packed 8-bit gray, on 32x32-pixel tiles held as bit planes
+// (one word a tile row: bit i is pixel 32 tx + i):
+//   detect     one invocation a tile: Sobel (BORDER_REPLICATE), magnitude, OpenCV's sector
+//              test and thresholds, row after row down the tile from three source rows kept
+//              in registers; writes the tile's candidate plane (weak or strong), strong plane,
+//              edge columns and whether it has weak pixels
+//   hysteresis one invocation a listed tile: the tile's hysteresis with the strong pixels of
+//              the eight tiles around it; a tile that promotes something lists those of its
+//              neighbours that still have weak pixels for the next dispatch. Dispatched
+//              indirectly, again and again, until a dispatch lists no tile (a fixed point
+//              equals OpenCV's stack-based result: every candidate 8-connected to a strong one)
+//   hysteresis_start, hysteresis_resume, hysteresis_control  one invocation each, around
+//              the hysteresis dispatches: start lists every tile with weak pixels; control
+//              sizes the next dispatch to the tiles listed for it (none once a dispatch listed
+//              nothing), so the whole loop is recorded up front and runs without a host round
+//              trip; `control` tells the host whether it settled
+//   finalize   strong plane -> 255, else 0, into a packed gray edge image
+// Shape (lavapipe runs 8 invocations in SIMD lanes; every load from a buffer is a scalar loop
+// over the lanes, stores and arithmetic are cheap): each source word is loaded about once
+// (the old per-word Sobel and NMS kernels loaded 27 words per 4 pixels), the gradients and
+// the state never go through memory, and hysteresis works on 32 pixels a bit operation.
 
 struct Params {
     width: u32,
     height: u32,
-    stride: u32, // words a row
+    stride: u32, // words a gray row
     low: i32,
     high: i32,
     l2: u32,
-    tiles_x: u32, // hysteresis workgroups a row
-    tiles_y: u32,
+    tiles_x: u32, // 32-pixel tiles a row (words a plane row)
+    tiles_y: u32, // 32-row tiles a column
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> src: array<u32>;
-@group(0) @binding(2) var<storage, read_write> grad: array<u32>;
-@group(0) @binding(3) var<storage, read_write> state: array<atomic<u32>>;
+// Candidate plane (weak or strong), (32 tiles_y) x tiles_x words, written once by detect.
+@group(0) @binding(2) var<storage, read_write> cand: array<u32>;
+// Strong plane, same layout; read by the neighbouring tiles while a dispatch runs.
+@group(0) @binding(3) var<storage, read_write> strong: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read_write> dst: array<u32>;
-// control[0]: words changed by the running dispatch; [1]: dispatches that ran; [2]: 1 once a
-// dispatch changed nothing (the fixed point).
+// control[0]: tiles changed so far; [1]: dispatches that ran; [2]: 1 once a dispatch listed
+// no tile for the next (the fixed point).
 @group(0) @binding(5) var<storage, read_write> control: array<atomic<u32>>;
 // Indirect dispatch arguments of the hysteresis kernel (x, y, z workgroups).
 @group(0) @binding(6) var<storage, read_write> hysteresis_args: array<u32>;
+// Per tile: its strong pixels of column 0 (word 2 t, bit r for row r) and of column 31
+// (word 2 t + 1), so a neighbour reads one word instead of 32.
+@group(0) @binding(7) var<storage, read_write> edge_cols: array<atomic<u32>>;
+
+// Tile lists, by dispatch parity p: work[p] tiles listed, then for tiles t < N (N = tiles_x
+// tiles_y) the lists (entries ty << 16 | tx), the "listed" marks, and whether a tile still
+// has weak pixels (list_base, mark_base, open_base).
+@group(0) @binding(8) var<storage, read_write> work: array<atomic<u32>>;
 
 const TG22: i32 = 13573;
-const WEAK: u32 = 1u;
-const STRONG: u32 = 2u;
+const TILE: u32 = 32u;
 
-// The six pixels 4 wx - 1 ..= 4 wx + 4 of row y (BORDER_REPLICATE), from the three words
-// wx - 1 ..= wx + 1 (a clamped position never leaves them).
-fn row_pixels(wx: u32, y: u32) -> array<i32, 6> {
+fn unpack(w: u32) -> vec4<i32> {
+    return vec4<i32>((vec4<u32>(w) >> vec4<u32>(0u, 8u, 16u, 24u)) & vec4<u32>(0xffu));
+}
+
+// Source pixels of the ten words 8 tx - 1 ..= 8 tx + 8 of row y (BORDER_REPLICATE: pixels
+// outside the frame take the first or last pixel of the row), four a vector.
+fn source_row(tx: u32, y: u32) -> array<vec4<i32>, 10> {
     let row = y * params.stride;
-    let w0 = src[row + max(wx, 1u) - 1u];
-    let w1 = src[row + wx];
-    let w2 = src[row + min(wx + 1u, params.stride - 1u)];
-    var p = array<i32, 6>(0, 0, 0, 0, 0, 0);
-    for (var c = 0u; c < 6u; c = c + 1u) {
-        let x = u32(clamp(i32(wx * 4u + c) - 1, 0, i32(params.width) - 1));
-        let q = x / 4u;
-        var word = w1;
-        if (q + 1u == wx) {
-            word = w0;
-        } else if (q == wx + 1u) {
-            word = w2;
-        }
-        p[c] = i32((word >> (8u * (x % 4u))) & 0xffu);
+    let w0 = tx * 8u;
+    var words: array<u32, 10>;
+    for (var k = 0u; k < 10u; k = k + 1u) {
+        words[k] = src[row + u32(clamp(i32(w0 + k) - 1, 0, i32(params.stride) - 1))];
+    }
+    let last = params.width - 1u;
+    let rel = i32(last >> 2u) - i32(w0) + 1;
+    var pick = words[0];
+    for (var k = 1; k < 10; k = k + 1) {
+        pick = select(pick, words[k], rel == k);
+    }
+    let px_last = vec4<i32>(i32((pick >> (8u * (last & 3u))) & 0xffu));
+    // Only tile 0 has pixels left of the frame, and its word 1 is the row's first word.
+    let px_first = vec4<i32>(i32(words[1] & 0xffu));
+    let x0 = i32(tx * TILE) - 4;
+    var p: array<vec4<i32>, 10>;
+    for (var k = 0; k < 10; k = k + 1) {
+        let x = vec4<i32>(x0 + 4 * k) + vec4<i32>(0, 1, 2, 3);
+        let v = select(unpack(words[k]), px_first, x < vec4<i32>(0));
+        p[k] = select(v, px_last, x > vec4<i32>(i32(last)));
     }
     return p;
 }
 
-// One invocation a word: the gradients of its four pixels, dx and dy as two i16 in a word.
-@compute @workgroup_size(64, 4, 1)
-fn sobel(@builtin(global_invocation_id) id: vec3<u32>) {
-    if (id.x >= params.stride || id.y >= params.height) {
-        return;
-    }
-    let y = id.y;
-    let a = row_pixels(id.x, max(y, 1u) - 1u);
-    let b = row_pixels(id.x, y);
-    let c = row_pixels(id.x, min(y + 1u, params.height - 1u));
-    for (var k = 0u; k < 4u; k = k + 1u) {
-        let x = id.x * 4u + k;
-        if (x < params.width) {
-            let dx = (a[k + 2u] - a[k]) + 2 * (b[k + 2u] - b[k]) + (c[k + 2u] - c[k]);
-            let dy = (c[k] + 2 * c[k + 1u] + c[k + 2u]) - (a[k] + 2 * a[k + 1u] + a[k + 2u]);
-            grad[y * params.width + x] = (u32(dx) & 0xffffu) | (u32(dy) << 16u);
-        }
-    }
+// Magnitudes of a row's pixels 32 tx ..= 32 tx + 31 (m), 32 tx - 1 (l) and 32 tx + 32 (r);
+// 0 outside the frame (OpenCV's zeroed border).
+struct MagRow {
+    m: array<vec4<i32>, 8>,
+    l: i32,
+    r: i32,
 }
 
-fn gx(g: u32) -> i32 {
-    return (i32(g << 16u)) >> 16u;
+struct GradRow {
+    mag: MagRow,
+    dx: array<vec4<i32>, 8>,
+    dy: array<vec4<i32>, 8>,
 }
 
-fn gy(g: u32) -> i32 {
-    return i32(g) >> 16u;
+fn magnitude(dx: vec4<i32>, dy: vec4<i32>) -> vec4<i32> {
+    return select(abs(dx) + abs(dy), dx * dx + dy * dy, params.l2 != 0u);
 }
 
-fn magnitude(g: u32) -> i32 {
-    let dx = gx(g);
-    let dy = gy(g);
-    if (params.l2 != 0u) {
-        return dx * dx + dy * dy;
+// Sobel of one row from its three source rows a (above), b, c (below).
+fn gradients(a: array<vec4<i32>, 10>, b: array<vec4<i32>, 10>, c: array<vec4<i32>, 10>, tx: u32, inside: bool) -> GradRow {
+    var vs: array<vec4<i32>, 10>;
+    var vd: array<vec4<i32>, 10>;
+    for (var k = 0u; k < 10u; k = k + 1u) {
+        vs[k] = a[k] + 2 * b[k] + c[k];
+        vd[k] = c[k] - a[k];
     }
-    return abs(dx) + abs(dy);
+    var out: GradRow;
+    let x0 = i32(tx * TILE);
+    let width = vec4<i32>(i32(params.width));
+    for (var k = 1u; k < 9u; k = k + 1u) {
+        let s = vs[k];
+        let d = vd[k];
+        let dx = vec4<i32>(s.yzw, vs[k + 1u].x) - vec4<i32>(vs[k - 1u].w, s.xyz);
+        let dy = vec4<i32>(vd[k - 1u].w, d.xyz) + 2 * d + vec4<i32>(d.yzw, vd[k + 1u].x);
+        let x = vec4<i32>(x0 + 4 * i32(k - 1u)) + vec4<i32>(0, 1, 2, 3);
+        out.mag.m[k - 1u] = select(vec4<i32>(0), magnitude(dx, dy), vec4<bool>(inside) & (x < width));
+        out.dx[k - 1u] = dx;
+        out.dy[k - 1u] = dy;
+    }
+    // Pixel 32 tx - 1 (word 0, byte 3) and 32 tx + 32 (word 9, byte 0).
+    let ends = magnitude(
+        vec4<i32>(vs[1].x - vs[0].z, vs[9].y - vs[8].w, 0, 0),
+        vec4<i32>(vd[0].z + 2 * vd[0].w + vd[1].x, vd[8].w + 2 * vd[9].x + vd[9].y, 0, 0),
+    );
+    out.mag.l = select(0, ends.x, inside && tx > 0u);
+    out.mag.r = select(0, ends.y, inside && x0 + 32 < i32(params.width));
+    return out;
 }
 
-// Gradient words of pixels 4 wx - 1 ..= 4 wx + 4 of row y; 0 (magnitude 0, as OpenCV's zeroed
-// border) outside the frame.
-fn grad_row(wx: u32, y: i32) -> array<u32, 6> {
-    var g = array<u32, 6>(0u, 0u, 0u, 0u, 0u, 0u);
-    if (y < 0 || y >= i32(params.height)) {
-        return g;
-    }
-    let row = u32(y) * params.width;
-    for (var c = 0u; c < 6u; c = c + 1u) {
-        let x = i32(wx * 4u + c) - 1;
-        if (x >= 0 && x < i32(params.width)) {
-            g[c] = grad[row + u32(x)];
-        }
-    }
+struct Bits {
+    cand: u32,
+    strong: u32,
+}
+
+fn nibble(b: vec4<bool>) -> u32 {
+    let v = select(vec4<u32>(0u), vec4<u32>(1u, 2u, 4u, 8u), b);
+    return v.x | v.y | v.z | v.w;
+}
+
+// OpenCV's sector test and thresholds on four pixels: magnitudes m (with the pixel left of
+// the first, ml, and right of the last, mr), the rows above (u) and below (d) likewise, and
+// the pixels' gradients. Returns the candidate and the strong bits.
+fn suppress_word(m: vec4<i32>, ml: i32, mr: i32, u: vec4<i32>, ul: i32, ur: i32, d: vec4<i32>, dl: i32, dr: i32, xs: vec4<i32>, ys: vec4<i32>) -> vec2<u32> {
+    let left = vec4<i32>(ml, m.xyz);
+    let right = vec4<i32>(m.yzw, mr);
+    let ax = abs(xs);
+    let ay = abs(ys) << vec4<u32>(15u);
+    let tg22x = ax * TG22;
+    let horizontal = (m > left) & (m >= right);
+    let vertical = (m > u) & (m >= d);
+    let same_sign = (xs ^ ys) >= vec4<i32>(0);
+    // s = 1: (x - 1, y - 1) and (x + 1, y + 1); s = -1: (x + 1, y - 1) and (x - 1, y + 1).
+    let diag_a = select(vec4<i32>(u.yzw, ur), vec4<i32>(ul, u.xyz), same_sign);
+    let diag_b = select(vec4<i32>(dl, d.xyz), vec4<i32>(d.yzw, dr), same_sign);
+    let diagonal = (m > diag_a) & (m > diag_b);
+    let keep = select(select(diagonal, vertical, ay > tg22x + (ax << vec4<u32>(16u))), horizontal, ay < tg22x);
+    let is_cand = keep & (m > vec4<i32>(params.low));
+    return vec2<u32>(nibble(is_cand), nibble(is_cand & (m > vec4<i32>(params.high))));
+}
+
+// Word k of a row: its four pixels with their neighbours.
+fn suppress_at(k: u32, up: MagRow, here: GradRow, down: MagRow) -> vec2<u32> {
+    let kl = max(k, 1u) - 1u;
+    let kr = min(k + 1u, 7u);
+    let first = k == 0u;
+    let last = k == 7u;
+    return suppress_word(
+        here.mag.m[k],
+        select(here.mag.m[kl].w, here.mag.l, first),
+        select(here.mag.m[kr].x, here.mag.r, last),
+        up.m[k],
+        select(up.m[kl].w, up.l, first),
+        select(up.m[kr].x, up.r, last),
+        down.m[k],
+        select(down.m[kl].w, down.l, first),
+        select(down.m[kr].x, down.r, last),
+        here.dx[k],
+        here.dy[k],
+    ) << vec2<u32>(4u * k);
+}
+
+// The 32 pixels of a row (rows above, here, below), written out word by word: a loop over
+// the words would be left rolled by the compiler, and its array indexing would be slow.
+fn suppress(up: MagRow, here: GradRow, down: MagRow) -> Bits {
+    let v = suppress_at(0u, up, here, down) | suppress_at(1u, up, here, down)
+        | suppress_at(2u, up, here, down) | suppress_at(3u, up, here, down);
+    let w = suppress_at(4u, up, here, down) | suppress_at(5u, up, here, down)
+        | suppress_at(6u, up, here, down) | suppress_at(7u, up, here, down);
+    let b = v | w;
+    return Bits(b.x, b.y);
+}
+
+// Seeds `g` (inside `p`) grown along the runs of `p` towards the high bits, then the low
+// bits (Kogge-Stone fills: five steps for 32 bits).
+fn fill_runs(g0: u32, p0: u32) -> u32 {
+    var g = g0;
+    var p = p0;
+    g = g | (p & (g << 1u));
+    p = p & (p << 1u);
+    g = g | (p & (g << 2u));
+    p = p & (p << 2u);
+    g = g | (p & (g << 4u));
+    p = p & (p << 4u);
+    g = g | (p & (g << 8u));
+    p = p & (p << 8u);
+    g = g | (p & (g << 16u));
+    p = p0;
+    g = g | (p & (g >> 1u));
+    p = p & (p >> 1u);
+    g = g | (p & (g >> 2u));
+    p = p & (p >> 2u);
+    g = g | (p & (g >> 4u));
+    p = p & (p >> 4u);
+    g = g | (p & (g >> 8u));
+    p = p & (p >> 8u);
+    g = g | (p & (g >> 16u));
     return g;
 }
 
-// One invocation a word: OpenCV's sector test on the four pixels, from the 18 magnitudes
-// around them computed once (each pixel used to recompute up to three of its neighbours').
-@compute @workgroup_size(64, 4, 1)
-fn nms(@builtin(global_invocation_id) id: vec3<u32>) {
-    if (id.x >= params.stride || id.y >= params.height) {
-        return;
-    }
-    let y = i32(id.y);
-    let above = grad_row(id.x, y - 1);
-    let here = grad_row(id.x, y);
-    let below = grad_row(id.x, y + 1);
-    var ma = array<i32, 6>(0, 0, 0, 0, 0, 0);
-    var mh = array<i32, 6>(0, 0, 0, 0, 0, 0);
-    var mb = array<i32, 6>(0, 0, 0, 0, 0, 0);
-    for (var c = 0u; c < 6u; c = c + 1u) {
-        ma[c] = magnitude(above[c]);
-        mh[c] = magnitude(here[c]);
-        mb[c] = magnitude(below[c]);
-    }
-    var word = 0u;
-    for (var k = 0u; k < 4u; k = k + 1u) {
-        let c = k + 1u;
-        let m = mh[c];
-        let xs = gx(here[c]);
-        let ys = gy(here[c]);
-        let ax = abs(xs);
-        let ay = abs(ys) << 15u;
-        let tg22x = ax * TG22;
-        let horizontal = m > mh[c - 1u] && m >= mh[c + 1u];
-        let vertical = m > ma[c] && m >= mb[c];
-        let same_sign = (xs ^ ys) >= 0;
-        // s = 1: (x - 1, y - 1) and (x + 1, y + 1); s = -1: (x + 1, y - 1) and (x - 1, y + 1).
-        let diag_a = select(ma[c + 1u], ma[c - 1u], same_sign);
-        let diag_b = select(mb[c - 1u], mb[c + 1u], same_sign);
-        let diagonal = m > diag_a && m > diag_b;
-        var keep = diagonal;
-        if (ay < tg22x) {
-            keep = horizontal;
-        } else if (ay > tg22x + (ax << 16u)) {
-            keep = vertical;
-        }
-        var st = 0u;
-        if (m > params.low && keep && id.x * 4u + k < params.width) {
-            st = select(WEAK, STRONG, m > params.high);
-        }
-        word = word | (st << (8u * k));
-    }
-    atomicStore(&state[id.y * params.stride + id.x], word);
+fn dilate(s: u32) -> u32 {
+    return s | (s << 1u) | (s >> 1u);
 }
 
-// Hysteresis tile: 16 words (64 pixels) x 64 rows plus a one-word halo on every side, owned
-// by 16 invocations. A state byte is 0, 1 (weak) or 2 (strong), so `word & 0x02020202` is the
-// strong mask and `(word & 0x01010101) << 1` the weak one at the same bits. A word is
-// promoted with bit operations (its weak bytes next to a strong byte of the 3x3 words around
-// it become strong, carried along the word), and a round sweeps the tile four ways in place:
-// each invocation down then up its word column, then along its four rows right then left, so
-// a chain in any direction grows across the tile in one round instead of one pixel a round.
-// Promotions only turn weak into strong where a strong neighbour exists, so the order of the
-// in-place updates changes how fast, never where, the tile settles: a round that promotes
-// nothing means every weak pixel was checked against a stable tile.
-const TW: u32 = 16u;
-const TH: u32 = 64u;
-const HW: u32 = 18u;
-const HH: u32 = 66u;
-const STRONG_BITS: u32 = 0x02020202u;
-const WEAK_BITS: u32 = 0x01010101u;
-var<workgroup> tile: array<atomic<u32>, 1188>;
-var<workgroup> tile_changes: atomic<u32>;
-var<workgroup> tile_again: u32;
-
-fn tile_word(wx: u32, py: u32) -> u32 {
-    return atomicLoad(&tile[py * HW + wx]);
+// Strong pixels around the tile: the rows above and below (their strong bits, dilated, with
+// the corner pixels of the diagonal tiles), and for each row r, bit r of `left` / `right`:
+// a strong pixel among rows r - 1 ..= r + 1 of the column just outside the tile.
+struct Halo {
+    above: u32,
+    below: u32,
+    left: u32,
+    right: u32,
 }
 
-// Strong bits of a row's word dilated one pixel left and right (l, c, r: the words at wx - 1,
-// wx, wx + 1, already masked to strong bits).
-fn dilate(l: u32, c: u32, r: u32) -> u32 {
-    return c | (c << 8u) | (l >> 24u) | (c >> 8u) | (r << 24u);
-}
-
-// Promotes the word at halo column wx, halo row py in place; returns whether it changed.
-fn promote(wx: u32, py: u32) -> bool {
-    let word = tile_word(wx, py);
-    let weak = (word & WEAK_BITS) << 1u;
-    if (weak == 0u) {
-        return false;
-    }
-    let around = dilate(
-        tile_word(wx - 1u, py - 1u) & STRONG_BITS,
-        tile_word(wx, py - 1u) & STRONG_BITS,
-        tile_word(wx + 1u, py - 1u) & STRONG_BITS,
-    ) | dilate(
-        tile_word(wx - 1u, py + 1u) & STRONG_BITS,
-        tile_word(wx, py + 1u) & STRONG_BITS,
-        tile_word(wx + 1u, py + 1u) & STRONG_BITS,
-    );
-    let left = tile_word(wx - 1u, py) & STRONG_BITS;
-    let right = tile_word(wx + 1u, py) & STRONG_BITS;
-    var strong = word & STRONG_BITS;
-    // Three more steps carry a promotion across the word's four pixels.
-    for (var i = 0u; i < 4u; i = i + 1u) {
-        strong = strong | (weak & (around | dilate(left, strong, right)));
-    }
-    let promoted = strong & weak;
-    if (promoted == 0u) {
-        return false;
-    }
-    atomicStore(&tile[py * HW + wx], (word & ~(promoted >> 1u)) | promoted);
-    return true;
-}
-
-@compute @workgroup_size(16, 1, 1)
-fn hysteresis(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(local_invocation_id) lid: vec3<u32>,
-) {
-    let x0 = i32(wid.x * TW) - 1; // halo origin, in words
-    let y0 = i32(wid.y * TH) - 1;
-    let li = lid.x;
-    var weak = false;
-    for (var i = li; i < HW * HH; i = i + TW) {
-        let wx = x0 + i32(i % HW);
-        let wy = y0 + i32(i / HW);
-        var v = 0u;
-        if (wx >= 0 && wy >= 0 && wx < i32(params.stride) && wy < i32(params.height)) {
-            v = atomicLoad(&state[u32(wy) * params.stride + u32(wx)]);
+// Hysteresis inside a tile against a fixed halo: sweeps down and up, each row promoting the
+// candidates next to a strong pixel and filling along its runs, until a pair of sweeps
+// promotes nothing. Returns whether anything was promoted.
+fn settle(c: ptr<function, array<u32, 32>>, s: ptr<function, array<u32, 32>>, halo: Halo) -> bool {
+    var any = false;
+    for (var sweep = 0u; sweep < 1025u; sweep = sweep + 1u) {
+        var changed = false;
+        var above = halo.above;
+        for (var r = 0u; r < 32u; r = r + 1u) {
+            let below = select(dilate((*s)[min(r + 1u, 31u)]), halo.below, r == 31u);
+            let here = (*s)[r];
+            let nb = above | below | (here << 1u) | (here >> 1u)
+                | ((halo.left >> r) & 1u) | (((halo.right >> r) & 1u) << 31u);
+            let grown = fill_runs(here | ((*c)[r] & nb), (*c)[r]);
+            changed = changed || grown != here;
+            (*s)[r] = grown;
+            above = dilate(grown);
         }
-        atomicStore(&tile[i], v);
-        let hx = i % HW;
-        let hy = i / HW;
-        // Weak pixels inside the tile (outside the frame every byte is 0).
-        if (hx >= 1u && hx <= TW && hy >= 1u && hy <= TH) {
-            weak = weak || (v & WEAK_BITS) != 0u;
+        var below = halo.below;
+        for (var i = 0u; i < 32u; i = i + 1u) {
+            let r = 31u - i;
+            let above2 = select(dilate((*s)[max(r, 1u) - 1u]), halo.above, r == 0u);
+            let here = (*s)[r];
+            let nb = above2 | below | (here << 1u) | (here >> 1u)
+                | ((halo.left >> r) & 1u) | (((halo.right >> r) & 1u) << 31u);
+            let grown = fill_runs(here | ((*c)[r] & nb), (*c)[r]);
+            changed = changed || grown != here;
+            (*s)[r] = grown;
+            below = dilate(grown);
         }
-    }
-    // Tiles without a weak pixel (most of a frame) have nothing to promote: leave at once.
-    if (weak) {
-        atomicAdd(&tile_changes, 1u);
-    }
-    workgroupBarrier();
-    if (li == 0u) {
-        tile_again = atomicExchange(&tile_changes, 0u);
-    }
-    if (workgroupUniformLoad(&tile_again) == 0u) {
-        return;
-    }
-    let col = li + 1u;
-    // Each round that goes on promotes a pixel, and a tile holds 4096.
-    for (var round = 0u; round < 4096u; round = round + 1u) {
-        var changed = 0u;
-        for (var py = 1u; py <= TH; py = py + 1u) {
-            changed = changed + u32(promote(col, py));
-        }
-        for (var py = TH; py >= 1u; py = py - 1u) {
-            changed = changed + u32(promote(col, py));
-        }
-        workgroupBarrier();
-        for (var j = 0u; j < 4u; j = j + 1u) {
-            let py = li * 4u + j + 1u;
-            for (var wx = 1u; wx <= TW; wx = wx + 1u) {
-                changed = changed + u32(promote(wx, py));
-            }
-            for (var wx = TW; wx >= 1u; wx = wx - 1u) {
-                changed = changed + u32(promote(wx, py));
-            }
-        }
-        if (changed != 0u) {
-            atomicAdd(&tile_changes, changed);
-        }
-        workgroupBarrier();
-        if (li == 0u) {
-            tile_again = atomicExchange(&tile_changes, 0u);
-        }
-        if (workgroupUniformLoad(&tile_again) == 0u) {
+        any = any || changed;
+        if (!changed) {
             break;
         }
     }
-    let gwx = wid.x * TW + li;
-    if (gwx < params.stride) {
-        for (var ty = 0u; ty < TH; ty = ty + 1u) {
-            let gy = wid.y * TH + ty;
-            if (gy < params.height) {
-                let at = gy * params.stride + gwx;
-                let final_word = tile_word(col, ty + 1u);
-                // Only this invocation ever writes this word after nms, so a store is safe.
-                if (final_word != atomicLoad(&state[at])) {
-                    atomicStore(&state[at], final_word);
-                    atomicAdd(&control[0], 1u);
-                }
-            }
-        }
-    }
+    return any;
 }
 
-@compute @workgroup_size(64, 4, 1)
-fn finalize(@builtin(global_invocation_id) id: vec3<u32>) {
-    if (id.x >= params.stride || id.y >= params.height) {
+fn plane_index(y: u32, tx: u32) -> u32 {
+    return y * params.tiles_x + tx;
+}
+
+// The tile's strong words and its two edge columns.
+fn publish(tx: u32, ty: u32, s: ptr<function, array<u32, 32>>) {
+    var col0 = 0u;
+    var col31 = 0u;
+    for (var r = 0u; r < 32u; r = r + 1u) {
+        let v = (*s)[r];
+        atomicStore(&strong[plane_index(ty * TILE + r, tx)], v);
+        col0 = col0 | ((v & 1u) << r);
+        col31 = col31 | ((v >> 31u) << r);
+    }
+    let t = ty * params.tiles_x + tx;
+    atomicStore(&edge_cols[2u * t], col0);
+    atomicStore(&edge_cols[2u * t + 1u], col31);
+}
+
+@compute @workgroup_size(8, 4, 1)
+fn detect(@builtin(global_invocation_id) id: vec3<u32>) {
+    let tx = id.x;
+    let ty = id.y;
+    if (tx >= params.tiles_x || ty >= params.tiles_y) {
         return;
     }
-    let i = id.y * params.stride + id.x;
-    let s = atomicLoad(&state[i]);
-    var word = 0u;
-    for (var k = 0u; k < 4u; k = k + 1u) {
-        if (((s >> (8u * k)) & 0xffu) == STRONG) {
-            word = word | (0xffu << (8u * k));
+    let y0 = i32(ty * TILE);
+    let h = i32(params.height);
+    // Source rows y - 1, y, y + 1 of the gradient row y, which runs from y0 - 1 to y0 + 32.
+    var pa = source_row(tx, u32(clamp(y0 - 2, 0, h - 1)));
+    var pb = source_row(tx, u32(clamp(y0 - 1, 0, h - 1)));
+    var pc = source_row(tx, u32(clamp(y0, 0, h - 1)));
+    let first = gradients(pa, pb, pc, tx, y0 >= 1);
+    var up = first.mag;
+    pa = pb;
+    pb = pc;
+    pc = source_row(tx, u32(clamp(y0 + 1, 0, h - 1)));
+    var here = gradients(pa, pb, pc, tx, y0 < h);
+    var col0 = 0u;
+    var col31 = 0u;
+    var open = 0u;
+    for (var r = 0u; r < 32u; r = r + 1u) {
+        let y = y0 + i32(r);
+        pa = pb;
+        pb = pc;
+        pc = source_row(tx, u32(clamp(y + 2, 0, h - 1)));
+        let down = gradients(pa, pb, pc, tx, y + 1 < h);
+        let bits = suppress(up, here, down.mag);
+        let at = plane_index(ty * TILE + r, tx);
+        cand[at] = bits.cand;
+        atomicStore(&strong[at], bits.strong);
+        open = open | (bits.cand & ~bits.strong);
+        col0 = col0 | ((bits.strong & 1u) << r);
+        col31 = col31 | ((bits.strong >> 31u) << r);
+        up = here.mag;
+        here = down;
+    }
+    let t = ty * params.tiles_x + tx;
+    atomicStore(&edge_cols[2u * t], col0);
+    atomicStore(&edge_cols[2u * t + 1u], col31);
+    atomicStore(&work[open_base() + t], u32(open != 0u));
+    atomicStore(&work[mark_base(0u) + t], 0u);
+    atomicStore(&work[mark_base(1u) + t], 0u);
+}
+
+fn strong_at(y: i32, tx: i32) -> u32 {
+    if (y < 0 || y >= i32(params.tiles_y * TILE) || tx < 0 || tx >= i32(params.tiles_x)) {
+        return 0u;
+    }
+    return atomicLoad(&strong[plane_index(u32(y), u32(tx))]);
+}
+
+fn edge_col(tx: i32, ty: i32, which: u32) -> u32 {
+    if (tx < 0 || tx >= i32(params.tiles_x)) {
+        return 0u;
+    }
+    return atomicLoad(&edge_cols[2u * (u32(ty) * params.tiles_x + u32(tx)) + which]);
+}
+
+fn read_halo(tx: u32, ty: u32) -> Halo {
+    let x = i32(tx);
+    let y0 = i32(ty * TILE);
+    let top_l = strong_at(y0 - 1, x - 1);
+    let top_r = strong_at(y0 - 1, x + 1);
+    let bot_l = strong_at(y0 + 32, x - 1);
+    let bot_r = strong_at(y0 + 32, x + 1);
+    let left = edge_col(x - 1, i32(ty), 1u);
+    let right = edge_col(x + 1, i32(ty), 0u);
+    return Halo(
+        dilate(strong_at(y0 - 1, x)) | (top_l >> 31u) | (top_r << 31u),
+        dilate(strong_at(y0 + 32, x)) | (bot_l >> 31u) | (bot_r << 31u),
+        dilate(left) | (top_l >> 31u) | ((bot_l >> 31u) << 31u),
+        dilate(right) | (top_r & 1u) | ((bot_r & 1u) << 31u),
+    );
+}
+
+fn tile_count() -> u32 {
+    return params.tiles_x * params.tiles_y;
+}
+
+fn list_base(p: u32) -> u32 {
+    return 2u + p * tile_count();
+}
+
+fn mark_base(p: u32) -> u32 {
+    return 2u + (2u + p) * tile_count();
+}
+
+fn open_base() -> u32 {
+    return 2u + 4u * tile_count();
+}
+
+// Lists tile (tx, ty) for the dispatch of parity p, once.
+fn list_tile(p: u32, tx: i32, ty: i32) {
+    if (tx < 0 || ty < 0 || tx >= i32(params.tiles_x) || ty >= i32(params.tiles_y)) {
+        return;
+    }
+    let t = u32(ty) * params.tiles_x + u32(tx);
+    if (atomicLoad(&work[open_base() + t]) == 0u) {
+        return;
+    }
+    if (atomicExchange(&work[mark_base(p) + t], 1u) == 0u) {
+        let at = atomicAdd(&work[p], 1u);
+        atomicStore(&work[list_base(p) + at], (u32(ty) << 16u) | u32(tx));
+    }
+}
+
+@compute @workgroup_size(8, 1, 1)
+fn hysteresis(@builtin(global_invocation_id) id: vec3<u32>) {
+    let p = atomicLoad(&control[1]) & 1u;
+    if (id.x >= atomicLoad(&work[p])) {
+        return;
+    }
+    let entry = atomicLoad(&work[list_base(p) + id.x]);
+    let tx = entry & 0xffffu;
+    let ty = entry >> 16u;
+    let t = ty * params.tiles_x + tx;
+    atomicStore(&work[mark_base(p) + t], 0u);
+    var c: array<u32, 32>;
+    var s: array<u32, 32>;
+    for (var r = 0u; r < 32u; r = r + 1u) {
+        c[r] = cand[plane_index(ty * TILE + r, tx)];
+        s[r] = atomicLoad(&strong[plane_index(ty * TILE + r, tx)]);
+    }
+    if (settle(&c, &s, read_halo(tx, ty))) {
+        publish(tx, ty, &s);
+        var open = 0u;
+        for (var r = 0u; r < 32u; r = r + 1u) {
+            open = open | (c[r] & ~s[r]);
+        }
+        if (open == 0u) {
+            atomicStore(&work[open_base() + t], 0u);
+        }
+        let q = 1u - p;
+        let x = i32(tx);
+        let y = i32(ty);
+        list_tile(q, x - 1, y - 1);
+        list_tile(q, x, y - 1);
+        list_tile(q, x + 1, y - 1);
+        list_tile(q, x - 1, y);
+        list_tile(q, x + 1, y);
+        list_tile(q, x - 1, y + 1);
+        list_tile(q, x, y + 1);
+        list_tile(q, x + 1, y + 1);
+        atomicAdd(&control[0], 1u);
+    }
+}
+
+// One invocation a plane word: its 32 bits become eight gray words.
+@compute @workgroup_size(64, 1, 1)
+fn finalize(@builtin(global_invocation_id) id: vec3<u32>) {
+    if (id.x >= params.tiles_x || id.y >= params.height) {
+        return;
+    }
+    let bits = atomicLoad(&strong[plane_index(id.y, id.x)]);
+    let row = id.y * params.stride;
+    for (var k = 0u; k < 8u; k = k + 1u) {
+        let wx = id.x * 8u + k;
+        if (wx < params.stride) {
+            let n = bits >> (4u * k);
+            dst[row + wx] = ((n & 1u) * 0xffu) | (((n >> 1u) & 1u) * 0xff00u)
+                | (((n >> 2u) & 1u) * 0xff0000u) | (((n >> 3u) & 1u) * 0xff000000u);
         }
     }
-    dst[i] = word;
 }
 
-// Arms the hysteresis loop: the first dispatch runs over every tile. `resume` keeps the count
-// of dispatches that already ran (the host continues a loop that did not settle).
-fn arm(resume: bool) {
-    hysteresis_args[0] = params.tiles_x;
-    hysteresis_args[1] = params.tiles_y;
+const GROUP: u32 = 8u; // invocations of a hysteresis workgroup
+
+// Sizes the hysteresis dispatch to the tiles listed for it; none once the list is empty.
+fn size_dispatch(listed: u32) {
+    hysteresis_args[0] = (listed + GROUP - 1u) / GROUP;
+    hysteresis_args[1] = 1u;
     hysteresis_args[2] = 1u;
-    atomicStore(&control[0], 0u);
-    if (!resume) {
-        atomicStore(&control[1], 0u);
-    }
-    atomicStore(&control[2], 0u);
+    atomicStore(&control[2], u32(listed == 0u));
 }
 
+// Lists every tile with weak pixels for the first dispatch.
 @compute @workgroup_size(1, 1, 1)
 fn hysteresis_start() {
-    arm(false);
+    var n = 0u;
+    var t = 0u;
+    for (var ty = 0u; ty < params.tiles_y; ty = ty + 1u) {
+        for (var tx = 0u; tx < params.tiles_x; tx = tx + 1u) {
+            if (atomicLoad(&work[open_base() + t]) != 0u) {
+                atomicStore(&work[list_base(0u) + n], (ty << 16u) | tx);
+                atomicStore(&work[mark_base(0u) + t], 1u);
+                n = n + 1u;
+            }
+            t = t + 1u;
+        }
+    }
+    atomicStore(&work[0], n);
+    atomicStore(&work[1], 0u);
+    atomicStore(&control[0], 0u);
+    atomicStore(&control[1], 0u);
+    size_dispatch(n);
 }
 
+// Continues a loop that did not settle: the list of the next dispatch is already there.
 @compute @workgroup_size(1, 1, 1)
 fn hysteresis_resume() {
-    arm(true);
+    size_dispatch(atomicLoad(&work[atomicLoad(&control[1]) & 1u]));
 }
 
-// After each hysteresis dispatch: once one changed nothing, the rest become empty dispatches.
+// After each hysteresis dispatch: the next one runs over the tiles this one listed.
 @compute @workgroup_size(1, 1, 1)
 fn hysteresis_control() {
     if (hysteresis_args[0] == 0u) {
         return;
     }
-    atomicAdd(&control[1], 1u);
-    if (atomicExchange(&control[0], 0u) == 0u) {
-        hysteresis_args[0] = 0u;
-        hysteresis_args[1] = 0u;
-        atomicStore(&control[2], 1u);
-    }
+    let p = atomicAdd(&control[1], 1u) & 1u;
+    // The list just run over takes the next dispatch's additions.
+    atomicStore(&work[p], 0u);
+    size_dispatch(atomicLoad(&work[1u - p]));
 }

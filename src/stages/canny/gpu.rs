@@ -1,4 +1,5 @@
-//! GPU driver of the Canny stage. Intermediates (gradients, state map) stay on the device.
+//! GPU driver of the Canny stage. Intermediates (the candidate and strong bit planes of the
+//! 32x32-pixel tiles) stay on the device.
 //! Hysteresis is recorded as a fixed run of indirect dispatches with a one-invocation control
 //! kernel after each: once a dispatch changes nothing the remaining ones are empty, so a frame
 //! needs no host round trip. The 12-byte [`HysteresisStatus`] says whether the loop settled;
@@ -27,10 +28,12 @@ struct Params {
 }
 
 /// Hysteresis dispatches recorded per frame. Real frames settle in a few (each dispatch runs
-/// every 64x64 tile to its own fixed point); dispatches after the fixed point are empty.
+/// every 32x32 tile to its own fixed point); dispatches after the fixed point are empty.
 pub const DISPATCHES_PER_FRAME: u32 = 16;
 /// Safety stop for the host-resumed loop (a fixed point is reached long before on real images).
 pub const MAX_DISPATCHES: u32 = 4096;
+/// Tile side in pixels: a tile row is one word of each bit plane.
+const TILE: u32 = 32;
 /// Bytes of the hysteresis status a frame reads back.
 pub const STATUS_BYTES: u64 = 12;
 
@@ -60,8 +63,7 @@ impl HysteresisStatus {
 
 #[derive(Debug)]
 pub struct CannyStage {
-    sobel: wgpu::ComputePipeline,
-    nms: wgpu::ComputePipeline,
+    detect: wgpu::ComputePipeline,
     hysteresis: wgpu::ComputePipeline,
     start: wgpu::ComputePipeline,
     resume: wgpu::ComputePipeline,
@@ -72,25 +74,24 @@ pub struct CannyStage {
 /// One source/destination pair with its device-resident intermediates.
 #[derive(Debug)]
 pub struct CannyBinding {
-    sobel: wgpu::BindGroup,
-    nms: wgpu::BindGroup,
+    detect: wgpu::BindGroup,
     hysteresis: wgpu::BindGroup,
     start: wgpu::BindGroup,
     resume: wgpu::BindGroup,
     control: wgpu::BindGroup,
     finalize: wgpu::BindGroup,
-    word_groups: [u32; 2],
+    tile_groups: [u32; 2],
+    finalize_groups: [u32; 2],
     status: wgpu::Buffer,
     args: wgpu::Buffer,
-    _buffers: [wgpu::Buffer; 3],
+    _buffers: [wgpu::Buffer; 5],
 }
 
 impl CannyStage {
     pub fn new(ctx: &GpuContext) -> Self {
         let module = ctx.shader("canny", super::SHADER);
         Self {
-            sobel: ctx.compute_pipeline("canny sobel", &module, "sobel"),
-            nms: ctx.compute_pipeline("canny nms", &module, "nms"),
+            detect: ctx.compute_pipeline("canny detect", &module, "detect"),
             hysteresis: ctx.compute_pipeline("canny hysteresis", &module, "hysteresis"),
             start: ctx.compute_pipeline("canny hysteresis start", &module, "hysteresis_start"),
             resume: ctx.compute_pipeline("canny hysteresis resume", &module, "hysteresis_resume"),
@@ -118,11 +119,16 @@ impl CannyStage {
                 "needs a gray source and destination of the same size",
             ));
         }
-        let grad_size = src.width as u64 * src.height as u64 * 4;
-        ctx.check_buffer_size("canny gradients", grad_size)?;
-        let state_size = GpuImage::byte_len(PixelFormat::Gray8, src.width, src.height);
-        let grad = storage_buffer(ctx, "canny gradients", grad_size);
-        let state = storage_buffer(ctx, "canny state", state_size);
+        let stride = src.stride_words();
+        let (tiles_x, tiles_y) = (groups(src.width, TILE), groups(src.height, TILE));
+        let plane_size = tiles_x as u64 * tiles_y as u64 * TILE as u64 * 4;
+        ctx.check_buffer_size("canny bit planes", plane_size)?;
+        let cand = storage_buffer(ctx, "canny candidates", plane_size);
+        let strong = storage_buffer(ctx, "canny strong", plane_size);
+        let tiles = tiles_x as u64 * tiles_y as u64;
+        let cols = storage_buffer(ctx, "canny tile columns", tiles * 8);
+        // Two tile counts, then per tile: two lists, two marks, an open flag (see the shader).
+        let work = storage_buffer(ctx, "canny tile lists", (2 + 5 * tiles) * 4);
         let status = storage_buffer(ctx, "canny hysteresis status", STATUS_BYTES);
         let args = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("canny hysteresis dispatch"),
@@ -130,7 +136,7 @@ impl CannyStage {
             usage: STORAGE_USAGE | wgpu::BufferUsages::INDIRECT,
             mapped_at_creation: false,
         });
-        let stride = src.stride_words();
+        let tile_groups = [groups(tiles_x, 8), groups(tiles_y, 4)];
         let p = Params {
             width: src.width,
             height: src.height,
@@ -138,60 +144,71 @@ impl CannyStage {
             low,
             high,
             l2: params.l2 as u32,
-            tiles_x: groups(stride, 16),
-            tiles_y: groups(src.height, 64),
+            tiles_x,
+            tiles_y,
         };
         let uniform = uniform_buffer(ctx, "canny params", &p);
-        let arm = [entry(0, &uniform), entry(5, &status), entry(6, &args)];
+        let arm = [
+            entry(0, &uniform),
+            entry(5, &status),
+            entry(6, &args),
+            entry(8, &work),
+        ];
         Ok(CannyBinding {
-            sobel: bind_group(
+            detect: bind_group(
                 ctx,
-                "canny sobel",
-                &self.sobel,
-                &[entry(0, &uniform), entry(1, &src.buffer), entry(2, &grad)],
-            ),
-            nms: bind_group(
-                ctx,
-                "canny nms",
-                &self.nms,
-                &[entry(0, &uniform), entry(2, &grad), entry(3, &state)],
+                "canny detect",
+                &self.detect,
+                &[
+                    entry(0, &uniform),
+                    entry(1, &src.buffer),
+                    entry(2, &cand),
+                    entry(3, &strong),
+                    entry(7, &cols),
+                    entry(8, &work),
+                ],
             ),
             hysteresis: bind_group(
                 ctx,
                 "canny hysteresis",
                 &self.hysteresis,
-                &[entry(0, &uniform), entry(3, &state), entry(5, &status)],
+                &[
+                    entry(0, &uniform),
+                    entry(2, &cand),
+                    entry(3, &strong),
+                    entry(5, &status),
+                    entry(7, &cols),
+                    entry(8, &work),
+                ],
             ),
             start: bind_group(ctx, "canny hysteresis start", &self.start, &arm),
-            resume: bind_group(ctx, "canny hysteresis resume", &self.resume, &arm),
+            resume: bind_group(ctx, "canny hysteresis resume", &self.resume, &arm[1..]),
             control: bind_group(
                 ctx,
                 "canny hysteresis control",
                 &self.control,
-                &[entry(5, &status), entry(6, &args)],
+                &[entry(5, &status), entry(6, &args), entry(8, &work)],
             ),
             finalize: bind_group(
                 ctx,
                 "canny finalize",
                 &self.finalize,
-                &[entry(0, &uniform), entry(3, &state), entry(4, &dst.buffer)],
+                &[entry(0, &uniform), entry(3, &strong), entry(4, &dst.buffer)],
             ),
-            word_groups: [groups(stride, 64), groups(src.height, 4)],
+            tile_groups,
+            finalize_groups: [groups(tiles_x, 64), src.height],
             status,
             args,
-            _buffers: [grad, state, uniform],
+            _buffers: [cand, strong, cols, work, uniform],
         })
     }
 
     /// The whole stage for one frame: Sobel, NMS and thresholds, [`DISPATCHES_PER_FRAME`]
     /// hysteresis dispatches (empty after the fixed point), the edge map.
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, b: &CannyBinding) {
-        pass.set_pipeline(&self.sobel);
-        pass.set_bind_group(0, &b.sobel, &[]);
-        pass.dispatch_workgroups(b.word_groups[0], b.word_groups[1], 1);
-        pass.set_pipeline(&self.nms);
-        pass.set_bind_group(0, &b.nms, &[]);
-        pass.dispatch_workgroups(b.word_groups[0], b.word_groups[1], 1);
+        pass.set_pipeline(&self.detect);
+        pass.set_bind_group(0, &b.detect, &[]);
+        pass.dispatch_workgroups(b.tile_groups[0], b.tile_groups[1], 1);
         self.record_hysteresis(pass, b, &self.start, &b.start);
     }
 
@@ -221,7 +238,7 @@ impl CannyStage {
         }
         pass.set_pipeline(&self.finalize);
         pass.set_bind_group(0, &b.finalize, &[]);
-        pass.dispatch_workgroups(b.word_groups[0], b.word_groups[1], 1);
+        pass.dispatch_workgroups(b.finalize_groups[0], b.finalize_groups[1], 1);
     }
 
     /// Copies the hysteresis status ([`STATUS_BYTES`]) into `readback` at `offset`.
