@@ -6,6 +6,10 @@
 // buffer index costs a scalar loop): interior words read whole neighbour words once and take
 // every tap from registers; only the few words whose taps cross the frame's edge take the
 // per-pixel path with the reflection. Both paths compute the same integer sums.
+// `fused` (radius <= 2, the pipeline's 5x5) does both passes in one: an invocation walks down
+// a 32x32-pixel tile with the horizontal sums of the last five rows in registers, so each
+// source word is loaded about once and the 16-bit sums never go through memory (on lavapipe a
+// load from a buffer costs a scalar loop over the SIMD lanes; arithmetic and stores are cheap).
 
 struct Params {
     width: u32,
@@ -160,4 +164,124 @@ fn vertical(@builtin(global_invocation_id) id: vec3<u32>) {
         packed = packed & ((1u << (8u * valid)) - 1u);
     }
     dst[y * params.stride + word_x] = packed;
+}
+
+const TILE: u32 = 32u;
+
+fn unpack(w: u32) -> vec4<u32> {
+    return (vec4<u32>(w) >> vec4<u32>(0u, 8u, 16u, 24u)) & vec4<u32>(0xffu);
+}
+
+// Where the reflected positions -2, -1, len, len + 1 (the only ones a radius of 2 reaches)
+// take their value from.
+fn reflected(len: i32) -> vec4<i32> {
+    return vec4<i32>(
+        i32(reflect_101(-2, len)),
+        i32(reflect_101(-1, len)),
+        i32(reflect_101(len, len)),
+        i32(reflect_101(len + 1, len)),
+    );
+}
+
+// Pixel x of the row words w (words 8 tx - 1 ..= 8 tx + 8), for x inside them.
+fn pick_pixel(w: array<u32, 10>, x0: i32, x: i32) -> u32 {
+    let rel = (x - x0) >> 2u;
+    var word = w[0];
+    for (var k = 1; k < 10; k = k + 1) {
+        word = select(word, w[k], rel == k);
+    }
+    return (word >> (8u * u32(x & 3))) & 0xffu;
+}
+
+// The 16-bit horizontal sums of pixels 32 tx ..= 32 tx + 31 of source row y, four a vector.
+fn horizontal_sums(tx: u32, y: u32, hx: vec4<i32>, k: vec3<u32>) -> array<vec4<u32>, 8> {
+    let row = y * params.stride;
+    let w0 = tx * 8u;
+    var words: array<u32, 10>;
+    for (var i = 0u; i < 10u; i = i + 1u) {
+        words[i] = src[row + u32(clamp(i32(w0 + i) - 1, 0, i32(params.stride) - 1))];
+    }
+    // Pixels 32 tx - 4 ..= 32 tx + 35; those outside the frame that a tap reaches reflected.
+    let x0 = i32(tx * TILE) - 4;
+    let w = i32(params.width);
+    let r = vec4<u32>(pick_pixel(words, x0, hx.x), pick_pixel(words, x0, hx.y), pick_pixel(words, x0, hx.z), pick_pixel(words, x0, hx.w));
+    var p: array<vec4<u32>, 10>;
+    for (var i = 0; i < 10; i = i + 1) {
+        let x = vec4<i32>(x0 + 4 * i) + vec4<i32>(0, 1, 2, 3);
+        var v = unpack(words[i]);
+        v = select(v, vec4<u32>(r.x), x == vec4<i32>(-2));
+        v = select(v, vec4<u32>(r.y), x == vec4<i32>(-1));
+        v = select(v, vec4<u32>(r.z), x == vec4<i32>(w));
+        p[i] = select(v, vec4<u32>(r.w), x == vec4<i32>(w + 1));
+    }
+    var sums: array<vec4<u32>, 8>;
+    for (var i = 1u; i < 9u; i = i + 1u) {
+        let c = p[i];
+        let l = p[i - 1u];
+        let n = p[i + 1u];
+        let m2 = vec4<u32>(l.zw, c.xy);
+        let m1 = vec4<u32>(l.w, c.xyz);
+        let p1 = vec4<u32>(c.yzw, n.x);
+        let p2 = vec4<u32>(c.zw, n.xy);
+        sums[i - 1u] = k.x * (m2 + p2) + k.y * (m1 + p1) + k.z * c;
+    }
+    return sums;
+}
+
+@compute @workgroup_size(8, 4, 1)
+fn fused(@builtin(global_invocation_id) id: vec3<u32>) {
+    let tx = id.x;
+    let ty = id.y;
+    if (tx * 8u >= params.stride || ty * TILE >= params.height) {
+        return;
+    }
+    // Taps k0 (outer) .. k2 (centre) of a kernel of radius <= 2, padded with zeros.
+    let r = params.radius;
+    let k = vec3<u32>(
+        select(0u, tap(max(r, 2u) - 2u), r == 2u),
+        select(0u, tap(max(r, 1u) - 1u), r >= 1u),
+        tap(r),
+    );
+    let h = i32(params.height);
+    let hx = reflected(i32(params.width));
+    let vy = reflected(h);
+    let y0 = i32(ty * TILE);
+    var s0 = horizontal_sums(tx, source_row(y0 - 2, h, vy), hx, k);
+    var s1 = horizontal_sums(tx, source_row(y0 - 1, h, vy), hx, k);
+    var s2 = horizontal_sums(tx, source_row(y0, h, vy), hx, k);
+    var s3 = horizontal_sums(tx, source_row(y0 + 1, h, vy), hx, k);
+    let width = i32(params.width);
+    for (var i = 0u; i < TILE; i = i + 1u) {
+        let y = y0 + i32(i);
+        if (y >= h) {
+            break;
+        }
+        let s4 = horizontal_sums(tx, source_row(y + 2, h, vy), hx, k);
+        let row = u32(y) * params.stride;
+        for (var q = 0u; q < 8u; q = q + 1u) {
+            let v = k.x * (s0[q] + s4[q]) + k.y * (s1[q] + s3[q]) + k.z * s2[q] + vec4<u32>(32768u);
+            let o = min(v >> vec4<u32>(16u), vec4<u32>(255u));
+            let wx = tx * 8u + q;
+            // Pixels past the width in the last word stay 0.
+            let x = vec4<i32>(i32(wx * 4u)) + vec4<i32>(0, 1, 2, 3);
+            let b = select(vec4<u32>(0u), o, x < vec4<i32>(width)) << vec4<u32>(0u, 8u, 16u, 24u);
+            if (wx < params.stride) {
+                dst[row + wx] = b.x | b.y | b.z | b.w;
+            }
+        }
+        s0 = s1;
+        s1 = s2;
+        s2 = s3;
+        s3 = s4;
+    }
+}
+
+// Source row of output-row offset y: reflected (REFLECT_101) at the frame's top and bottom.
+fn source_row(y: i32, h: i32, vy: vec4<i32>) -> u32 {
+    var r = clamp(y, 0, h - 1);
+    r = select(r, vy.x, y == -2);
+    r = select(r, vy.y, y == -1);
+    r = select(r, vy.z, y == h);
+    r = select(r, vy.w, y == h + 1);
+    return u32(r);
 }

@@ -15,26 +15,46 @@ struct Params {
     taps: [u32; 16],
 }
 
-/// GPU driver of the blur stage: two passes (horizontal, vertical) through an intermediate
-/// buffer of exact 16-bit sums that never leaves the device.
+/// GPU driver of the blur stage: kernels of radius up to 2 (the pipeline's 5x5) in one pass
+/// that keeps the horizontal sums in registers; larger ones in two passes (horizontal,
+/// vertical) through an intermediate buffer of exact 16-bit sums that never leaves the device.
 #[derive(Debug)]
 pub struct BlurStage {
+    fused: wgpu::ComputePipeline,
     horizontal: wgpu::ComputePipeline,
     vertical: wgpu::ComputePipeline,
 }
 
 #[derive(Debug)]
 pub struct BlurBinding {
-    horizontal: wgpu::BindGroup,
-    vertical: wgpu::BindGroup,
-    workgroups: [u32; 2],
-    _sums: wgpu::Buffer,
+    passes: BlurPasses,
+    _uniform: wgpu::Buffer,
 }
+
+#[derive(Debug)]
+enum BlurPasses {
+    Fused {
+        group: wgpu::BindGroup,
+        workgroups: [u32; 2],
+    },
+    Separate {
+        horizontal: wgpu::BindGroup,
+        vertical: wgpu::BindGroup,
+        workgroups: [u32; 2],
+        _sums: wgpu::Buffer,
+    },
+}
+
+/// Largest radius of the one-pass kernel (its five rows of sums live in registers).
+const FUSED_MAX_RADIUS: u32 = 2;
+/// Pixels a side of the tile one invocation of the one-pass kernel covers.
+const FUSED_TILE: u32 = 32;
 
 impl BlurStage {
     pub fn new(ctx: &GpuContext) -> Self {
         let module = ctx.shader("blur", super::SHADER);
         Self {
+            fused: ctx.compute_pipeline("blur fused", &module, "fused"),
             horizontal: ctx.compute_pipeline("blur horizontal", &module, "horizontal"),
             vertical: ctx.compute_pipeline("blur vertical", &module, "vertical"),
         }
@@ -63,38 +83,74 @@ impl BlurStage {
             radius: kernel.radius() as u32,
             taps,
         };
-        let sums_size = 2 * GpuImage::byte_len(PixelFormat::Gray8, src.width, src.height);
-        ctx.check_buffer_size("blur intermediate", sums_size)?;
-        let sums = storage_buffer(ctx, "blur sums", sums_size);
         let uniform = uniform_buffer(ctx, "blur params", &params);
-        let horizontal = bind_group(
-            ctx,
-            "blur horizontal",
-            &self.horizontal,
-            &[entry(0, &uniform), entry(1, &src.buffer), entry(2, &sums)],
-        );
-        let vertical = bind_group(
-            ctx,
-            "blur vertical",
-            &self.vertical,
-            &[entry(0, &uniform), entry(2, &sums), entry(3, &dst.buffer)],
-        );
+        let passes = if params.radius <= FUSED_MAX_RADIUS {
+            let tile_words = FUSED_TILE / 4;
+            BlurPasses::Fused {
+                group: bind_group(
+                    ctx,
+                    "blur fused",
+                    &self.fused,
+                    &[
+                        entry(0, &uniform),
+                        entry(1, &src.buffer),
+                        entry(3, &dst.buffer),
+                    ],
+                ),
+                // Workgroups of 8 x 4 tiles.
+                workgroups: [
+                    groups(groups(params.stride, tile_words), 8),
+                    groups(groups(src.height, FUSED_TILE), 4),
+                ],
+            }
+        } else {
+            let sums_size = 2 * GpuImage::byte_len(PixelFormat::Gray8, src.width, src.height);
+            ctx.check_buffer_size("blur intermediate", sums_size)?;
+            let sums = storage_buffer(ctx, "blur sums", sums_size);
+            BlurPasses::Separate {
+                horizontal: bind_group(
+                    ctx,
+                    "blur horizontal",
+                    &self.horizontal,
+                    &[entry(0, &uniform), entry(1, &src.buffer), entry(2, &sums)],
+                ),
+                vertical: bind_group(
+                    ctx,
+                    "blur vertical",
+                    &self.vertical,
+                    &[entry(0, &uniform), entry(2, &sums), entry(3, &dst.buffer)],
+                ),
+                workgroups: [groups(params.stride, 64), groups(src.height, 4)],
+                _sums: sums,
+            }
+        };
         Ok(BlurBinding {
-            horizontal,
-            vertical,
-            workgroups: [groups(params.stride, 64), groups(src.height, 4)],
-            _sums: sums,
+            passes,
+            _uniform: uniform,
         })
     }
 
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, binding: &BlurBinding) {
-        let [gx, gy] = binding.workgroups;
-        pass.set_pipeline(&self.horizontal);
-        pass.set_bind_group(0, &binding.horizontal, &[]);
-        pass.dispatch_workgroups(gx, gy, 1);
-        pass.set_pipeline(&self.vertical);
-        pass.set_bind_group(0, &binding.vertical, &[]);
-        pass.dispatch_workgroups(gx, gy, 1);
+        match &binding.passes {
+            BlurPasses::Fused { group, workgroups } => {
+                pass.set_pipeline(&self.fused);
+                pass.set_bind_group(0, group, &[]);
+                pass.dispatch_workgroups(workgroups[0], workgroups[1], 1);
+            }
+            BlurPasses::Separate {
+                horizontal,
+                vertical,
+                workgroups: [gx, gy],
+                ..
+            } => {
+                pass.set_pipeline(&self.horizontal);
+                pass.set_bind_group(0, horizontal, &[]);
+                pass.dispatch_workgroups(*gx, *gy, 1);
+                pass.set_pipeline(&self.vertical);
+                pass.set_bind_group(0, vertical, &[]);
+                pass.dispatch_workgroups(*gx, *gy, 1);
+            }
+        }
     }
 }
 
