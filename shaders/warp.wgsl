@@ -29,7 +29,9 @@ struct Params {
 @group(0) @binding(2) var<storage, read_write> dst: array<u32>;
 
 // xy: source position; z: 1 when valid (w != 0; the sign of w is free, as in OpenCV).
-fn source_position(x: u32, y: u32) -> vec3<f32> {
+// `lens` is a constant at every call: the entry points without the lens leave its arithmetic
+// out (lavapipe runs both sides of a branch, so a uniform test alone would not skip it).
+fn source_position(x: u32, y: u32, lens: bool) -> vec3<f32> {
     let xf = f32(x);
     let yf = f32(y);
     let m0 = params.inverse[0];
@@ -43,7 +45,7 @@ fn source_position(x: u32, y: u32) -> vec3<f32> {
     let inv_w = 1.0 / w;
     let sx = (m0.x * xf + (m0.y * yf + m0.z)) * inv_w;
     let sy = (m1.x * xf + (m1.y * yf + m1.z)) * inv_w;
-    if (params.use_lens == 0u) {
+    if (!lens || params.use_lens == 0u) {
         return vec3<f32>(sx, sy, 1.0);
     }
     let fx = params.intrinsics.x;
@@ -100,13 +102,29 @@ fn texel_at(x: i32, y: i32) -> vec2<i32> {
     return vec2<i32>(-1, 0);
 }
 
-fn gray_texel(x: i32, y: i32) -> u32 {
-    let t = texel_at(x, y);
-    if (t.x < 0) {
-        return params.border_value & 0xffu;
+// The two horizontal taps (x, y) and (x + 1, y), with one load for both when they share a
+// word (three times in four): on lavapipe a load from a buffer costs a scalar loop over the
+// SIMD lanes, and the second one is skipped by the lanes that do not need it.
+fn gray_pair(x: i32, y: i32) -> vec2<u32> {
+    let a = texel_at(x, y);
+    let b = texel_at(x + 1, y);
+    let a_in = a.x >= 0;
+    let b_in = b.x >= 0;
+    let wa = u32(a.y) * params.src_stride + (u32(a.x) >> 2u);
+    let wb = u32(b.y) * params.src_stride + (u32(b.x) >> 2u);
+    var first = 0u;
+    if (a_in) {
+        first = src[wa];
     }
-    let xs = u32(t.x);
-    return (src[u32(t.y) * params.src_stride + xs / 4u] >> (8u * (xs % 4u))) & 0xffu;
+    var second = first;
+    if (b_in && (!a_in || wb != wa)) {
+        second = src[wb];
+    }
+    let border = params.border_value & 0xffu;
+    return vec2<u32>(
+        select(border, (first >> (8u * (u32(a.x) & 3u))) & 0xffu, a_in),
+        select(border, (second >> (8u * (u32(b.x) & 3u))) & 0xffu, b_in),
+    );
 }
 
 fn bytes_of(word: u32) -> vec4<u32> {
@@ -143,6 +161,15 @@ fn outside_gray() -> u32 {
 
 @compute @workgroup_size(64, 4, 1)
 fn warp_gray(@builtin(global_invocation_id) id: vec3<u32>) {
+    gray_word(id, false);
+}
+
+@compute @workgroup_size(64, 4, 1)
+fn warp_gray_lens(@builtin(global_invocation_id) id: vec3<u32>) {
+    gray_word(id, true);
+}
+
+fn gray_word(id: vec3<u32>, lens: bool) {
     let word_x = id.x;
     let y = id.y;
     if (word_x >= params.dst_stride || y >= params.dst_height) {
@@ -154,18 +181,13 @@ fn warp_gray(@builtin(global_invocation_id) id: vec3<u32>) {
         if (x >= params.dst_width) {
             break;
         }
-        let s = source_position(x, y);
+        let s = source_position(x, y, lens);
         var value = outside_gray();
         if (s.z > 0.0) {
             let t = taps_of(s);
-            value = blend_gray(
-                gray_texel(t.x0, t.y0),
-                gray_texel(t.x0 + 1, t.y0),
-                gray_texel(t.x0, t.y0 + 1),
-                gray_texel(t.x0 + 1, t.y0 + 1),
-                t.ax,
-                t.ay,
-            );
+            let top = gray_pair(t.x0, t.y0);
+            let bottom = gray_pair(t.x0, t.y0 + 1);
+            value = blend_gray(top.x, top.y, bottom.x, bottom.y, t.ax, t.ay);
         }
         packed = packed | (value << (8u * k));
     }
@@ -174,12 +196,21 @@ fn warp_gray(@builtin(global_invocation_id) id: vec3<u32>) {
 
 @compute @workgroup_size(16, 16, 1)
 fn warp_rgba(@builtin(global_invocation_id) id: vec3<u32>) {
+    rgba_pixel(id, false);
+}
+
+@compute @workgroup_size(16, 16, 1)
+fn warp_rgba_lens(@builtin(global_invocation_id) id: vec3<u32>) {
+    rgba_pixel(id, true);
+}
+
+fn rgba_pixel(id: vec3<u32>, lens: bool) {
     let x = id.x;
     let y = id.y;
     if (x >= params.dst_width || y >= params.dst_height) {
         return;
     }
-    let s = source_position(x, y);
+    let s = source_position(x, y, lens);
     var out = params.border_value;
     if (params.border_mode == 1u) {
         out = 0xff000000u;

@@ -2,6 +2,7 @@ use super::{WarpConfig, WarpUniform};
 use crate::error::Result;
 use crate::frame::{Gray8, Rgba8};
 use crate::gpu::{bind_group, entry, groups, uniform_buffer, GpuContext, GpuImage, PixelFormat};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// GPU driver of the warp stage. A [`WarpBinding`] owns the uniform buffer, so each frame's
 /// new homography (IMU update) is one `write_buffer` of [`WarpUniform`], not a new pipeline.
@@ -9,13 +10,21 @@ use crate::gpu::{bind_group, entry, groups, uniform_buffer, GpuContext, GpuImage
 pub struct WarpStage {
     gray: wgpu::ComputePipeline,
     rgba: wgpu::ComputePipeline,
+    // The same kernels with the lens undistortion compiled in: lavapipe runs both sides of a
+    // branch, so the plain warps have their own kernels without it.
+    gray_lens: wgpu::ComputePipeline,
+    rgba_lens: wgpu::ComputePipeline,
 }
 
 #[derive(Debug)]
 pub struct WarpBinding {
-    bind_group: wgpu::BindGroup,
+    /// For the plain kernel and the lens one.
+    bind_groups: [wgpu::BindGroup; 2],
     uniform: wgpu::Buffer,
     format: PixelFormat,
+    /// Whether the current spec has a lens (set by `bind` and `update`; `record` picks the
+    /// kernel by it).
+    lens: AtomicBool,
     src_size: [u32; 2],
     dst_size: [u32; 2],
     workgroups: [u32; 2],
@@ -27,6 +36,8 @@ impl WarpStage {
         Self {
             gray: ctx.compute_pipeline("warp gray", &module, "warp_gray"),
             rgba: ctx.compute_pipeline("warp rgba", &module, "warp_rgba"),
+            gray_lens: ctx.compute_pipeline("warp gray lens", &module, "warp_gray_lens"),
+            rgba_lens: ctx.compute_pipeline("warp rgba lens", &module, "warp_rgba_lens"),
         }
     }
 
@@ -57,26 +68,35 @@ impl WarpStage {
             ));
         }
         let uniform = uniform_buffer(ctx, "warp params", &uniform_value);
-        let pipeline = if rgba { &self.rgba } else { &self.gray };
-        let bind_group = bind_group(
-            ctx,
-            "warp",
-            pipeline,
-            &[
-                entry(0, &uniform),
-                entry(1, &src.buffer),
-                entry(2, &dst.buffer),
-            ],
-        );
+        // A pipeline's own layout serves that pipeline only: one bind group a kernel.
+        let (plain, lens) = if rgba {
+            (&self.rgba, &self.rgba_lens)
+        } else {
+            (&self.gray, &self.gray_lens)
+        };
+        let group = |pipeline| {
+            bind_group(
+                ctx,
+                "warp",
+                pipeline,
+                &[
+                    entry(0, &uniform),
+                    entry(1, &src.buffer),
+                    entry(2, &dst.buffer),
+                ],
+            )
+        };
+        let bind_groups = [group(plain), group(lens)];
         let workgroups = if rgba {
             [groups(dst.width, 16), groups(dst.height, 16)]
         } else {
             [groups(dst.stride_words(), 64), groups(dst.height, 4)]
         };
         Ok(WarpBinding {
-            bind_group,
+            bind_groups,
             uniform,
             format: src.format,
+            lens: AtomicBool::new(uniform_value.use_lens != 0),
             src_size: [src.width, src.height],
             dst_size: [dst.width, dst.height],
             workgroups,
@@ -84,18 +104,22 @@ impl WarpStage {
     }
 
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, binding: &WarpBinding) {
-        let pipeline = match binding.format {
-            PixelFormat::Rgba8 => &self.rgba,
-            PixelFormat::Gray8 => &self.gray,
+        let lens = binding.lens.load(Ordering::Relaxed);
+        let pipeline = match (binding.format, lens) {
+            (PixelFormat::Rgba8, false) => &self.rgba,
+            (PixelFormat::Rgba8, true) => &self.rgba_lens,
+            (PixelFormat::Gray8, false) => &self.gray,
+            (PixelFormat::Gray8, true) => &self.gray_lens,
         };
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, &binding.bind_group, &[]);
+        pass.set_bind_group(0, &binding.bind_groups[lens as usize], &[]);
         pass.dispatch_workgroups(binding.workgroups[0], binding.workgroups[1], 1);
     }
 }
 
 impl WarpBinding {
-    /// Replaces the homography (and lens, border) for the next frames: one uniform write.
+    /// Replaces the homography (and lens, border) for the next frames: one uniform write
+    /// (frames recorded after it run the kernel that matches the new lens).
     pub fn update(&self, ctx: &GpuContext, spec: &WarpConfig) -> Result<()> {
         if [spec.out_width, spec.out_height] != self.dst_size {
             return Err(crate::Error::param(
@@ -110,6 +134,7 @@ impl WarpBinding {
         )?;
         ctx.queue
             .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&value));
+        self.lens.store(value.use_lens != 0, Ordering::Relaxed);
         Ok(())
     }
 }
