@@ -5,6 +5,11 @@
 //             the two products read from a table the CPU built (f32, rounded each), so only
 //             one f32 addition (correctly rounded) and round-half-even happen here: the bins
 //             are the CPU's and OpenCV's exactly, with no fused multiply-add to change them
+//   vote_trig the same votes with the products computed here from the angle's cos and sin in
+//             a uniform buffer (for up to TRIG_ANGLES angles): each product is one correctly
+//             rounded f32 multiplication, as on the CPU, kept from fusing with the addition
+//             (min with +inf); on lavapipe the uniform reads are scalar loads, while the
+//             table's were a scalar loop over the SIMD lanes each
 //   peaks     one invocation a cell: votes > threshold, > left, >= right, > up, >= down
 //   rank      one invocation a candidate: its place in (votes desc, index asc) order; the
 //             first k are written to the result, which is all the host reads back
@@ -19,7 +24,7 @@ struct Params {
     threshold: u32,
     capacity: u32, // candidate slots
     k: u32,        // results kept
-    _pad0: u32,
+    inf_bits: u32, // +inf as f32 bits (a value the compiler cannot fold)
     _pad1: u32,
     _pad2: u32,
 }
@@ -34,6 +39,10 @@ struct Params {
 // [0]: candidates found; then k pairs (votes, accumulator index), strongest first.
 @group(0) @binding(7) var<storage, read_write> result: array<atomic<u32>>;
 
+// (cos, sin) of angle n: trig[n / 2].xy for even n, .zw for odd n.
+@group(0) @binding(8) var<uniform> trig: array<vec4<f32>, 1024>;
+
+const TRIG_ANGLES: u32 = 2048u;
 const VOTE_GROUP: u32 = 64u;
 const MAX_GROUPS: u32 = 65535u;
 
@@ -73,6 +82,31 @@ fn vote(
     let numrho = i32(params.numrho);
     for (var n = 0u; n < params.numangle; n = n + 1u) {
         let v = table[n * params.width + x] + table[sin_base + n * params.height + y];
+        let r = i32(round(v)) + params.offset;
+        if (r >= 0 && r < numrho) {
+            atomicAdd(&accum[(n + 1u) * params.stride + u32(r) + 1u], 1u);
+        }
+    }
+}
+
+@compute @workgroup_size(64, 1, 1)
+fn vote_trig(
+    @builtin(global_invocation_id) id: vec3<u32>,
+    @builtin(num_workgroups) ng: vec3<u32>,
+) {
+    let i = id.y * ng.x * VOTE_GROUP + id.x;
+    if (i >= count[0]) {
+        return;
+    }
+    let p = points[i];
+    let x = f32(p & 0xffffu);
+    let y = f32(p >> 16u);
+    let inf = bitcast<f32>(params.inf_bits);
+    let numrho = i32(params.numrho);
+    for (var n = 0u; n < params.numangle; n = n + 1u) {
+        let q = trig[n >> 1u];
+        let cs = select(q.xy, q.zw, (n & 1u) != 0u);
+        let v = min(x * cs.x, inf) + min(y * cs.y, inf);
         let r = i32(round(v)) + params.offset;
         if (r >= 0 && r < numrho) {
             atomicAdd(&accum[(n + 1u) * params.stride + u32(r) + 1u], 1u);

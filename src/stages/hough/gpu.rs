@@ -18,6 +18,9 @@ use wgpu::util::DeviceExt;
 pub const GPU_MAX_LINES: usize = 4096;
 /// Local maxima the device can hold before ranking; more is an error (raise the threshold).
 pub const CANDIDATE_CAPACITY: u32 = 16384;
+/// Angles whose (cos, sin) fit the vote kernel's uniform buffer (16 KiB, within WebGPU's
+/// default 64 KiB uniform binding); `TRIG_ANGLES` in the shader.
+const TRIG_ANGLES: u32 = 2048;
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -31,7 +34,8 @@ struct Params {
     threshold: u32,
     capacity: u32,
     k: u32,
-    _pad: [u32; 3],
+    inf_bits: u32,
+    _pad: [u32; 2],
 }
 
 #[derive(Debug)]
@@ -39,6 +43,7 @@ pub struct HoughStage {
     clear: wgpu::ComputePipeline,
     prepare: wgpu::ComputePipeline,
     vote: wgpu::ComputePipeline,
+    vote_trig: wgpu::ComputePipeline,
     peaks: wgpu::ComputePipeline,
     rank: wgpu::ComputePipeline,
 }
@@ -46,6 +51,8 @@ pub struct HoughStage {
 #[derive(Debug)]
 pub struct HoughBinding {
     pub grid: HoughGrid,
+    /// The vote kernel reads (cos, sin) from a uniform buffer (`vote_trig`), not the table.
+    trig: bool,
     groups: BindGroups,
     clear_groups: [u32; 2],
     peak_groups: [u32; 2],
@@ -74,6 +81,7 @@ impl HoughStage {
             clear: ctx.compute_pipeline("hough clear", &module, "clear"),
             prepare: ctx.compute_pipeline("hough prepare", &module, "prepare"),
             vote: ctx.compute_pipeline("hough vote", &module, "vote"),
+            vote_trig: ctx.compute_pipeline("hough vote trig", &module, "vote_trig"),
             peaks: ctx.compute_pipeline("hough peaks", &module, "peaks"),
             rank: ctx.compute_pipeline("hough rank", &module, "rank"),
         }
@@ -91,7 +99,12 @@ impl HoughStage {
         let grid = HoughGrid::new(width, height, params)?;
         let cells = grid.cells() as u64;
         ctx.check_buffer_size("hough accumulator", cells * 4)?;
-        let table = grid.product_table();
+        let trig = grid.numangle <= TRIG_ANGLES;
+        let table = if trig {
+            Vec::new()
+        } else {
+            grid.product_table()
+        };
         ctx.check_buffer_size("hough product table", table.len() as u64 * 4)?;
         let max_groups = ctx.limits.max_compute_workgroups_per_dimension;
         if grid.numangle + 2 > max_groups || groups(grid.stride() as u32, 64) > max_groups {
@@ -113,16 +126,32 @@ impl HoughStage {
             threshold: params.threshold,
             capacity: CANDIDATE_CAPACITY,
             k,
-            _pad: [0; 3],
+            inf_bits: f32::INFINITY.to_bits(),
+            _pad: [0; 2],
         };
         let uniform = uniform_buffer(ctx, "hough params", &p);
-        let table = ctx
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("hough products"),
-                contents: bytemuck::cast_slice(&table),
-                usage: wgpu::BufferUsages::STORAGE,
-            });
+        // Up to TRIG_ANGLES angles, the vote kernel takes (cos, sin) from a uniform buffer;
+        // beyond, the products from a table.
+        let table = if trig {
+            let mut pairs = vec![0f32; 4 * TRIG_ANGLES as usize / 2];
+            for (n, (&c, &s)) in grid.tab_cos.iter().zip(&grid.tab_sin).enumerate() {
+                pairs[2 * n] = c;
+                pairs[2 * n + 1] = s;
+            }
+            ctx.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("hough cos sin"),
+                    contents: bytemuck::cast_slice(&pairs),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                })
+        } else {
+            ctx.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("hough products"),
+                    contents: bytemuck::cast_slice(&table),
+                    usage: wgpu::BufferUsages::STORAGE,
+                })
+        };
         let accum = storage_buffer(ctx, "hough accumulator", cells * 4);
         let indirect = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("hough indirect"),
@@ -141,16 +170,29 @@ impl HoughStage {
                 &[entry(0, &uniform), entry(4, &accum), entry(7, &result)],
             ),
             prepare: group(&self.prepare, &[entry(3, &list.count), entry(5, &indirect)]),
-            vote: group(
-                &self.vote,
-                &[
-                    entry(0, &uniform),
-                    entry(1, &table),
-                    entry(2, &list.points),
-                    entry(3, &list.count),
-                    entry(4, &accum),
-                ],
-            ),
+            vote: if trig {
+                group(
+                    &self.vote_trig,
+                    &[
+                        entry(0, &uniform),
+                        entry(2, &list.points),
+                        entry(3, &list.count),
+                        entry(4, &accum),
+                        entry(8, &table),
+                    ],
+                )
+            } else {
+                group(
+                    &self.vote,
+                    &[
+                        entry(0, &uniform),
+                        entry(1, &table),
+                        entry(2, &list.points),
+                        entry(3, &list.count),
+                        entry(4, &accum),
+                    ],
+                )
+            },
             peaks: group(
                 &self.peaks,
                 &[
@@ -175,6 +217,7 @@ impl HoughStage {
             peak_groups: [groups(grid.numrho, 64), grid.numangle],
             rank_groups: groups(CANDIDATE_CAPACITY, 64),
             grid,
+            trig,
             groups: groups_,
             indirect,
             accum,
@@ -194,7 +237,7 @@ impl HoughStage {
         pass.set_pipeline(&self.prepare);
         pass.set_bind_group(0, &g.prepare, &[]);
         pass.dispatch_workgroups(1, 1, 1);
-        pass.set_pipeline(&self.vote);
+        pass.set_pipeline(if b.trig { &self.vote_trig } else { &self.vote });
         pass.set_bind_group(0, &g.vote, &[]);
         pass.dispatch_workgroups_indirect(&b.indirect, 0);
         pass.set_pipeline(&self.peaks);
