@@ -10,7 +10,8 @@
 //             rounded f32 multiplication, as on the CPU, kept from fusing with the addition
 //             (min with +inf); on lavapipe the uniform reads are scalar loads, while the
 //             table's were a scalar loop over the SIMD lanes each
-//   peaks     one invocation a cell: votes > threshold, > left, >= right, > up, >= down
+//   peaks     one invocation 8 cells along rho: votes > threshold, > left, >= right, > up,
+//             >= down
 //   rank      one invocation a candidate: its place in (votes desc, index asc) order; the
 //             first k are written to the result, which is all the host reads back
 
@@ -114,18 +115,35 @@ fn vote_trig(
     }
 }
 
+// Cells a peaks invocation takes along rho: their row's cells are loaded once (10 loads for
+// 8 cells), the rows above and below only for the cells that pass the row's tests (on
+// lavapipe a load costs a scalar loop over the SIMD lanes, cheap for lanes that skip it).
+const PEAK_RUN: u32 = 8u;
+
 @compute @workgroup_size(64, 1, 1)
 fn peaks(@builtin(global_invocation_id) id: vec3<u32>) {
-    if (id.x >= params.numrho || id.y >= params.numangle) {
+    let r0 = id.x * PEAK_RUN;
+    if (r0 >= params.numrho || id.y >= params.numangle) {
         return;
     }
-    let i = (id.y + 1u) * params.stride + id.x + 1u;
-    let v = atomicLoad(&accum[i]);
-    if (v > params.threshold && v > atomicLoad(&accum[i - 1u]) && v >= atomicLoad(&accum[i + 1u])
-        && v > atomicLoad(&accum[i - params.stride]) && v >= atomicLoad(&accum[i + params.stride])) {
-        let slot = atomicAdd(&result[0], 1u);
-        if (slot < params.capacity) {
-            cand[slot] = i;
+    // Cell (n, r) is at (n + 1) stride + r + 1; the bordered accumulator's last row holds the
+    // reads past the end of the last angle's row.
+    let base = (id.y + 1u) * params.stride + r0 + 1u;
+    let last = (params.numangle + 2u) * params.stride - 1u;
+    var c: array<u32, 10>;
+    for (var k = 0u; k < 10u; k = k + 1u) {
+        c[k] = atomicLoad(&accum[min(base + k - 1u, last)]);
+    }
+    for (var k = 0u; k < PEAK_RUN; k = k + 1u) {
+        let v = c[k + 1u];
+        let i = base + k;
+        if (r0 + k < params.numrho && v > params.threshold && v > c[k] && v >= c[k + 2u]) {
+            if (v > atomicLoad(&accum[i - params.stride]) && v >= atomicLoad(&accum[i + params.stride])) {
+                let slot = atomicAdd(&result[0], 1u);
+                if (slot < params.capacity) {
+                    cand[slot] = i;
+                }
+            }
         }
     }
 }

@@ -214,7 +214,8 @@ impl HoughStage {
         };
         Ok(HoughBinding {
             clear_groups: [groups(p.stride, 64), grid.numangle + 2],
-            peak_groups: [groups(grid.numrho, 64), grid.numangle],
+            // 8 cells an invocation (PEAK_RUN in the shader).
+            peak_groups: [groups(groups(grid.numrho, 8), 64), grid.numangle],
             rank_groups: groups(CANDIDATE_CAPACITY, 64),
             grid,
             trig,
