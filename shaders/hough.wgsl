@@ -5,7 +5,13 @@
 //             the two products read from a table the CPU built (f32, rounded each), so only
 //             one f32 addition (correctly rounded) and round-half-even happen here: the bins
 //             are the CPU's and OpenCV's exactly, with no fused multiply-add to change them
-//   peaks     one invocation a cell: votes > threshold, > left, >= right, > up, >= down
+//   vote_trig the same votes with the products computed here from the angle's cos and sin in
+//             a uniform buffer (for up to TRIG_ANGLES angles): each product is one correctly
+//             rounded f32 multiplication, as on the CPU, kept from fusing with the addition
+//             (min with +inf); on lavapipe the uniform reads are scalar loads, while the
+//             table's were a scalar loop over the SIMD lanes each
+//   peaks     one invocation 8 cells along rho: votes > threshold, > left, >= right, > up,
+//             >= down
 //   rank      one invocation a candidate: its place in (votes desc, index asc) order; the
 //             first k are written to the result, which is all the host reads back
 
@@ -19,7 +25,7 @@ struct Params {
     threshold: u32,
     capacity: u32, // candidate slots
     k: u32,        // results kept
-    _pad0: u32,
+    inf_bits: u32, // +inf as f32 bits (a value the compiler cannot fold)
     _pad1: u32,
     _pad2: u32,
 }
@@ -34,6 +40,10 @@ struct Params {
 // [0]: candidates found; then k pairs (votes, accumulator index), strongest first.
 @group(0) @binding(7) var<storage, read_write> result: array<atomic<u32>>;
 
+// (cos, sin) of angle n: trig[n / 2].xy for even n, .zw for odd n.
+@group(0) @binding(8) var<uniform> trig: array<vec4<f32>, 1024>;
+
+const TRIG_ANGLES: u32 = 2048u;
 const VOTE_GROUP: u32 = 64u;
 const MAX_GROUPS: u32 = 65535u;
 
@@ -81,17 +91,59 @@ fn vote(
 }
 
 @compute @workgroup_size(64, 1, 1)
-fn peaks(@builtin(global_invocation_id) id: vec3<u32>) {
-    if (id.x >= params.numrho || id.y >= params.numangle) {
+fn vote_trig(
+    @builtin(global_invocation_id) id: vec3<u32>,
+    @builtin(num_workgroups) ng: vec3<u32>,
+) {
+    let i = id.y * ng.x * VOTE_GROUP + id.x;
+    if (i >= count[0]) {
         return;
     }
-    let i = (id.y + 1u) * params.stride + id.x + 1u;
-    let v = atomicLoad(&accum[i]);
-    if (v > params.threshold && v > atomicLoad(&accum[i - 1u]) && v >= atomicLoad(&accum[i + 1u])
-        && v > atomicLoad(&accum[i - params.stride]) && v >= atomicLoad(&accum[i + params.stride])) {
-        let slot = atomicAdd(&result[0], 1u);
-        if (slot < params.capacity) {
-            cand[slot] = i;
+    let p = points[i];
+    let x = f32(p & 0xffffu);
+    let y = f32(p >> 16u);
+    let inf = bitcast<f32>(params.inf_bits);
+    let numrho = i32(params.numrho);
+    for (var n = 0u; n < params.numangle; n = n + 1u) {
+        let q = trig[n >> 1u];
+        let cs = select(q.xy, q.zw, (n & 1u) != 0u);
+        let v = min(x * cs.x, inf) + min(y * cs.y, inf);
+        let r = i32(round(v)) + params.offset;
+        if (r >= 0 && r < numrho) {
+            atomicAdd(&accum[(n + 1u) * params.stride + u32(r) + 1u], 1u);
+        }
+    }
+}
+
+// Cells a peaks invocation takes along rho: their row's cells are loaded once (10 loads for
+// 8 cells), the rows above and below only for the cells that pass the row's tests (on
+// lavapipe a load costs a scalar loop over the SIMD lanes, cheap for lanes that skip it).
+const PEAK_RUN: u32 = 8u;
+
+@compute @workgroup_size(64, 1, 1)
+fn peaks(@builtin(global_invocation_id) id: vec3<u32>) {
+    let r0 = id.x * PEAK_RUN;
+    if (r0 >= params.numrho || id.y >= params.numangle) {
+        return;
+    }
+    // Cell (n, r) is at (n + 1) stride + r + 1; the bordered accumulator's last row holds the
+    // reads past the end of the last angle's row.
+    let base = (id.y + 1u) * params.stride + r0 + 1u;
+    let last = (params.numangle + 2u) * params.stride - 1u;
+    var c: array<u32, 10>;
+    for (var k = 0u; k < 10u; k = k + 1u) {
+        c[k] = atomicLoad(&accum[min(base + k - 1u, last)]);
+    }
+    for (var k = 0u; k < PEAK_RUN; k = k + 1u) {
+        let v = c[k + 1u];
+        let i = base + k;
+        if (r0 + k < params.numrho && v > params.threshold && v > c[k] && v >= c[k + 2u]) {
+            if (v > atomicLoad(&accum[i - params.stride]) && v >= atomicLoad(&accum[i + params.stride])) {
+                let slot = atomicAdd(&result[0], 1u);
+                if (slot < params.capacity) {
+                    cand[slot] = i;
+                }
+            }
         }
     }
 }
