@@ -23,7 +23,9 @@ pub fn source_position(u: &WarpUniform, x: u32, y: u32) -> Option<(f32, f32)> {
 }
 
 /// Source positions of output pixels x0.., y for a whole run at once: a branch-free loop the
-/// compiler vectorizes. Positions on the line at infinity come out as NaN.
+/// compiler vectorizes. Positions on the line at infinity come out as NaN. Inlined into the
+/// callers' AVX2 builds, where the division and the lens model run eight lanes wide.
+#[inline(always)]
 pub fn row_positions(u: &WarpUniform, x0: u32, y: u32, xs: &mut [f32], ys: &mut [f32]) {
     let m = &u.inverse;
     let yf = y as f32;
