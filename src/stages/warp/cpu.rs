@@ -312,16 +312,11 @@ fn gray_run(src: &Gray8, u: &WarpUniform, qx: &[i32], qy: &[i32], out: &mut [u8]
     while i + 16 <= len {
         // SAFETY: AVX2 is present (`simd`); the kernel gathers only after checking that every
         // tap of the run lies inside `texels`.
+        let (qx16, qy16) = (&qx[i..i + 16], &qy[i..i + 16]);
         let done = simd
             && unsafe {
-                simd_gather::gray16(
-                    texels,
-                    sw,
-                    sh,
-                    &qx[i..i + 16],
-                    &qy[i..i + 16],
-                    &mut out[i..i + 16],
-                )
+                simd_gather::gray16_window(texels, sw, sh, qx16, qy16, &mut out[i..i + 16])
+                    || simd_gather::gray16(texels, sw, sh, qx16, qy16, &mut out[i..i + 16])
             };
         if !done {
             (i..i + 16).for_each(|k| scalar(k, out));
@@ -778,6 +773,129 @@ mod simd_gather {
         true
     }
 
+    /// 16 gray pixels whose taps all lie on one pair of source rows, within 16 bytes of each
+    /// other (a magnified part of the view, such as the far road of a bird's-eye view): both
+    /// rows' 16 bytes loaded once, the taps picked out by byte shuffles, `maddubs` for the
+    /// horizontal blend and `madd` for the vertical one. No per-pixel load at all; `false`
+    /// (nothing written) when the run does not fit, and the gathering kernel takes it.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn gray16_window(
+        texels: &[u8],
+        sw: i32,
+        sh: i32,
+        qx: &[i32],
+        qy: &[i32],
+        out: &mut [u8],
+    ) -> bool {
+        assert!(qx.len() >= 16 && qy.len() >= 16 && out.len() >= 16);
+        assert_eq!(texels.len(), sw as usize * sh as usize);
+        // SAFETY: 16 lanes of each (asserted).
+        let (qx0, qx1, qy0, qy1) = unsafe {
+            (
+                _mm256_loadu_si256(qx.as_ptr() as *const __m256i),
+                _mm256_loadu_si256(qx.as_ptr().add(8) as *const __m256i),
+                _mm256_loadu_si256(qy.as_ptr() as *const __m256i),
+                _mm256_loadu_si256(qy.as_ptr().add(8) as *const __m256i),
+            )
+        };
+        let ty = qy[0] >> 5;
+        let tyv = _mm256_set1_epi32(ty);
+        let same_row = _mm256_and_si256(
+            _mm256_cmpeq_epi32(_mm256_srai_epi32::<5>(qy0), tyv),
+            _mm256_cmpeq_epi32(_mm256_srai_epi32::<5>(qy1), tyv),
+        );
+        if _mm256_movemask_epi8(same_row) != -1 {
+            return false;
+        }
+        let (x0a, x0b) = (_mm256_srai_epi32::<5>(qx0), _mm256_srai_epi32::<5>(qx1));
+        // The smallest and largest tap column over the 16 lanes: halves, pairs, neighbours.
+        let lowest = |v: __m256i| {
+            let v = _mm256_min_epi32(v, _mm256_permute2x128_si256::<0x01>(v, v));
+            let v = _mm256_min_epi32(v, _mm256_shuffle_epi32::<0x4e>(v));
+            _mm256_cvtsi256_si32(_mm256_min_epi32(v, _mm256_shuffle_epi32::<0xb1>(v)))
+        };
+        let highest = |v: __m256i| {
+            let v = _mm256_max_epi32(v, _mm256_permute2x128_si256::<0x01>(v, v));
+            let v = _mm256_max_epi32(v, _mm256_shuffle_epi32::<0x4e>(v));
+            _mm256_cvtsi256_si32(_mm256_max_epi32(v, _mm256_shuffle_epi32::<0xb1>(v)))
+        };
+        let (x_min, x_max) = (
+            lowest(_mm256_min_epi32(x0a, x0b)),
+            highest(_mm256_max_epi32(x0a, x0b)),
+        );
+        // Both taps of every pixel inside the 16 bytes from x_min, on rows ty and ty + 1, all
+        // inside the image (the line at infinity's sentinel is far outside: never taken here).
+        if ty < 0 || ty + 1 >= sh || x_min < 0 || x_min + 16 > sw || x_max - x_min > 14 {
+            return false;
+        }
+        let at = ty as usize * sw as usize + x_min as usize;
+        // SAFETY: bytes at..at + 16 of rows ty and ty + 1 are inside `texels` (checked above).
+        let (top, bottom) = unsafe {
+            (
+                _mm_loadu_si128(texels.as_ptr().add(at) as *const __m128i),
+                _mm_loadu_si128(texels.as_ptr().add(at + sw as usize) as *const __m128i),
+            )
+        };
+        // 16 i32 lanes (two registers) to 16 bytes in pixel order (values 0..=32).
+        let to_bytes = |a: __m256i, b: __m256i| {
+            let words = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packs_epi32(a, b));
+            _mm_packus_epi16(
+                _mm256_castsi256_si128(words),
+                _mm256_extracti128_si256::<1>(words),
+            )
+        };
+        let x_min_v = _mm256_set1_epi32(x_min);
+        let offsets = to_bytes(_mm256_sub_epi32(x0a, x_min_v), _mm256_sub_epi32(x0b, x_min_v));
+        let mask5 = _mm256_set1_epi32(31);
+        let ax = to_bytes(_mm256_and_si256(qx0, mask5), _mm256_and_si256(qx1, mask5));
+        // Per pixel the byte pair [left tap, right tap], and its weights [32 - ax, ax].
+        let right = _mm_add_epi8(offsets, _mm_set1_epi8(1));
+        let (pick_lo, pick_hi) = (
+            _mm_unpacklo_epi8(offsets, right),
+            _mm_unpackhi_epi8(offsets, right),
+        );
+        let left_weight = _mm_sub_epi8(_mm_set1_epi8(32), ax);
+        let (w_lo, w_hi) = (
+            _mm_unpacklo_epi8(left_weight, ax),
+            _mm_unpackhi_epi8(left_weight, ax),
+        );
+        let horizontal = |row: __m128i, pick: __m128i, w: __m128i| {
+            _mm_maddubs_epi16(_mm_shuffle_epi8(row, pick), w)
+        };
+        let (t_lo, t_hi) = (horizontal(top, pick_lo, w_lo), horizontal(top, pick_hi, w_hi));
+        let (b_lo, b_hi) = (
+            horizontal(bottom, pick_lo, w_lo),
+            horizontal(bottom, pick_hi, w_hi),
+        );
+        let thirty_two = _mm256_set1_epi32(32);
+        let wy = |q: __m256i| {
+            let ay = _mm256_and_si256(q, mask5);
+            _mm256_or_si256(
+                _mm256_sub_epi32(thirty_two, ay),
+                _mm256_slli_epi32::<16>(ay),
+            )
+        };
+        // Each pixel's [top, bottom] pair times [32 - ay, ay], pixels in order.
+        let vertical = |t: __m128i, b: __m128i, w: __m256i| {
+            let pairs = _mm256_set_m128i(_mm_unpackhi_epi16(t, b), _mm_unpacklo_epi16(t, b));
+            let sum = _mm256_add_epi32(_mm256_madd_epi16(pairs, w), _mm256_set1_epi32(512));
+            _mm256_srli_epi32::<10>(sum)
+        };
+        let (h0, h1) = (vertical(t_lo, b_lo, wy(qy0)), vertical(t_hi, b_hi, wy(qy1)));
+        let words = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packs_epi32(h0, h1));
+        let bytes = _mm_packus_epi16(
+            _mm256_castsi256_si128(words),
+            _mm256_extracti128_si256::<1>(words),
+        );
+        // SAFETY: 16 bytes fit (asserted).
+        unsafe { _mm_storeu_si128(out.as_mut_ptr() as *mut __m128i, bytes) };
+        true
+    }
+
     /// 8 RGBA pixels from quantized positions `qx`, `qy`: per pixel two 8-byte loads (the
     /// left and right taps of its top row, and of its bottom row), a byte shuffle that pairs
     /// each channel's left and right values, `maddubs` for the horizontal blend and `madd` for
@@ -880,6 +998,18 @@ mod simd_gather {
 
     #[cfg(not(target_arch = "x86_64"))]
     pub unsafe fn gray16(_: &[u8], _: i32, _: i32, _: &[i32], _: &[i32], _: &mut [u8]) -> bool {
+        false
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    pub unsafe fn gray16_window(
+        _: &[u8],
+        _: i32,
+        _: i32,
+        _: &[i32],
+        _: &[i32],
+        _: &mut [u8],
+    ) -> bool {
         false
     }
 
