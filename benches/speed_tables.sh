@@ -3,16 +3,22 @@
 #
 #     sh benches/speed_tables.sh [OUT_DIR]     (default OUT_DIR: target/speed)
 #
-# Builds the release binary, times OpenCV on the same frame (benches/opencv_timings.py; needs
-# `pip install opencv-python-headless numpy`), then runs `birdseye bench` on the CPU (one
-# thread and all threads) and the GPU adapter with OpenCV's medians beside ours, and writes
-# OUT_DIR/{opencv_timings.json, bench.json, bench.png, bench.txt}. Both sides use the same
-# geometry: the bird's-eye homography and the lens of straight_lines1_pipeline.json (the ones
-# the OpenCV script times), written to OUT_DIR/{H.json, camera.json} for the bench. The load
-# average is printed before and after: figures taken under load are not comparable to an idle
-# machine's.
+# Builds the release binary, then ROUNDS times (default 3) times OpenCV on the frame
+# (benches/opencv_timings.py; needs `pip install opencv-python-headless numpy`) and, right
+# after it, `birdseye bench` on the CPU (one thread and all threads) with that round's OpenCV
+# medians beside ours. Alternating rounds matter on a shared or virtual machine, whose speed
+# drifts by tens of percent over minutes: the tables take each side's median over the rounds,
+# and show the spread of the per-round ratios. Then one GPU run (the adapter's kernels beside
+# the CPU twins, in that run) and benches/speed_summary.py, which writes OUT_DIR/tables.md.
+#
+# Both sides use the same geometry: the bird's-eye homography and the lens of
+# straight_lines1_pipeline.json (the ones the OpenCV script times), written to
+# OUT_DIR/{H.json, camera.json} for the bench. The load average is printed before and after:
+# figures taken under load are not comparable to an idle machine's.
 set -eu
 out=${1:-target/speed}
+rounds=${ROUNDS:-3}
+runs=${RUNS:-30}
 frame=../shared/data/opencv_ref/straight_lines1_decoded_bgr.png
 pipeline=../shared/data/opencv_ref/straight_lines1_pipeline.json
 mkdir -p "$out"
@@ -25,11 +31,23 @@ json.dump({"camera_matrix": u["camera_matrix"], "dist_coeffs": u["dist"], "image
           open(sys.argv[2] + "/camera.json", "w"))
 PY
 cargo build --release --bin birdseye
+bench() {
+    target/release/birdseye bench --input "$frame" --homography "$out/H.json" \
+        --camera "$out/camera.json" --runs "$runs" "$@"
+}
 echo "machine: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(nproc) cores; $(date -u '+%Y-%m-%d %H:%M UTC')"
 echo "load average before: $(cat /proc/loadavg)"
-python3 benches/opencv_timings.py --out "$out/opencv_timings.json" --frame "$frame" --pipeline "$pipeline"
-target/release/birdseye bench --input "$frame" --homography "$out/H.json" --camera "$out/camera.json" \
-    --backend cpu,gpu --threads 1,all \
-    --runs "${RUNS:-30}" --in-flight 1,3,8 --opencv-timings "$out/opencv_timings.json" \
+r=1
+while [ "$r" -le "$rounds" ]; do
+    python3 benches/opencv_timings.py --out "$out/opencv_$r.json" --frame "$frame" \
+        --pipeline "$pipeline" --runs "${CV_RUNS:-50}"
+    bench --backend cpu --threads 1,all --in-flight 1 --opencv-timings "$out/opencv_$r.json" \
+        --json "$out/cpu_$r.json" > "$out/cpu_$r.txt"
+    echo "round $r of $rounds done"
+    r=$((r + 1))
+done
+cp "$out/opencv_$rounds.json" "$out/opencv_timings.json"
+bench --backend cpu,gpu --threads 1 --in-flight 1,3,8 --opencv-timings "$out/opencv_timings.json" \
     --json "$out/bench.json" --plot "$out/bench.png" | tee "$out/bench.txt"
 echo "load average after: $(cat /proc/loadavg)"
+python3 benches/speed_summary.py "$out" "$rounds" | tee "$out/tables.md"

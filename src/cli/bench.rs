@@ -207,12 +207,42 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let report = bench::run(&config, &backends)?;
     print_report(&report, &timings);
     if let Some(path) = &args.json {
-        birdseye::json::write_json(path, &report)?;
+        birdseye::json::write_json(path, &with_opencv(&report, &timings)?)?;
     }
     if let Some(path) = &args.plot {
         bench::plot(&report, path)?;
     }
     Ok(())
+}
+
+/// The report as JSON with OpenCV's median beside each row (`opencv_ms`, null where the
+/// timings file has no counterpart): what the row is compared with, so a reader of the JSON
+/// needs no copy of the pairing.
+fn with_opencv(r: &BenchReport, timings: &serde_json::Value) -> Result<serde_json::Value> {
+    let mut v = serde_json::to_value(r).map_err(|e| Error::param("bench report", e.to_string()))?;
+    if let Some(rows) = v["stages"].as_array_mut() {
+        for (row, s) in rows.iter_mut().zip(&r.stages) {
+            let ms = if s.backend == "cpu" && s.threads > 1 {
+                opencv_ms_threads(timings, &s.stage, "threads_default")
+            } else {
+                opencv_ms(timings, &s.stage)
+            };
+            row["opencv_ms"] = serde_json::json!(ms);
+        }
+    }
+    if let Some(rows) = v["pipeline"].as_array_mut() {
+        for (row, p) in rows.iter_mut().zip(&r.pipeline) {
+            let ms = if p.backend.starts_with("cpu, frames across") {
+                opencv_ms_threads(timings, WHOLE_FRAME, "threads_default")
+            } else if p.backend == "cpu" {
+                opencv_ms(timings, WHOLE_FRAME)
+            } else {
+                None
+            };
+            row["opencv_ms"] = serde_json::json!(ms);
+        }
+    }
+    Ok(v)
 }
 
 fn print_report(r: &BenchReport, timings: &serde_json::Value) {

@@ -849,7 +849,10 @@ mod simd_gather {
             )
         };
         let x_min_v = _mm256_set1_epi32(x_min);
-        let offsets = to_bytes(_mm256_sub_epi32(x0a, x_min_v), _mm256_sub_epi32(x0b, x_min_v));
+        let offsets = to_bytes(
+            _mm256_sub_epi32(x0a, x_min_v),
+            _mm256_sub_epi32(x0b, x_min_v),
+        );
         let mask5 = _mm256_set1_epi32(31);
         let ax = to_bytes(_mm256_and_si256(qx0, mask5), _mm256_and_si256(qx1, mask5));
         // Per pixel the byte pair [left tap, right tap], and its weights [32 - ax, ax].
@@ -866,7 +869,10 @@ mod simd_gather {
         let horizontal = |row: __m128i, pick: __m128i, w: __m128i| {
             _mm_maddubs_epi16(_mm_shuffle_epi8(row, pick), w)
         };
-        let (t_lo, t_hi) = (horizontal(top, pick_lo, w_lo), horizontal(top, pick_hi, w_hi));
+        let (t_lo, t_hi) = (
+            horizontal(top, pick_lo, w_lo),
+            horizontal(top, pick_hi, w_hi),
+        );
         let (b_lo, b_hi) = (
             horizontal(bottom, pick_lo, w_lo),
             horizontal(bottom, pick_hi, w_hi),
@@ -1072,6 +1078,65 @@ mod tests {
             }
         }
         out
+    }
+
+    /// The warp pixel by pixel through the scalar formula: no tiles, no SIMD kernel.
+    fn reference_gray(src: &Gray8, u: &WarpUniform) -> Gray8 {
+        let (sw, sh) = (u.src_width as i32, u.src_height as i32);
+        let replicate = u.border_mode == 1;
+        let tap = |x: i32, y: i32| -> u32 {
+            if x >= 0 && x < sw && y >= 0 && y < sh {
+                src.data[(y * sw + x) as usize] as u32
+            } else if replicate {
+                src.data[(y.clamp(0, sh - 1) * sw + x.clamp(0, sw - 1)) as usize] as u32
+            } else {
+                u.border_value & 0xff
+            }
+        };
+        let mut out = Gray8::new(u.dst_width, u.dst_height).unwrap();
+        for y in 0..u.dst_height {
+            for x in 0..u.dst_width {
+                let v = match source_position(u, x, y) {
+                    None if replicate => 0,
+                    None => (u.border_value & 0xff) as u8,
+                    Some((sx, sy)) => {
+                        let (tx, ty, ax, ay) = split(quantize_position(sx), quantize_position(sy));
+                        blend(
+                            tap(tx, ty),
+                            tap(tx + 1, ty),
+                            tap(tx, ty + 1),
+                            tap(tx + 1, ty + 1),
+                            ax,
+                            ay,
+                        )
+                    }
+                };
+                out.data[(y * u.dst_width + x) as usize] = v;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_simd_kernels_equal_the_scalar_formula() {
+        let rgba = noise_frame(161, 97);
+        let gray = crate::stages::gray::cpu::gray(&rgba);
+        // A magnifying view (the kernels' shuffle path) and the test views.
+        let zoom = WarpConfig {
+            homography: [[4.0, 0.0, -40.0], [0.0, 4.0, -30.0], [0.0, 0.0, 1.0]],
+            out_width: 200,
+            out_height: 90,
+            border: Border::Constant([7, 0, 0, 0]),
+            lens: None,
+        };
+        for config in std::iter::once(zoom).chain(configs(rgba.width, rgba.height)) {
+            let u = config.uniform(rgba.width, rgba.height, false).unwrap();
+            assert_eq!(
+                warp_gray(&gray, &config).unwrap(),
+                reference_gray(&gray, &u),
+                "{config:?}"
+            );
+        }
     }
 
     #[test]

@@ -1,0 +1,90 @@
+"""The README's speed tables from the files benches/speed_tables.sh writes.
+
+    python3 benches/speed_summary.py OUT_DIR ROUNDS
+
+Reads OUT_DIR/cpu_<r>.json (r = 1..ROUNDS: `birdseye bench --backend cpu --threads 1,all`
+with that round's OpenCV medians in each row's `opencv_ms`) and OUT_DIR/bench.json (one run
+with the GPU), and prints Markdown: per stage and thread count, each side's median over the
+rounds, their ratio, and the lowest and highest ratio of a single round; then the GPU kernels'
+device times against the CPU twin on one thread in the same run, and the whole frame per
+backend and frames in flight.
+"""
+
+import json
+import statistics
+import sys
+from pathlib import Path
+
+
+def cpu_rows(rounds):
+    """{(stage, threads): [(ours_ms, opencv_ms), ...]} over the rounds, in first-seen order."""
+    rows = {}
+    for report in rounds:
+        for s in report["stages"]:
+            rows.setdefault((s["stage"], s["threads"]), []).append(
+                (s["total"]["median_ms"], s.get("opencv_ms"))
+            )
+        for p in report["pipeline"]:
+            threads = 1 if p["backend"] == "cpu" else 0
+            rows.setdefault(("whole frame", threads), []).append(
+                (p["ms_per_frame"], p.get("opencv_ms"))
+            )
+    return rows
+
+
+def table(rows, threads, title):
+    print(f"\n{title}\n")
+    print("| stage | birdseye CPU ms | OpenCV ms | ratio | ratio per round |")
+    print("|---|---:|---:|---:|---:|")
+    for (stage, t), pairs in rows.items():
+        if t != threads and not (stage == "whole frame" and threads > 1 and t == 0):
+            continue
+        ours = statistics.median(p[0] for p in pairs)
+        theirs = [p[1] for p in pairs if p[1] is not None]
+        if not theirs:
+            print(f"| {stage} | {ours:.2f} | - | - | - |")
+            continue
+        cv = statistics.median(theirs)
+        per_round = [p[0] / p[1] for p in pairs if p[1]]
+        print(
+            f"| {stage} | {ours:.2f} | {cv:.2f} | {ours / cv:.2f} | "
+            f"{min(per_round):.2f}-{max(per_round):.2f} |"
+        )
+
+
+def gpu_table(report):
+    cpu = {s["stage"]: s["total"]["median_ms"] for s in report["stages"] if s["backend"] == "cpu"}
+    print("\nGPU kernels (device time, timestamp queries) against the CPU twin on one thread, same run\n")
+    print("| stage | device ms | CPU x1 ms | ratio |")
+    print("|---|---:|---:|---:|")
+    for s in report["stages"]:
+        if s["backend"] == "cpu" or not s.get("device"):
+            continue
+        dev = s["device"]["median_ms"]
+        base = cpu.get(s["stage"])
+        ratio = f"{dev / base:.1f}x" if base else "-"
+        print(f"| {s['stage']} | {dev:.2f} | {base:.2f} | {ratio} |")
+    print("\n| whole frame | in flight | ms/frame | frames/s | waits/frame |")
+    print("|---|---:|---:|---:|---:|")
+    for p in report["pipeline"]:
+        waits = p.get("device_waits_per_frame")
+        waits = f"{waits:.2f}" if waits is not None else "-"
+        print(
+            f"| {p['backend'].split(' (')[0]} | {p['in_flight']} | {p['ms_per_frame']:.1f} | "
+            f"{p['frames_per_second']:.1f} | {waits} |"
+        )
+
+
+def main():
+    out, n = Path(sys.argv[1]), int(sys.argv[2])
+    rounds = [json.loads((out / f"cpu_{r}.json").read_text()) for r in range(1, n + 1)]
+    rows = cpu_rows(rounds)
+    print(f"CPU: {rounds[0]['cpu']}; {n} rounds, each side's median over them")
+    table(rows, 1, "One thread")
+    threads = max(t for _, t in rows)
+    table(rows, threads, f"All threads ({threads})")
+    gpu_table(json.loads((out / "bench.json").read_text()))
+
+
+if __name__ == "__main__":
+    main()
