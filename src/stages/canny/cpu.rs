@@ -182,6 +182,7 @@ fn nms_into(
             }
         };
     fill(0, mags, dxs, dys);
+    let simd = avx2_available();
     for y in 0..h {
         if y + 1 < h {
             fill(y + 1, mags, dxs, dys);
@@ -191,7 +192,30 @@ fn nms_into(
         let n_off = if y + 1 < h { (y + 1) % 3 } else { ZERO_ROW } * mstep + 1;
         let (dx, dy) = (&dxs[y % 2], &dys[y % 2]);
         let row_start = (y + 1) * mstep + 1;
-        for x0 in (0..w).step_by(16) {
+        // Whole blocks of eight pixels in vector lanes (every neighbour a plain vector load),
+        // the rest of the row by the candidate loop below; the same states either way.
+        let vector_end = if simd {
+            let rows = NmsRowView {
+                at: &mags[a_off - 1..a_off + w + 1],
+                above: &mags[p_off - 1..p_off + w + 1],
+                below: &mags[n_off - 1..n_off + w + 1],
+                dx,
+                dy,
+            };
+            // SAFETY: AVX2 is present (`simd`).
+            unsafe {
+                nms_row_avx2(
+                    &rows,
+                    (low, high),
+                    &mut map[row_start..row_start + w],
+                    row_start,
+                    strong,
+                )
+            }
+        } else {
+            0
+        };
+        for x0 in (vector_end..w).step_by(16) {
             let x1 = (x0 + 16).min(w);
             // Most pixels are below the low threshold: a 16-bit mask of the candidates (built
             // without branches) skips them, and only its set bits are visited.
@@ -236,6 +260,135 @@ fn nms_into(
         }
     }
 }}
+
+fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// One row's magnitudes with their zero border cells (`at[0]` is left of pixel 0), the rows
+/// above and below likewise, and the row's gradients.
+struct NmsRowView<'a> {
+    at: &'a [i32],
+    above: &'a [i32],
+    below: &'a [i32],
+    dx: &'a [i16],
+    dy: &'a [i16],
+}
+
+/// NMS of the row's whole blocks of eight pixels: the loop's test, lane by lane. The sector
+/// picks one of four neighbour pairs, each a vector load of a shifted row (no gather); blocks
+/// without a candidate are skipped. Writes the states of those pixels into `states` (pixel 0
+/// first, NONE already there), pushes the STRONG ones' map indices (`first` is pixel 0's) in
+/// order, and returns the first pixel it left to the caller.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn nms_row_avx2(
+    rows: &NmsRowView,
+    (low, high): (i32, i32),
+    states: &mut [u8],
+    first: usize,
+    strong: &mut Vec<usize>,
+) -> usize {
+    use std::arch::x86_64::*;
+    let w = states.len();
+    assert!(rows.at.len() == w + 2 && rows.above.len() == w + 2 && rows.below.len() == w + 2);
+    assert!(rows.dx.len() >= w && rows.dy.len() >= w);
+    let load = |row: &[i32], i: usize| {
+        assert!(i + 8 <= row.len());
+        // SAFETY: 8 values from i (asserted).
+        unsafe { _mm256_loadu_si256(row.as_ptr().add(i) as *const __m256i) }
+    };
+    let (low_v, high_v) = (_mm256_set1_epi32(low), _mm256_set1_epi32(high));
+    let tg22 = _mm256_set1_epi32(TG22);
+    let blocks = w / 8;
+    for b in 0..blocks {
+        let x = 8 * b;
+        // Pixel x + k sits at index x + k + 1 of the bordered rows.
+        let m = load(rows.at, x + 1);
+        let candidate = _mm256_cmpgt_epi32(m, low_v);
+        if _mm256_testz_si256(candidate, candidate) == 1 {
+            continue;
+        }
+        // SAFETY: 8 gradients from x < w (x + 8 <= w, asserted lengths).
+        let (gx, gy) = unsafe {
+            (
+                _mm256_cvtepi16_epi32(_mm_loadu_si128(rows.dx.as_ptr().add(x) as *const __m128i)),
+                _mm256_cvtepi16_epi32(_mm_loadu_si128(rows.dy.as_ptr().add(x) as *const __m128i)),
+            )
+        };
+        let ax = _mm256_abs_epi32(gx);
+        let ay = _mm256_slli_epi32::<15>(_mm256_abs_epi32(gy));
+        let tg22x = _mm256_mullo_epi32(ax, tg22);
+        let horizontal = _mm256_cmpgt_epi32(tg22x, ay);
+        let vertical = _mm256_andnot_si256(
+            horizontal,
+            _mm256_cmpgt_epi32(ay, _mm256_add_epi32(tg22x, _mm256_slli_epi32::<16>(ax))),
+        );
+        let diagonal = _mm256_andnot_si256(_mm256_or_si256(horizontal, vertical), candidate);
+        // The diagonal through (x - 1, y - 1) and (x + 1, y + 1) when dx and dy share a sign,
+        // else the other one.
+        let same_sign = _mm256_cmpgt_epi32(_mm256_xor_si256(gx, gy), _mm256_set1_epi32(-1));
+        let (left, right) = (load(rows.at, x), load(rows.at, x + 2));
+        let (up, down) = (load(rows.above, x + 1), load(rows.below, x + 1));
+        let diag_before =
+            _mm256_blendv_epi8(load(rows.above, x + 2), load(rows.above, x), same_sign);
+        let diag_after =
+            _mm256_blendv_epi8(load(rows.below, x), load(rows.below, x + 2), same_sign);
+        let pick = |h: __m256i, v: __m256i, d: __m256i| {
+            _mm256_blendv_epi8(_mm256_blendv_epi8(d, v, vertical), h, horizontal)
+        };
+        let before = pick(left, up, diag_before);
+        let after = pick(right, down, diag_after);
+        let above_before = _mm256_cmpgt_epi32(m, before);
+        let equal_ok = _mm256_andnot_si256(diagonal, _mm256_cmpeq_epi32(m, after));
+        let keep = _mm256_and_si256(
+            _mm256_and_si256(above_before, candidate),
+            _mm256_or_si256(_mm256_cmpgt_epi32(m, after), equal_ok),
+        );
+        // WEAK (1) where kept, STRONG (2) where also above `high`.
+        let one = _mm256_set1_epi32(1);
+        let state = _mm256_and_si256(
+            keep,
+            _mm256_add_epi32(one, _mm256_and_si256(_mm256_cmpgt_epi32(m, high_v), one)),
+        );
+        let words = _mm256_packs_epi32(state, state);
+        let bytes = _mm256_packus_epi16(words, words);
+        let lo = _mm256_cvtsi256_si32(bytes) as u32;
+        let hi = _mm256_extract_epi32::<4>(bytes) as u32;
+        states[x..x + 4].copy_from_slice(&lo.to_le_bytes());
+        states[x + 4..x + 8].copy_from_slice(&hi.to_le_bytes());
+        let mut is_strong = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(
+            state,
+            _mm256_set1_epi32(STATE_STRONG as i32),
+        ))) as u32;
+        while is_strong != 0 {
+            strong.push(first + x + is_strong.trailing_zeros() as usize);
+            is_strong &= is_strong - 1;
+        }
+    }
+    8 * blocks
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+unsafe fn nms_row_avx2(
+    _: &NmsRowView,
+    _: (i32, i32),
+    _: &mut [u8],
+    _: usize,
+    _: &mut Vec<usize>,
+) -> usize {
+    0
+}
 
 #[inline(always)]
 fn candidates16(c: &[i32; 16], low: i32) -> u32 {
