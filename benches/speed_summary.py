@@ -5,9 +5,10 @@
 Reads OUT_DIR/cpu_<r>.json (r = 1..ROUNDS: `birdseye bench --backend cpu --threads 1,all`
 with that round's OpenCV medians in each row's `opencv_ms`) and OUT_DIR/bench.json (one run
 with the GPU), and prints Markdown: per stage and thread count, each side's median over the
-rounds, their ratio, and the lowest and highest ratio of a single round; then the GPU kernels'
-device times against the CPU twin on one thread in the same run, and the whole frame per
-backend and frames in flight.
+rounds and their ratio, the ratio of each side's quickest round (a virtual machine's slow
+spells hit one side's round or the other's: the quickest rounds are the least disturbed), and
+the lowest and highest ratio of a single round; then the GPU kernels' device times against the
+CPU twin on one thread in the same run, and the whole frame per backend and frames in flight.
 """
 
 import json
@@ -34,20 +35,21 @@ def cpu_rows(rounds):
 
 def table(rows, threads, title):
     print(f"\n{title}\n")
-    print("| stage | birdseye CPU ms | OpenCV ms | ratio | ratio per round |")
-    print("|---|---:|---:|---:|---:|")
+    print("| stage | birdseye CPU ms | OpenCV ms | ratio | quickest rounds | ratio per round |")
+    print("|---|---:|---:|---:|---:|---:|")
     for (stage, t), pairs in rows.items():
         if t != threads and not (stage == "whole frame" and threads > 1 and t == 0):
             continue
         ours = statistics.median(p[0] for p in pairs)
         theirs = [p[1] for p in pairs if p[1] is not None]
         if not theirs:
-            print(f"| {stage} | {ours:.2f} | - | - | - |")
+            print(f"| {stage} | {ours:.2f} | - | - | - | - |")
             continue
         cv = statistics.median(theirs)
         per_round = [p[0] / p[1] for p in pairs if p[1]]
+        quickest = min(p[0] for p in pairs) / min(theirs)
         print(
-            f"| {stage} | {ours:.2f} | {cv:.2f} | {ours / cv:.2f} | "
+            f"| {stage} | {ours:.2f} | {cv:.2f} | {ours / cv:.2f} | {quickest:.2f} | "
             f"{min(per_round):.2f}-{max(per_round):.2f} |"
         )
 

@@ -3,7 +3,7 @@
 #
 #     sh benches/speed_tables.sh [OUT_DIR]     (default OUT_DIR: target/speed)
 #
-# Builds the release binary, then ROUNDS times (default 3) times OpenCV on the frame
+# Builds the release binary, then ROUNDS times (default 5) times OpenCV on the frame
 # (benches/opencv_timings.py; needs `pip install opencv-python-headless numpy`) and, right
 # after it, `birdseye bench` on the CPU (one thread and all threads) with that round's OpenCV
 # medians beside ours. Alternating rounds matter on a shared or virtual machine, whose speed
@@ -17,7 +17,7 @@
 # figures taken under load are not comparable to an idle machine's.
 set -eu
 out=${1:-target/speed}
-rounds=${ROUNDS:-3}
+rounds=${ROUNDS:-5}
 runs=${RUNS:-30}
 frame=../shared/data/opencv_ref/straight_lines1_decoded_bgr.png
 pipeline=../shared/data/opencv_ref/straight_lines1_pipeline.json
