@@ -3,6 +3,7 @@
 
 use super::{LaneFrame, LaneLine};
 use crate::calib::homography::{apply, Mat3};
+use crate::camera::Lens;
 use crate::departure::{DepartureRecord, Warning};
 use crate::frame::Rgba8;
 use crate::overlay::{draw_label, text_size};
@@ -107,6 +108,78 @@ pub fn draw_on_source(img: &mut Rgba8, frame: &LaneFrame, bev_to_source: &Mat3, 
     }
 }
 
+/// [`draw_on_source`] on the frame as the camera recorded it, when the bird's-eye view was
+/// warped from its undistorted image by `lens`: every point of the lines and of the lane
+/// area's outline is pushed back through the lens model, so the drawing sits on the paint
+/// near the frame's edges too. Without a lens, [`draw_on_source`].
+pub fn draw_on_camera(
+    img: &mut Rgba8,
+    frame: &LaneFrame,
+    bev_to_source: &Mat3,
+    bev_rows: u32,
+    lens: Option<&Lens>,
+) {
+    let Some(lens) = lens else {
+        draw_on_source(img, frame, bev_to_source, bev_rows);
+        return;
+    };
+    let rows = (0.0, bev_rows as f64 - 1.0);
+    let recorded = |line: &LaneLine| -> Vec<[f64; 2]> {
+        line_in_source(line, bev_to_source, rows)
+            .into_iter()
+            .map(|[u, v]| {
+                let (x, y) = lens.distort_pixel(u, v);
+                [x, y]
+            })
+            .filter(|p| p.iter().all(|c| c.is_finite()))
+            .collect()
+    };
+    if let (Some(l), Some(r)) = (&frame.left, &frame.right) {
+        // The area between the lines: the left line down, the right line back up.
+        let mut outline = recorded(l);
+        outline.extend(recorded(r).into_iter().rev());
+        fill_polygon(img, &outline, AREA, 80);
+    }
+    for (line, colour) in [(&frame.left, LEFT), (&frame.right, RIGHT)] {
+        let Some(line) = line else { continue };
+        for [u, v] in recorded(line) {
+            dot(img, u, v, 2, colour);
+        }
+    }
+}
+
+/// Blends `c` over the pixels whose centres lie inside the closed polygon (even-odd rule).
+fn fill_polygon(img: &mut Rgba8, outline: &[[f64; 2]], c: [u8; 3], alpha: u16) {
+    if outline.len() < 3 {
+        return;
+    }
+    let (top, bottom) = outline.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+        (lo.min(p[1]), hi.max(p[1]))
+    });
+    let first = top.max(0.0).ceil() as i64;
+    let last = bottom.min(img.height as f64 - 1.0).floor() as i64;
+    let mut crossings = Vec::new();
+    for y in first..=last {
+        let yc = y as f64;
+        crossings.clear();
+        for (i, a) in outline.iter().enumerate() {
+            let b = outline[(i + 1) % outline.len()];
+            // Half-open in y, so a vertex on the scan line counts once.
+            if (a[1] <= yc) != (b[1] <= yc) {
+                crossings.push(a[0] + (yc - a[1]) / (b[1] - a[1]) * (b[0] - a[0]));
+            }
+        }
+        crossings.sort_by(f64::total_cmp);
+        for pair in crossings.chunks_exact(2) {
+            let x0 = pair[0].max(0.0).ceil() as i64;
+            let x1 = pair[1].min(img.width as f64 - 1.0).floor() as i64;
+            for x in x0..=x1 {
+                put(img, x, y, c, alpha);
+            }
+        }
+    }
+}
+
 /// The sign of the homogeneous coordinate of `to_bev` on the road: at the source point of the
 /// view's bottom-left pixel (any pixel of the view lies in front of the camera).
 fn bev_to_source_w(bev_to_source: &Mat3, to_bev: &Mat3, bev_rows: u32) -> f64 {
@@ -160,4 +233,39 @@ pub fn draw_measures(img: &mut Rgba8, d: &DepartureRecord) {
         2 * scale,
         ALERT,
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_polygon_fills_the_pixel_centres_inside_it_only() {
+        let mut img = Rgba8::new(20, 10).unwrap();
+        // A right triangle with legs along x = 2 and y = 8, hypotenuse from (2, 1) to (16, 8).
+        fill_polygon(
+            &mut img,
+            &[[2.0, 1.0], [16.0, 8.0], [2.0, 8.0]],
+            [255, 0, 0],
+            256,
+        );
+        for y in 0..10 {
+            for x in 0..20 {
+                let inside =
+                    (1..8).contains(&y) && x >= 2 && (x as f64) <= 2.0 + (y as f64 - 1.0) * 2.0;
+                let red = img.data[4 * (y * 20 + x)];
+                assert_eq!(red == 255, inside, "pixel ({x}, {y})");
+            }
+        }
+        // Outlines leaving the image are clipped, degenerate ones draw nothing.
+        fill_polygon(
+            &mut img,
+            &[[-5.0, -5.0], [50.0, -5.0], [50.0, 50.0]],
+            [0, 9, 0],
+            256,
+        );
+        fill_polygon(&mut img, &[[1.0, 1.0], [3.0, 3.0]], [0, 0, 9], 256);
+        assert_eq!(img.data[4 * 19 + 1], 9);
+        assert!(img.data.chunks_exact(4).all(|p| p[2] == 0));
+    }
 }

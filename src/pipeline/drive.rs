@@ -977,7 +977,13 @@ fn save_frame(
     let started = Instant::now();
     overlay::draw_bev(&mut bev, &lanes, &out.lane_points);
     let bev_to_source = crate::stages::warp::invert_homography(&record.homography, "homography")?;
-    overlay::draw_on_source(&mut frame, &lanes, &bev_to_source, view.warp.out_height);
+    overlay::draw_on_camera(
+        &mut frame,
+        &lanes,
+        &bev_to_source,
+        view.warp.out_height,
+        view.warp.lens.as_ref(),
+    );
     overlay::draw_measures(&mut frame, &departure_of(&record));
     if let Some(dir) = &options.overlays {
         bev.save_rgb(&dir.join(format!("bev_{:06}.png", out.index)))?;
