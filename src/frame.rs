@@ -46,8 +46,9 @@ pub struct Rgba8 {
 }
 
 impl Gray8 {
-    /// The checks of [`Gray8::from_vec`] on an image whose public fields were set by hand: every
-    /// library entry point runs them, so a bad image is an error, never a panic.
+    /// A valid size and `width * height` bytes: what [`Gray8::from_vec`] checks, and what every
+    /// library entry point checks again on an image whose public fields were set by hand, so a
+    /// bad image is an error, never a panic.
     pub fn check(&self) -> Result<()> {
         check_size(self.width, self.height)?;
         let expected = self.width as usize * self.height as usize;
@@ -75,22 +76,13 @@ impl Gray8 {
     }
 
     pub fn from_vec(width: u32, height: u32, data: Vec<u8>) -> Result<Self> {
-        check_size(width, height)?;
-        if data.len() != width as usize * height as usize {
-            return Err(Error::param(
-                "image data",
-                format!(
-                    "{} bytes for a {width}x{height} gray image (expected {})",
-                    data.len(),
-                    width as usize * height as usize
-                ),
-            ));
-        }
-        Ok(Self {
+        let img = Self {
             width,
             height,
             data,
-        })
+        };
+        img.check()?;
+        Ok(img)
     }
 
     #[inline]
@@ -137,8 +129,7 @@ impl Gray8 {
 }
 
 impl Rgba8 {
-    /// The checks of [`Rgba8::from_vec`] on an image whose public fields were set by hand (see
-    /// [`Gray8::check`]).
+    /// A valid size and `4 * width * height` bytes (see [`Gray8::check`]).
     pub fn check(&self) -> Result<()> {
         check_size(self.width, self.height)?;
         let expected = 4 * self.width as usize * self.height as usize;
@@ -167,22 +158,13 @@ impl Rgba8 {
     }
 
     pub fn from_vec(width: u32, height: u32, data: Vec<u8>) -> Result<Self> {
-        check_size(width, height)?;
-        if data.len() != 4 * width as usize * height as usize {
-            return Err(Error::param(
-                "image data",
-                format!(
-                    "{} bytes for a {width}x{height} RGBA image (expected {})",
-                    data.len(),
-                    4 * width as usize * height as usize
-                ),
-            ));
-        }
-        Ok(Self {
+        let img = Self {
             width,
             height,
             data,
-        })
+        };
+        img.check()?;
+        Ok(img)
     }
 
     pub fn load(path: &Path) -> Result<Self> {

@@ -114,8 +114,8 @@ pub fn parse_point(s: &str) -> std::result::Result<[f64; 2], String> {
     Ok([x, y])
 }
 
-/// Parses four comma-separated finite numbers.
-pub fn parse_quad(s: &str) -> std::result::Result<[f64; 4], String> {
+/// Parses `N` comma-separated finite numbers.
+pub fn parse_numbers<const N: usize>(s: &str) -> std::result::Result<[f64; N], String> {
     let s = s.trim();
     let v: Vec<f64> = s
         .split(',')
@@ -125,13 +125,18 @@ pub fn parse_quad(s: &str) -> std::result::Result<[f64; 4], String> {
                 .map_err(|_| format!("bad number in {s:?}"))
         })
         .collect::<std::result::Result<_, _>>()?;
-    if v.len() != 4 {
-        return Err(format!("expected four comma-separated numbers, got {s:?}"));
-    }
-    if v.iter().any(|x| !x.is_finite()) {
+    let values: [f64; N] = v
+        .try_into()
+        .map_err(|_| format!("expected {N} comma-separated numbers, got {s:?}"))?;
+    if values.iter().any(|x| !x.is_finite()) {
         return Err(format!("non-finite value in {s:?}"));
     }
-    Ok([v[0], v[1], v[2], v[3]])
+    Ok(values)
+}
+
+/// Parses four comma-separated finite numbers.
+pub fn parse_quad(s: &str) -> std::result::Result<[f64; 4], String> {
+    parse_numbers::<4>(s)
 }
 
 /// Parses `WxH`.

@@ -4,7 +4,7 @@
 use birdseye::pipeline::drive::{DriveInput, DriveOptions};
 use birdseye::scene::pose::RoadRect;
 
-use super::common::{parse_point, parse_quad, parse_size};
+use super::common::{parse_numbers, parse_point, parse_quad, parse_size};
 
 #[derive(clap::Args, Debug)]
 pub struct DriveFlags {
@@ -81,18 +81,5 @@ fn parse_road(s: &str) -> std::result::Result<RoadRect, String> {
 }
 
 fn parse_triple(s: &str) -> std::result::Result<[f64; 3], String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|p| {
-            p.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("bad number in {s:?}"))
-        })
-        .collect::<std::result::Result<_, _>>()?;
-    match v[..] {
-        [a, b, c] if v.iter().all(|x| x.is_finite()) => Ok([a, b, c]),
-        _ => Err(format!(
-            "expected three finite comma-separated numbers, got {s:?}"
-        )),
-    }
+    parse_numbers::<3>(s)
 }

@@ -549,6 +549,23 @@ pub fn warp_gray_and_rgba_mapped_into(
     threads: Threads,
 ) -> Result<()> {
     let u = &map.uniform;
+    let n = u.dst_width as usize;
+    let frames = (gray, rgba, gray_dst, rgba_dst);
+    warp_pair_into(frames, u, threads, |first_row, gray_band, rgba_band| {
+        let (qx, qy) = map.rows(first_row, gray_band.len() / n);
+        mapped_pair_band(gray, rgba, u, (qx, qy), gray_band, rgba_band)
+    })
+}
+
+/// The checks and the row bands of the pair warps: `band(first_row, gray_band, rgba_band)`
+/// fills both bands of the destinations in `frames` (gray source, RGBA source, gray and RGBA
+/// destination).
+fn warp_pair_into(
+    (gray, rgba, gray_dst, rgba_dst): (&Gray8, &Rgba8, &mut Gray8, &mut Rgba8),
+    u: &WarpUniform,
+    threads: Threads,
+    band: impl Fn(usize, &mut [u8], &mut [u8]) + Send + Sync,
+) -> Result<()> {
     check_source(u, gray.width, gray.height, gray.data.len(), 1)?;
     check_source(u, rgba.width, rgba.height, rgba.data.len(), 4)?;
     check_destination(u, gray_dst.width, gray_dst.height, gray_dst.data.len(), 1)?;
@@ -558,10 +575,7 @@ pub fn warp_gray_and_rgba_mapped_into(
         (&mut gray_dst.data, n),
         (&mut rgba_dst.data, 4 * n),
         threads,
-        |first_row, gray_band, rgba_band| {
-            let (qx, qy) = map.rows(first_row, gray_band.len() / n);
-            mapped_pair_band(gray, rgba, u, (qx, qy), gray_band, rgba_band)
-        },
+        band,
     );
     Ok(())
 }
@@ -601,20 +615,10 @@ pub fn warp_gray_and_rgba_into(
     rgba_dst: &mut Rgba8,
     threads: Threads,
 ) -> Result<()> {
-    check_source(u, gray.width, gray.height, gray.data.len(), 1)?;
-    check_source(u, rgba.width, rgba.height, rgba.data.len(), 4)?;
-    check_destination(u, gray_dst.width, gray_dst.height, gray_dst.data.len(), 1)?;
-    check_destination(u, rgba_dst.width, rgba_dst.height, rgba_dst.data.len(), 4)?;
-    let n = u.dst_width as usize;
-    for_each_band_pair(
-        (&mut gray_dst.data, n),
-        (&mut rgba_dst.data, 4 * n),
-        threads,
-        |first_row, gray_band, rgba_band| {
-            warp_gray_and_rgba_band(gray, rgba, u, first_row, gray_band, rgba_band)
-        },
-    );
-    Ok(())
+    let frames = (gray, rgba, gray_dst, rgba_dst);
+    warp_pair_into(frames, u, threads, |first_row, gray_band, rgba_band| {
+        warp_gray_and_rgba_band(gray, rgba, u, first_row, gray_band, rgba_band)
+    })
 }
 
 crate::simd::avx2_dispatch! {
