@@ -125,9 +125,12 @@ pub fn parse_numbers<const N: usize>(s: &str) -> std::result::Result<[f64; N], S
                 .map_err(|_| format!("bad number in {s:?}"))
         })
         .collect::<std::result::Result<_, _>>()?;
-    let values: [f64; N] = v
-        .try_into()
-        .map_err(|_| format!("expected {N} comma-separated numbers, got {s:?}"))?;
+    let values: [f64; N] = v.try_into().map_err(|_| {
+        let count = ["one", "two", "three", "four"]
+            .get(N.wrapping_sub(1))
+            .map_or_else(|| N.to_string(), |w| w.to_string());
+        format!("expected {count} comma-separated numbers, got {s:?}")
+    })?;
     if values.iter().any(|x| !x.is_finite()) {
         return Err(format!("non-finite value in {s:?}"));
     }
