@@ -8,6 +8,16 @@
 // A pixel needs both windows inside the row. With `thin`, only the centre of each horizontal run
 // of features is kept (the middle pixel, both middle pixels of an even run), and runs longer than
 // gap on either side are dropped.
+//
+// Shape: one workgroup per row segment of `segment` pixels, in three steps separated by barriers.
+// 1. Each source pixel of the segment and its halo is loaded once and turned into its two paint
+//    channels in workgroup memory, one byte a pixel. (Each pixel is read by 2 * win + 5 window
+//    tests; from storage memory that was 400 ms a frame on lavapipe.)
+// 2. Each invocation slides the two windows along 32 consecutive pixels, four at a time, and
+//    writes one word of feature bits. Each stream it reads (the pixel, and the pixels entering and
+//    leaving each window) takes one word a channel per four pixels. lavapipe pays per load and lane
+//    (a vec4 load is four), so packing four pixels a word is what halves the loads.
+// 3. Each invocation packs output words from the bits (and, with `thin`, the runs around them).
 
 struct Params {
     width: u32,
@@ -20,20 +30,31 @@ struct Params {
     yellow_min: u32,
     yellow_margin: u32,
     thin: u32,
-    _pad0: u32,
-    _pad1: u32,
+    segment: u32, // pixels per workgroup: a multiple of 32, at most MAX_SEGMENT
+    _pad: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> src: array<u32>;
 @group(0) @binding(2) var<storage, read_write> dst: array<u32>;
 
-// (W, Y) of pixel x of row y; zero outside the row (the sums stay exact once inside).
-fn paint(x: i32, y: u32) -> vec2<u32> {
-    if (x < 0 || x >= i32(params.width)) {
-        return vec2<u32>(0u, 0u);
-    }
-    let p = src[y * params.width + u32(x)];
+const THREADS: u32 = 64u;
+// Feature bits are needed gap + 1 <= 65 pixels beyond the segment (the runs of `thin`); rounded
+// up to whole words.
+const FEATURE_HALO: i32 = 96;
+// Paint is needed gap + win <= 128 pixels beyond the feature bits (the side windows).
+const WINDOW_HALO: i32 = 128;
+// A segment whose feature bits fill one word per invocation: (1856 + 2 * 96) / 32 = 64.
+const MAX_SEGMENT: u32 = 1856u;
+const PAINT_WORDS: u32 = 576u; // (MAX_SEGMENT + 2 * (FEATURE_HALO + WINDOW_HALO)) / 4
+
+// The two paint channels, pixel i in byte i % 4 of word i / 4.
+var<workgroup> white: array<u32, PAINT_WORDS>;
+var<workgroup> yellow: array<u32, PAINT_WORDS>;
+var<workgroup> features: array<u32, THREADS>;
+
+// (W, Y) of one RGBA pixel.
+fn paint_of(p: u32) -> vec2<u32> {
     let r = p & 0xffu;
     let g = (p >> 8u) & 0xffu;
     let b = (p >> 16u) & 0xffu;
@@ -48,85 +69,171 @@ fn paint(x: i32, y: u32) -> vec2<u32> {
 fn passes(c: u32, left: u32, right: u32, minimum: u32, margin: u32) -> bool {
     let scaled = c * params.win;
     let need = margin * params.win;
-    return c >= minimum && scaled >= left + need && scaled >= right + need;
+    return (c >= minimum) & (scaled >= left + need) & (scaled >= right + need);
 }
 
-// Feature bits of pixels [x_first, x_first + 160) by sliding window sums, at most `count`.
-var<private> bits: array<u32, 5>;
+fn byte_sum(v: u32) -> u32 {
+    let pairs = (v & 0x00ff00ffu) + ((v >> 8u) & 0x00ff00ffu);
+    return (pairs & 0xffffu) + (pairs >> 16u);
+}
 
-fn evaluate(x_first: i32, count: i32, y: u32) {
+// Sums of both channels over pixels [i, i + n): whole words where they fit.
+fn window_sum(i: i32, n: i32) -> vec2<u32> {
+    let end = i + n;
+    var sum = vec2<u32>(0u);
+    var j = i;
+    while (j < end && j % 4 != 0) {
+        let s = 8u * u32(j % 4);
+        sum = sum + vec2<u32>((white[j / 4] >> s) & 0xffu, (yellow[j / 4] >> s) & 0xffu);
+        j = j + 1;
+    }
+    while (j + 4 <= end) {
+        sum = sum + vec2<u32>(byte_sum(white[j / 4]), byte_sum(yellow[j / 4]));
+        j = j + 4;
+    }
+    while (j < end) {
+        let s = 8u * u32(j % 4);
+        sum = sum + vec2<u32>((white[j / 4] >> s) & 0xffu, (yellow[j / 4] >> s) & 0xffu);
+        j = j + 1;
+    }
+    return sum;
+}
+
+// Pixels i .. i + 3 of one channel from the words `low` (holding pixel i) and `high` after it;
+// `shift` is 8 * (i % 4), the same for every invocation (p0 is a multiple of 4).
+fn bytes_at(low: u32, high: u32, shift: u32) -> u32 {
+    return select((low >> shift) | (high << (32u - shift)), low, shift == 0u);
+}
+
+// One channel's window moved on by one pixel: the pixel in byte `m` enters, the one in `out` leaves.
+fn moved(sum: u32, into: u32, out: u32, m: u32) -> u32 {
+    return sum + ((into >> (8u * m)) & 0xffu) - ((out >> (8u * m)) & 0xffu);
+}
+
+// Feature bit `b` of the segment (bit 0 is pixel segment_start - FEATURE_HALO).
+fn bit(b: i32) -> bool {
+    return ((features[u32(b) >> 5u] >> (u32(b) & 31u)) & 1u) != 0u;
+}
+
+@compute @workgroup_size(64, 1, 1)
+fn main(
+    @builtin(workgroup_id) group: vec3<u32>,
+    @builtin(local_invocation_index) t: u32,
+) {
+    let y = group.y;
+    let width = i32(params.width);
     let gap = i32(params.gap);
     let win = i32(params.win);
-    // Left window of x: [x - gap - win + 1, x - gap]; right window: [x + gap, x + gap + win - 1].
-    var left = vec2<u32>(0u, 0u);
-    var right = vec2<u32>(0u, 0u);
-    for (var i = 0; i < win; i = i + 1) {
-        left = left + paint(x_first - gap - win + 1 + i, y);
-        right = right + paint(x_first + gap + i, y);
+    let start = i32(group.x * params.segment);
+    let paint_base = start - FEATURE_HALO - WINDOW_HALO; // pixel 0 of the paint words
+    let row = y * params.width;
+
+    // 1. Paint of the segment and its halo, four pixels a word; zero outside the row.
+    let paint_words = (params.segment + u32(2 * (FEATURE_HALO + WINDOW_HALO))) / 4u;
+    for (var j = t; j < paint_words; j = j + THREADS) {
+        let x = paint_base + i32(4u * j);
+        var w = 0u;
+        var yl = 0u;
+        for (var m = 0; m < 4; m = m + 1) {
+            if (x + m >= 0 && x + m < width) {
+                let p = paint_of(src[row + u32(x + m)]);
+                w = w | (p.x << (8u * u32(m)));
+                yl = yl | (p.y << (8u * u32(m)));
+            }
+        }
+        white[j] = w;
+        yellow[j] = yl;
     }
+    workgroupBarrier();
+
+    // 2. Feature bits of pixels [x_first, x_first + 32). A pixel needs both windows in the row:
+    // lo <= x <= hi. Left window of x: [x - gap - win + 1, x - gap]; right: [x + gap, x + gap + win - 1].
+    let x_first = start - FEATURE_HALO + i32(t) * 32;
     let lo = gap + win - 1;
-    let hi = i32(params.width) - gap - win;
-    for (var k = 0; k < 5; k = k + 1) {
-        bits[k] = 0u;
-    }
-    for (var k = 0; k < count; k = k + 1) {
-        let x = x_first + k;
-        if (k > 0) {
-            left = left + paint(x - gap, y) - paint(x - gap - win, y);
-            right = right + paint(x + gap + win - 1, y) - paint(x + gap - 1, y);
-        }
-        if (x >= lo && x <= hi) {
-            let c = paint(x, y);
-            if (passes(c.x, left.x, right.x, params.white_min, params.white_margin)
-                || passes(c.y, left.y, right.y, params.yellow_min, params.yellow_margin)) {
-                bits[k >> 5u] = bits[k >> 5u] | (1u << (u32(k) & 31u));
+    let hi = width - gap - win;
+    var word = 0u;
+    let words = (params.segment + u32(2 * FEATURE_HALO)) / 32u;
+    if (t < words && x_first + 31 >= lo && x_first <= hi) {
+        let p0 = x_first - paint_base; // a multiple of 4
+        // Sums of the windows of pixel x_first - 1; each step moves them on by four pixels.
+        let left0 = window_sum(p0 - gap - win, win);
+        let right0 = window_sum(p0 - 1 + gap, win);
+        var left_w = left0.x;
+        var left_y = left0.y;
+        var right_w = right0.x;
+        var right_y = right0.y;
+        // The four streams: pixels entering and leaving the left and the right window.
+        let streams = vec4<i32>(p0 - gap, p0 - gap - win, p0 + gap + win - 1, p0 + gap - 1);
+        let shifts = 8u * vec4<u32>(streams % vec4<i32>(4));
+        var word_index = streams / vec4<i32>(4);
+        var low_w = vec4<u32>(white[word_index.x], white[word_index.y], white[word_index.z], white[word_index.w]);
+        var low_y = vec4<u32>(yellow[word_index.x], yellow[word_index.y], yellow[word_index.z], yellow[word_index.w]);
+        for (var k = 0; k < 32; k = k + 4) {
+            word_index = word_index + vec4<i32>(1);
+            let high_w = vec4<u32>(white[word_index.x], white[word_index.y], white[word_index.z], white[word_index.w]);
+            let high_y = vec4<u32>(yellow[word_index.x], yellow[word_index.y], yellow[word_index.z], yellow[word_index.w]);
+            let in_left_w = bytes_at(low_w.x, high_w.x, shifts.x);
+            let out_left_w = bytes_at(low_w.y, high_w.y, shifts.y);
+            let in_right_w = bytes_at(low_w.z, high_w.z, shifts.z);
+            let out_right_w = bytes_at(low_w.w, high_w.w, shifts.w);
+            let in_left_y = bytes_at(low_y.x, high_y.x, shifts.x);
+            let out_left_y = bytes_at(low_y.y, high_y.y, shifts.y);
+            let in_right_y = bytes_at(low_y.z, high_y.z, shifts.z);
+            let out_right_y = bytes_at(low_y.w, high_y.w, shifts.w);
+            low_w = high_w;
+            low_y = high_y;
+            let centre_w = white[(p0 + k) / 4];
+            let centre_y = yellow[(p0 + k) / 4];
+            for (var m = 0u; m < 4u; m = m + 1u) {
+                left_w = moved(left_w, in_left_w, out_left_w, m);
+                right_w = moved(right_w, in_right_w, out_right_w, m);
+                left_y = moved(left_y, in_left_y, out_left_y, m);
+                right_y = moved(right_y, in_right_y, out_right_y, m);
+                let x = x_first + k + i32(m);
+                let cw = (centre_w >> (8u * m)) & 0xffu;
+                let cy = (centre_y >> (8u * m)) & 0xffu;
+                let white_passes = passes(cw, left_w, right_w, params.white_min, params.white_margin);
+                let yellow_passes = passes(cy, left_y, right_y, params.yellow_min, params.yellow_margin);
+                let feature = (x >= lo) & (x <= hi) & (white_passes | yellow_passes);
+                word = word | (select(0u, 1u, feature) << u32(k + i32(m)));
             }
         }
     }
-}
+    features[t] = word;
+    workgroupBarrier();
 
-fn bit(k: i32) -> bool {
-    return ((bits[k >> 5u] >> (u32(k) & 31u)) & 1u) != 0u;
-}
-
-@compute @workgroup_size(64, 4, 1)
-fn main(@builtin(global_invocation_id) id: vec3<u32>) {
-    let word_x = id.x;
-    let y = id.y;
-    if (word_x >= params.out_stride || y >= params.height) {
-        return;
-    }
-    let x0 = i32(word_x * 4u);
-    let gap = i32(params.gap);
-    var packed = 0u;
-    if (params.thin == 0u) {
-        evaluate(x0, 4, y);
-        for (var k = 0; k < 4; k = k + 1) {
-            if (bit(k)) {
-                packed = packed | (255u << (8u * u32(k)));
-            }
-        }
-    } else {
-        // Pixels x0 - gap - 1 .. x0 + 3 + gap + 1: the runs a kept pixel may belong to.
-        let first = x0 - gap - 1;
-        evaluate(first, 4 + 2 * (gap + 1), y);
-        for (var k = 0; k < 4; k = k + 1) {
-            let c = k + gap + 1; // index of pixel x0 + k
-            if (bit(c)) {
-                var l = 0;
-                while (l <= gap && bit(c - 1 - l)) {
-                    l = l + 1;
-                }
-                var r = 0;
-                while (r <= gap && bit(c + 1 + r)) {
-                    r = r + 1;
-                }
-                if (l <= gap && r <= gap && abs(r - l) <= 1) {
-                    packed = packed | (255u << (8u * u32(k)));
+    // 3. Output words of the segment. Padding bytes past the row's end stay zero: no pixel there
+    // passes (x <= width - gap - win).
+    let out_first = u32(start) / 4u;
+    let out_end = min(out_first + params.segment / 4u, params.out_stride);
+    for (var w = out_first + t; w < out_end; w = w + THREADS) {
+        let b0 = i32(w * 4u) - (start - FEATURE_HALO); // feature bit of the word's first pixel
+        // The word's four bits share one word of `features` (b0 is a multiple of 4); most are
+        // all clear and cost that one load.
+        let four = (features[u32(b0) >> 5u] >> (u32(b0) & 31u)) & 0xfu;
+        var packed = 0u;
+        if (four != 0u) {
+            for (var k = 0; k < 4; k = k + 1) {
+                let c = b0 + k;
+                if (((four >> u32(k)) & 1u) != 0u) {
+                    var keep = true;
+                    if (params.thin != 0u) {
+                        var l = 0;
+                        while (l <= gap && bit(c - 1 - l)) {
+                            l = l + 1;
+                        }
+                        var r = 0;
+                        while (r <= gap && bit(c + 1 + r)) {
+                            r = r + 1;
+                        }
+                        keep = l <= gap && r <= gap && abs(r - l) <= 1;
+                    }
+                    if (keep) {
+                        packed = packed | (255u << (8u * u32(k)));
+                    }
                 }
             }
         }
+        dst[y * params.out_stride + w] = packed;
     }
-    // Padding bytes past the row's end stay zero: no pixel there passes (x <= width - gap - win).
-    dst[y * params.out_stride + word_x] = packed;
 }

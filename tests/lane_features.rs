@@ -54,6 +54,20 @@ fn crop(img: &Rgba8, x0: u32, y0: u32, w: u32, h: u32) -> Rgba8 {
     Rgba8::from_vec(w, h, data).unwrap()
 }
 
+/// Rows wider than one GPU workgroup's segment (1856 pixels): the frame's columns repeated from
+/// a shifting start, so lines cross the segment boundaries at varying offsets.
+fn wide(img: &Rgba8, width: u32) -> Rgba8 {
+    let mut data = Vec::with_capacity((4 * width * img.height) as usize);
+    for y in 0..img.height {
+        for x in 0..width {
+            let sx = (x + 7 * y) % img.width;
+            let at = 4 * (y * img.width + sx) as usize;
+            data.extend_from_slice(&img.data[at..at + 4]);
+        }
+    }
+    Rgba8::from_vec(width, img.height, data).unwrap()
+}
+
 fn count(mask: &Gray8) -> usize {
     mask.data.iter().filter(|&&v| v != 0).count()
 }
@@ -134,13 +148,21 @@ fn gpu_matches_cpu_on_odd_sizes_and_configs() {
         (250, 0, 1, 720),
     ] {
         let img = crop(&bev, x0, y0, w, h);
-        for config in [
-            small,
-            widest,
-            LaneFeatureConfig::for_stripe_width(9).unwrap(),
-        ] {
-            for thin in [true, false] {
-                assert_parity(&ctx, &img, &LaneFeatureConfig { thin, ..config });
+        let imgs = if w == 1280 && h == 720 {
+            // Two and three segments a row, the last one partial.
+            vec![img.clone(), wide(&img, 1857), wide(&img, 4001)]
+        } else {
+            vec![img]
+        };
+        for img in &imgs {
+            for config in [
+                small,
+                widest,
+                LaneFeatureConfig::for_stripe_width(9).unwrap(),
+            ] {
+                for thin in [true, false] {
+                    assert_parity(&ctx, img, &LaneFeatureConfig { thin, ..config });
+                }
             }
         }
     }

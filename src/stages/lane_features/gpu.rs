@@ -18,8 +18,13 @@ struct Params {
     yellow_min: u32,
     yellow_margin: u32,
     thin: u32,
-    _pad: [u32; 2],
+    segment: u32,
+    _pad: u32,
 }
+
+/// Pixels of a row one workgroup covers (the shader's `MAX_SEGMENT`: its feature bits and
+/// their halo fill one word per invocation).
+const MAX_SEGMENT_PX: u32 = 1856;
 
 /// GPU driver of the lane-feature stage: the pipeline is built once; a [`LaneFeatureBinding`]
 /// ties it to one RGBA source, one gray destination and one configuration, and is reused for
@@ -73,7 +78,10 @@ impl LaneFeatureStage {
             yellow_min: config.yellow.min as u32,
             yellow_margin: config.yellow.margin as u32,
             thin: config.thin as u32,
-            _pad: [0; 2],
+            // The whole row in one workgroup where it fits (no halo loaded twice), in whole
+            // words of feature bits.
+            segment: src.width.next_multiple_of(32).min(MAX_SEGMENT_PX),
+            _pad: 0,
         };
         let uniform = uniform_buffer(ctx, "lane_features params", &params);
         let bind_group = bind_group(
@@ -88,7 +96,7 @@ impl LaneFeatureStage {
         );
         Ok(LaneFeatureBinding {
             bind_group,
-            workgroups: [groups(params.out_stride, 64), groups(src.height, 4)],
+            workgroups: [groups(src.width, params.segment), src.height],
         })
     }
 

@@ -28,7 +28,9 @@ use crate::error::{Error, Result};
 
 pub const SHADER: &str = include_str!("../../../shaders/lane_features.wgsl");
 
-/// Largest `stripe_max_px` and `side_window_px` (the shader's run buffer holds 160 pixels).
+/// Largest `stripe_max_px` and `side_window_px` (the shader loads a halo of `stripe_max_px +
+/// side_window_px <= 128` pixels of paint beyond its feature bits, and `stripe_max_px + 1 <= 96` of
+/// feature bits beyond its segment).
 pub const MAX_WINDOW_PX: u32 = 64;
 
 /// Threshold and contrast margin of one paint channel (0..=255 levels).
