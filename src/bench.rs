@@ -84,10 +84,22 @@ pub struct PipelineRow {
     pub frames_per_second: f64,
     /// Host waits for the device per frame (GPU).
     pub device_waits_per_frame: Option<f64>,
+    /// The device's time for one frame's stage passes (timestamp queries; the mean over the
+    /// row's frames): where the frame's milliseconds go, and, against `ms_per_frame`, how much
+    /// is upload, readback and waiting rather than kernels.
+    pub device_ms_per_frame: Option<f64>,
+    pub device_stages: Vec<DeviceStageRow>,
     /// Bytes uploaded and read back per frame.
     pub upload_bytes: u64,
     pub readback_bytes: Option<u64>,
     pub digest: String,
+}
+
+/// One stage pass of the GPU's whole frame, timed on the device.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct DeviceStageRow {
+    pub stage: String,
+    pub ms: f64,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -764,6 +776,10 @@ fn pipeline_row(
         FramePipeline::Gpu(g) => g.stats().device_waits,
         FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => 0,
     };
+    let device_before = match &pipeline {
+        FramePipeline::Gpu(g) => g.device_times().cloned(),
+        FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => None,
+    };
     let frames = runs.max(3 * in_flight);
     let mut finder = lane_finder(i)?;
     let mut lanes_found = 0usize;
@@ -804,6 +820,26 @@ fn pipeline_row(
         ),
         FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => (None, None),
     };
+    // The warm-up frame's times are left out: the difference of the totals after and before.
+    let device_stages: Vec<DeviceStageRow> = match (&pipeline, &device_before) {
+        (FramePipeline::Gpu(g), Some(before)) => match g.device_times() {
+            Some(after) => after
+                .total_ms
+                .iter()
+                .zip(before.total_ms)
+                .zip(crate::pipeline::DEVICE_STAGES)
+                .filter_map(|((a, b), stage)| {
+                    Some(DeviceStageRow {
+                        stage: stage.to_string(),
+                        ms: (a.as_ref()? - b.unwrap_or(0.0))
+                            / (after.frames - before.frames).max(1) as f64,
+                    })
+                })
+                .collect(),
+            None => Vec::new(),
+        },
+        _ => Vec::new(),
+    };
     Ok(PipelineRow {
         backend: label,
         in_flight: if matches!(backend, Backend::Cpu) {
@@ -815,6 +851,9 @@ fn pipeline_row(
         ms_per_frame: seconds * 1e3 / frames as f64,
         frames_per_second: frames as f64 / seconds.max(1e-9),
         device_waits_per_frame: waits,
+        device_ms_per_frame: (!device_stages.is_empty())
+            .then(|| device_stages.iter().map(|s| s.ms).sum()),
+        device_stages,
         upload_bytes: i.frame.data.len() as u64,
         readback_bytes: readback,
         // Every frame is the same: one output stands for all.

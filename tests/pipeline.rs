@@ -260,6 +260,40 @@ fn one_device_wait_per_frame_and_small_readback() {
 }
 
 #[test]
+fn device_times_cover_the_stages_that_ran_on_every_frame() {
+    let ctx = common::gpu();
+    let img = frame();
+    // With the colour branch (lane features) and without the edges: stages 0-2, 4 and 5 run.
+    let mut with_lanes = config(false);
+    with_lanes.edges = None;
+    with_lanes.lanes = Some(birdseye::stages::lane_features::LaneFeatureConfig::default());
+    for (config, edges) in [(config(false), true), (with_lanes, false)] {
+        let mut gpu = GpuFramePipeline::new(&ctx, config, 2).unwrap();
+        for i in 0..5 {
+            gpu.submit(i, &img, None).unwrap();
+        }
+        gpu.finish().unwrap();
+        let Some(times) = gpu.device_times() else {
+            assert!(!ctx.timestamps, "the adapter has timestamps, the pipeline none");
+            continue;
+        };
+        assert_eq!(times.frames, 5);
+        let ran: Vec<&str> = times.per_frame().iter().map(|(s, _)| *s).collect();
+        let mut want = vec!["gray", "undistort + warp gray", "blur"];
+        if edges {
+            want.push("edges (Canny, list, Hough, histogram)");
+        } else {
+            want.extend(["undistort + warp rgba", "lane features + list"]);
+        }
+        assert_eq!(ran, want);
+        for (stage, ms) in times.per_frame() {
+            // lavapipe's kernels take milliseconds; a real GPU's at least microseconds.
+            assert!(ms > 0.0 && ms < 10_000.0, "{stage}: {ms} ms a frame");
+        }
+    }
+}
+
+#[test]
 fn frame_pipeline_gives_the_same_results_on_both_backends() {
     let ctx = common::gpu();
     let img = frame();

@@ -317,6 +317,19 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
                 .map(|b| b.to_string())
                 .unwrap_or_else(|| "-".into()),
         );
+        if let Some(total) = p.device_ms_per_frame {
+            let stages: Vec<String> = p
+                .device_stages
+                .iter()
+                .map(|s| format!("{} {:.2}", s.stage, s.ms))
+                .collect();
+            println!(
+                "    on the device (timestamps, ms/frame): {}; kernels {total:.2} of the {:.2} \
+                 (the rest: upload, readback, waits, host)",
+                stages.join(", "),
+                p.ms_per_frame
+            );
+        }
     }
     if let Some(ms) = opencv_ms(timings, WHOLE_FRAME) {
         println!(

@@ -34,6 +34,49 @@ struct Slot {
     bev_offset: u64,
     /// The frame index this slot is working on.
     pending: Option<u64>,
+    /// Timestamps around each stage pass (adapters with TIMESTAMP_QUERY).
+    timer: Option<SlotTimer>,
+}
+
+/// The stage passes of a frame, in order; each is one compute pass, bracketed by two
+/// timestamps where the adapter has them.
+pub const DEVICE_STAGES: [&str; 6] = [
+    "gray",
+    "undistort + warp gray",
+    "blur",
+    "edges (Canny, list, Hough, histogram)",
+    "undistort + warp rgba",
+    "lane features + list",
+];
+
+struct SlotTimer {
+    /// Two queries a pass that runs, in pass order (an unwritten query must not be resolved).
+    queries: wgpu::QuerySet,
+    resolved: wgpu::Buffer,
+    /// Where the resolved timestamps start in the readback.
+    offset: u64,
+}
+
+const TIMESTAMP_BYTES: u64 = 8 * 2 * DEVICE_STAGES.len() as u64;
+
+/// Device time of each stage pass, summed over the frames that came back (the first
+/// submission of a frame: a hysteresis resume is not in it).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DeviceTimes {
+    pub frames: u64,
+    /// Milliseconds per entry of [`DEVICE_STAGES`]; `None` for a stage the configuration skips.
+    pub total_ms: [Option<f64>; DEVICE_STAGES.len()],
+}
+
+impl DeviceTimes {
+    /// Mean milliseconds a frame of each stage that ran.
+    pub fn per_frame(&self) -> Vec<(&'static str, f64)> {
+        DEVICE_STAGES
+            .iter()
+            .zip(self.total_ms)
+            .filter_map(|(name, t)| Some((*name, t? / self.frames.max(1) as f64)))
+            .collect()
+    }
 }
 
 /// The colour branch of a slot: the RGBA bird's-eye frame, its lane-feature mask and the
@@ -69,6 +112,7 @@ pub struct GpuFramePipeline {
     slots: Vec<Slot>,
     next: usize,
     stats: GpuPipelineStats,
+    device_times: Option<DeviceTimes>,
 }
 
 impl std::fmt::Debug for GpuFramePipeline {
@@ -152,7 +196,26 @@ impl GpuFramePipeline {
             } else {
                 None
             };
+            let timer = ctx.timestamps.then(|| {
+                let offset = end.next_multiple_of(8);
+                end = offset + TIMESTAMP_BYTES;
+                SlotTimer {
+                    queries: ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+                        label: Some("frame stage timestamps"),
+                        ty: wgpu::QueryType::Timestamp,
+                        count: 2 * DEVICE_STAGES.len() as u32,
+                    }),
+                    resolved: ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some("frame stage timestamps resolved"),
+                        size: TIMESTAMP_BYTES,
+                        usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                        mapped_at_creation: false,
+                    }),
+                    offset,
+                }
+            });
             slots.push(Slot {
+                timer,
                 readback: Readback::new(ctx, "frame results", end),
                 lanes: lane_slot,
                 bev_offset,
@@ -178,6 +241,7 @@ impl GpuFramePipeline {
             slots,
             next: 0,
             stats: GpuPipelineStats::default(),
+            device_times: ctx.timestamps.then(DeviceTimes::default),
         })
     }
 
@@ -194,6 +258,12 @@ impl GpuFramePipeline {
     }
 
     /// Bytes one frame reads back (its small results, plus the bird's-eye image if asked).
+    /// Device time of each stage pass over the frames collected so far; `None` where the
+    /// adapter has no timestamp queries.
+    pub fn device_times(&self) -> Option<&DeviceTimes> {
+        self.device_times.as_ref()
+    }
+
     pub fn readback_bytes(&self) -> u64 {
         self.slots.first().map_or(0, |s| s.readback.size())
     }
@@ -235,26 +305,41 @@ impl GpuFramePipeline {
         {
             list_stage.reset(&mut encoder, &f.2);
         }
-        {
+        // One compute pass a stage, so that each can carry its own timestamps; passes run in
+        // order, as dispatches within one pass would.
+        let timer = slot.timer.as_ref();
+        let mut passes = 0u32;
+        let mut stage_pass = |stage: usize, record: &mut dyn FnMut(&mut wgpu::ComputePass<'_>)| {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("frame stages"),
-                timestamp_writes: None,
+                label: Some(DEVICE_STAGES[stage]),
+                timestamp_writes: timer.map(|t| wgpu::ComputePassTimestampWrites {
+                    query_set: &t.queries,
+                    beginning_of_pass_write_index: Some(2 * passes),
+                    end_of_pass_write_index: Some(2 * passes + 1),
+                }),
             });
-            self.gray.record(&mut pass, &slot.gray_binding);
-            self.warp.record(&mut pass, &slot.warp_binding);
-            self.blur.record(&mut pass, &slot.blur_binding);
-            if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
-                stages.record(&mut pass, b);
+            passes += 1;
+            record(&mut pass);
+        };
+        stage_pass(0, &mut |pass| self.gray.record(pass, &slot.gray_binding));
+        stage_pass(1, &mut |pass| self.warp.record(pass, &slot.warp_binding));
+        stage_pass(2, &mut |pass| self.blur.record(pass, &slot.blur_binding));
+        if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
+            stage_pass(3, &mut |pass| stages.record(pass, b));
+        }
+        if let Some(l) = &slot.lanes {
+            stage_pass(4, &mut |pass| self.warp.record(pass, &l.warp_binding));
+            if let (Some((feature_stage, list_stage)), Some(f)) = (&self.lane_stages, &l.features) {
+                stage_pass(5, &mut |pass| {
+                    feature_stage.record(pass, &f.1);
+                    list_stage.record(pass, &f.2);
+                });
             }
-            if let Some(l) = &slot.lanes {
-                self.warp.record(&mut pass, &l.warp_binding);
-                if let (Some((feature_stage, list_stage)), Some(f)) =
-                    (&self.lane_stages, &l.features)
-                {
-                    feature_stage.record(&mut pass, &f.1);
-                    list_stage.record(&mut pass, &f.2);
-                }
-            }
+        }
+        if let Some(t) = timer {
+            encoder.resolve_query_set(&t.queries, 0..2 * passes, &t.resolved, 0);
+            slot.readback
+                .copy(&mut encoder, &t.resolved, 0, t.offset, TIMESTAMP_BYTES);
         }
         if let Some(l) = &slot.lanes {
             if let Some(f) = &l.features {
@@ -325,13 +410,42 @@ impl GpuFramePipeline {
         let Some(index) = slot.pending.take() else {
             return Ok(None);
         };
+        // The stage passes this slot records, in order (as `submit` records them).
+        let ran = [
+            true,
+            true,
+            true,
+            slot.edges.is_some() && self.edges.is_some(),
+            slot.lanes.is_some(),
+            slot.lanes.as_ref().is_some_and(|l| l.features.is_some()) && self.lane_stages.is_some(),
+        ];
+        let ns_per_tick = self.ctx.queue.get_timestamp_period() as f64;
+        let mut first_read = true;
         loop {
             let edges = slot.edges.as_ref();
             let bev_offset = slot.bev_offset as usize;
             self.stats.device_waits += 1;
             let lanes = slot.lanes.as_ref();
+            let timer_offset = slot.timer.as_ref().map(|t| t.offset as usize);
             let (edge_results, bev, lane_points, bev_rgba) =
                 slot.readback.read(&self.ctx, |bytes| {
+                    if let (Some(at), Some(times), true) =
+                        (timer_offset, self.device_times.as_mut(), first_read)
+                    {
+                        let tick = |q: usize| {
+                            let mut word = [0u8; 8];
+                            word.copy_from_slice(&bytes[at + 8 * q..at + 8 * q + 8]);
+                            u64::from_le_bytes(word)
+                        };
+                        let stages = ran.iter().enumerate().filter(|(_, r)| **r);
+                        for (pass, (stage, _)) in stages.enumerate() {
+                            let ticks = tick(2 * pass + 1).saturating_sub(tick(2 * pass));
+                            let ms = ticks as f64 * ns_per_tick / 1e6;
+                            *times.total_ms[stage].get_or_insert(0.0) += ms;
+                        }
+                        times.frames += 1;
+                    }
+                    first_read = false;
                     let edges = edges.map(|e| e.parse(bytes)).transpose();
                     let bev = read_bev.then(|| unpack_gray(&bytes[bev_offset..], width, height));
                     let points = lanes.and_then(|l| {

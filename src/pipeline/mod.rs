@@ -22,7 +22,7 @@ pub mod view;
 
 pub use backend::{Backend, BackendChoice};
 pub use cpu::CpuFramePipeline;
-pub use gpu::{GpuFramePipeline, GpuPipelineStats};
+pub use gpu::{DeviceTimes, GpuFramePipeline, GpuPipelineStats, DEVICE_STAGES};
 pub use ops::LinesConfig;
 
 use crate::error::Result;
