@@ -5,6 +5,7 @@ mod timing;
 
 use birdseye::frame::Gray8;
 use birdseye::gpu::{GpuImage, PixelFormat};
+use birdseye::stages::bands::Threads;
 use birdseye::stages::canny::{self, CannyConfig};
 use criterion::{criterion_group, criterion_main, Criterion};
 
@@ -19,7 +20,9 @@ fn bench(c: &mut Criterion) {
     let mut out = Gray8::new(src.width, src.height).unwrap();
     let mut scratch = canny::cpu::CannyScratch::default();
     group.bench_function("cpu_into", |b| {
-        b.iter(|| canny::cpu::canny_into(&src, &params, &mut out, &mut scratch).unwrap())
+        b.iter(|| {
+            canny::cpu::canny_into(&src, &params, &mut out, &mut scratch, Threads::One).unwrap()
+        })
     });
     // The parts: Sobel + magnitude + NMS, then hysteresis on a copy of that map.
     group.bench_function("cpu_part_sobel_nms", |b| {

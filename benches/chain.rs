@@ -54,6 +54,7 @@ impl Chain {
             &CannyConfig::default(),
             &mut self.edges,
             &mut self.canny,
+            threads,
         )
         .unwrap();
         hough::cpu::hough_lines_with(&self.edges, &HoughConfig::default(), &mut self.hough).unwrap()

@@ -393,7 +393,7 @@ fn cpu_rows(i: &Inputs, runs: usize, threads: Threads) -> Result<Vec<StageRow>> 
     rows.push(cpu_row(MAPPED, n, t, mapped));
     let mut scratch = canny::cpu::CannyScratch::default();
     let t = measure(runs, || {
-        canny::cpu::canny_into(&i.blurred, &i.canny, &mut out, &mut scratch)
+        canny::cpu::canny_into(&i.blurred, &i.canny, &mut out, &mut scratch, threads)
     })?;
     rows.push(cpu_row("canny 50/150", n, t, digest(&out.data)));
     let mut lines = Vec::new();
@@ -417,7 +417,7 @@ fn cpu_rows(i: &Inputs, runs: usize, threads: Threads) -> Result<Vec<StageRow>> 
         gray::cpu::gray_into(&i.frame, &mut gray_buf, threads)?;
         warp::cpu::warp_gray_mapped_into(&gray_buf, &map, &mut bev_buf, threads)?;
         blur::cpu::blur_into(&bev_buf, &i.kernel, &mut blur_buf, threads)?;
-        canny::cpu::canny_into(&blur_buf, &i.canny, &mut out, &mut scratch)?;
+        canny::cpu::canny_into(&blur_buf, &i.canny, &mut out, &mut scratch, threads)?;
         lines = hough::cpu::hough_lines_with(&out, &chain_hough, &mut hough_scratch)?;
         Ok(())
     })?;

@@ -116,6 +116,67 @@ fn gpu_canny_equals_cpu_on_odd_sizes_l1_and_l2() {
 }
 
 #[test]
+fn row_bands_on_the_pool_give_the_one_thread_edges() {
+    use birdseye::stages::bands::Threads;
+    // Four workers: sixteen bands of at least 16 rows, so edges cross many band boundaries
+    // (hysteresis must follow them from one band's STRONG pixels into the next band's WEAK ones).
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(4)
+        .build()
+        .unwrap();
+    let frame = load("straight_lines1_blur5.png");
+    let cases = [
+        (frame, CannyConfig::default()),
+        (
+            texture(203, 150, 3),
+            CannyConfig {
+                low: 5.0,
+                high: 60.0,
+                l2: false,
+            },
+        ),
+        (
+            texture(130, 267, 4),
+            CannyConfig {
+                low: 5.5,
+                high: 60.5,
+                l2: true,
+            },
+        ),
+        (
+            texture(7, 17, 5),
+            CannyConfig {
+                low: 5.0,
+                high: 60.0,
+                l2: false,
+            },
+        ),
+    ];
+    let mut scratch = canny::cpu::CannyScratch::default();
+    for (img, params) in &cases {
+        let one = canny::cpu::canny(img, params).unwrap();
+        let mut banded = Gray8::new(img.width, img.height).unwrap();
+        pool.install(|| {
+            canny::cpu::canny_into(img, params, &mut banded, &mut scratch, Threads::Pool).unwrap()
+        });
+        let edges = one.data.iter().filter(|&&v| v != 0).count();
+        assert_eq!(
+            banded, one,
+            "{}x{} ({edges} edge pixels)",
+            img.width, img.height
+        );
+        if img.width > 100 {
+            assert!(
+                edges > 500,
+                "{}x{}: only {edges} edge pixels",
+                img.width,
+                img.height
+            );
+        }
+    }
+}
+
+#[test]
 fn hysteresis_keeps_weak_pixels_connected_to_strong_ones() {
     // A horizontal step whose contrast fades along x: strong at the left, weak at the right,
     // with a flat gap in the middle that cuts the chain: only the left part may survive, and

@@ -274,7 +274,10 @@ fn device_times_cover_the_stages_that_ran_on_every_frame() {
         }
         gpu.finish().unwrap();
         let Some(times) = gpu.device_times() else {
-            assert!(!ctx.timestamps, "the adapter has timestamps, the pipeline none");
+            assert!(
+                !ctx.timestamps,
+                "the adapter has timestamps, the pipeline none"
+            );
             continue;
         };
         assert_eq!(times.frames, 5);

@@ -124,7 +124,7 @@ impl CpuFramePipeline {
         blur::cpu::blur_into(&b.bev, &self.kernel, &mut b.blurred, one)?;
         let mut out = FrameOutput::empty(index);
         if let Some(e) = &self.config.edges {
-            canny::cpu::canny_into(&b.blurred, &e.canny, &mut b.edges, &mut b.canny)?;
+            canny::cpu::canny_into(&b.blurred, &e.canny, &mut b.edges, &mut b.canny, one)?;
             edge_list::cpu::edge_points_into(&b.edges, e.roi.as_ref(), &mut b.edge_points)?;
             out.edge_count = b.edge_points.len() as u32;
             let grid = hough::HoughGrid::new(b.edges.width, b.edges.height, &e.hough)?;

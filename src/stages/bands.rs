@@ -17,7 +17,7 @@ pub enum Threads {
 
 /// Rows per band: enough work per task to amortise rayon's hand-off (tens of microseconds),
 /// and a few bands per core so a slow core does not hold the frame back.
-fn band_rows(height: usize) -> usize {
+pub(crate) fn band_rows(height: usize) -> usize {
     let bands = 4 * rayon::current_num_threads().max(1);
     height.div_ceil(bands).max(16)
 }

@@ -4,28 +4,47 @@
 use super::{CannyConfig, STATE_NONE, STATE_STRONG, STATE_WEAK, TG22};
 use crate::error::{Error, Result};
 use crate::frame::Gray8;
+use crate::stages::bands::{band_rows, Threads};
+use rayon::prelude::*;
 
 /// Edge map (0 or 255) of `img`, identical to `cv2.Canny(img, low, high, L2gradient=l2)`.
 pub fn canny(img: &Gray8, params: &CannyConfig) -> Result<Gray8> {
     let mut out = Gray8::new(img.width, img.height)?;
-    canny_into(img, params, &mut out, &mut CannyScratch::default())?;
+    canny_into(
+        img,
+        params,
+        &mut out,
+        &mut CannyScratch::default(),
+        Threads::One,
+    )?;
     Ok(out)
 }
 
-/// The working memory of [`canny_into`], kept between frames so a frame allocates nothing.
+/// The working memory of [`canny_into`], kept between frames so a frame allocates nothing:
+/// the state map, and per band of rows its NMS row ring and its STRONG pixels.
 #[derive(Debug, Default)]
 pub struct CannyScratch {
     map: Vec<u8>,
-    strong: Vec<usize>,
-    rows: NmsRows,
+    bands: Vec<NmsBand>,
 }
 
-/// Edge map of `img` into `dst` (same size), reusing `scratch`.
+#[derive(Debug, Default)]
+struct NmsBand {
+    rows: NmsRows,
+    strong: Vec<usize>,
+}
+
+/// Edge map of `img` into `dst` (same size), reusing `scratch`. With [`Threads::Pool`] the
+/// Sobel + NMS pass runs in bands of rows on the pool (each band reads the source rows around
+/// it, so the states are those of one pass); hysteresis then follows the edges across the
+/// whole map on the calling thread. Its result is the set of WEAK pixels connected to a STRONG
+/// one, whatever order the STRONG pixels come in, so every thread count gives the same map.
 pub fn canny_into(
     img: &Gray8,
     params: &CannyConfig,
     dst: &mut Gray8,
     scratch: &mut CannyScratch,
+    threads: Threads,
 ) -> Result<()> {
     if (dst.width, dst.height) != (img.width, img.height) || dst.data.len() != img.data.len() {
         return Err(Error::param(
@@ -37,18 +56,69 @@ pub fn canny_into(
         ));
     }
     let (low, high) = params.integer_thresholds()?;
-    let CannyScratch { map, strong, rows } = scratch;
-    nms_into(img, low, high, params.l2, map, strong, rows);
-    let w = img.width as usize;
-    hysteresis_with(map, w, strong);
-    for (y, out) in dst.data.chunks_exact_mut(w).enumerate() {
-        let src = &map[(y + 1) * (w + 2) + 1..(y + 1) * (w + 2) + 1 + w];
-        for (o, &s) in out.iter_mut().zip(src) {
-            // STATE_STRONG (2) -> 255, NONE and WEAK -> 0, without a branch.
-            *o = 0u8.wrapping_sub(s >> 1);
-        }
+    let (w, h) = (img.width as usize, img.height as usize);
+    let mstep = w + 2;
+    let CannyScratch { map, bands } = scratch;
+    map.clear();
+    map.resize(mstep * (h + 2), STATE_NONE);
+    let rows = match threads {
+        Threads::One => h,
+        Threads::Pool => band_rows(h),
+    };
+    let n_bands = h.div_ceil(rows);
+    if bands.len() < n_bands {
+        bands.resize_with(n_bands, NmsBand::default);
     }
+    // The map's rows 1..=h hold the image's rows; band b writes image rows b*rows.. of them.
+    let inner = &mut map[mstep..(h + 1) * mstep];
+    let nms_band = |(b, (states, band)): (usize, (&mut [u8], &mut NmsBand))| {
+        let y0 = b * rows;
+        let y1 = (y0 + rows).min(h);
+        band.strong.clear();
+        let out = NmsOut {
+            states,
+            first: (y0 + 1) * mstep,
+            strong: &mut band.strong,
+        };
+        nms_into(img, (low, high), params.l2, (y0, y1), out, &mut band.rows);
+    };
+    match threads {
+        Threads::One => inner
+            .chunks_mut(rows * mstep)
+            .zip(bands.iter_mut())
+            .enumerate()
+            .for_each(nms_band),
+        Threads::Pool => inner
+            .par_chunks_mut(rows * mstep)
+            .zip(bands.par_iter_mut())
+            .enumerate()
+            .for_each(nms_band),
+    }
+    let (first, rest) = bands.split_at_mut(1);
+    let strong = &mut first[0].strong;
+    for band in &rest[..n_bands - 1] {
+        strong.extend_from_slice(&band.strong);
+    }
+    hysteresis_with(map, w, strong);
+    let map = &*map;
+    crate::stages::bands::for_each_band(&mut dst.data, w, threads, |y0, out| {
+        for (y, out) in (y0..).zip(out.chunks_exact_mut(w)) {
+            let src = &map[(y + 1) * mstep + 1..(y + 1) * mstep + 1 + w];
+            for (o, &s) in out.iter_mut().zip(src) {
+                // STATE_STRONG (2) -> 255, NONE and WEAK -> 0, without a branch.
+                *o = 0u8.wrapping_sub(s >> 1);
+            }
+        }
+    });
     Ok(())
+}
+
+/// Where one band's NMS writes: the map rows of its image rows (`states[0]` is map index
+/// `first`), and its STRONG pixels' map indices.
+struct NmsOut<'a> {
+    states: &'a mut [u8],
+    first: usize,
+    strong: &'a mut Vec<usize>,
 }
 
 /// Sobel 3x3 (BORDER_REPLICATE) of one row: `dx`, `dy` as OpenCV's CV_16S results.
@@ -105,16 +175,15 @@ pub fn states(img: &Gray8, params: &CannyConfig) -> Result<Vec<u8>> {
 /// Candidate map before hysteresis: NONE, WEAK (`low < m <= high`) or STRONG (`m > high`),
 /// and the map indices of the STRONG pixels.
 pub fn nms(img: &Gray8, low: i32, high: i32, l2: bool) -> (Vec<u8>, Vec<usize>) {
-    let (mut map, mut strong) = (Vec::new(), Vec::new());
-    nms_into(
-        img,
-        low,
-        high,
-        l2,
-        &mut map,
-        &mut strong,
-        &mut NmsRows::default(),
-    );
+    let (w, h) = (img.width as usize, img.height as usize);
+    let mut map = vec![STATE_NONE; (w + 2) * (h + 2)];
+    let mut strong = Vec::new();
+    let out = NmsOut {
+        states: &mut map[w + 2..(h + 1) * (w + 2)],
+        first: w + 2,
+        strong: &mut strong,
+    };
+    nms_into(img, (low, high), l2, (0, h), out, &mut NmsRows::default());
     (map, strong)
 }
 
@@ -133,18 +202,20 @@ struct NmsRows {
 crate::simd::avx2_dispatch! {
 fn nms_into(
     img: &Gray8,
-    low: i32,
-    high: i32,
+    thresholds: (i32, i32),
     l2: bool,
-    map: &mut Vec<u8>,
-    strong: &mut Vec<usize>,
+    band: (usize, usize),
+    out: NmsOut,
     rows: &mut NmsRows,
 ) {
+    let ((low, high), (y0, y1)) = (thresholds, band);
     let (w, h) = (img.width as usize, img.height as usize);
     let mstep = w + 2;
-    map.clear();
-    map.resize(mstep * (h + 2), STATE_NONE);
-    strong.clear();
+    let NmsOut {
+        states: map,
+        first: map_first,
+        strong,
+    } = out;
     let reset = |v: &mut Vec<i16>, n: usize| {
         v.clear();
         v.resize(n, 0);
@@ -181,9 +252,13 @@ fn nms_into(
                 }
             }
         };
-    fill(0, mags, dxs, dys);
+    // A band's first row needs the magnitudes of the row above it.
+    if y0 > 0 {
+        fill(y0 - 1, mags, dxs, dys);
+    }
+    fill(y0, mags, dxs, dys);
     let simd = avx2_available();
-    for y in 0..h {
+    for y in y0..y1 {
         if y + 1 < h {
             fill(y + 1, mags, dxs, dys);
         }
@@ -191,7 +266,9 @@ fn nms_into(
         let p_off = if y == 0 { ZERO_ROW } else { (y - 1) % 3 } * mstep + 1;
         let n_off = if y + 1 < h { (y + 1) % 3 } else { ZERO_ROW } * mstep + 1;
         let (dx, dy) = (&dxs[y % 2], &dys[y % 2]);
+        // The row's pixel 0: its map index, and where it is in this band's states.
         let row_start = (y + 1) * mstep + 1;
+        let local = row_start - map_first;
         // Whole blocks of eight pixels in vector lanes (every neighbour a plain vector load),
         // the rest of the row by the candidate loop below; the same states either way.
         let vector_end = if simd {
@@ -207,7 +284,7 @@ fn nms_into(
                 nms_row_avx2(
                     &rows,
                     (low, high),
-                    &mut map[row_start..row_start + w],
+                    &mut map[local..local + w],
                     row_start,
                     strong,
                 )
@@ -251,10 +328,9 @@ fn nms_into(
                 let (mb, ma) = (mags[before as usize], mags[after as usize]);
                 let keep = (m > mb) & ((m > ma) | ((diagonal == 0) & (m == ma)));
                 let state = keep as u8 * (1 + (m > high) as u8);
-                let i = row_start + x as usize;
-                map[i] = state;
+                map[local + x as usize] = state;
                 if state == STATE_STRONG {
-                    strong.push(i);
+                    strong.push(row_start + x as usize);
                 }
             }
         }
