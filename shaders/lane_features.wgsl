@@ -77,24 +77,22 @@ fn byte_sum(v: u32) -> u32 {
     return (pairs & 0xffffu) + (pairs >> 16u);
 }
 
-// Sums of both channels over pixels [i, i + n): whole words where they fit.
+// Sums of both channels over pixels [i, i + n), n >= 1: whole words, the first and the last one
+// masked to the pixels inside.
 fn window_sum(i: i32, n: i32) -> vec2<u32> {
-    let end = i + n;
+    let first = i / 4;
+    let last = (i + n - 1) / 4;
     var sum = vec2<u32>(0u);
-    var j = i;
-    while (j < end && j % 4 != 0) {
-        let s = 8u * u32(j % 4);
-        sum = sum + vec2<u32>((white[j / 4] >> s) & 0xffu, (yellow[j / 4] >> s) & 0xffu);
-        j = j + 1;
-    }
-    while (j + 4 <= end) {
-        sum = sum + vec2<u32>(byte_sum(white[j / 4]), byte_sum(yellow[j / 4]));
-        j = j + 4;
-    }
-    while (j < end) {
-        let s = 8u * u32(j % 4);
-        sum = sum + vec2<u32>((white[j / 4] >> s) & 0xffu, (yellow[j / 4] >> s) & 0xffu);
-        j = j + 1;
+    for (var j = first; j <= last; j = j + 1) {
+        var keep = 0xffffffffu;
+        if (j == first) {
+            keep = keep << (8u * u32(i % 4));
+        }
+        if (j == last) {
+            // Bytes 0 ..= (i + n - 1) % 4.
+            keep = keep & (0xffffffffu >> (8u * (3u - u32((i + n - 1) % 4))));
+        }
+        sum = sum + vec2<u32>(byte_sum(white[j] & keep), byte_sum(yellow[j] & keep));
     }
     return sum;
 }
