@@ -34,6 +34,9 @@ pub struct CpuFrameWindow {
     pool: rayon::ThreadPool,
     window: usize,
     queued: Vec<(u64, Rgba8, WarpConfig)>,
+    /// Frame buffers of earlier windows, refilled by later frames: a frame is copied into one,
+    /// not allocated (and page-faulted) anew.
+    spare: Vec<Rgba8>,
 }
 
 impl CpuFrameWindow {
@@ -62,6 +65,7 @@ impl CpuFrameWindow {
             pool,
             window,
             queued: Vec::with_capacity(window),
+            spare: Vec::with_capacity(window),
         })
     }
 
@@ -82,8 +86,15 @@ impl CpuFrameWindow {
         if let Some(w) = warp {
             self.config.update_warp(w)?;
         }
-        self.queued
-            .push((index, frame.clone(), self.config.warp.clone()));
+        let copy = match self.spare.pop() {
+            Some(mut buffer) if buffer.data.len() == frame.data.len() => {
+                buffer.data.copy_from_slice(&frame.data);
+                (buffer.width, buffer.height) = (frame.width, frame.height);
+                buffer
+            }
+            _ => frame.clone(),
+        };
+        self.queued.push((index, copy, self.config.warp.clone()));
         if self.queued.len() >= self.window {
             self.run()
         } else {
@@ -112,8 +123,8 @@ impl CpuFrameWindow {
     }
 
     fn run(&mut self) -> Result<Vec<FrameOutput>> {
-        let jobs = std::mem::take(&mut self.queued);
         let workers = &self.workers;
+        let jobs = &self.queued;
         let outputs: Vec<Result<FrameOutput>> = self.pool.install(|| {
             jobs.par_iter()
                 .map(|(index, frame, warp)| {
@@ -127,6 +138,8 @@ impl CpuFrameWindow {
                 })
                 .collect()
         });
+        self.spare
+            .extend(self.queued.drain(..).map(|(_, frame, _)| frame));
         outputs.into_iter().collect()
     }
 }
