@@ -57,7 +57,13 @@ impl Chain {
             threads,
         )
         .unwrap();
-        hough::cpu::hough_lines_with(&self.edges, &HoughConfig::default(), &mut self.hough).unwrap()
+        hough::cpu::hough_lines_with(
+            &self.edges,
+            &HoughConfig::default(),
+            &mut self.hough,
+            threads,
+        )
+        .unwrap()
     }
 }
 

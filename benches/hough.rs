@@ -6,6 +6,7 @@ mod common;
 mod timing;
 
 use birdseye::frame::Gray8;
+use birdseye::stages::bands::Threads;
 use birdseye::stages::histogram;
 use birdseye::stages::histogram::HistogramConfig;
 use birdseye::stages::hough::{self, HoughConfig};
@@ -26,7 +27,9 @@ fn bench(c: &mut Criterion) {
     });
     let mut scratch = hough::cpu::HoughScratch::default();
     group.bench_function("cpu_lines_with_scratch", |b| {
-        b.iter(|| hough::cpu::hough_lines_with(&edges, &params, &mut scratch).unwrap())
+        b.iter(|| {
+            hough::cpu::hough_lines_with(&edges, &params, &mut scratch, Threads::One).unwrap()
+        })
     });
     let seg = SegmentConfig::default();
     group.bench_function("cpu_segments", |b| {

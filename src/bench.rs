@@ -397,8 +397,9 @@ fn cpu_rows(i: &Inputs, runs: usize, threads: Threads) -> Result<Vec<StageRow>> 
     })?;
     rows.push(cpu_row("canny 50/150", n, t, digest(&out.data)));
     let mut lines = Vec::new();
+    let mut hough_scratch = hough::cpu::HoughScratch::default();
     let t = measure(runs, || {
-        lines = hough::cpu::hough_lines(&i.edges, &i.hough)?;
+        lines = hough::cpu::hough_lines_with(&i.edges, &i.hough, &mut hough_scratch, threads)?;
         Ok(())
     })?;
     rows.push(cpu_row("hough lines", n, t, lines_digest(&lines)));
@@ -411,14 +412,13 @@ fn cpu_rows(i: &Inputs, runs: usize, threads: Threads) -> Result<Vec<StageRow>> 
     // The chain OpenCV's `chain_gray_undistort_warp_blur_canny_hough` times, buffers reused.
     let (mut gray_buf, mut bev_buf, mut blur_buf) =
         (Gray8::new(w, h)?, Gray8::new(w, h)?, Gray8::new(w, h)?);
-    let mut hough_scratch = hough::cpu::HoughScratch::default();
     let chain_hough = HoughConfig::default();
     let t = measure(runs, || {
         gray::cpu::gray_into(&i.frame, &mut gray_buf, threads)?;
         warp::cpu::warp_gray_mapped_into(&gray_buf, &map, &mut bev_buf, threads)?;
         blur::cpu::blur_into(&bev_buf, &i.kernel, &mut blur_buf, threads)?;
         canny::cpu::canny_into(&blur_buf, &i.canny, &mut out, &mut scratch, threads)?;
-        lines = hough::cpu::hough_lines_with(&out, &chain_hough, &mut hough_scratch)?;
+        lines = hough::cpu::hough_lines_with(&out, &chain_hough, &mut hough_scratch, threads)?;
         Ok(())
     })?;
     rows.push(cpu_row(CHAIN, n, t, lines_digest(&lines)));

@@ -343,3 +343,34 @@ fn gpu_segments_equal_cpu() {
         segments::cpu::segments(&edges, &p).unwrap()
     );
 }
+
+#[test]
+fn angle_bands_on_the_pool_give_the_one_thread_votes() {
+    use birdseye::stages::bands::Threads;
+    use birdseye::stages::edge_list;
+    // Five workers: twenty bands, the last one short, for 180 and for 7 angles.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(5)
+        .build()
+        .unwrap();
+    let edges = edges();
+    let points = edge_list::cpu::edge_points(&edges, None).unwrap();
+    let few = HoughConfig {
+        theta: std::f32::consts::PI / 7.0,
+        ..HoughConfig::default()
+    };
+    let mut scratch = hough::cpu::HoughScratch::default();
+    for params in [HoughConfig::default(), few] {
+        let grid = hough::HoughGrid::new(edges.width, edges.height, &params).unwrap();
+        let one = hough::cpu::accumulate(&grid, &points);
+        let banded = pool.install(|| {
+            hough::cpu::accumulate_with(&grid, &points, &mut scratch, Threads::Pool).to_vec()
+        });
+        assert_eq!(banded, one, "{} angles", grid.numangle);
+        let lines = pool.install(|| {
+            hough::cpu::hough_lines_with(&edges, &params, &mut scratch, Threads::Pool).unwrap()
+        });
+        assert_eq!(lines, hough::cpu::hough_lines(&edges, &params).unwrap());
+        assert!(!lines.is_empty());
+    }
+}

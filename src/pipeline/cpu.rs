@@ -128,7 +128,7 @@ impl CpuFramePipeline {
             edge_list::cpu::edge_points_into(&b.edges, e.roi.as_ref(), &mut b.edge_points)?;
             out.edge_count = b.edge_points.len() as u32;
             let grid = hough::HoughGrid::new(b.edges.width, b.edges.height, &e.hough)?;
-            let accum = hough::cpu::accumulate_with(&grid, &b.edge_points, &mut b.hough);
+            let accum = hough::cpu::accumulate_with(&grid, &b.edge_points, &mut b.hough, one);
             out.lines = hough::cpu::lines(&grid, accum, e.hough.threshold, e.hough.max_lines);
             out.histogram = histogram::cpu::column_histogram(&b.edges, &e.histogram)?;
         }

@@ -4,11 +4,13 @@
 use super::{HoughConfig, HoughGrid, HoughLine};
 use crate::error::Result;
 use crate::frame::Gray8;
+use crate::stages::bands::Threads;
 use crate::stages::edge_list;
+use rayon::prelude::*;
 
 /// `cv2.HoughLines(edges, rho, theta, threshold, min_theta=, max_theta=)`, strongest first.
 pub fn hough_lines(edges: &Gray8, params: &HoughConfig) -> Result<Vec<HoughLine>> {
-    hough_lines_with(edges, params, &mut HoughScratch::default())
+    hough_lines_with(edges, params, &mut HoughScratch::default(), Threads::One)
 }
 
 /// The working memory of [`hough_lines_with`], kept between frames so that a frame does not
@@ -19,20 +21,29 @@ pub struct HoughScratch {
     accum: Vec<u32>,
     xs: Vec<f32>,
     ys: Vec<f32>,
+    bands: Vec<VoteBand>,
+}
+
+/// One band of angles' working rows: every point's bin at the current angle, and the second
+/// copy of the accumulator row.
+#[derive(Debug, Default)]
+struct VoteBand {
     bins: Vec<u32>,
     spare: Vec<u32>,
 }
 
-/// [`hough_lines`] reusing `scratch`.
+/// [`hough_lines`] reusing `scratch`; with [`Threads::Pool`] the angles vote in bands on the
+/// pool (each angle's row is its own: the same counts on every thread count).
 pub fn hough_lines_with(
     edges: &Gray8,
     params: &HoughConfig,
     scratch: &mut HoughScratch,
+    threads: Threads,
 ) -> Result<Vec<HoughLine>> {
     let grid = HoughGrid::new(edges.width, edges.height, params)?;
     let mut points = std::mem::take(&mut scratch.points);
     edge_list::cpu::edge_points_into(edges, None, &mut points)?;
-    accumulate_into(&grid, &points, scratch);
+    accumulate_into(&grid, &points, scratch, threads);
     scratch.points = points;
     Ok(lines(
         &grid,
@@ -45,7 +56,7 @@ pub fn hough_lines_with(
 /// The vote counts of `points` (packed `x | y << 16`) in OpenCV's bordered layout.
 pub fn accumulate(grid: &HoughGrid, points: &[u32]) -> Vec<u32> {
     let mut scratch = HoughScratch::default();
-    accumulate_into(grid, points, &mut scratch);
+    accumulate_into(grid, points, &mut scratch, Threads::One);
     scratch.accum
 }
 
@@ -54,37 +65,67 @@ pub fn accumulate_with<'a>(
     grid: &HoughGrid,
     points: &[u32],
     scratch: &'a mut HoughScratch,
+    threads: Threads,
 ) -> &'a [u32] {
-    accumulate_into(grid, points, scratch);
+    accumulate_into(grid, points, scratch, threads);
     &scratch.accum
 }
 
-fn accumulate_into(grid: &HoughGrid, points: &[u32], s: &mut HoughScratch) {
+fn accumulate_into(grid: &HoughGrid, points: &[u32], s: &mut HoughScratch, threads: Threads) {
     s.accum.clear();
     s.accum.resize(grid.cells(), 0);
     let stride = grid.stride();
     let offset = grid.rho_offset();
-    let numrho = grid.numrho as usize;
+    let (numangle, numrho) = (grid.numangle as usize, grid.numrho as usize);
     s.xs.clear();
     s.xs.extend(points.iter().map(|&p| (p & 0xffff) as f32));
     s.ys.clear();
     s.ys.extend(points.iter().map(|&p| (p >> 16) as f32));
-    s.bins.clear();
-    s.bins.resize(points.len(), 0);
-    s.spare.clear();
-    s.spare.resize(numrho, 0);
-    for n in 0..grid.numangle as usize {
-        let row = &mut s.accum[(n + 1) * stride + 1..(n + 2) * stride - 1];
-        vote_angle(
-            (grid.tab_cos[n], grid.tab_sin[n]),
-            offset,
-            &s.xs,
-            &s.ys,
-            &mut s.bins,
-            row,
-            &mut s.spare,
-        );
-        debug_assert_eq!(row.len(), numrho);
+    // Angles per band: all of them on one thread; on the pool a few bands per worker.
+    let rows = match threads {
+        Threads::One => numangle,
+        Threads::Pool => numangle.div_ceil(4 * rayon::current_num_threads().max(1)),
+    }
+    .max(1);
+    let n_bands = numangle.div_ceil(rows);
+    if s.bands.len() < n_bands {
+        s.bands.resize_with(n_bands, VoteBand::default);
+    }
+    let (xs, ys) = (&s.xs, &s.ys);
+    let inner = &mut s.accum[stride..(numangle + 1) * stride];
+    // Band b votes angles b * rows..; angle n's row is accumulator row n + 1, without its
+    // border cells.
+    let vote = |(b, (band_rows, band)): (usize, (&mut [u32], &mut VoteBand))| {
+        band.bins.clear();
+        band.bins.resize(points.len(), 0);
+        band.spare.clear();
+        band.spare.resize(numrho, 0);
+        for (k, row) in band_rows.chunks_exact_mut(stride).enumerate() {
+            let n = b * rows + k;
+            let row = &mut row[1..stride - 1];
+            vote_angle(
+                (grid.tab_cos[n], grid.tab_sin[n]),
+                offset,
+                xs,
+                ys,
+                &mut band.bins,
+                row,
+                &mut band.spare,
+            );
+            debug_assert_eq!(row.len(), numrho);
+        }
+    };
+    match threads {
+        Threads::One => inner
+            .chunks_mut(rows * stride)
+            .zip(s.bands.iter_mut())
+            .enumerate()
+            .for_each(vote),
+        Threads::Pool => inner
+            .par_chunks_mut(rows * stride)
+            .zip(s.bands.par_iter_mut())
+            .enumerate()
+            .for_each(vote),
     }
 }
 
