@@ -32,6 +32,69 @@ pub const MAPPED: &str = "undistort + warp, map";
 /// Most repetitions one measurement may take (bounded: `--runs` is user input).
 pub const MAX_RUNS: usize = 10_000;
 
+/// The rows `birdseye bench` can time (`--stages`), by their command-line names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    Gray,
+    Blur,
+    WarpGray,
+    WarpRgba,
+    Undistort,
+    UndistortMap,
+    Canny,
+    Hough,
+    HoughSegments,
+    Chain,
+    /// The whole frame pipeline rows.
+    Frame,
+}
+
+impl Stage {
+    pub const ALL: [Stage; 11] = [
+        Stage::Gray,
+        Stage::Blur,
+        Stage::WarpGray,
+        Stage::WarpRgba,
+        Stage::Undistort,
+        Stage::UndistortMap,
+        Stage::Canny,
+        Stage::Hough,
+        Stage::HoughSegments,
+        Stage::Chain,
+        Stage::Frame,
+    ];
+
+    /// The name `--stages` takes.
+    pub fn flag(self) -> &'static str {
+        match self {
+            Stage::Gray => "gray",
+            Stage::Blur => "blur",
+            Stage::WarpGray => "warp-gray",
+            Stage::WarpRgba => "warp-rgba",
+            Stage::Undistort => "undistort",
+            Stage::UndistortMap => "undistort-map",
+            Stage::Canny => "canny",
+            Stage::Hough => "hough",
+            Stage::HoughSegments => "hough-segments",
+            Stage::Chain => "chain",
+            Stage::Frame => "frame",
+        }
+    }
+
+    pub fn parse(name: &str) -> Result<Stage> {
+        Stage::ALL
+            .into_iter()
+            .find(|s| s.flag() == name.trim())
+            .ok_or_else(|| {
+                let known: Vec<&str> = Stage::ALL.iter().map(|s| s.flag()).collect();
+                Error::param(
+                    "--stages",
+                    format!("unknown stage {name:?} (known: {})", known.join(", ")),
+                )
+            })
+    }
+}
+
 /// What to time.
 #[derive(Clone, Debug)]
 pub struct BenchConfig {
@@ -45,6 +108,10 @@ pub struct BenchConfig {
     pub in_flight: Vec<usize>,
     /// CPU stage rows on one thread and/or in row bands on all of rayon's threads.
     pub threads: Vec<Threads>,
+    /// The rows to time (at least one).
+    pub stages: Vec<Stage>,
+    /// Frames per whole-pipeline row (default: `runs`, and at least three per frame in flight).
+    pub frames: Option<usize>,
 }
 
 /// A median and its spread over the runs, in milliseconds.
@@ -119,6 +186,46 @@ pub struct BenchReport {
 }
 
 impl BenchConfig {
+    /// The same bench at another frame size (`--size`): the frame resized (bilinear), and the
+    /// lens and the bird's-eye homography carried over to its pixels (pixel centres at integer
+    /// coordinates: x' = s (x + 0.5) - 0.5), so the view shows the same road.
+    pub fn at_size(mut self, width: u32, height: u32) -> Result<Self> {
+        if width == 0
+            || height == 0
+            || width > crate::frame::MAX_SIDE
+            || height > crate::frame::MAX_SIDE
+        {
+            return Err(Error::param(
+                "--size",
+                format!(
+                    "{width}x{height} (each side 1..={})",
+                    crate::frame::MAX_SIDE
+                ),
+            ));
+        }
+        let (w0, h0) = (self.frame.width, self.frame.height);
+        let source = image::RgbaImage::from_raw(w0, h0, std::mem::take(&mut self.frame.data))
+            .ok_or_else(|| Error::param("bench frame", "its bytes do not match its size"))?;
+        let resized = image::imageops::resize(
+            &source,
+            width,
+            height,
+            image::imageops::FilterType::Triangle,
+        );
+        self.frame = Rgba8::from_vec(width, height, resized.into_raw())?;
+        let (sx, sy) = (width as f64 / w0 as f64, height as f64 / h0 as f64);
+        let (tx, ty) = ((sx - 1.0) / 2.0, (sy - 1.0) / 2.0);
+        let scale = [[sx, 0.0, tx], [0.0, sy, ty], [0.0, 0.0, 1.0]];
+        let unscale = [
+            [1.0 / sx, 0.0, -tx / sx],
+            [0.0, 1.0 / sy, -ty / sy],
+            [0.0, 0.0, 1.0],
+        ];
+        self.homography = mat3_mul(&mat3_mul(&scale, &self.homography), &unscale);
+        self.lens = Lens::new(mat3_mul(&scale, &self.lens.k), self.lens.dist)?;
+        Ok(self)
+    }
+
     pub fn check(&self) -> Result<()> {
         if self.runs == 0 || self.runs > MAX_RUNS {
             return Err(Error::param(
@@ -135,8 +242,21 @@ impl BenchConfig {
                 format!("{:?} (each 1..=64)", self.in_flight),
             ));
         }
+        if self.stages.is_empty() {
+            return Err(Error::param("stages", "name at least one stage"));
+        }
+        if let Some(n) = self.frames.filter(|&n| n == 0 || n > MAX_RUNS) {
+            return Err(Error::param(
+                "frames",
+                format!("{n} (allowed 1..={MAX_RUNS})"),
+            ));
+        }
         Ok(())
     }
+}
+
+fn mat3_mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    std::array::from_fn(|r| std::array::from_fn(|c| (0..3).map(|k| a[r][k] * b[k][c]).sum()))
 }
 
 fn timing(mut ms: Vec<f64>) -> Timing {
@@ -261,11 +381,15 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         match backend {
             Backend::Cpu => {
                 for &threads in &config.threads {
-                    stages.extend(cpu_rows(&inputs, config.runs, threads)?);
+                    stages.extend(cpu_rows(&inputs, config, threads)?);
                 }
             }
-            Backend::Gpu(ctx) => stages.extend(gpu_rows(ctx, &inputs, config.runs)?),
+            Backend::Gpu(ctx) => stages.extend(gpu_rows(ctx, &inputs, config)?),
         }
+        if !config.stages.contains(&Stage::Frame) {
+            continue;
+        }
+        let frames = |in_flight: usize| config.frames.unwrap_or(config.runs.max(3 * in_flight));
         for &in_flight in &config.in_flight {
             if matches!(backend, Backend::Cpu) && in_flight != config.in_flight[0] {
                 continue; // the CPU path has no frames in flight
@@ -273,14 +397,14 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
             pipeline.push(pipeline_row(
                 backend,
                 &inputs,
-                config.runs,
+                frames(in_flight),
                 in_flight,
                 false,
             )?);
         }
         if matches!(backend, Backend::Cpu) && config.threads.contains(&Threads::Pool) {
             // The CPU path on every core: whole frames side by side (`run --threads 0`).
-            pipeline.push(pipeline_row(backend, &inputs, config.runs, 1, true)?);
+            pipeline.push(pipeline_row(backend, &inputs, frames(1), 1, true)?);
         }
     }
     check_digests(&stages, &pipeline)?;
@@ -346,9 +470,10 @@ fn cpu_row(stage: &str, threads: usize, total: Timing, digest: String) -> StageR
 }
 
 /// CPU rows on one thread or in row bands on rayon's pool; outputs go into buffers made once
-/// (as in the frame pipeline), so the times hold no allocation. Canny and the Hough stages
-/// have no row bands: they run on the calling thread either way.
-fn cpu_rows(i: &Inputs, runs: usize, threads: Threads) -> Result<Vec<StageRow>> {
+/// (as in the frame pipeline), so the times hold no allocation. HoughLinesP has no bands: it
+/// runs on the calling thread either way.
+fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<StageRow>> {
+    let (runs, want) = (config.runs, |s: Stage| config.stages.contains(&s));
     let n = match threads {
         Threads::One => 1,
         Threads::Pool => rayon::current_num_threads(),
@@ -356,72 +481,94 @@ fn cpu_rows(i: &Inputs, runs: usize, threads: Threads) -> Result<Vec<StageRow>> 
     let (w, h) = (i.frame.width, i.frame.height);
     let mut rows = Vec::new();
     let mut out = Gray8::new(w, h)?;
-    let t = measure(runs, || gray::cpu::gray_into(&i.frame, &mut out, threads))?;
-    rows.push(cpu_row("gray", n, t, digest(&out.data)));
-    let t = measure(runs, || {
-        blur::cpu::blur_into(&i.gray, &i.kernel, &mut out, threads)
-    })?;
-    rows.push(cpu_row("blur 5x5", n, t, digest(&out.data)));
-    let bev = i.bev.uniform(w, h, false)?;
-    let t = measure(runs, || {
-        warp::cpu::warp_gray_into(&i.gray, &bev, &mut out, threads)
-    })?;
-    rows.push(cpu_row("warp gray", n, t, digest(&out.data)));
-    let bev_rgba = i.bev.uniform(w, h, true)?;
-    let mut rgba = i.frame.clone();
-    let t = measure(runs, || {
-        warp::cpu::warp_rgba_into(&i.frame, &bev_rgba, &mut rgba, threads)
-    })?;
-    rows.push(cpu_row("warp rgba", n, t, digest(&rgba.data)));
+    if want(Stage::Gray) {
+        let t = measure(runs, || gray::cpu::gray_into(&i.frame, &mut out, threads))?;
+        rows.push(cpu_row("gray", n, t, digest(&out.data)));
+    }
+    if want(Stage::Blur) {
+        let t = measure(runs, || {
+            blur::cpu::blur_into(&i.gray, &i.kernel, &mut out, threads)
+        })?;
+        rows.push(cpu_row("blur 5x5", n, t, digest(&out.data)));
+    }
+    if want(Stage::WarpGray) {
+        let bev = i.bev.uniform(w, h, false)?;
+        let t = measure(runs, || {
+            warp::cpu::warp_gray_into(&i.gray, &bev, &mut out, threads)
+        })?;
+        rows.push(cpu_row("warp gray", n, t, digest(&out.data)));
+    }
+    if want(Stage::WarpRgba) {
+        let bev_rgba = i.bev.uniform(w, h, true)?;
+        let mut rgba = i.frame.clone();
+        let t = measure(runs, || {
+            warp::cpu::warp_rgba_into(&i.frame, &bev_rgba, &mut rgba, threads)
+        })?;
+        rows.push(cpu_row("warp rgba", n, t, digest(&rgba.data)));
+    }
     let fused = i.fused.uniform(w, h, false)?;
-    let t = measure(runs, || {
-        warp::cpu::warp_gray_into(&i.gray, &fused, &mut out, threads)
-    })?;
-    rows.push(cpu_row("undistort + warp gray", n, t, digest(&out.data)));
+    let mut computed = None;
+    if want(Stage::Undistort) {
+        let t = measure(runs, || {
+            warp::cpu::warp_gray_into(&i.gray, &fused, &mut out, threads)
+        })?;
+        computed = Some(digest(&out.data));
+        rows.push(cpu_row("undistort + warp gray", n, t, digest(&out.data)));
+    }
     // A fixed camera: the positions computed once (as OpenCV's remap maps are), the same bytes.
     let map = warp::cpu::WarpMap::new(&fused);
-    let t = measure(runs, || {
-        warp::cpu::warp_gray_mapped_into(&i.gray, &map, &mut out, threads)
-    })?;
-    let mapped = digest(&out.data);
-    if rows.last().is_some_and(|r| r.digest != mapped) {
-        return Err(Error::param(
-            "bench",
-            "the mapped warp's output differs from the computed one's",
-        ));
+    if want(Stage::UndistortMap) {
+        let t = measure(runs, || {
+            warp::cpu::warp_gray_mapped_into(&i.gray, &map, &mut out, threads)
+        })?;
+        let mapped = digest(&out.data);
+        if computed.is_some_and(|c| c != mapped) {
+            return Err(Error::param(
+                "bench",
+                "the mapped warp's output differs from the computed one's",
+            ));
+        }
+        rows.push(cpu_row(MAPPED, n, t, mapped));
     }
-    rows.push(cpu_row(MAPPED, n, t, mapped));
     let mut scratch = canny::cpu::CannyScratch::default();
-    let t = measure(runs, || {
-        canny::cpu::canny_into(&i.blurred, &i.canny, &mut out, &mut scratch, threads)
-    })?;
-    rows.push(cpu_row("canny 50/150", n, t, digest(&out.data)));
+    if want(Stage::Canny) {
+        let t = measure(runs, || {
+            canny::cpu::canny_into(&i.blurred, &i.canny, &mut out, &mut scratch, threads)
+        })?;
+        rows.push(cpu_row("canny 50/150", n, t, digest(&out.data)));
+    }
     let mut lines = Vec::new();
     let mut hough_scratch = hough::cpu::HoughScratch::default();
-    let t = measure(runs, || {
-        lines = hough::cpu::hough_lines_with(&i.edges, &i.hough, &mut hough_scratch, threads)?;
-        Ok(())
-    })?;
-    rows.push(cpu_row("hough lines", n, t, lines_digest(&lines)));
-    let mut segs = Vec::new();
-    let t = measure(runs, || {
-        segs = segments::cpu::segments(&i.edges, &i.segments)?;
-        Ok(())
-    })?;
-    rows.push(cpu_row("hough segments", n, t, segments_digest(&segs)));
-    // The chain OpenCV's `chain_gray_undistort_warp_blur_canny_hough` times, buffers reused.
-    let (mut gray_buf, mut bev_buf, mut blur_buf) =
-        (Gray8::new(w, h)?, Gray8::new(w, h)?, Gray8::new(w, h)?);
-    let chain_hough = HoughConfig::default();
-    let t = measure(runs, || {
-        gray::cpu::gray_into(&i.frame, &mut gray_buf, threads)?;
-        warp::cpu::warp_gray_mapped_into(&gray_buf, &map, &mut bev_buf, threads)?;
-        blur::cpu::blur_into(&bev_buf, &i.kernel, &mut blur_buf, threads)?;
-        canny::cpu::canny_into(&blur_buf, &i.canny, &mut out, &mut scratch, threads)?;
-        lines = hough::cpu::hough_lines_with(&out, &chain_hough, &mut hough_scratch, threads)?;
-        Ok(())
-    })?;
-    rows.push(cpu_row(CHAIN, n, t, lines_digest(&lines)));
+    if want(Stage::Hough) {
+        let t = measure(runs, || {
+            lines = hough::cpu::hough_lines_with(&i.edges, &i.hough, &mut hough_scratch, threads)?;
+            Ok(())
+        })?;
+        rows.push(cpu_row("hough lines", n, t, lines_digest(&lines)));
+    }
+    if want(Stage::HoughSegments) {
+        let mut segs = Vec::new();
+        let t = measure(runs, || {
+            segs = segments::cpu::segments(&i.edges, &i.segments)?;
+            Ok(())
+        })?;
+        rows.push(cpu_row("hough segments", n, t, segments_digest(&segs)));
+    }
+    if want(Stage::Chain) {
+        // The chain OpenCV's `chain_gray_undistort_warp_blur_canny_hough` times, buffers reused.
+        let (mut gray_buf, mut bev_buf, mut blur_buf) =
+            (Gray8::new(w, h)?, Gray8::new(w, h)?, Gray8::new(w, h)?);
+        let chain_hough = HoughConfig::default();
+        let t = measure(runs, || {
+            gray::cpu::gray_into(&i.frame, &mut gray_buf, threads)?;
+            warp::cpu::warp_gray_mapped_into(&gray_buf, &map, &mut bev_buf, threads)?;
+            blur::cpu::blur_into(&bev_buf, &i.kernel, &mut blur_buf, threads)?;
+            canny::cpu::canny_into(&blur_buf, &i.canny, &mut out, &mut scratch, threads)?;
+            lines = hough::cpu::hough_lines_with(&out, &chain_hough, &mut hough_scratch, threads)?;
+            Ok(())
+        })?;
+        rows.push(cpu_row(CHAIN, n, t, lines_digest(&lines)));
+    }
     Ok(rows)
 }
 
@@ -531,7 +678,8 @@ impl DeviceTimer {
 
 /// GPU rows: the one-shot total, and apart the upload, the kernel (recorded on resident
 /// buffers, submitted and waited for) and the download.
-fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> {
+fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<StageRow>> {
+    let (runs, want) = (config.runs, |s: Stage| config.stages.contains(&s));
     let backend = format!("gpu: {}", ctx.adapter.name);
     let (w, h) = (i.frame.width, i.frame.height);
     let rgba = GpuImage::upload_rgba(ctx, "bench rgba", &i.frame)?;
@@ -576,45 +724,55 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
     };
     let mut rows = Vec::new();
 
-    let stage = gray::gpu::GrayStage::new(ctx);
-    let b = stage.bind(ctx, &rgba, &out)?;
-    let k = kernel(&|p| stage.record(p, &b))?;
-    let d = device_time(&|p| stage.record(p, &b))?;
     let mut res = Gray8::new(1, 1)?;
-    let total = measure(runs, || {
-        res = gray::gpu::gray(ctx, &i.frame)?;
-        Ok(())
-    })?;
-    rows.push(row(
-        "gray",
-        total,
-        upload_rgba,
-        k,
-        download_gray,
-        d,
-        digest(&res.data),
-    ));
+    if want(Stage::Gray) {
+        let stage = gray::gpu::GrayStage::new(ctx);
+        let b = stage.bind(ctx, &rgba, &out)?;
+        let k = kernel(&|p| stage.record(p, &b))?;
+        let d = device_time(&|p| stage.record(p, &b))?;
+        let total = measure(runs, || {
+            res = gray::gpu::gray(ctx, &i.frame)?;
+            Ok(())
+        })?;
+        rows.push(row(
+            "gray",
+            total,
+            upload_rgba,
+            k,
+            download_gray,
+            d,
+            digest(&res.data),
+        ));
+    }
 
-    let stage = blur::gpu::BlurStage::new(ctx);
-    let b = stage.bind(ctx, &g, &out, &i.kernel)?;
-    let k = kernel(&|p| stage.record(p, &b))?;
-    let d = device_time(&|p| stage.record(p, &b))?;
-    let total = measure(runs, || {
-        res = blur::gpu::gaussian_blur(ctx, &i.gray, 5, 0.0)?;
-        Ok(())
-    })?;
-    rows.push(row(
-        "blur 5x5",
-        total,
-        upload_gray,
-        k,
-        download_gray,
-        d,
-        digest(&res.data),
-    ));
+    if want(Stage::Blur) {
+        let stage = blur::gpu::BlurStage::new(ctx);
+        let b = stage.bind(ctx, &g, &out, &i.kernel)?;
+        let k = kernel(&|p| stage.record(p, &b))?;
+        let d = device_time(&|p| stage.record(p, &b))?;
+        let total = measure(runs, || {
+            res = blur::gpu::gaussian_blur(ctx, &i.gray, 5, 0.0)?;
+            Ok(())
+        })?;
+        rows.push(row(
+            "blur 5x5",
+            total,
+            upload_gray,
+            k,
+            download_gray,
+            d,
+            digest(&res.data),
+        ));
+    }
 
     let stage = warp::gpu::WarpStage::new(ctx);
-    for (name, spec) in [("warp gray", &i.bev), ("undistort + warp gray", &i.fused)] {
+    for (name, spec, wanted) in [
+        ("warp gray", &i.bev, want(Stage::WarpGray)),
+        ("undistort + warp gray", &i.fused, want(Stage::Undistort)),
+    ] {
+        if !wanted {
+            continue;
+        }
         let b = stage.bind(ctx, &g, &out, spec)?;
         let k = kernel(&|p| stage.record(p, &b))?;
         let d = device_time(&|p| stage.record(p, &b))?;
@@ -632,89 +790,98 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, runs: usize) -> Result<Vec<StageRow>> 
             digest(&res.data),
         ));
     }
-    let b = stage.bind(ctx, &rgba, &rgba_out, &i.bev)?;
-    let k = kernel(&|p| stage.record(p, &b))?;
-    let d = device_time(&|p| stage.record(p, &b))?;
-    let mut res_rgba = i.frame.clone();
-    let total = measure(runs, || {
-        res_rgba = warp::gpu::warp_rgba(ctx, &i.frame, &i.bev)?;
-        Ok(())
-    })?;
-    rows.push(row(
-        "warp rgba",
-        total,
-        upload_rgba,
-        k,
-        download_rgba,
-        d,
-        digest(&res_rgba.data),
-    ));
+    if want(Stage::WarpRgba) {
+        let b = stage.bind(ctx, &rgba, &rgba_out, &i.bev)?;
+        let k = kernel(&|p| stage.record(p, &b))?;
+        let d = device_time(&|p| stage.record(p, &b))?;
+        let mut res_rgba = i.frame.clone();
+        let total = measure(runs, || {
+            res_rgba = warp::gpu::warp_rgba(ctx, &i.frame, &i.bev)?;
+            Ok(())
+        })?;
+        rows.push(row(
+            "warp rgba",
+            total,
+            upload_rgba,
+            k,
+            download_rgba,
+            d,
+            digest(&res_rgba.data),
+        ));
+    }
 
-    let blurred = GpuImage::upload_gray(ctx, "bench blurred", &i.blurred)?;
-    let stage = canny::gpu::CannyStage::new(ctx);
-    let b = stage.bind(ctx, &blurred, &out, &i.canny)?;
-    let k = measure(runs, || stage.run(ctx, &b).map(drop))?;
-    // One pass of the whole stage: Sobel, NMS, the recorded hysteresis dispatches, the map.
-    let d = device_time(&|p| stage.record(p, &b))?;
-    let total = measure(runs, || {
-        res = canny::gpu::canny(ctx, &i.blurred, &i.canny)?;
-        Ok(())
-    })?;
-    rows.push(row(
-        "canny 50/150",
-        total,
-        upload_gray,
-        k,
-        download_gray,
-        d,
-        digest(&res.data),
-    ));
+    if want(Stage::Canny) {
+        let blurred = GpuImage::upload_gray(ctx, "bench blurred", &i.blurred)?;
+        let stage = canny::gpu::CannyStage::new(ctx);
+        let b = stage.bind(ctx, &blurred, &out, &i.canny)?;
+        let k = measure(runs, || stage.run(ctx, &b).map(drop))?;
+        // One pass of the whole stage: Sobel, NMS, the recorded hysteresis dispatches, the map.
+        let d = device_time(&|p| stage.record(p, &b))?;
+        let total = measure(runs, || {
+            res = canny::gpu::canny(ctx, &i.blurred, &i.canny)?;
+            Ok(())
+        })?;
+        rows.push(row(
+            "canny 50/150",
+            total,
+            upload_gray,
+            k,
+            download_gray,
+            d,
+            digest(&res.data),
+        ));
+    }
 
-    let edges = GpuImage::upload_gray(ctx, "bench edges", &i.edges)?;
-    let list_stage = edge_list::gpu::EdgeListStage::new(ctx);
-    let list = list_stage.bind(ctx, &edges, None)?;
-    let stage = hough::gpu::HoughStage::new(ctx);
-    let b = stage.bind(ctx, &list, w, h, &i.hough)?;
-    let k = measure(runs, || {
-        list_stage.run(ctx, &list);
-        let s = ctx.run_pass("bench hough", |p| stage.record(p, &b));
-        Ok(ctx.wait_for(Some(s))?)
-    })?;
-    let peaks = measure(runs, || b.read_lines(ctx).map(drop))?;
-    // The edge list's counter is cleared outside a pass, so the timed pass holds the voting
-    // and peak kernels on the list left by the runs above.
-    let d = device_time(&|p| stage.record(p, &b))?;
-    let mut lines = Vec::new();
-    let total = measure(runs, || {
-        lines = hough::gpu::hough_lines(ctx, &i.edges, &i.hough)?;
-        Ok(())
-    })?;
-    rows.push(row(
-        "hough lines",
-        total,
-        upload_gray,
-        k,
-        peaks,
-        d,
-        lines_digest(&lines),
-    ));
+    if want(Stage::Hough) {
+        let edges = GpuImage::upload_gray(ctx, "bench edges", &i.edges)?;
+        let list_stage = edge_list::gpu::EdgeListStage::new(ctx);
+        let list = list_stage.bind(ctx, &edges, None)?;
+        let stage = hough::gpu::HoughStage::new(ctx);
+        let b = stage.bind(ctx, &list, w, h, &i.hough)?;
+        let k = measure(runs, || {
+            list_stage.run(ctx, &list);
+            let s = ctx.run_pass("bench hough", |p| stage.record(p, &b));
+            Ok(ctx.wait_for(Some(s))?)
+        })?;
+        let peaks = measure(runs, || b.read_lines(ctx).map(drop))?;
+        // The edge list's counter is cleared outside a pass, so the timed pass holds the voting
+        // and peak kernels on the list left by the runs above.
+        let d = device_time(&|p| stage.record(p, &b))?;
+        let mut lines = Vec::new();
+        let total = measure(runs, || {
+            lines = hough::gpu::hough_lines(ctx, &i.edges, &i.hough)?;
+            Ok(())
+        })?;
+        rows.push(row(
+            "hough lines",
+            total,
+            upload_gray,
+            k,
+            peaks,
+            d,
+            lines_digest(&lines),
+        ));
+    }
 
-    let mut segs = Vec::new();
-    let total = measure(runs, || {
-        segs = segments::gpu::segments(ctx, &i.edges, &i.segments)?;
-        Ok(())
-    })?;
-    rows.push(StageRow {
-        stage: "hough segments".into(),
-        backend: backend.clone(),
-        threads: 1,
-        total,
-        upload: None,
-        kernel: None,
-        download: None,
-        device: None,
-        digest: segments_digest(&segs),
-    });
+    if want(Stage::HoughSegments) {
+        let mut segs = Vec::new();
+        let total = measure(runs, || {
+            segs = segments::gpu::segments(ctx, &i.edges, &i.segments)?;
+            Ok(())
+        })?;
+        rows.push(StageRow {
+            stage: "hough segments".into(),
+            backend: backend.clone(),
+            threads: 1,
+            total,
+            upload: None,
+            kernel: None,
+            download: None,
+            device: None,
+            digest: segments_digest(&segs),
+        });
+    }
+
     Ok(rows)
 }
 
@@ -738,12 +905,11 @@ fn lane_finder(i: &Inputs) -> Result<crate::lanes::LaneFinder> {
 /// The whole frame (gray, undistort + bird's-eye warp, blur, Canny, Hough, histogram, lane
 /// features) and, on the host as each frame comes back, the lane fit and its measures (the
 /// sliding windows or the search around the previous fit, sanity checks, width, curvature,
-/// offset), over `max(runs, 3 * in_flight)` frames, wall time from the first submit to the last
-/// lane result. With frames in flight, a frame's lane fit overlaps the device's work on the next.
+/// offset), over `frames` frames, wall time from the first submit to the last lane result. With frames in flight, a frame's lane fit overlaps the device's work on the next.
 fn pipeline_row(
     backend: &Backend,
     i: &Inputs,
-    runs: usize,
+    frames: usize,
     in_flight: usize,
     frames_across_cores: bool,
 ) -> Result<PipelineRow> {
@@ -780,7 +946,6 @@ fn pipeline_row(
         FramePipeline::Gpu(g) => g.device_times().cloned(),
         FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => None,
     };
-    let frames = runs.max(3 * in_flight);
     let mut finder = lane_finder(i)?;
     let mut lanes_found = 0usize;
     let mut fit = |outputs: &[FrameOutput]| -> Result<()> {

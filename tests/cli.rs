@@ -484,3 +484,75 @@ fn run_streams_a_video_through_ffmpeg() {
     assert_clean_failure(&o, "no frame could be processed");
     assert!(String::from_utf8_lossy(&o.stdout).contains("fake.mp4"));
 }
+
+#[test]
+fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
+    let dir = scratch("bench");
+    let (json, plot) = (dir.join("bench.json"), dir.join("bench.png"));
+    let o = birdseye(&[
+        "bench",
+        "--backend",
+        "cpu,gpu",
+        "--runs",
+        "2",
+        "--stages",
+        "gray,warp-rgba,canny,frame",
+        "--size",
+        "320x180",
+        "--in-flight",
+        "1,2",
+        "--frames",
+        "4",
+        "--json",
+        path_str(&json),
+        "--plot",
+        path_str(&plot),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(
+        (report["width"].as_u64(), report["height"].as_u64()),
+        (Some(320), Some(180))
+    );
+    let rows = report["stages"].as_array().unwrap();
+    let stages: Vec<(&str, &str)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r["stage"].as_str().unwrap(),
+                &r["backend"].as_str().unwrap()[..3],
+            )
+        })
+        .collect();
+    let want = ["gray", "warp rgba", "canny 50/150"];
+    let expected: Vec<(&str, &str)> = ["cpu", "gpu"]
+        .iter()
+        .flat_map(|b| want.iter().map(move |s| (*s, *b)))
+        .collect();
+    assert_eq!(stages, expected);
+    for s in want {
+        let digests: Vec<&str> = rows
+            .iter()
+            .filter(|r| r["stage"] == s)
+            .map(|r| r["digest"].as_str().unwrap())
+            .collect();
+        assert_eq!(digests[0], digests[1], "{s}");
+    }
+    let pipeline = report["pipeline"].as_array().unwrap();
+    assert_eq!(pipeline.len(), 3, "cpu, then gpu at 1 and 2 in flight");
+    for row in pipeline {
+        assert_eq!(row["frames"].as_u64(), Some(4));
+        assert_eq!(row["digest"], pipeline[0]["digest"]);
+    }
+    for row in &pipeline[1..] {
+        if report["device_timestamps"] == true {
+            let stages = row["device_stages"].as_array().unwrap();
+            assert_eq!(stages.len(), 6, "{row}");
+            let total: f64 = stages.iter().map(|s| s["ms"].as_f64().unwrap()).sum();
+            assert!(total > 0.0 && total <= 1.01 * row["device_ms_per_frame"].as_f64().unwrap());
+        }
+    }
+    assert!(std::fs::metadata(&plot).unwrap().len() > 1000);
+    std::fs::remove_dir_all(&dir).ok();
+}

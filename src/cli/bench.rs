@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use birdseye::bench::{self, BenchConfig, BenchReport, Timing};
+use birdseye::bench::{self, BenchConfig, BenchReport, Stage, Timing};
 use birdseye::camera::CameraFile;
 use birdseye::frame::Rgba8;
 use birdseye::pipeline::{Backend, BackendChoice};
@@ -11,7 +11,7 @@ use birdseye::scene::builtin;
 use birdseye::stages::bands::Threads;
 use birdseye::{Error, Result};
 
-use super::common::HomographyArg;
+use super::common::{parse_size, HomographyArg};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BenchBackend {
@@ -65,6 +65,24 @@ pub struct BenchArgs {
     /// Write a PNG bar chart of the per-stage medians, one bar per backend and thread count.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Frame size WxH to time at: the frame resized, the lens and the homography carried over
+    /// (default: the frame's own size; each side at most 16384).
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<[u32; 2]>,
+    /// Frames per whole-pipeline row (default: --runs, and at least three per frame in flight).
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=bench::MAX_RUNS as u64))]
+    pub frames: Option<usize>,
+    /// Rows to time, comma-separated: gray, blur, warp-gray, warp-rgba, undistort,
+    /// undistort-map, canny, hough, hough-segments, chain, frame (the whole-pipeline rows).
+    #[arg(long, value_delimiter = ',', value_parser = parse_stage)]
+    pub stages: Option<Vec<Stage>>,
+}
+
+fn parse_stage(s: &str) -> std::result::Result<Stage, String> {
+    Stage::parse(s).map_err(|e| match e {
+        Error::InvalidParameter { reason, .. } => reason,
+        other => other.to_string(),
+    })
 }
 
 /// OpenCV's operations by our stage names: the first alternative the timings file has, its
@@ -185,6 +203,12 @@ pub fn bench(args: BenchArgs) -> Result<()> {
                 BenchThreads::All => Threads::Pool,
             })
             .collect(),
+        stages: args.stages.clone().unwrap_or_else(|| Stage::ALL.to_vec()),
+        frames: args.frames,
+    };
+    let config = match args.size {
+        Some([w, h]) => config.at_size(w, h)?,
+        None => config,
     };
     config.check()?;
     let mut backends = Vec::new();
