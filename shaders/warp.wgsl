@@ -1,6 +1,12 @@
 // warp: perspective warp with bilinear interpolation, lens distortion optionally fused in.
 // Output pixel p -> q = H^-1 p (undistorted source) -> distortion model -> recorded pixel.
-// warp_gray: one invocation per output word (4 gray pixels); warp_rgba: one per pixel.
+// One invocation per run of four output pixels of a row (warp_gray: one output word).
+// On lavapipe every load from a buffer is a scalar loop over the SIMD lanes (a vec4 load costs
+// as much as four scalar ones), so the loads, not the arithmetic, set the time. Where a run's
+// taps share one source row pair and a few columns (about 93% of the bird's-eye runs), one
+// window of loads serves all sixteen taps: 4 loads for a gray run (two words a row) instead of
+// 8 to 16, 6 to 12 for an RGBA run instead of 16. The other runs (borders, the line at
+// infinity, steep or stretched spots) go tap by tap in a loop.
 // The positions mirror src/stages/warp/cpu.rs step by step (f32, same order); the blend is
 // OpenCV's fixed point (1/32-px positions, integer weights summing to 1024), integer from the
 // quantization on, so it matches the CPU twin bit for bit wherever the positions round alike.
@@ -87,56 +93,91 @@ fn taps_of(s: vec3<f32>) -> Taps {
     return Taps(qx >> 5u, qy >> 5u, u32(qx & 31), u32(qy & 31));
 }
 
-// Source texel position after the border rule (per tap, as OpenCV); x = -1 for "use the
-// border value". Kept as (x, y), not a flat index: splitting an index back into x and y takes
-// an integer division, which lavapipe runs as a scalar loop over its SIMD lanes.
-fn texel_at(x: i32, y: i32) -> vec2<i32> {
-    let w = i32(params.src_width);
-    let h = i32(params.src_height);
-    if (x >= 0 && x < w && y >= 0 && y < h) {
-        return vec2<i32>(x, y);
-    }
-    if (params.border_mode == 1u) {
-        return vec2<i32>(clamp(x, 0, w - 1), clamp(y, 0, h - 1));
-    }
-    return vec2<i32>(-1, 0);
+// Four consecutive output pixels of a row (past the row's end, the last one again: their
+// results are not stored), their taps and the span of those taps.
+struct Run {
+    t0: Taps,
+    t1: Taps,
+    t2: Taps,
+    t3: Taps,
+    valid: vec4<bool>, // w != 0
+    lo: i32,           // leftmost tap column
+    hi: i32,           // rightmost tap column (lo..hi: every x0 and x0 + 1)
+    // Whether all four share the top tap row t0.y0 and the whole window (lo..hi, that row and
+    // the next) lies inside the source.
+    windowed: bool,
 }
 
-// The two horizontal taps (x, y) and (x + 1, y), with one load for both when they share a
-// word (three times in four): on lavapipe a load from a buffer costs a scalar loop over the
-// SIMD lanes, and the second one is skipped by the lanes that do not need it.
-fn gray_pair(x: i32, y: i32) -> vec2<u32> {
-    let a = texel_at(x, y);
-    let b = texel_at(x + 1, y);
-    let a_in = a.x >= 0;
-    let b_in = b.x >= 0;
-    let wa = u32(a.y) * params.src_stride + (u32(a.x) >> 2u);
-    let wb = u32(b.y) * params.src_stride + (u32(b.x) >> 2u);
-    var first = 0u;
-    if (a_in) {
-        first = src[wa];
-    }
-    var second = first;
-    if (b_in && (!a_in || wb != wa)) {
-        second = src[wb];
-    }
-    let border = params.border_value & 0xffu;
-    return vec2<u32>(
-        select(border, (first >> (8u * (u32(a.x) & 3u))) & 0xffu, a_in),
-        select(border, (second >> (8u * (u32(b.x) & 3u))) & 0xffu, b_in),
+fn run_of(x: u32, y: u32, lens: bool) -> Run {
+    let last = params.dst_width - 1u;
+    let s0 = source_position(x, y, lens);
+    let s1 = source_position(min(x + 1u, last), y, lens);
+    let s2 = source_position(min(x + 2u, last), y, lens);
+    let s3 = source_position(min(x + 3u, last), y, lens);
+    let t0 = taps_of(s0);
+    let t1 = taps_of(s1);
+    let t2 = taps_of(s2);
+    let t3 = taps_of(s3);
+    let valid = vec4<f32>(s0.z, s1.z, s2.z, s3.z) > vec4<f32>(0.0);
+    let lo = min(min(t0.x0, t1.x0), min(t2.x0, t3.x0));
+    let hi = max(max(t0.x0, t1.x0), max(t2.x0, t3.x0)) + 1;
+    let ty = t0.y0;
+    let windowed = all(valid) && t1.y0 == ty && t2.y0 == ty && t3.y0 == ty && lo >= 0
+        && hi < i32(params.src_width) && ty >= 0 && ty + 1 < i32(params.src_height);
+    return Run(t0, t1, t2, t3, valid, lo, hi, windowed);
+}
+
+// Pixel k of a run (selects: a private array indexed at run time is slow on lavapipe).
+fn pick_i32(v: vec4<i32>, k: u32) -> i32 {
+    return select(select(v.x, v.y, k == 1u), select(v.z, v.w, k == 3u), k >= 2u);
+}
+
+fn pick_u32(v: vec4<u32>, k: u32) -> u32 {
+    return select(select(v.x, v.y, k == 1u), select(v.z, v.w, k == 3u), k >= 2u);
+}
+
+fn run_taps(r: Run, k: u32) -> Taps {
+    return Taps(
+        pick_i32(vec4<i32>(r.t0.x0, r.t1.x0, r.t2.x0, r.t3.x0), k),
+        pick_i32(vec4<i32>(r.t0.y0, r.t1.y0, r.t2.y0, r.t3.y0), k),
+        pick_u32(vec4<u32>(r.t0.ax, r.t1.ax, r.t2.ax, r.t3.ax), k),
+        pick_u32(vec4<u32>(r.t0.ay, r.t1.ay, r.t2.ay, r.t3.ay), k),
     );
+}
+
+fn run_valid(r: Run, k: u32) -> bool {
+    return pick_u32(select(vec4<u32>(0u), vec4<u32>(1u), r.valid), k) != 0u;
+}
+
+// A tap's texel clamped into the source (the nearest edge pixel: the replicate border) and
+// whether the tap takes the border value instead (outside, constant border). Loading the
+// clamped texel unconditionally costs less on lavapipe than a branch around the load.
+struct Tap {
+    x: u32,
+    y: u32,
+    border: bool,
+}
+
+fn tap_at(x: i32, y: i32) -> Tap {
+    let w = i32(params.src_width);
+    let h = i32(params.src_height);
+    let inside = x >= 0 && x < w && y >= 0 && y < h;
+    return Tap(u32(clamp(x, 0, w - 1)), u32(clamp(y, 0, h - 1)), !inside && params.border_mode != 1u);
+}
+
+fn gray_tap(x: i32, y: i32) -> u32 {
+    let t = tap_at(x, y);
+    let v = (src[t.y * params.src_stride + (t.x >> 2u)] >> (8u * (t.x & 3u))) & 0xffu;
+    return select(v, params.border_value & 0xffu, t.border);
+}
+
+fn rgba_tap(x: i32, y: i32) -> vec4<u32> {
+    let t = tap_at(x, y);
+    return bytes_of(select(src[t.y * params.src_width + t.x], params.border_value, t.border));
 }
 
 fn bytes_of(word: u32) -> vec4<u32> {
     return vec4<u32>(word & 0xffu, (word >> 8u) & 0xffu, (word >> 16u) & 0xffu, word >> 24u);
-}
-
-fn rgba_texel(x: i32, y: i32) -> vec4<u32> {
-    let t = texel_at(x, y);
-    if (t.x < 0) {
-        return bytes_of(params.border_value);
-    }
-    return bytes_of(src[u32(t.y) * params.src_width + u32(t.x)]);
 }
 
 // OpenCV's fixed-point bilinear blend (exact integers; at most 1024 * 255).
@@ -175,57 +216,133 @@ fn gray_word(id: vec3<u32>, lens: bool) {
     if (word_x >= params.dst_stride || y >= params.dst_height) {
         return;
     }
+    let x = word_x * 4u;
+    let r = run_of(x, y, lens);
+    // The window: two words of the top tap row and two of the next, from the word of lo.
+    let wx = r.lo >> 2u;
+    let origin = wx << 2u;
+    let fast = r.windowed && r.hi - origin < 8;
     var packed = 0u;
-    for (var k = 0u; k < 4u; k = k + 1u) {
-        let x = word_x * 4u + k;
-        if (x >= params.dst_width) {
-            break;
-        }
-        let s = source_position(x, y, lens);
-        var value = outside_gray();
-        if (s.z > 0.0) {
-            let t = taps_of(s);
-            let top = gray_pair(t.x0, t.y0);
-            let bottom = gray_pair(t.x0, t.y0 + 1);
-            value = blend_gray(top.x, top.y, bottom.x, bottom.y, t.ax, t.ay);
-        }
-        packed = packed | (value << (8u * k));
+    if (fast) {
+        let base = u32(r.t0.y0) * params.src_stride + u32(wx);
+        let top = vec2<u32>(src[base], src[base + 1u]);
+        let bottom = vec2<u32>(src[base + params.src_stride], src[base + params.src_stride + 1u]);
+        packed = window_gray(top, bottom, r.t0, origin)
+            | (window_gray(top, bottom, r.t1, origin) << 8u)
+            | (window_gray(top, bottom, r.t2, origin) << 16u)
+            | (window_gray(top, bottom, r.t3, origin) << 24u);
     }
-    dst[y * params.dst_stride + word_x] = packed;
+    // The other runs, one pixel an iteration: a loop has its loads once in the code, and
+    // lavapipe runs a branch's code for every SIMD group, with the lanes that skip it masked.
+    let todo = select(4u, 0u, fast);
+    for (var k = 0u; k < todo; k = k + 1u) {
+        let t = run_taps(r, k);
+        let v = blend_gray(gray_tap(t.x0, t.y0), gray_tap(t.x0 + 1, t.y0),
+            gray_tap(t.x0, t.y0 + 1), gray_tap(t.x0 + 1, t.y0 + 1), t.ax, t.ay);
+        packed = packed | (select(outside_gray(), v, run_valid(r, k)) << (8u * k));
+    }
+    let n = min(params.dst_width - x, 4u);
+    let keep = select(0xffffffffu, (1u << (8u * n)) - 1u, n < 4u);
+    dst[y * params.dst_stride + word_x] = packed & keep;
 }
 
-@compute @workgroup_size(16, 16, 1)
+// Byte i (0..7) of two consecutive words.
+fn window_byte(w: vec2<u32>, i: u32) -> u32 {
+    return (select(w.x, w.y, i >= 4u) >> (8u * (i & 3u))) & 0xffu;
+}
+
+fn window_gray(top: vec2<u32>, bottom: vec2<u32>, t: Taps, origin: i32) -> u32 {
+    let i = u32(t.x0 - origin);
+    return blend_gray(window_byte(top, i), window_byte(top, i + 1u), window_byte(bottom, i),
+        window_byte(bottom, i + 1u), t.ax, t.ay);
+}
+
+@compute @workgroup_size(64, 4, 1)
 fn warp_rgba(@builtin(global_invocation_id) id: vec3<u32>) {
-    rgba_pixel(id, false);
+    rgba_run(id, false);
 }
 
-@compute @workgroup_size(16, 16, 1)
+@compute @workgroup_size(64, 4, 1)
 fn warp_rgba_lens(@builtin(global_invocation_id) id: vec3<u32>) {
-    rgba_pixel(id, true);
+    rgba_run(id, true);
 }
 
-fn rgba_pixel(id: vec3<u32>, lens: bool) {
-    let x = id.x;
+// Word i (0..5) of a row's window (a: words 0..2, b: words 3..5).
+fn window_word(a: vec3<u32>, b: vec3<u32>, i: u32) -> u32 {
+    let low = select(select(a.x, a.y, i >= 1u), a.z, i >= 2u);
+    let high = select(select(b.x, b.y, i >= 4u), b.z, i >= 5u);
+    return select(low, high, i >= 3u);
+}
+
+fn window_rgba(ta: vec3<u32>, tb: vec3<u32>, ba: vec3<u32>, bb: vec3<u32>, t: Taps, origin: i32) -> u32 {
+    let i = u32(t.x0 - origin);
+    let v = blend(
+        bytes_of(window_word(ta, tb, i)),
+        bytes_of(window_word(ta, tb, i + 1u)),
+        bytes_of(window_word(ba, bb, i)),
+        bytes_of(window_word(ba, bb, i + 1u)),
+        t.ax,
+        t.ay,
+    );
+    return v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u);
+}
+
+fn rgba_run(id: vec3<u32>, lens: bool) {
+    let x = id.x * 4u;
     let y = id.y;
     if (x >= params.dst_width || y >= params.dst_height) {
         return;
     }
-    let s = source_position(x, y, lens);
-    var out = params.border_value;
-    if (params.border_mode == 1u) {
-        out = 0xff000000u;
-    }
-    if (s.z > 0.0) {
-        let t = taps_of(s);
-        let v = blend(
-            rgba_texel(t.x0, t.y0),
-            rgba_texel(t.x0 + 1, t.y0),
-            rgba_texel(t.x0, t.y0 + 1),
-            rgba_texel(t.x0 + 1, t.y0 + 1),
-            t.ax,
-            t.ay,
+    let r = run_of(x, y, lens);
+    // The window: up to six pixels of the top tap row and of the next, from lo; the last
+    // three only as far as the span needs them (lanes that skip a load pay a fraction of it).
+    let span = r.hi - r.lo;
+    let fast = r.windowed && span < 6;
+    var p = vec4<u32>(0u);
+    if (fast) {
+        let base = u32(r.t0.y0) * params.src_width + u32(r.lo);
+        let below = base + params.src_width;
+        let ta = vec3<u32>(src[base], src[base + 1u], src[base + 2u]);
+        let ba = vec3<u32>(src[below], src[below + 1u], src[below + 2u]);
+        var tb = vec3<u32>(0u);
+        var bb = vec3<u32>(0u);
+        if (span >= 3) {
+            tb.x = src[base + 3u];
+            bb.x = src[below + 3u];
+        }
+        if (span >= 4) {
+            tb.y = src[base + 4u];
+            bb.y = src[below + 4u];
+        }
+        if (span >= 5) {
+            tb.z = src[base + 5u];
+            bb.z = src[below + 5u];
+        }
+        p = vec4<u32>(
+            window_rgba(ta, tb, ba, bb, r.t0, r.lo),
+            window_rgba(ta, tb, ba, bb, r.t1, r.lo),
+            window_rgba(ta, tb, ba, bb, r.t2, r.lo),
+            window_rgba(ta, tb, ba, bb, r.t3, r.lo),
         );
-        out = v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u);
     }
-    dst[y * params.dst_stride + x] = out;
+    let outside = select(params.border_value, 0xff000000u, params.border_mode == 1u);
+    let todo = select(4u, 0u, fast);
+    for (var k = 0u; k < todo; k = k + 1u) {
+        let t = run_taps(r, k);
+        let v = blend(rgba_tap(t.x0, t.y0), rgba_tap(t.x0 + 1, t.y0), rgba_tap(t.x0, t.y0 + 1),
+            rgba_tap(t.x0 + 1, t.y0 + 1), t.ax, t.ay);
+        let word = select(outside, v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u), run_valid(r, k));
+        p = select(p, vec4<u32>(word), vec4<u32>(k) == vec4<u32>(0u, 1u, 2u, 3u));
+    }
+    let at = y * params.dst_stride + x;
+    dst[at] = p.x;
+    if (x + 1u < params.dst_width) {
+        dst[at + 1u] = p.y;
+    }
+    if (x + 2u < params.dst_width) {
+        dst[at + 2u] = p.z;
+    }
+    if (x + 3u < params.dst_width) {
+        dst[at + 3u] = p.w;
+    }
 }

@@ -87,11 +87,8 @@ impl WarpStage {
             )
         };
         let bind_groups = [group(plain), group(lens)];
-        let workgroups = if rgba {
-            [groups(dst.width, 16), groups(dst.height, 16)]
-        } else {
-            [groups(dst.stride_words(), 64), groups(dst.height, 4)]
-        };
+        // One invocation per run of four output pixels of a row (a gray run is one word).
+        let workgroups = [groups(dst.width.div_ceil(4), 64), groups(dst.height, 4)];
         Ok(WarpBinding {
             bind_groups,
             uniform,
