@@ -1,5 +1,7 @@
 // hough: standard Hough voting and peaks, like cv2.HoughLines, on the edge list.
-//   clear     zero the bordered accumulator (numangle + 2 rows of numrho + 2 counters)
+//   clear     zero the bordered accumulator (numangle + 2 rows of numrho + 2 counters), 16
+//             cells an invocation with vec4 stores (on lavapipe the invocations, not the
+//             stores, cost the time)
 //   prepare   one invocation: the vote dispatch size from the edge count (indirect)
 //   vote      one invocation a point: for every angle, r = round(x*cos_n + y*sin_n) + offset,
 //             the two products read from a table the CPU built (f32, rounded each), so only
@@ -10,6 +12,12 @@
 //             rounded f32 multiplication, as on the CPU, kept from fusing with the addition
 //             (min with +inf); on lavapipe the uniform reads are scalar loads, while the
 //             table's were a scalar loop over the SIMD lanes each
+//             (both vote kernels list the cells their votes take past the threshold)
+//   prepare_peaks  one invocation: the dispatch sizes of the two peak kernels (indirect): the
+//             listed cells, or the whole accumulator when the list overflowed
+//   peaks_hot one invocation a listed cell: the peak test below (on lavapipe every load is a
+//             scalar loop over the SIMD lanes, and a scan loads every cell: 0.1% of them pass
+//             the threshold on a road frame)
 //   peaks     one invocation 8 cells along rho: votes > threshold, > left, >= right, > up,
 //             >= down
 //   rank      one invocation a candidate: its place in (votes desc, index asc) order; the
@@ -42,20 +50,36 @@ struct Params {
 
 // (cos, sin) of angle n: trig[n / 2].xy for even n, .zw for odd n.
 @group(0) @binding(8) var<uniform> trig: array<vec4<f32>, 1024>;
+// [0]: cells the votes took past the threshold; then their accumulator indices (the first
+// HOT_CAPACITY of them).
+@group(0) @binding(9) var<storage, read_write> hot: array<atomic<u32>>;
+// The accumulator (its buffer rounded up to 16 bytes) as plain vec4 words, for the clear.
+@group(0) @binding(10) var<storage, read_write> cells4: array<vec4<u32>>;
 
 const TRIG_ANGLES: u32 = 2048u;
 const VOTE_GROUP: u32 = 64u;
 const MAX_GROUPS: u32 = 65535u;
+const HOT_CAPACITY: u32 = 65536u;
 
 @compute @workgroup_size(64, 1, 1)
-fn clear(@builtin(global_invocation_id) id: vec3<u32>) {
-    if (id.x == 0u && id.y == 0u) {
+fn clear(
+    @builtin(global_invocation_id) id: vec3<u32>,
+    @builtin(num_workgroups) ng: vec3<u32>,
+) {
+    let i = (id.y * ng.x * 64u + id.x) * 4u;
+    if (i == 0u) {
         atomicStore(&result[0], 0u);
+        atomicStore(&hot[0], 0u);
     }
-    if (id.x >= params.stride || id.y >= params.numangle + 2u) {
+    let n = arrayLength(&cells4);
+    if (i >= n) {
         return;
     }
-    atomicStore(&accum[id.y * params.stride + id.x], 0u);
+    // Past the end, the last word again (zeroed twice) rather than a branch per store.
+    cells4[i] = vec4<u32>(0u);
+    cells4[min(i + 1u, n - 1u)] = vec4<u32>(0u);
+    cells4[min(i + 2u, n - 1u)] = vec4<u32>(0u);
+    cells4[min(i + 3u, n - 1u)] = vec4<u32>(0u);
 }
 
 @compute @workgroup_size(1, 1, 1)
@@ -65,6 +89,16 @@ fn prepare() {
     indirect[0] = max(gx, 1u);
     indirect[1] = max((groups + MAX_GROUPS - 1u) / MAX_GROUPS, 1u);
     indirect[2] = 1u;
+}
+
+// One vote; the one that takes the cell past the threshold lists the cell (each cell once).
+fn vote_at(i: u32) {
+    if (atomicAdd(&accum[i], 1u) == params.threshold) {
+        let slot = atomicAdd(&hot[0], 1u);
+        if (slot < HOT_CAPACITY) {
+            atomicStore(&hot[slot + 1u], i);
+        }
+    }
 }
 
 @compute @workgroup_size(64, 1, 1)
@@ -85,7 +119,7 @@ fn vote(
         let v = table[n * params.width + x] + table[sin_base + n * params.height + y];
         let r = i32(round(v)) + params.offset;
         if (r >= 0 && r < numrho) {
-            atomicAdd(&accum[(n + 1u) * params.stride + u32(r) + 1u], 1u);
+            vote_at((n + 1u) * params.stride + u32(r) + 1u);
         }
     }
 }
@@ -110,7 +144,36 @@ fn vote_trig(
         let v = min(x * cs.x, inf) + min(y * cs.y, inf);
         let r = i32(round(v)) + params.offset;
         if (r >= 0 && r < numrho) {
-            atomicAdd(&accum[(n + 1u) * params.stride + u32(r) + 1u], 1u);
+            vote_at((n + 1u) * params.stride + u32(r) + 1u);
+        }
+    }
+}
+
+@compute @workgroup_size(1, 1, 1)
+fn prepare_peaks() {
+    let n = atomicLoad(&hot[0]);
+    let listed = n <= HOT_CAPACITY;
+    indirect[3] = select(0u, (n + 63u) / 64u, listed);
+    indirect[4] = 1u;
+    indirect[5] = 1u;
+    indirect[6] = select(((params.numrho + PEAK_RUN - 1u) / PEAK_RUN + 63u) / 64u, 0u, listed);
+    indirect[7] = params.numangle;
+    indirect[8] = 1u;
+}
+
+// The test of `peaks` on one listed cell (past the threshold: listed by its vote).
+@compute @workgroup_size(64, 1, 1)
+fn peaks_hot(@builtin(global_invocation_id) id: vec3<u32>) {
+    if (id.x >= atomicLoad(&hot[0])) {
+        return;
+    }
+    let i = atomicLoad(&hot[id.x + 1u]);
+    let v = atomicLoad(&accum[i]);
+    if (v > atomicLoad(&accum[i - 1u]) && v >= atomicLoad(&accum[i + 1u])
+        && v > atomicLoad(&accum[i - params.stride]) && v >= atomicLoad(&accum[i + params.stride])) {
+        let slot = atomicAdd(&result[0], 1u);
+        if (slot < params.capacity) {
+            cand[slot] = i;
         }
     }
 }

@@ -18,6 +18,9 @@ use wgpu::util::DeviceExt;
 pub const GPU_MAX_LINES: usize = 4096;
 /// Local maxima the device can hold before ranking; more is an error (raise the threshold).
 pub const CANDIDATE_CAPACITY: u32 = 16384;
+/// Cells past the threshold the vote kernels list for the peak test (`HOT_CAPACITY` in the
+/// shader); beyond, the peak kernel scans the whole accumulator.
+const HOT_CAPACITY: u64 = 65536;
 /// Angles whose (cos, sin) fit the vote kernel's uniform buffer (16 KiB, within WebGPU's
 /// default 64 KiB uniform binding); `TRIG_ANGLES` in the shader.
 const TRIG_ANGLES: u32 = 2048;
@@ -44,6 +47,8 @@ pub struct HoughStage {
     prepare: wgpu::ComputePipeline,
     vote: wgpu::ComputePipeline,
     vote_trig: wgpu::ComputePipeline,
+    prepare_peaks: wgpu::ComputePipeline,
+    peaks_hot: wgpu::ComputePipeline,
     peaks: wgpu::ComputePipeline,
     rank: wgpu::ComputePipeline,
 }
@@ -55,14 +60,13 @@ pub struct HoughBinding {
     trig: bool,
     groups: BindGroups,
     clear_groups: [u32; 2],
-    peak_groups: [u32; 2],
     rank_groups: u32,
     indirect: wgpu::Buffer,
     pub accum: wgpu::Buffer,
     pub result: wgpu::Buffer,
     k: u32,
     max_lines: usize,
-    _buffers: [wgpu::Buffer; 3],
+    _buffers: [wgpu::Buffer; 4],
 }
 
 #[derive(Debug)]
@@ -70,6 +74,8 @@ struct BindGroups {
     clear: wgpu::BindGroup,
     prepare: wgpu::BindGroup,
     vote: wgpu::BindGroup,
+    prepare_peaks: wgpu::BindGroup,
+    peaks_hot: wgpu::BindGroup,
     peaks: wgpu::BindGroup,
     rank: wgpu::BindGroup,
 }
@@ -82,6 +88,8 @@ impl HoughStage {
             prepare: ctx.compute_pipeline("hough prepare", &module, "prepare"),
             vote: ctx.compute_pipeline("hough vote", &module, "vote"),
             vote_trig: ctx.compute_pipeline("hough vote trig", &module, "vote_trig"),
+            prepare_peaks: ctx.compute_pipeline("hough prepare peaks", &module, "prepare_peaks"),
+            peaks_hot: ctx.compute_pipeline("hough peaks hot", &module, "peaks_hot"),
             peaks: ctx.compute_pipeline("hough peaks", &module, "peaks"),
             rank: ctx.compute_pipeline("hough rank", &module, "rank"),
         }
@@ -97,8 +105,9 @@ impl HoughStage {
         params: &HoughConfig,
     ) -> Result<HoughBinding> {
         let grid = HoughGrid::new(width, height, params)?;
-        let cells = grid.cells() as u64;
-        ctx.check_buffer_size("hough accumulator", cells * 4)?;
+        // Whole 16-byte words: the clear stores vec4s.
+        let accum_bytes = (grid.cells() as u64 * 4).next_multiple_of(16);
+        ctx.check_buffer_size("hough accumulator", accum_bytes)?;
         let trig = grid.numangle <= TRIG_ANGLES;
         let table = if trig {
             Vec::new()
@@ -152,22 +161,24 @@ impl HoughStage {
                     usage: wgpu::BufferUsages::STORAGE,
                 })
         };
-        let accum = storage_buffer(ctx, "hough accumulator", cells * 4);
+        let accum = storage_buffer(ctx, "hough accumulator", accum_bytes);
+        // The vote's dispatch, then the two peak kernels' (the listed cells, the scan).
         let indirect = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("hough indirect"),
-            size: 12,
+            size: 36,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
             mapped_at_creation: false,
         });
         let cand = storage_buffer(ctx, "hough candidates", CANDIDATE_CAPACITY as u64 * 4);
         let result = storage_buffer(ctx, "hough result", 4 + 8 * k as u64);
+        let hot = storage_buffer(ctx, "hough cells past the threshold", 4 + 4 * HOT_CAPACITY);
         let group = |pipeline: &wgpu::ComputePipeline, entries: &[wgpu::BindGroupEntry]| {
             bind_group(ctx, "hough", pipeline, entries)
         };
         let groups_ = BindGroups {
             clear: group(
                 &self.clear,
-                &[entry(0, &uniform), entry(4, &accum), entry(7, &result)],
+                &[entry(7, &result), entry(9, &hot), entry(10, &accum)],
             ),
             prepare: group(&self.prepare, &[entry(3, &list.count), entry(5, &indirect)]),
             vote: if trig {
@@ -179,6 +190,7 @@ impl HoughStage {
                         entry(3, &list.count),
                         entry(4, &accum),
                         entry(8, &table),
+                        entry(9, &hot),
                     ],
                 )
             } else {
@@ -190,9 +202,24 @@ impl HoughStage {
                         entry(2, &list.points),
                         entry(3, &list.count),
                         entry(4, &accum),
+                        entry(9, &hot),
                     ],
                 )
             },
+            prepare_peaks: group(
+                &self.prepare_peaks,
+                &[entry(0, &uniform), entry(5, &indirect), entry(9, &hot)],
+            ),
+            peaks_hot: group(
+                &self.peaks_hot,
+                &[
+                    entry(0, &uniform),
+                    entry(4, &accum),
+                    entry(6, &cand),
+                    entry(7, &result),
+                    entry(9, &hot),
+                ],
+            ),
             peaks: group(
                 &self.peaks,
                 &[
@@ -213,9 +240,12 @@ impl HoughStage {
             ),
         };
         Ok(HoughBinding {
-            clear_groups: [groups(p.stride, 64), grid.numangle + 2],
-            // 8 cells an invocation (PEAK_RUN in the shader).
-            peak_groups: [groups(groups(grid.numrho, 8), 64), grid.numangle],
+            clear_groups: {
+                // 16 cells (64 bytes) an invocation, in rows of at most the device's
+                // workgroups per dimension.
+                let g = groups(accum_bytes.div_ceil(64) as u32, 64);
+                [g.min(max_groups), groups(g, max_groups)]
+            },
             rank_groups: groups(CANDIDATE_CAPACITY, 64),
             grid,
             trig,
@@ -225,7 +255,7 @@ impl HoughStage {
             result,
             k,
             max_lines: params.max_lines,
-            _buffers: [uniform, table, cand],
+            _buffers: [uniform, table, cand, hot],
         })
     }
 
@@ -241,9 +271,16 @@ impl HoughStage {
         pass.set_pipeline(if b.trig { &self.vote_trig } else { &self.vote });
         pass.set_bind_group(0, &g.vote, &[]);
         pass.dispatch_workgroups_indirect(&b.indirect, 0);
+        pass.set_pipeline(&self.prepare_peaks);
+        pass.set_bind_group(0, &g.prepare_peaks, &[]);
+        pass.dispatch_workgroups(1, 1, 1);
+        // One of the two has no workgroups: the listed cells, or the scan when they overflowed.
+        pass.set_pipeline(&self.peaks_hot);
+        pass.set_bind_group(0, &g.peaks_hot, &[]);
+        pass.dispatch_workgroups_indirect(&b.indirect, 12);
         pass.set_pipeline(&self.peaks);
         pass.set_bind_group(0, &g.peaks, &[]);
-        pass.dispatch_workgroups(b.peak_groups[0], b.peak_groups[1], 1);
+        pass.dispatch_workgroups_indirect(&b.indirect, 24);
         pass.set_pipeline(&self.rank);
         pass.set_bind_group(0, &g.rank, &[]);
         pass.dispatch_workgroups(b.rank_groups, 1, 1);
