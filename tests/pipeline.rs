@@ -220,11 +220,12 @@ fn bird_s_eye_histogram_finds_both_lane_bases() {
 }
 
 #[test]
-fn compute_pipelines_are_built_once_whatever_the_frames_in_flight() {
+fn compute_pipelines_are_built_once_per_context_whatever_the_frames_in_flight() {
     let ctx = common::gpu();
     let built = |in_flight| {
         let before = ctx.pipelines_built();
-        let pipeline = GpuFramePipeline::new(&ctx, config(false), in_flight).unwrap();
+        let mut pipeline = GpuFramePipeline::new(&ctx, config(false), in_flight).unwrap();
+        pipeline.process(0, &frame(), None).unwrap();
         drop(pipeline);
         ctx.pipelines_built() - before
     };
@@ -233,8 +234,16 @@ fn compute_pipelines_are_built_once_whatever_the_frames_in_flight() {
         one >= 10,
         "{one} pipelines for gray, warp, blur and the edge stages"
     );
-    assert_eq!(built(3), one);
-    assert_eq!(built(8), one);
+    // Later frame pipelines and one-shot calls on the context reuse them.
+    assert_eq!(built(3), 0);
+    assert_eq!(built(8), 0);
+    let before = ctx.pipelines_built();
+    birdseye::stages::gray::gpu::gray(&ctx, &frame()).unwrap();
+    assert_eq!(
+        ctx.pipelines_built(),
+        before,
+        "the one-shot gray compiled again"
+    );
 }
 
 #[test]

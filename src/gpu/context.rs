@@ -1,6 +1,7 @@
 //! The device and queue every stage driver shares, the adapter choice, and the error
 //! handlers that turn the device's complaints into values.
 
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -120,12 +121,17 @@ pub struct GpuContext {
     _instance: Option<Arc<wgpu::Instance>>,
 }
 
-/// What the device's callbacks reported, and how many compute pipelines were built on it.
+/// What the device's callbacks reported, how many compute pipelines were built on it, and the
+/// shader modules and pipelines built so far, for every later stage driver to reuse.
 #[derive(Default)]
 struct Health {
     error: Mutex<Option<String>>,
     lost: Mutex<Option<String>>,
     pipelines: AtomicUsize,
+    /// By (label, WGSL source).
+    modules: Mutex<HashMap<(String, String), wgpu::ShaderModule>>,
+    /// By (module, entry point).
+    compiled: Mutex<HashMap<(wgpu::ShaderModule, String), wgpu::ComputePipeline>>,
 }
 
 impl std::fmt::Debug for GpuContext {
@@ -249,38 +255,62 @@ impl GpuContext {
         self.health.lost.lock().map_or(true, |s| s.is_some())
     }
 
-    /// Compute pipelines built on this context so far (they are built once per pipeline
-    /// object, never per frame: tests hold that).
+    /// Compute pipelines compiled on this context so far. Each (shader, entry point) is
+    /// compiled once per context, whatever the number of stage drivers, frame pipelines or
+    /// one-shot calls built on it (tests hold that).
     pub fn pipelines_built(&self) -> usize {
         self.health.pipelines.load(Ordering::Relaxed)
     }
 
-    /// Compiles one of the crate's WGSL files.
+    /// Compiles one of the crate's WGSL files, once per context: a second driver of the same
+    /// stage (a one-shot call, another frame pipeline) gets the same module.
     pub fn shader(&self, label: &str, source: &str) -> wgpu::ShaderModule {
-        self.device
-            .create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(label),
-                source: wgpu::ShaderSource::Wgsl(source.into()),
+        let mut modules = self
+            .health
+            .modules
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        modules
+            .entry((label.to_string(), source.to_string()))
+            .or_insert_with(|| {
+                self.device
+                    .create_shader_module(wgpu::ShaderModuleDescriptor {
+                        label: Some(label),
+                        source: wgpu::ShaderSource::Wgsl(source.into()),
+                    })
             })
+            .clone()
     }
 
-    /// A compute pipeline with an automatic layout.
+    /// A compute pipeline with an automatic layout, compiled once per (module, entry point):
+    /// on lavapipe a large kernel takes tens to hundreds of milliseconds to compile, which a
+    /// one-shot call would otherwise pay every time.
     pub fn compute_pipeline(
         &self,
         label: &str,
         module: &wgpu::ShaderModule,
         entry_point: &str,
     ) -> wgpu::ComputePipeline {
-        self.health.pipelines.fetch_add(1, Ordering::Relaxed);
-        self.device
-            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(label),
-                layout: None,
-                module,
-                entry_point: Some(entry_point),
-                compilation_options: Default::default(),
-                cache: None,
+        let mut compiled = self
+            .health
+            .compiled
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        compiled
+            .entry((module.clone(), entry_point.to_string()))
+            .or_insert_with(|| {
+                self.health.pipelines.fetch_add(1, Ordering::Relaxed);
+                self.device
+                    .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                        label: Some(label),
+                        layout: None,
+                        module,
+                        entry_point: Some(entry_point),
+                        compilation_options: Default::default(),
+                        cache: None,
+                    })
             })
+            .clone()
     }
 
     pub fn encoder(&self, label: &str) -> wgpu::CommandEncoder {
