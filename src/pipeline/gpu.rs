@@ -257,13 +257,13 @@ impl GpuFramePipeline {
         &self.ctx
     }
 
-    /// Bytes one frame reads back (its small results, plus the bird's-eye image if asked).
     /// Device time of each stage pass over the frames collected so far; `None` where the
     /// adapter has no timestamp queries.
     pub fn device_times(&self) -> Option<&DeviceTimes> {
         self.device_times.as_ref()
     }
 
+    /// Bytes one frame reads back (its small results, plus the bird's-eye image if asked).
     pub fn readback_bytes(&self) -> u64 {
         self.slots.first().map_or(0, |s| s.readback.size())
     }
