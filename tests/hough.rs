@@ -107,6 +107,58 @@ fn gpu_edge_list_accumulator_and_peaks_equal_cpu() {
     );
 }
 
+/// The edges of `src` in a `width` x `height` frame (cropped or padded with no edges).
+fn reframed(src: &Gray8, width: u32, height: u32) -> Gray8 {
+    let mut out = Gray8::new(width, height).unwrap();
+    let (w, h) = (
+        width.min(src.width) as usize,
+        height.min(src.height) as usize,
+    );
+    for y in 0..h {
+        let from = y * src.width as usize;
+        let to = y * width as usize;
+        out.data[to..to + w].copy_from_slice(&src.data[from..from + w]);
+    }
+    out
+}
+
+#[test]
+fn both_vote_kernels_give_the_cpu_accumulator_and_peaks() {
+    use birdseye::stages::edge_list;
+    let ctx = common::gpu();
+    let full = edges();
+    let cases = [
+        // 180 angles: (cos, sin) from the kernel's uniform buffer.
+        (full.clone(), HoughConfig::default()),
+        // 2200 angles, more than that buffer holds: the products from a table.
+        (
+            reframed(&full, 400, 720),
+            HoughConfig {
+                theta: std::f32::consts::PI / 2200.0,
+                threshold: 60,
+                ..HoughConfig::default()
+            },
+        ),
+    ];
+    for (edges, params) in cases {
+        let run = hough::gpu::HoughRun::new(&ctx, &edges, &params, None).unwrap();
+        run.run(&ctx);
+        let points = edge_list::cpu::edge_points(&edges, None).unwrap();
+        assert!(points.len() > 1000, "{} edge points", points.len());
+        let grid = hough::HoughGrid::new(edges.width, edges.height, &params).unwrap();
+        let cpu_accum = hough::cpu::accumulate(&grid, &points);
+        assert_eq!(
+            run.hough.download_accumulator(&ctx).unwrap(),
+            cpu_accum,
+            "{} angles",
+            grid.numangle
+        );
+        let cpu_peaks = hough::cpu::peaks(&grid, &cpu_accum, params.threshold);
+        assert!(!cpu_peaks.is_empty(), "no peak to compare");
+        assert_eq!(run.hough.read_peaks(&ctx).unwrap(), cpu_peaks);
+    }
+}
+
 #[test]
 fn hough_on_opencv_roi_edges_equals_opencv_with_votes() {
     let reference = pipeline();
