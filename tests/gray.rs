@@ -29,7 +29,18 @@ fn gpu_gray_equals_cpu_twin() {
 #[test]
 fn gpu_gray_handles_widths_not_multiple_of_four() {
     let ctx = common::gpu();
-    for (w, h) in [(1, 1), (3, 2), (5, 7), (13, 3)] {
+    // Rows of one partial output word, of several whole ones, and of whole ones then a
+    // partial one, over one workgroup row (64 words) and more.
+    for (w, h) in [
+        (1, 1),
+        (3, 2),
+        (5, 7),
+        (13, 3),
+        (64, 2),
+        (75, 3),
+        (257, 5),
+        (263, 2),
+    ] {
         let data: Vec<u8> = (0..w * h * 4).map(|i| (i * 37 % 251) as u8).collect();
         let img = Rgba8::from_vec(w, h, data).unwrap();
         assert_eq!(
