@@ -107,19 +107,13 @@ fn gpu_edge_list_accumulator_and_peaks_equal_cpu() {
     );
 }
 
-/// The edges of `src` in a `width` x `height` frame (cropped or padded with no edges).
-fn reframed(src: &Gray8, width: u32, height: u32) -> Gray8 {
-    let mut out = Gray8::new(width, height).unwrap();
-    let (w, h) = (
-        width.min(src.width) as usize,
-        height.min(src.height) as usize,
-    );
-    for y in 0..h {
-        let from = y * src.width as usize;
-        let to = y * width as usize;
-        out.data[to..to + w].copy_from_slice(&src.data[from..from + w]);
-    }
-    out
+/// The first `width` columns of `src`.
+fn left_columns(src: &Gray8, width: u32) -> Gray8 {
+    let data = (0..src.height)
+        .flat_map(|y| &src.row(y)[..width as usize])
+        .copied()
+        .collect();
+    Gray8::from_vec(width, src.height, data).unwrap()
 }
 
 #[test]
@@ -132,7 +126,7 @@ fn both_vote_kernels_give_the_cpu_accumulator_and_peaks() {
         (full.clone(), HoughConfig::default()),
         // 2200 angles, more than that buffer holds: the products from a table.
         (
-            reframed(&full, 400, 720),
+            left_columns(&full, 400),
             HoughConfig {
                 theta: std::f32::consts::PI / 2200.0,
                 threshold: 60,

@@ -2,7 +2,7 @@
 //! handlers that turn the device's complaints into values.
 
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::hash::Hash;
 use std::sync::{Arc, Mutex};
 
 use super::GpuError;
@@ -121,17 +121,30 @@ pub struct GpuContext {
     _instance: Option<Arc<wgpu::Instance>>,
 }
 
-/// What the device's callbacks reported, how many compute pipelines were built on it, and the
-/// shader modules and pipelines built so far, for every later stage driver to reuse.
+/// What the device's callbacks reported, and the shader modules and compute pipelines built on
+/// it so far, for every later stage driver to reuse.
 #[derive(Default)]
 struct Health {
     error: Mutex<Option<String>>,
     lost: Mutex<Option<String>>,
-    pipelines: AtomicUsize,
     /// By (label, WGSL source).
     modules: Mutex<HashMap<(String, String), wgpu::ShaderModule>>,
     /// By (module, entry point).
     compiled: Mutex<HashMap<(wgpu::ShaderModule, String), wgpu::ComputePipeline>>,
+}
+
+/// A lock whose holder panicked still guards a consistent map: entries are only ever added.
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// The value under `key`, made by `make` the first time.
+fn cached<K: Hash + Eq, V: Clone>(
+    map: &Mutex<HashMap<K, V>>,
+    key: K,
+    make: impl FnOnce() -> V,
+) -> V {
+    lock(map).entry(key).or_insert_with(make).clone()
 }
 
 impl std::fmt::Debug for GpuContext {
@@ -259,27 +272,23 @@ impl GpuContext {
     /// compiled once per context, whatever the number of stage drivers, frame pipelines or
     /// one-shot calls built on it (tests hold that).
     pub fn pipelines_built(&self) -> usize {
-        self.health.pipelines.load(Ordering::Relaxed)
+        lock(&self.health.compiled).len()
     }
 
     /// Compiles one of the crate's WGSL files, once per context: a second driver of the same
     /// stage (a one-shot call, another frame pipeline) gets the same module.
     pub fn shader(&self, label: &str, source: &str) -> wgpu::ShaderModule {
-        let mut modules = self
-            .health
-            .modules
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner());
-        modules
-            .entry((label.to_string(), source.to_string()))
-            .or_insert_with(|| {
+        cached(
+            &self.health.modules,
+            (label.to_string(), source.to_string()),
+            || {
                 self.device
                     .create_shader_module(wgpu::ShaderModuleDescriptor {
                         label: Some(label),
                         source: wgpu::ShaderSource::Wgsl(source.into()),
                     })
-            })
-            .clone()
+            },
+        )
     }
 
     /// A compute pipeline with an automatic layout, compiled once per (module, entry point):
@@ -291,15 +300,10 @@ impl GpuContext {
         module: &wgpu::ShaderModule,
         entry_point: &str,
     ) -> wgpu::ComputePipeline {
-        let mut compiled = self
-            .health
-            .compiled
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner());
-        compiled
-            .entry((module.clone(), entry_point.to_string()))
-            .or_insert_with(|| {
-                self.health.pipelines.fetch_add(1, Ordering::Relaxed);
+        cached(
+            &self.health.compiled,
+            (module.clone(), entry_point.to_string()),
+            || {
                 self.device
                     .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                         label: Some(label),
@@ -309,8 +313,8 @@ impl GpuContext {
                         compilation_options: Default::default(),
                         cache: None,
                     })
-            })
-            .clone()
+            },
+        )
     }
 
     pub fn encoder(&self, label: &str) -> wgpu::CommandEncoder {
