@@ -1,5 +1,14 @@
 // gray: RGBA8 (one pixel per word) to 8-bit luma (four pixels per word), bit-exact with
 // OpenCV's cvtColor(COLOR_BGR2GRAY): Y = (R*9798 + G*19235 + B*3735 + 2^14) >> 15.
+// Shape: one invocation writes WORDS consecutive output words (16 pixels), and reads each
+// word's four pixels as one vec4 load. On lavapipe (Mesa 25) both matter: a vec4 load costs
+// about what a scalar one does, and starting an invocation costs about what its loads do, so
+// one word an invocation with scalar loads was 2x slower. The source buffer is padded to whole
+// vec4s (`GpuImage`).
+// `aligned` (width % 4 == 0, so output word i is source vec4 i): the frame as one flat run, no
+// row arithmetic. `main` (any width): rows whose first pixel is not on a vec4 boundary take
+// their four pixels from two vec4s. The driver picks by the width, a test every lane agrees on
+// (a test on the pixel index would be divergent, and lavapipe runs both sides of it).
 
 struct Params {
     width: u32,
@@ -9,29 +18,65 @@ struct Params {
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var<storage, read> src: array<u32>;
+@group(0) @binding(1) var<storage, read> src: array<vec4<u32>>;
 @group(0) @binding(2) var<storage, read_write> dst: array<u32>;
 
-fn luma(rgba: u32) -> u32 {
-    let r = rgba & 0xffu;
-    let g = (rgba >> 8u) & 0xffu;
-    let b = (rgba >> 16u) & 0xffu;
-    return (r * 9798u + g * 19235u + b * 3735u + 16384u) >> 15u;
+// Output words per invocation; the driver's dispatch divides the row by it.
+const WORDS: u32 = 4u;
+
+fn luma(rgba: vec4<u32>) -> vec4<u32> {
+    let r = rgba & vec4<u32>(0xffu);
+    let g = (rgba >> vec4<u32>(8u)) & vec4<u32>(0xffu);
+    let b = (rgba >> vec4<u32>(16u)) & vec4<u32>(0xffu);
+    return (r * 9798u + g * 19235u + b * 3735u + vec4<u32>(16384u)) >> vec4<u32>(15u);
 }
 
-@compute @workgroup_size(64, 4, 1)
-fn main(@builtin(global_invocation_id) id: vec3<u32>) {
-    let word_x = id.x;
-    let y = id.y;
-    if (word_x >= params.out_stride || y >= params.height) {
-        return;
+// Pixels i ..= i + 3 of the frame (flat index i).
+fn four_pixels(i: u32) -> vec4<u32> {
+    let q = i >> 2u;
+    let shift = i & 3u;
+    let p = src[q];
+    if (shift == 0u) {
+        return p;
     }
-    var packed = 0u;
-    for (var k = 0u; k < 4u; k = k + 1u) {
-        let x = word_x * 4u + k;
-        if (x < params.width) {
-            packed = packed | (luma(src[y * params.width + x]) << (8u * k));
+    let n = src[min(q + 1u, arrayLength(&src) - 1u)];
+    let s1 = vec4<u32>(p.yzw, n.x);
+    let s2 = vec4<u32>(p.zw, n.xy);
+    let s3 = vec4<u32>(p.w, n.xyz);
+    return select(select(s1, s2, shift == 2u), s3, shift == 3u);
+}
+
+@compute @workgroup_size(64, 1, 1)
+fn aligned(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    // Big frames spread the flat run over a 2D grid of workgroups (65535 a dimension at most).
+    let first_word = (id.y * groups.x * 64u + id.x) * WORDS;
+    let total = params.out_stride * params.height;
+    for (var k = 0u; k < WORDS; k = k + 1u) {
+        let i = first_word + k;
+        if (i < total) {
+            let b = luma(src[i]) << vec4<u32>(0u, 8u, 16u, 24u);
+            dst[i] = b.x | b.y | b.z | b.w;
         }
     }
-    dst[y * params.out_stride + word_x] = packed;
+}
+
+@compute @workgroup_size(16, 16, 1)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let y = id.y;
+    let first_word = id.x * WORDS;
+    if (first_word >= params.out_stride || y >= params.height) {
+        return;
+    }
+    let row = y * params.width;
+    for (var k = 0u; k < WORDS; k = k + 1u) {
+        let word_x = first_word + k;
+        if (word_x < params.out_stride) {
+            let x = word_x * 4u;
+            // Pixels past the row's end (the next row's, or padding) stay 0.
+            let inside = vec4<u32>(x) + vec4<u32>(0u, 1u, 2u, 3u) < vec4<u32>(params.width);
+            let b = select(vec4<u32>(0u), luma(four_pixels(row + x)), inside)
+                << vec4<u32>(0u, 8u, 16u, 24u);
+            dst[y * params.out_stride + word_x] = b.x | b.y | b.z | b.w;
+        }
+    }
 }

@@ -27,19 +27,27 @@ fn gpu_gray_equals_cpu_twin() {
 }
 
 #[test]
-fn gpu_gray_handles_widths_not_multiple_of_four() {
+fn gpu_gray_equals_cpu_twin_at_any_width() {
     let ctx = common::gpu();
-    // Rows of one partial output word, of several whole ones, and of whole ones then a
-    // partial one, over one workgroup row (64 words) and more.
+    // Widths that are not whole vec4s (the row kernel): rows of one partial output word, of
+    // several whole ones, of whole ones then a partial one; rows starting at every offset in a
+    // vec4; one workgroup (64 words x 16 rows) and several each way.
+    // Widths that are (the flat kernel): one word, and runs that end inside an invocation's
+    // four words and inside a workgroup.
     for (w, h) in [
         (1, 1),
         (3, 2),
         (5, 7),
         (13, 3),
-        (64, 2),
         (75, 3),
         (257, 5),
         (263, 2),
+        (1283, 19),
+        (4, 1),
+        (8, 3),
+        (64, 2),
+        (1028, 5),
+        (1280, 17),
     ] {
         let data: Vec<u8> = (0..w * h * 4).map(|i| (i * 37 % 251) as u8).collect();
         let img = Rgba8::from_vec(w, h, data).unwrap();

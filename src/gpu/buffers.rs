@@ -37,6 +37,9 @@ pub struct GpuImage {
     pub format: PixelFormat,
 }
 
+/// Image buffers are whole multiples of this (one `vec4<u32>`).
+const VECTOR_BYTES: u64 = 16;
+
 pub const STORAGE_USAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
     .union(wgpu::BufferUsages::COPY_SRC)
     .union(wgpu::BufferUsages::COPY_DST);
@@ -50,6 +53,12 @@ impl GpuImage {
         format.stride_words(width) as u64 * height as u64 * 4
     }
 
+    /// Bytes a device buffer of the image takes: its data rounded up to whole 16-byte vectors,
+    /// so that a shader may read it as `array<vec4<u32>>` (gray.wgsl does) up to its last pixel.
+    pub fn buffer_len(format: PixelFormat, width: u32, height: u32) -> u64 {
+        Self::byte_len(format, width, height).next_multiple_of(VECTOR_BYTES)
+    }
+
     /// An uninitialised (zeroed) image on the device.
     pub fn new(
         ctx: &GpuContext,
@@ -58,7 +67,7 @@ impl GpuImage {
         width: u32,
         height: u32,
     ) -> Result<Self, GpuError> {
-        let size = Self::byte_len(format, width, height);
+        let size = Self::buffer_len(format, width, height);
         ctx.check_buffer_size("image buffer", size)?;
         let buffer = storage_buffer(ctx, label, size);
         Ok(Self {
@@ -74,7 +83,11 @@ impl GpuImage {
     }
 
     pub fn upload_gray(ctx: &GpuContext, label: &str, img: &Gray8) -> Result<Self, GpuError> {
-        let bytes = pack_gray(img);
+        let mut bytes = pack_gray(img);
+        bytes.resize(
+            Self::buffer_len(PixelFormat::Gray8, img.width, img.height) as usize,
+            0,
+        );
         ctx.check_buffer_size("image buffer", bytes.len() as u64)?;
         let buffer = ctx
             .device
@@ -92,12 +105,23 @@ impl GpuImage {
     }
 
     pub fn upload_rgba(ctx: &GpuContext, label: &str, img: &Rgba8) -> Result<Self, GpuError> {
-        ctx.check_buffer_size("image buffer", img.data.len() as u64)?;
+        let size = Self::buffer_len(PixelFormat::Rgba8, img.width, img.height);
+        ctx.check_buffer_size("image buffer", size)?;
+        // A copy only where the pixels are not whole vectors (width x height not a multiple of 4).
+        let padded;
+        let contents = if img.data.len() as u64 == size {
+            &img.data[..]
+        } else {
+            let mut bytes = img.data.clone();
+            bytes.resize(size as usize, 0);
+            padded = bytes;
+            &padded[..]
+        };
         let buffer = ctx
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),
-                contents: &img.data,
+                contents,
                 usage: STORAGE_USAGE,
             });
         Ok(Self {

@@ -10,16 +10,23 @@ struct Params {
     _pad: u32,
 }
 
+/// Output words one invocation writes: `WORDS` in shaders/gray.wgsl.
+const WORDS_PER_INVOCATION: u32 = 4;
+
 /// GPU driver of the gray stage: the pipeline is built once; a [`GrayBinding`] ties it to one
 /// source/destination pair and is reused for every frame that flows through those buffers.
 #[derive(Debug)]
 pub struct GrayStage {
+    /// Any width.
     pipeline: wgpu::ComputePipeline,
+    /// Widths that are whole vec4s: the frame as one flat run.
+    aligned: wgpu::ComputePipeline,
 }
 
 #[derive(Debug)]
 pub struct GrayBinding {
     bind_group: wgpu::BindGroup,
+    aligned: bool,
     workgroups: [u32; 2],
 }
 
@@ -28,6 +35,7 @@ impl GrayStage {
         let module = ctx.shader("gray", super::SHADER);
         Self {
             pipeline: ctx.compute_pipeline("gray", &module, "main"),
+            aligned: ctx.compute_pipeline("gray", &module, "aligned"),
         }
     }
 
@@ -50,24 +58,48 @@ impl GrayStage {
             _pad: 0,
         };
         let uniform = uniform_buffer(ctx, "gray params", &params);
+        let aligned = src.width.is_multiple_of(4);
         let bind_group = bind_group(
             ctx,
             "gray",
-            &self.pipeline,
+            if aligned {
+                &self.aligned
+            } else {
+                &self.pipeline
+            },
             &[
                 entry(0, &uniform),
                 entry(1, &src.buffer),
                 entry(2, &dst.buffer),
             ],
         );
+        // Each invocation writes WORDS_PER_INVOCATION words (shaders/gray.wgsl).
+        let workgroups = if aligned {
+            let total = groups(
+                (params.out_stride * params.height).div_ceil(WORDS_PER_INVOCATION),
+                64,
+            );
+            let x = total.min(ctx.limits.max_compute_workgroups_per_dimension);
+            [x, total.div_ceil(x.max(1))]
+        } else {
+            [
+                groups(params.out_stride.div_ceil(WORDS_PER_INVOCATION), 16),
+                groups(src.height, 16),
+            ]
+        };
         Ok(GrayBinding {
             bind_group,
-            workgroups: [groups(params.out_stride, 64), groups(src.height, 4)],
+            aligned,
+            workgroups,
         })
     }
 
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, binding: &GrayBinding) {
-        pass.set_pipeline(&self.pipeline);
+        pass.set_pipeline(if binding.aligned {
+            &self.aligned
+        } else {
+            &self.pipeline
+        });
         pass.set_bind_group(0, &binding.bind_group, &[]);
         pass.dispatch_workgroups(binding.workgroups[0], binding.workgroups[1], 1);
     }
