@@ -1,10 +1,10 @@
 // gray: RGBA8 (one pixel per word) to 8-bit luma (four pixels per word), bit-exact with
 // OpenCV's cvtColor(COLOR_BGR2GRAY): Y = (R*9798 + G*19235 + B*3735 + 2^14) >> 15.
-// Shape: one invocation writes WORDS consecutive output words (16 pixels), and reads each
+// Shape: one invocation writes several output words (ALIGNED_WORDS or WORDS), and reads each
 // word's four pixels as one vec4 load. On lavapipe (Mesa 25) both matter: a vec4 load costs
-// about what a scalar one does, and starting an invocation costs about what its loads do, so
-// one word an invocation with scalar loads was 2x slower. The source buffer is padded to whole
-// vec4s (`GpuImage`).
+// about what a scalar one does, and starting an invocation costs about what its loads do:
+// against 16 words an invocation, one word with scalar loads was 4x slower, four words 1.3x.
+// The source buffer is padded to whole vec4s (`GpuImage`).
 // `aligned` (width % 4 == 0, so output word i is source vec4 i): the frame as one flat run, no
 // row arithmetic. `main` (any width): rows whose first pixel is not on a vec4 boundary take
 // their four pixels from two vec4s. The driver picks by the width, a test every lane agrees on
@@ -21,7 +21,8 @@ struct Params {
 @group(0) @binding(1) var<storage, read> src: array<vec4<u32>>;
 @group(0) @binding(2) var<storage, read_write> dst: array<u32>;
 
-// Output words per invocation; the driver's dispatch divides the row by it.
+// Output words per invocation (the driver's dispatch divides by them): `aligned`, `main`.
+const ALIGNED_WORDS: u32 = 16u;
 const WORDS: u32 = 4u;
 
 fn luma(rgba: vec4<u32>) -> vec4<u32> {
@@ -47,12 +48,19 @@ fn four_pixels(i: u32) -> vec4<u32> {
 }
 
 @compute @workgroup_size(64, 1, 1)
-fn aligned(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    // Big frames spread the flat run over a 2D grid of workgroups (65535 a dimension at most).
-    let first_word = (id.y * groups.x * 64u + id.x) * WORDS;
+fn aligned(
+    @builtin(local_invocation_id) lid: vec3<u32>,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    // A workgroup converts a block of 64 * ALIGNED_WORDS words, its invocations side by side
+    // at every step (adjacent lanes, adjacent words: coalesced on a GPU). Big frames spread the
+    // blocks over a 2D grid of workgroups (65535 a dimension at most).
+    let block = wid.y * groups.x + wid.x;
+    let first = block * 64u * ALIGNED_WORDS + lid.x;
     let total = params.out_stride * params.height;
-    for (var k = 0u; k < WORDS; k = k + 1u) {
-        let i = first_word + k;
+    for (var k = 0u; k < ALIGNED_WORDS; k = k + 1u) {
+        let i = first + k * 64u;
         if (i < total) {
             let b = luma(src[i]) << vec4<u32>(0u, 8u, 16u, 24u);
             dst[i] = b.x | b.y | b.z | b.w;

@@ -10,8 +10,10 @@ struct Params {
     _pad: u32,
 }
 
-/// Output words one invocation writes: `WORDS` in shaders/gray.wgsl.
-const WORDS_PER_INVOCATION: u32 = 4;
+/// Output words one invocation writes (shaders/gray.wgsl): `ALIGNED_WORDS` for widths that
+/// are whole vec4s, `WORDS` for the others.
+const ALIGNED_WORDS: u32 = 16;
+const WORDS: u32 = 4;
 
 /// GPU driver of the gray stage: the pipeline is built once; a [`GrayBinding`] ties it to one
 /// source/destination pair and is reused for every frame that flows through those buffers.
@@ -73,17 +75,13 @@ impl GrayStage {
                 entry(2, &dst.buffer),
             ],
         );
-        // Each invocation writes WORDS_PER_INVOCATION words (shaders/gray.wgsl).
         let workgroups = if aligned {
-            let total = groups(
-                (params.out_stride * params.height).div_ceil(WORDS_PER_INVOCATION),
-                64,
-            );
+            let total = groups(params.out_stride * params.height, 64 * ALIGNED_WORDS);
             let x = total.min(ctx.limits.max_compute_workgroups_per_dimension);
             [x, total.div_ceil(x.max(1))]
         } else {
             [
-                groups(params.out_stride.div_ceil(WORDS_PER_INVOCATION), 16),
+                groups(params.out_stride.div_ceil(WORDS), 16),
                 groups(src.height, 16),
             ]
         };
