@@ -1,6 +1,6 @@
 """The README's speed tables from the files benches/speed_tables.sh writes.
 
-    python3 benches/speed_summary.py OUT_DIR ROUNDS
+    python3 benches/speed_summary.py OUT_DIR ROUNDS [GPU_ROUNDS]
 
 Reads OUT_DIR/cpu_<r>.json (r = 1..ROUNDS: `birdseye bench --backend cpu --threads 1,all`
 with that round's OpenCV medians in each row's `opencv_ms`) and OUT_DIR/bench.json (one run
@@ -8,7 +8,9 @@ with the GPU), and prints Markdown: per stage and thread count, each side's medi
 rounds and their ratio, the ratio of each side's quickest round (a virtual machine's slow
 spells hit one side's round or the other's: the quickest rounds are the least disturbed), and
 the lowest and highest ratio of a single round; then the GPU kernels' device times against the
-CPU twin on one thread in the same run, and the whole frame per backend and frames in flight.
+CPU twin on one thread, over OUT_DIR/gpu_<g>.json (g = 1..GPU_ROUNDS: `--backend cpu,gpu
+--threads 1`, each round's ratio taken within it; without them, bench.json alone), and the
+whole frame per backend and frames in flight from bench.json.
 """
 
 import json
@@ -54,18 +56,40 @@ def table(rows, threads, title):
         )
 
 
-def gpu_table(report):
-    cpu = {s["stage"]: s["total"]["median_ms"] for s in report["stages"] if s["backend"] == "cpu"}
-    print("\nGPU kernels (device time, timestamp queries) against the CPU twin on one thread, same run\n")
-    print("| stage | device ms | CPU x1 ms | ratio |")
-    print("|---|---:|---:|---:|")
-    for s in report["stages"]:
-        if s["backend"] == "cpu" or not s.get("device"):
-            continue
-        dev = s["device"]["median_ms"]
-        base = cpu.get(s["stage"])
-        ratio = f"{dev / base:.1f}x" if base else "-"
-        print(f"| {s['stage']} | {dev:.2f} | {base:.2f} | {ratio} |")
+def gpu_table(reports):
+    """Device time per stage against the one-thread CPU twin, over rounds of both."""
+    per_stage = {}
+    frames = []
+    for report in reports:
+        cpu = {s["stage"]: s["total"]["median_ms"] for s in report["stages"] if s["backend"] == "cpu"}
+        for s in report["stages"]:
+            if s["backend"] == "cpu" or not s.get("device") or not cpu.get(s["stage"]):
+                continue
+            per_stage.setdefault(s["stage"], []).append((s["device"]["median_ms"], cpu[s["stage"]]))
+        whole = {p["backend"] == "cpu": p["ms_per_frame"] for p in report["pipeline"] if p["in_flight"] == 1}
+        if True in whole and False in whole:
+            frames.append((whole[False], whole[True]))
+    n = len(reports)
+    print(
+        f"\nGPU kernels (device time, timestamp queries) against the CPU twin on one thread, "
+        f"{n} round{'s' if n > 1 else ''} of both; the ratio of the medians and of each round\n"
+    )
+    print("| stage | device ms | CPU x1 ms | ratio | ratio per round |")
+    print("|---|---:|---:|---:|---:|")
+    rows = list(per_stage.items())
+    if frames:
+        rows.append(("whole frame (ms/frame, in flight 1)", frames))
+    for stage, pairs in rows:
+        dev = statistics.median(p[0] for p in pairs)
+        base = statistics.median(p[1] for p in pairs)
+        per_round = [p[0] / p[1] for p in pairs]
+        print(
+            f"| {stage} | {dev:.2f} | {base:.2f} | {dev / base:.1f}x | "
+            f"{min(per_round):.1f}x-{max(per_round):.1f}x |"
+        )
+
+
+def frames_table(report):
     print("\n| whole frame | in flight | ms/frame | frames/s | waits/frame |")
     print("|---|---:|---:|---:|---:|")
     for p in report["pipeline"]:
@@ -85,7 +109,10 @@ def main():
     table(rows, 1, "One thread")
     threads = max(t for _, t in rows)
     table(rows, threads, f"All threads ({threads})")
-    gpu_table(json.loads((out / "bench.json").read_text()))
+    gpu_rounds = int(sys.argv[3]) if len(sys.argv) > 3 else 0
+    last = json.loads((out / "bench.json").read_text())
+    gpu_table([json.loads((out / f"gpu_{g}.json").read_text()) for g in range(1, gpu_rounds + 1)] or [last])
+    frames_table(last)
 
 
 if __name__ == "__main__":
