@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs lavapipe (mesa-vulkan-drivers) from Debian 12's bookworm-backports when the machine is
-# Debian 12 and its Mesa is older than 25. Exits non-zero, changing nothing that matters, where
-# that can't be done (another system, no route to the archive).
+# Debian 12 and its Mesa is older than 25; on other systems it leaves lavapipe as installed.
+# Exits non-zero, with the installed Mesa left in place, where the archive can't be reached.
 set -euo pipefail
 . /etc/os-release
 [ "${VERSION_CODENAME:-}" = bookworm ] || { echo "not Debian 12: lavapipe as installed" >&2; exit 0; }

@@ -138,6 +138,29 @@ fn the_tracker_on_the_true_lines_reproduces_the_truth() {
     let mut lost = records.clone();
     lost[3] = None;
     assert!(!drive.score(&lost).pass);
+    // A run over part of the drive (`--frames 16`, `--start 20 --every 3`) is scored on the
+    // frames it covered: the others are not missing, and a covered frame that failed is.
+    let first: Vec<usize> = (0..16).collect();
+    let part: Vec<_> = records.iter().take(16).cloned().collect();
+    let s = drive.score_frames(&part, &first);
+    assert!(
+        s.pass && s.frames == 16 && s.true_crossings.is_empty(),
+        "{s:?}"
+    );
+    assert!(!drive.score(&part).pass);
+    let sparse: Vec<usize> = (20..drive.frame_count()).step_by(3).collect();
+    let mut thinned: Vec<_> = vec![None; drive.frame_count()];
+    for &k in &sparse {
+        thinned[k] = records[k].clone();
+    }
+    let s = drive.score_frames(&thinned, &sparse);
+    assert!(s.pass && s.frames == sparse.len(), "{s:?}");
+    assert_eq!(
+        s.true_crossings, score.true_crossings,
+        "the crossing lies inside frames 20.."
+    );
+    thinned[sparse[4]] = None;
+    assert!(!drive.score_frames(&thinned, &sparse).pass);
     let mut quiet = records.clone();
     for r in quiet.iter_mut().flatten() {
         r.warning = Warning::None;
@@ -385,4 +408,33 @@ fn the_builtin_drive_meets_every_bound_with_the_imu_and_not_without() {
     let first: Vec<&str> = lines.lines().take(12).collect();
     assert_eq!(one_thread.lines().collect::<Vec<_>>(), first);
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_run_over_part_of_the_builtin_drive_is_scored_on_the_frames_it_ran() {
+    use birdseye::pipeline::drive::{run_drive, DriveOptions};
+    use birdseye::pipeline::Backend;
+    use std::sync::atomic::AtomicBool;
+    let dir = temp("part");
+    let options = DriveOptions {
+        results: Some(dir.join("part.jsonl")),
+        edges: false,
+        start: 2,
+        frames: Some(8),
+        ..DriveOptions::default()
+    };
+    let summary = run_drive(
+        &options,
+        &Backend::Cpu,
+        &AtomicBool::new(false),
+        &mut |_| {},
+    )
+    .unwrap();
+    let score = summary.builtin_score.unwrap();
+    assert_eq!(
+        (score.frames, score.frames_in_drive, score.frames_measured),
+        (8, 75, 8),
+        "{score:?}"
+    );
+    assert!(score.true_crossings.is_empty() && score.pass, "{score:?}");
 }

@@ -32,8 +32,8 @@ fn gpu_gray_equals_cpu_twin_at_any_width() {
     // Widths that are not whole vec4s (the row kernel): rows of one partial output word, of
     // several whole ones, of whole ones then a partial one; rows starting at every offset in a
     // vec4; one workgroup (64 words x 16 rows) and several each way.
-    // Widths that are (the flat kernel): one word, and runs that end inside an invocation's
-    // four words and inside a workgroup.
+    // Widths that are (the flat kernel, a block of 64 x 16 words a workgroup): one word, and
+    // runs that end inside the first block or after several.
     for (w, h) in [
         (1, 1),
         (3, 2),

@@ -165,7 +165,12 @@ pub fn run(args: RunArgs) -> Result<()> {
     let summary = summary?;
     if let Some(score) = &summary.builtin_score {
         println!(
-            "built-in drive against its truth: lateral offset error max {:.3} m (mean {:.3}), departure distance error max {:.3} m, curvature radius error max {:.1} % on {} curved frames, warnings {:?} against true crossings {:?} ({} frames off): {}",
+            "built-in drive against its truth{}: lateral offset error max {:.3} m (mean {:.3}), departure distance error max {:.3} m, curvature radius error max {:.1} % on {} curved frames, warnings {:?} against true crossings {:?} ({} frames off): {}",
+            if score.frames < score.frames_in_drive {
+                format!(" on the {} frames run of {}", score.frames, score.frames_in_drive)
+            } else {
+                String::new()
+            },
             score.max_offset_error_m,
             score.mean_offset_error_m,
             score.max_departure_error_m,

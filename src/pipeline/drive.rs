@@ -529,7 +529,13 @@ pub fn run_drive(
         frames_per_second: tally.ok as f64 / seconds.max(1e-9),
         stage_ms: clock.totals(),
         failures,
-        builtin_score: drive.as_ref().map(|d| d.score(&tally.departures)),
+        builtin_score: drive.as_ref().map(|d| {
+            let covered: Vec<usize> = (options.start as usize..d.frame_count())
+                .step_by(options.every as usize)
+                .take(options.frames.map_or(usize::MAX, |n| n as usize))
+                .collect();
+            d.score_frames(&tally.departures, &covered)
+        }),
         notes,
         device_switch,
     };

@@ -408,7 +408,10 @@ pub const WARNING_TOLERANCE_FRAMES: usize = 2;
 /// A run's errors against the drive's truth (frames without a measure count as failures).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DriveScore {
+    /// Frames scored (those the run covered), of the drive's.
     pub frames: usize,
+    #[serde(default)]
+    pub frames_in_drive: usize,
     /// Frames with a lateral offset measured.
     pub frames_measured: usize,
     pub max_offset_error_m: f64,
@@ -455,11 +458,25 @@ impl Drive {
     /// Scores per-frame departure records (index k for frame k; `None` for a failed frame)
     /// against the truth.
     pub fn score(&self, records: &[Option<DepartureRecord>]) -> DriveScore {
+        let all: Vec<usize> = (0..self.truth.len()).collect();
+        self.score_frames(records, &all)
+    }
+
+    /// The same on the frames a run covered (`--start`, `--every`, `--frames`), ascending:
+    /// frames it skipped are not counted missing, and the true crossings are clipped to the
+    /// covered span.
+    pub fn score_frames(
+        &self,
+        records: &[Option<DepartureRecord>],
+        frames: &[usize],
+    ) -> DriveScore {
         let n = self.truth.len();
+        let frames: Vec<usize> = frames.iter().copied().filter(|&k| k < n).collect();
         let get = |k: usize| records.get(k).and_then(|r| r.as_ref());
         let (mut measured, mut sum, mut max_off, mut max_dep) = (0, 0.0, 0.0f64, 0.0f64);
         let (mut curved, mut max_curv, mut missing_measure) = (0, 0.0f64, false);
-        for (k, tr) in self.truth.iter().enumerate() {
+        for &k in &frames {
+            let tr = &self.truth[k];
             let rec = get(k);
             match rec.and_then(|r| r.lateral_offset_m) {
                 Some(off) => {
@@ -487,12 +504,20 @@ impl Drive {
                 }
             }
         }
-        let true_crossings = ranges(self.truth.iter().map(|t| t.crossing != Warning::None));
+        let crossings = ranges(self.truth.iter().map(|t| t.crossing != Warning::None));
         let warnings = ranges((0..n).map(|k| get(k).is_some_and(|r| r.warning != Warning::None)));
         // A frame's warning is an error when it disagrees with the truth (side included) and no
         // true crossing starts or ends within the tolerance of it.
-        let edges: Vec<usize> = true_crossings.iter().flat_map(|r| [r[0], r[1]]).collect();
-        let warning_errors = (0..n)
+        let edges: Vec<usize> = crossings.iter().flat_map(|r| [r[0], r[1]]).collect();
+        let span = frames.first().map_or(0, |&f| f)..frames.last().map_or(0, |&l| l + 1);
+        let true_crossings = crossings
+            .iter()
+            .map(|r| [r[0].max(span.start), r[1].min(span.end)])
+            .filter(|r| r[0] < r[1])
+            .collect();
+        let warning_errors = frames
+            .iter()
+            .copied()
             .filter(|&k| {
                 let shown = get(k).map_or(Warning::None, |r| r.warning);
                 shown != self.truth[k].crossing
@@ -507,7 +532,8 @@ impl Drive {
             && max_curv <= CURVATURE_TOLERANCE
             && warning_errors == 0;
         DriveScore {
-            frames: n,
+            frames: frames.len(),
+            frames_in_drive: n,
             frames_measured: measured,
             max_offset_error_m: max_off,
             mean_offset_error_m: if measured > 0 {
