@@ -1,8 +1,8 @@
 // warp: perspective warp with bilinear interpolation, lens distortion optionally fused in.
 // Output pixel p -> q = H^-1 p (undistorted source) -> distortion model -> recorded pixel.
-// One invocation per run of four output pixels of a row (warp_gray: one output word).
-// On lavapipe every load from a buffer is a scalar loop over the SIMD lanes (a vec4 load costs
-// as much as four scalar ones), so the loads, not the arithmetic, set the time. Where a run's
+// A run is four output pixels of a row (warp_gray: one output word); an invocation warps RUNS
+// of them. On Mesa 22.3's lavapipe every load from a buffer is a scalar loop over the SIMD
+// lanes (a vec4 load costs as much as four scalar ones), so the loads set the time. Where a run's
 // taps share one source row pair and a few columns (about 93% of the bird's-eye runs), one
 // window of loads serves all sixteen taps: 4 loads for a gray run (two words a row) instead of
 // 8 to 16, 6 to 12 for an RGBA run instead of 16. The other runs (borders, the line at
@@ -200,19 +200,33 @@ fn outside_gray() -> u32 {
     return params.border_value & 0xffu;
 }
 
-@compute @workgroup_size(64, 4, 1)
-fn warp_gray(@builtin(global_invocation_id) id: vec3<u32>) {
-    gray_word(id, false);
+// Runs an invocation warps, and the workgroup's width: a workgroup covers GROUP_X * RUNS runs
+// of 16 rows, its lanes on adjacent runs at every step. On lavapipe (Mesa 25) starting an
+// invocation costs about 10 ns, a quarter of a gray run's work: one run an invocation was
+// 1.1x slower.
+const RUNS: u32 = 4u;
+const GROUP_X: u32 = 16u;
+
+// Run k (0..RUNS) of an invocation, counted in runs of four pixels from the row's start.
+fn run_index(lid: vec3<u32>, wid: vec3<u32>, k: u32) -> u32 {
+    return wid.x * GROUP_X * RUNS + k * GROUP_X + lid.x;
 }
 
-@compute @workgroup_size(64, 4, 1)
-fn warp_gray_lens(@builtin(global_invocation_id) id: vec3<u32>) {
-    gray_word(id, true);
+@compute @workgroup_size(16, 16, 1)
+fn warp_gray(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    for (var k = 0u; k < RUNS; k = k + 1u) {
+        gray_word(run_index(lid, wid, k), wid.y * 16u + lid.y, false);
+    }
 }
 
-fn gray_word(id: vec3<u32>, lens: bool) {
-    let word_x = id.x;
-    let y = id.y;
+@compute @workgroup_size(16, 16, 1)
+fn warp_gray_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    for (var k = 0u; k < RUNS; k = k + 1u) {
+        gray_word(run_index(lid, wid, k), wid.y * 16u + lid.y, true);
+    }
+}
+
+fn gray_word(word_x: u32, y: u32, lens: bool) {
     if (word_x >= params.dst_stride || y >= params.dst_height) {
         return;
     }
@@ -257,14 +271,18 @@ fn window_gray(top: vec2<u32>, bottom: vec2<u32>, t: Taps, origin: i32) -> u32 {
         window_byte(bottom, i + 1u), t.ax, t.ay);
 }
 
-@compute @workgroup_size(64, 4, 1)
-fn warp_rgba(@builtin(global_invocation_id) id: vec3<u32>) {
-    rgba_run(id, false);
+@compute @workgroup_size(16, 16, 1)
+fn warp_rgba(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    for (var k = 0u; k < RUNS; k = k + 1u) {
+        rgba_run(run_index(lid, wid, k), wid.y * 16u + lid.y, false);
+    }
 }
 
-@compute @workgroup_size(64, 4, 1)
-fn warp_rgba_lens(@builtin(global_invocation_id) id: vec3<u32>) {
-    rgba_run(id, true);
+@compute @workgroup_size(16, 16, 1)
+fn warp_rgba_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    for (var k = 0u; k < RUNS; k = k + 1u) {
+        rgba_run(run_index(lid, wid, k), wid.y * 16u + lid.y, true);
+    }
 }
 
 // Word i (0..5) of a row's window (a: words 0..2, b: words 3..5).
@@ -287,9 +305,8 @@ fn window_rgba(ta: vec3<u32>, tb: vec3<u32>, ba: vec3<u32>, bb: vec3<u32>, t: Ta
     return v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u);
 }
 
-fn rgba_run(id: vec3<u32>, lens: bool) {
-    let x = id.x * 4u;
-    let y = id.y;
+fn rgba_run(run: u32, y: u32, lens: bool) {
+    let x = run * 4u;
     if (x >= params.dst_width || y >= params.dst_height) {
         return;
     }

@@ -4,6 +4,9 @@ use crate::frame::{Gray8, Rgba8};
 use crate::gpu::{bind_group, entry, groups, uniform_buffer, GpuContext, GpuImage, PixelFormat};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+/// Runs of four output pixels one invocation warps: `RUNS` in shaders/warp.wgsl.
+const RUNS_PER_INVOCATION: u32 = 4;
+
 /// GPU driver of the warp stage. A [`WarpBinding`] owns the uniform buffer, so each frame's
 /// new homography (IMU update) is one `write_buffer` of [`WarpUniform`], not a new pipeline.
 #[derive(Debug)]
@@ -87,8 +90,12 @@ impl WarpStage {
             )
         };
         let bind_groups = [group(plain), group(lens)];
-        // One invocation per run of four output pixels of a row (a gray run is one word).
-        let workgroups = [groups(dst.width.div_ceil(4), 64), groups(dst.height, 4)];
+        // Runs of four output pixels of a row (a gray run is one word): RUNS_PER_INVOCATION an
+        // invocation, workgroups of 16 x 16 invocations (shaders/warp.wgsl).
+        let workgroups = [
+            groups(dst.width.div_ceil(4), 16 * RUNS_PER_INVOCATION),
+            groups(dst.height, 16),
+        ];
         Ok(WarpBinding {
             bind_groups,
             uniform,
