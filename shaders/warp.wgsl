@@ -200,29 +200,37 @@ fn outside_gray() -> u32 {
     return params.border_value & 0xffu;
 }
 
-// Runs an invocation warps, and the workgroup's width: a workgroup covers GROUP_X * RUNS runs
-// of 16 rows, its lanes on adjacent runs at every step. On lavapipe (Mesa 25) starting an
+// Runs an invocation warps, and the workgroup's shape: a workgroup covers GROUP_X * RUNS runs
+// of GROUP_Y rows, its lanes on adjacent runs at every step. On lavapipe (Mesa 25) starting an
 // invocation costs about 10 ns, a quarter of a gray run's work: one run an invocation was
 // 1.1x slower.
 const RUNS: u32 = 4u;
 const GROUP_X: u32 = 16u;
+const GROUP_Y: u32 = 16u;
 
 // Run k (0..RUNS) of an invocation, counted in runs of four pixels from the row's start.
 fn run_index(lid: vec3<u32>, wid: vec3<u32>, k: u32) -> u32 {
     return wid.x * GROUP_X * RUNS + k * GROUP_X + lid.x;
 }
 
-@compute @workgroup_size(16, 16, 1)
-fn warp_gray(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    for (var k = 0u; k < RUNS; k = k + 1u) {
-        gray_word(run_index(lid, wid, k), wid.y * 16u + lid.y, false);
-    }
+// The output row of an invocation's runs.
+fn run_row(lid: vec3<u32>, wid: vec3<u32>) -> u32 {
+    return wid.y * GROUP_Y + lid.y;
 }
 
-@compute @workgroup_size(16, 16, 1)
+@compute @workgroup_size(GROUP_X, GROUP_Y, 1)
+fn warp_gray(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    gray_runs(lid, wid, false);
+}
+
+@compute @workgroup_size(GROUP_X, GROUP_Y, 1)
 fn warp_gray_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    gray_runs(lid, wid, true);
+}
+
+fn gray_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
     for (var k = 0u; k < RUNS; k = k + 1u) {
-        gray_word(run_index(lid, wid, k), wid.y * 16u + lid.y, true);
+        gray_word(run_index(lid, wid, k), run_row(lid, wid), lens);
     }
 }
 
@@ -271,17 +279,19 @@ fn window_gray(top: vec2<u32>, bottom: vec2<u32>, t: Taps, origin: i32) -> u32 {
         window_byte(bottom, i + 1u), t.ax, t.ay);
 }
 
-@compute @workgroup_size(16, 16, 1)
+@compute @workgroup_size(GROUP_X, GROUP_Y, 1)
 fn warp_rgba(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    for (var k = 0u; k < RUNS; k = k + 1u) {
-        rgba_run(run_index(lid, wid, k), wid.y * 16u + lid.y, false);
-    }
+    rgba_runs(lid, wid, false);
 }
 
-@compute @workgroup_size(16, 16, 1)
+@compute @workgroup_size(GROUP_X, GROUP_Y, 1)
 fn warp_rgba_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    rgba_runs(lid, wid, true);
+}
+
+fn rgba_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
     for (var k = 0u; k < RUNS; k = k + 1u) {
-        rgba_run(run_index(lid, wid, k), wid.y * 16u + lid.y, true);
+        rgba_run(run_index(lid, wid, k), run_row(lid, wid), lens);
     }
 }
 

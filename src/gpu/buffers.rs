@@ -5,6 +5,8 @@
 //! padded to a whole word so a row starts on a word and one invocation owns one word (no
 //! atomics, no races); RGBA is one word per pixel. Every stage shader sees the same layout.
 
+use std::borrow::Cow;
+
 use wgpu::util::DeviceExt;
 
 use super::{GpuContext, GpuError, Readback};
@@ -108,20 +110,18 @@ impl GpuImage {
         let size = Self::buffer_len(PixelFormat::Rgba8, img.width, img.height);
         ctx.check_buffer_size("image buffer", size)?;
         // A copy only where the pixels are not whole vectors (width x height not a multiple of 4).
-        let padded;
         let contents = if img.data.len() as u64 == size {
-            &img.data[..]
+            Cow::Borrowed(&img.data[..])
         } else {
             let mut bytes = img.data.clone();
             bytes.resize(size as usize, 0);
-            padded = bytes;
-            &padded[..]
+            Cow::Owned(bytes)
         };
         let buffer = ctx
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),
-                contents,
+                contents: &contents,
                 usage: STORAGE_USAGE,
             });
         Ok(Self {

@@ -329,12 +329,7 @@ pub fn run_drive(
         Some(d) => builtin_frames(d.clone()),
         None => Box::new(FrameSource::open(inputs)?),
     };
-    source = Box::new(
-        source
-            .skip(options.start as usize)
-            .step_by(options.every as usize)
-            .take(options.frames.map_or(usize::MAX, |n| n as usize)),
-    );
+    source = Box::new(selected(source, options));
     let times = frame_times(options, drive.as_ref(), inputs)?;
     let frame_time = |index: u64| -> Option<f64> {
         match (&times, options.fps) {
@@ -530,10 +525,7 @@ pub fn run_drive(
         stage_ms: clock.totals(),
         failures,
         builtin_score: drive.as_ref().map(|d| {
-            let covered: Vec<usize> = (options.start as usize..d.frame_count())
-                .step_by(options.every as usize)
-                .take(options.frames.map_or(usize::MAX, |n| n as usize))
-                .collect();
+            let covered: Vec<usize> = selected(0..d.frame_count(), options).collect();
             d.score_frames(&tally.departures, &covered)
         }),
         notes,
@@ -543,6 +535,14 @@ pub fn run_drive(
         crate::json::write_json(path, &summary)?;
     }
     Ok(summary)
+}
+
+/// The items a run covers (`--start`, `--every`, `--frames`): its frames, or their indices.
+fn selected<T>(items: impl Iterator<Item = T>, options: &DriveOptions) -> impl Iterator<Item = T> {
+    items
+        .skip(options.start as usize)
+        .step_by(options.every as usize)
+        .take(options.frames.map_or(usize::MAX, |n| n as usize))
 }
 
 // A failed frame carries its whole error to the frame's record; it is rare, and boxing it would
