@@ -63,7 +63,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| run.hough.read_peaks(&ctx).unwrap())
     });
     group.bench_function("gpu_download_edge_list", |b| {
-        b.iter(|| run.list.download(&ctx).unwrap())
+        b.iter(|| run.list.list.download(&ctx).unwrap())
     });
     group.finish();
 }

@@ -17,7 +17,9 @@
 //    writes one word of feature bits. Each stream it reads (the pixel, and the pixels entering and
 //    leaving each window) takes one word a channel per four pixels. lavapipe pays per load and lane
 //    (a vec4 load is four), so packing four pixels a word is what halves the loads.
-// 3. Each invocation packs output words from the bits (and, with `thin`, the runs around them).
+// 3. Each invocation packs output words from the bits (and, with `thin`, the runs around them,
+//    counted a word at a time), and appends the word's features to the point list if one is bound
+//    (the frame pipeline's: no separate pass over the mask to list them).
 
 struct Params {
     width: u32,
@@ -31,12 +33,17 @@ struct Params {
     yellow_margin: u32,
     thin: u32,
     segment: u32, // pixels per workgroup: a multiple of 32, at most MAX_SEGMENT
-    _pad: u32,
+    capacity: u32, // points the list stores; 0: no list
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var<storage, read> src: array<u32>;
+// One RGBA pixel a word, four to a vector (image buffers are padded to 16 bytes).
+@group(0) @binding(1) var<storage, read> src: array<vec4<u32>>;
 @group(0) @binding(2) var<storage, read_write> dst: array<u32>;
+// The feature pixels as a list (what edge_list makes of the mask, in any order): every feature
+// is counted, the first `capacity` are stored, `x | y << 16`.
+@group(0) @binding(3) var<storage, read_write> count: array<atomic<u32>>;
+@group(0) @binding(4) var<storage, read_write> points: array<u32>;
 
 const THREADS: u32 = 64u;
 // Feature bits are needed gap + 1 <= 65 pixels beyond the segment (the runs of `thin`); rounded
@@ -53,17 +60,23 @@ var<workgroup> white: array<u32, PAINT_WORDS>;
 var<workgroup> yellow: array<u32, PAINT_WORDS>;
 var<workgroup> features: array<u32, THREADS>;
 
-// (W, Y) of one RGBA pixel.
-fn paint_of(p: u32) -> vec2<u32> {
-    let r = p & 0xffu;
-    let g = (p >> 8u) & 0xffu;
-    let b = (p >> 16u) & 0xffu;
+// (W, Y) of four RGBA pixels, pixel m in byte m of each word.
+fn paint_of(p: vec4<u32>) -> vec2<u32> {
+    let r = p & vec4<u32>(0xffu);
+    let g = (p >> vec4<u32>(8u)) & vec4<u32>(0xffu);
+    let b = (p >> vec4<u32>(16u)) & vec4<u32>(0xffu);
     let rg = min(r, g);
-    var yellow = 0u;
-    if (rg > b) {
-        yellow = rg - b;
-    }
-    return vec2<u32>(min(rg, b), yellow);
+    let white = min(rg, b);
+    let yellow = select(vec4<u32>(0u), rg - b, rg > b);
+    let bytes = vec4<u32>(0u, 8u, 16u, 24u);
+    let w = white << bytes;
+    let y = yellow << bytes;
+    return vec2<u32>(w.x | w.y | w.z | w.w, y.x | y.y | y.z | y.w);
+}
+
+// Pixel i of the frame (row-major, one word a pixel).
+fn pixel(i: u32) -> u32 {
+    return src[i >> 2u][i & 3u];
 }
 
 fn passes(c: u32, left: u32, right: u32, minimum: u32, margin: u32) -> bool {
@@ -108,9 +121,48 @@ fn moved(sum: u32, into: u32, out: u32, m: u32) -> u32 {
     return sum + ((into >> (8u * m)) & 0xffu) - ((out >> (8u * m)) & 0xffu);
 }
 
-// Feature bit `b` of the segment (bit 0 is pixel segment_start - FEATURE_HALO).
-fn bit(b: i32) -> bool {
-    return ((features[u32(b) >> 5u] >> (u32(b) & 31u)) & 1u) != 0u;
+// How many feature bits are set in a row at c - 1, c - 2, ..., at most `cap` (bit 0 of
+// `features` is pixel segment_start - FEATURE_HALO). A word at a time: the bits at and below
+// the next one to test, turned to the top, and their leading ones counted. The bits tested stay
+// inside `features`: c >= FEATURE_HALO and cap <= gap + 1 < FEATURE_HALO.
+fn ones_below(c: i32, cap: i32) -> i32 {
+    var n = 0;
+    var b = c - 1;
+    loop {
+        if (n >= cap) {
+            break;
+        }
+        let pos = u32(b) & 31u;
+        // Bits pos..0 at 31..31 - pos; zeros below them end the count of ones.
+        let ones = i32(countLeadingZeros(~(features[u32(b) >> 5u] << (31u - pos))));
+        n = n + ones;
+        if (ones <= i32(pos)) {
+            break;
+        }
+        b = b - ones;
+    }
+    return min(n, cap);
+}
+
+// How many feature bits are set in a row at c + 1, c + 2, ..., at most `cap`; the bits tested
+// stay inside `features` (c + cap < segment + 2 * FEATURE_HALO).
+fn ones_above(c: i32, cap: i32) -> i32 {
+    var n = 0;
+    var b = c + 1;
+    loop {
+        if (n >= cap) {
+            break;
+        }
+        let pos = u32(b) & 31u;
+        // Bits pos..31 at 0..31 - pos; zeros above them end the count of ones.
+        let ones = i32(countTrailingZeros(~(features[u32(b) >> 5u] >> pos)));
+        n = n + ones;
+        if (ones < 32 - i32(pos)) {
+            break;
+        }
+        b = b + ones;
+    }
+    return min(n, cap);
 }
 
 @compute @workgroup_size(64, 1, 1)
@@ -126,21 +178,29 @@ fn main(
     let paint_base = start - FEATURE_HALO - WINDOW_HALO; // pixel 0 of the paint words
     let row = y * params.width;
 
-    // 1. Paint of the segment and its halo, four pixels a word; zero outside the row.
+    // 1. Paint of the segment and its halo, four pixels a word; zero outside the row. Where the
+    // width is a multiple of 4, each word's pixels are one vector of the frame, all inside the
+    // row or all outside (x is a multiple of 4); the branch is the same for every invocation.
     let paint_words = (params.segment + u32(2 * (FEATURE_HALO + WINDOW_HALO))) / 4u;
+    let aligned = params.width % 4u == 0u;
     for (var j = t; j < paint_words; j = j + THREADS) {
         let x = paint_base + i32(4u * j);
-        var w = 0u;
-        var yl = 0u;
-        for (var m = 0; m < 4; m = m + 1) {
-            if (x + m >= 0 && x + m < width) {
-                let p = paint_of(src[row + u32(x + m)]);
-                w = w | (p.x << (8u * u32(m)));
-                yl = yl | (p.y << (8u * u32(m)));
+        // Pixels outside the row stay zero, and so does their paint.
+        var four = vec4<u32>(0u);
+        if (aligned) {
+            if (x >= 0 && x < width) {
+                four = src[(row + u32(x)) >> 2u];
+            }
+        } else {
+            for (var m = 0; m < 4; m = m + 1) {
+                if (x + m >= 0 && x + m < width) {
+                    four[m] = pixel(row + u32(x + m));
+                }
             }
         }
-        white[j] = w;
-        yellow[j] = yl;
+        let p = paint_of(four);
+        white[j] = p.x;
+        yellow[j] = p.y;
     }
     workgroupBarrier();
 
@@ -216,14 +276,9 @@ fn main(
                 if (((four >> u32(k)) & 1u) != 0u) {
                     var keep = true;
                     if (params.thin != 0u) {
-                        var l = 0;
-                        while (l <= gap && bit(c - 1 - l)) {
-                            l = l + 1;
-                        }
-                        var r = 0;
-                        while (r <= gap && bit(c + 1 + r)) {
-                            r = r + 1;
-                        }
+                        // The run's length on each side of c, up to gap + 1 (longer: dropped).
+                        let l = ones_below(c, gap + 1);
+                        let r = ones_above(c, gap + 1);
                         keep = l <= gap && r <= gap && abs(r - l) <= 1;
                     }
                     if (keep) {
@@ -233,5 +288,18 @@ fn main(
             }
         }
         dst[y * params.out_stride + w] = packed;
+        // Thin features are a few a row: one atomic a word that has any.
+        if (params.capacity != 0u && packed != 0u) {
+            let base = atomicAdd(&count[0], countOneBits(packed) / 8u);
+            var n = 0u;
+            for (var k = 0u; k < 4u; k = k + 1u) {
+                if (((packed >> (8u * k)) & 0xffu) != 0u) {
+                    if (base + n < params.capacity) {
+                        points[base + n] = (4u * w + k) | (y << 16u);
+                    }
+                    n = n + 1u;
+                }
+            }
+        }
     }
 }

@@ -95,7 +95,7 @@ fn gpu_edge_list_accumulator_and_peaks_equal_cpu() {
     run.run(&ctx);
     let cpu_points = edge_list::cpu::edge_points(&edges, None).unwrap();
     assert_eq!(cpu_points.len(), 18433);
-    assert_eq!(run.list.download(&ctx).unwrap(), cpu_points);
+    assert_eq!(run.list.list.download(&ctx).unwrap(), cpu_points);
     let grid = hough::HoughGrid::new(edges.width, edges.height, &params).unwrap();
     let cpu_accum = hough::cpu::accumulate(&grid, &cpu_points);
     assert_eq!(run.hough.download_accumulator(&ctx).unwrap(), cpu_accum);

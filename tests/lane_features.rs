@@ -243,24 +243,29 @@ fn gpu_feature_list_gives_the_same_lanes_as_the_cpu_twins() {
     let ctx = common::gpu();
     let config = LaneFeatureConfig::default();
     let geometry = BevGeometry::new(1280, 720, 3.7 / 640.0, 30.0 / 720.0, 626.0, 719.5).unwrap();
-    // The GPU path as the pipeline runs it: features and compaction stay on the device; only
-    // the count and the list come back.
+    // The GPU path as the pipeline runs it: the feature dispatch lists its pixels on the device;
+    // only the count and the list come back.
     let stage = gpu::LaneFeatureStage::new(&ctx);
-    let compact = edge_list::gpu::EdgeListStage::new(&ctx);
     for name in ["test4.jpg", "test5.jpg"] {
         let bev = udacity_bev(name);
         let src = GpuImage::upload_rgba(&ctx, "bev", &bev).unwrap();
         let mask = GpuImage::new(&ctx, "mask", PixelFormat::Gray8, 1280, 720).unwrap();
-        let binding = stage.bind(&ctx, &src, &mask, &config).unwrap();
-        let list = compact.bind(&ctx, &mask, None).unwrap();
+        let binding = stage
+            .bind_listing(&ctx, &src, &mask, &config, MAX_FEATURE_POINTS as u32)
+            .unwrap();
+        let list = binding.points().expect("a listing binding lists");
         ctx.run_pass("lane_features", |pass| stage.record(pass, &binding));
-        compact.run(&ctx, &list);
         let count = list.read_count(&ctx).unwrap() as usize;
         assert!(count <= MAX_FEATURE_POINTS, "{name}: {count} points");
         let on_gpu = list.download(&ctx).unwrap();
         let cpu_mask = cpu::lane_features(&bev, &config).unwrap();
         let on_cpu = edge_list::cpu::edge_points(&cpu_mask, None).unwrap();
         assert_eq!(on_gpu, on_cpu, "{name}: feature lists differ");
+        assert_eq!(
+            mask.download_gray(&ctx).unwrap(),
+            cpu_mask,
+            "{name}: masks differ"
+        );
         eprintln!("{name}: {count} points, {} bytes read back", 4 + 4 * count);
         let mut a = LaneFinder::new(LaneFinderConfig::default(), geometry).unwrap();
         let mut b = a.clone();
@@ -271,4 +276,58 @@ fn gpu_feature_list_gives_the_same_lanes_as_the_cpu_twins() {
         );
         assert_eq!(from_gpu, from_cpu);
     }
+}
+
+#[test]
+fn gpu_feature_list_counts_every_feature_and_stores_up_to_its_capacity() {
+    use birdseye::gpu::{GpuImage, PixelFormat};
+    use birdseye::stages::edge_list;
+
+    let ctx = common::gpu();
+    // Unthinned: whole stripes, several features in most words of the mask that have one.
+    let unthinned = LaneFeatureConfig {
+        thin: false,
+        ..LaneFeatureConfig::default()
+    };
+    let bev = wide(&udacity_bev("test5.jpg"), 1283);
+    let expected =
+        edge_list::cpu::edge_points(&cpu::lane_features(&bev, &unthinned).unwrap(), None).unwrap();
+    assert!(expected.len() > 5000, "{} features", expected.len());
+    let stage = gpu::LaneFeatureStage::new(&ctx);
+    let src = GpuImage::upload_rgba(&ctx, "bev", &bev).unwrap();
+    let mask = GpuImage::new(&ctx, "mask", PixelFormat::Gray8, bev.width, bev.height).unwrap();
+    let room = expected.len() as u32 + 10;
+    for capacity in [room, 1000] {
+        let binding = stage
+            .bind_listing(&ctx, &src, &mask, &unthinned, capacity)
+            .unwrap();
+        let list = binding.points().unwrap();
+        // Twice through the same binding, the count cleared in between (as the pipeline does).
+        for _ in 0..2 {
+            let mut encoder = ctx.encoder("lane features twice");
+            list.reset(&mut encoder);
+            {
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                stage.record(&mut pass, &binding);
+            }
+            ctx.queue.submit([encoder.finish()]);
+            assert_eq!(list.read_count(&ctx).unwrap() as usize, expected.len());
+            let stored = list.download(&ctx).unwrap();
+            if capacity == room {
+                assert_eq!(stored, expected);
+            } else {
+                // Which 1000 are stored depends on the order the device appends in.
+                assert_eq!(stored.len(), 1000);
+                assert!(stored.iter().all(|p| expected
+                    .binary_search_by_key(&(p >> 16, p & 0xffff), |q| (q >> 16, q & 0xffff))
+                    .is_ok()));
+            }
+        }
+    }
+    // A binding without a list leaves no points behind.
+    assert!(stage
+        .bind(&ctx, &src, &mask, &unthinned)
+        .unwrap()
+        .points()
+        .is_none());
 }

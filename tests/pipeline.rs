@@ -87,6 +87,47 @@ fn gpu_pipeline_with_frames_in_flight_matches_cpu_twin() {
 }
 
 #[test]
+fn lane_feature_points_of_the_gpu_frame_match_the_cpu_twin_exactly() {
+    // The colour branch at the bench's size: the bird's-eye view as wide as the frame, the lane
+    // 640 columns wide (the default lane-feature widths are for that scale).
+    let ctx = common::gpu();
+    let img = frame();
+    let src = [
+        [585.0, 455.0],
+        [705.0, 455.0],
+        [1130.0, 720.0],
+        [190.0, 720.0],
+    ];
+    let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
+    let mut with_lanes = config(false);
+    with_lanes.warp = WarpConfig {
+        homography: four_point_homography(&src, &dst).unwrap(),
+        out_width: 1280,
+        out_height: 720,
+        border: Border::Constant([0, 0, 0, 255]),
+        lens: None,
+    };
+    with_lanes.edges = None;
+    with_lanes.lanes = Some(birdseye::stages::lane_features::LaneFeatureConfig::default());
+    let mut cpu = CpuFramePipeline::new(with_lanes.clone()).unwrap();
+    let mut gpu = GpuFramePipeline::new(&ctx, with_lanes, 2).unwrap();
+    for i in 0..3 {
+        let expected = cpu.process(i, &img, None).unwrap();
+        let ours = gpu.process(i, &img, None).unwrap();
+        assert!(
+            expected.lane_points.len() > 500,
+            "{} points",
+            expected.lane_points.len()
+        );
+        assert_eq!(
+            ours.lane_point_count, expected.lane_point_count,
+            "frame {i}"
+        );
+        assert_eq!(ours.lane_points, expected.lane_points, "frame {i}");
+    }
+}
+
+#[test]
 fn pipeline_reads_back_no_image_unless_asked() {
     let ctx = common::gpu();
     let mut gpu = GpuFramePipeline::new(&ctx, config(false), 2).unwrap();

@@ -109,7 +109,7 @@ impl EdgeStages {
     ) {
         let [status, count, lines, histogram] = b.layout();
         self.canny.copy_status(encoder, &b.canny, readback, status);
-        b.list.copy_count(encoder, readback, count);
+        b.list.list.copy_count(encoder, readback, count);
         b.hough.copy_result(encoder, readback, lines);
         b.histogram.copy_counts(encoder, readback, histogram);
     }

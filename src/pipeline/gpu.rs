@@ -12,7 +12,7 @@ use crate::frame::Rgba8;
 use crate::gpu::buffers::unpack_gray;
 use crate::gpu::{GpuContext, GpuImage, PixelFormat, Readback};
 use crate::stages::blur::gpu::{BlurBinding, BlurStage};
-use crate::stages::edge_list::gpu::{parse_points, EdgeListBinding, EdgeListStage};
+use crate::stages::edge_list::gpu::{parse_points, PointList};
 use crate::stages::gray::gpu::{GrayBinding, GrayStage};
 use crate::stages::lane_features::gpu::{LaneFeatureBinding, LaneFeatureStage};
 use crate::stages::warp::gpu::{WarpBinding, WarpStage};
@@ -36,6 +36,13 @@ struct Slot {
     pending: Option<u64>,
     /// Timestamps around each stage pass (adapters with TIMESTAMP_QUERY).
     timer: Option<SlotTimer>,
+}
+
+impl Slot {
+    /// The lane-feature points of the frame's colour branch, if it lists them.
+    fn lane_points(&self) -> Option<&PointList> {
+        self.lanes.as_ref()?.features.as_ref()?.1.points()
+    }
 }
 
 /// The stage passes of a frame, in order; each is one compute pass, bracketed by two
@@ -80,12 +87,12 @@ impl DeviceTimes {
 }
 
 /// The colour branch of a slot: the RGBA bird's-eye frame, its lane-feature mask and the
-/// mask's compacted points.
+/// feature pixels listed by the same dispatch.
 #[derive(Debug)]
 struct LaneSlot {
     bev_rgba: GpuImage,
     warp_binding: WarpBinding,
-    features: Option<(GpuImage, LaneFeatureBinding, EdgeListBinding)>,
+    features: Option<(GpuImage, LaneFeatureBinding)>,
     /// Where the points (count first) start in the readback.
     points_offset: u64,
     /// Where the colour bird's-eye image starts in the readback (with `read_back_bev_rgba`).
@@ -108,7 +115,7 @@ pub struct GpuFramePipeline {
     warp: WarpStage,
     blur: BlurStage,
     edges: Option<EdgeStages>,
-    lane_stages: Option<(LaneFeatureStage, EdgeListStage)>,
+    lane_stages: Option<LaneFeatureStage>,
     slots: Vec<Slot>,
     next: usize,
     stats: GpuPipelineStats,
@@ -136,10 +143,7 @@ impl GpuFramePipeline {
         let warp = WarpStage::new(ctx);
         let blur = BlurStage::new(ctx);
         let edges = config.edges.as_ref().map(|_| EdgeStages::new(ctx));
-        let lane_stages = config
-            .lanes
-            .as_ref()
-            .map(|_| (LaneFeatureStage::new(ctx), EdgeListStage::new(ctx)));
+        let lane_stages = config.lanes.as_ref().map(|_| LaneFeatureStage::new(ctx));
         let (w, h) = (config.src_width, config.src_height);
         let (bw, bh) = (config.warp.out_width, config.warp.out_height);
         let mut slots = Vec::with_capacity(in_flight);
@@ -167,21 +171,24 @@ impl GpuFramePipeline {
                 let bev_rgba = GpuImage::new(ctx, "bev rgba", PixelFormat::Rgba8, bw, bh)?;
                 let warp_binding = warp.bind(ctx, &input, &bev_rgba, &config.warp)?;
                 let features = match (&lane_stages, &config.lanes) {
-                    (Some((feature_stage, list_stage)), Some(features)) => {
+                    (Some(feature_stage), Some(features)) => {
                         let mask = GpuImage::new(ctx, "lane mask", PixelFormat::Gray8, bw, bh)?;
-                        let binding = feature_stage.bind(ctx, &bev_rgba, &mask, features)?;
-                        let list = list_stage.bind_with_capacity(
+                        let binding = feature_stage.bind_listing(
                             ctx,
+                            &bev_rgba,
                             &mask,
-                            None,
+                            features,
                             MAX_FEATURE_POINTS as u32,
                         )?;
-                        Some((mask, binding, list))
+                        Some((mask, binding))
                     }
                     _ => None,
                 };
                 let points_offset = end;
-                end += features.as_ref().map_or(0, |f| f.2.points_bytes());
+                end += features
+                    .as_ref()
+                    .and_then(|f| f.1.points())
+                    .map_or(0, |list| list.points_bytes());
                 let rgba_offset = end;
                 if config.read_back_bev_rgba {
                     end += bev_rgba.byte_size();
@@ -296,14 +303,8 @@ impl GpuFramePipeline {
         if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
             stages.reset(&mut encoder, b);
         }
-        if let (
-            Some((_, list_stage)),
-            Some(LaneSlot {
-                features: Some(f), ..
-            }),
-        ) = (&self.lane_stages, &slot.lanes)
-        {
-            list_stage.reset(&mut encoder, &f.2);
+        if let Some(list) = slot.lane_points() {
+            list.reset(&mut encoder);
         }
         // One compute pass a stage, so that each can carry its own timestamps; passes run in
         // order, as dispatches within one pass would.
@@ -329,11 +330,8 @@ impl GpuFramePipeline {
         }
         if let Some(l) = &slot.lanes {
             stage_pass(4, &mut |pass| self.warp.record(pass, &l.warp_binding));
-            if let (Some((feature_stage, list_stage)), Some(f)) = (&self.lane_stages, &l.features) {
-                stage_pass(5, &mut |pass| {
-                    feature_stage.record(pass, &f.1);
-                    list_stage.record(pass, &f.2);
-                });
+            if let (Some(feature_stage), Some(f)) = (&self.lane_stages, &l.features) {
+                stage_pass(5, &mut |pass| feature_stage.record(pass, &f.1));
             }
         }
         if let Some(t) = timer {
@@ -342,8 +340,8 @@ impl GpuFramePipeline {
                 .copy(&mut encoder, &t.resolved, 0, t.offset, TIMESTAMP_BYTES);
         }
         if let Some(l) = &slot.lanes {
-            if let Some(f) = &l.features {
-                f.2.copy_points(&mut encoder, &slot.readback, l.points_offset);
+            if let Some(list) = l.features.as_ref().and_then(|f| f.1.points()) {
+                list.copy_points(&mut encoder, &slot.readback, l.points_offset);
             }
             if self.config.read_back_bev_rgba {
                 slot.readback.copy(
@@ -449,10 +447,10 @@ impl GpuFramePipeline {
                     let edges = edges.map(|e| e.parse(bytes)).transpose();
                     let bev = read_bev.then(|| unpack_gray(&bytes[bev_offset..], width, height));
                     let points = lanes.and_then(|l| {
-                        let f = l.features.as_ref()?;
+                        let list = l.features.as_ref()?.1.points()?;
                         let start = l.points_offset as usize;
-                        let end = start + f.2.points_bytes() as usize;
-                        Some(parse_points(&bytes[start..end], f.2.capacity))
+                        let end = start + list.points_bytes() as usize;
+                        Some(parse_points(&bytes[start..end], list.capacity))
                     });
                     let rgba = lanes.filter(|_| read_rgba).map(|l| {
                         let start = l.rgba_offset as usize;

@@ -29,14 +29,21 @@ pub struct EdgeListStage {
     pipeline: wgpu::ComputePipeline,
 }
 
-/// The compacted list of one edge image: `points` (capacity `width * height`) and `count`.
+/// A list of pixels `x | y << 16` that a kernel appends to in any order: `count` counts every
+/// pixel appended, `points` stores the first `capacity` of them.
+#[derive(Debug)]
+pub struct PointList {
+    pub points: wgpu::Buffer,
+    pub count: wgpu::Buffer,
+    pub capacity: u32,
+}
+
+/// The compacted list of one edge image (capacity `width * height` unless given).
 #[derive(Debug)]
 pub struct EdgeListBinding {
     bind_group: wgpu::BindGroup,
     workgroups: [u32; 2],
-    pub points: wgpu::Buffer,
-    pub count: wgpu::Buffer,
-    pub capacity: u32,
+    pub list: PointList,
     _mask: wgpu::Buffer,
 }
 
@@ -78,7 +85,6 @@ impl EdgeListStage {
             r.check(edges.width, edges.height)?;
         }
         let capacity = capacity.clamp(1, edges.width * edges.height);
-        ctx.check_buffer_size("edge list", capacity as u64 * 4)?;
         let mut p = Params {
             width: edges.width,
             height: edges.height,
@@ -102,8 +108,7 @@ impl EdgeListStage {
                 *dst = [r.x0, r.y0, r.x1, r.y1];
             }
         }
-        let points = storage_buffer(ctx, "edge list", capacity as u64 * 4);
-        let count = storage_buffer(ctx, "edge count", 4);
+        let list = PointList::new(ctx, "edge list", capacity)?;
         let uniform = uniform_buffer(ctx, "edge_list params", &p);
         let bind_group = bind_group(
             ctx,
@@ -113,23 +118,21 @@ impl EdgeListStage {
                 entry(0, &uniform),
                 entry(1, &edges.buffer),
                 entry(2, &mask),
-                entry(3, &count),
-                entry(4, &points),
+                entry(3, &list.count),
+                entry(4, &list.points),
             ],
         );
         Ok(EdgeListBinding {
             bind_group,
             workgroups: [groups(p.stride, 64), groups(edges.height, 4)],
-            points,
-            count,
-            capacity,
+            list,
             _mask: mask,
         })
     }
 
     /// Clears the counter (outside any pass) so the binding can be reused for a new frame.
     pub fn reset(&self, encoder: &mut wgpu::CommandEncoder, binding: &EdgeListBinding) {
-        encoder.clear_buffer(&binding.count, 0, None);
+        binding.list.reset(encoder);
     }
 
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, binding: &EdgeListBinding) {
@@ -150,7 +153,23 @@ impl EdgeListStage {
     }
 }
 
-impl EdgeListBinding {
+impl PointList {
+    /// An empty list with room for `capacity` points (at least one).
+    pub fn new(ctx: &GpuContext, label: &'static str, capacity: u32) -> Result<Self> {
+        let capacity = capacity.max(1);
+        ctx.check_buffer_size(label, capacity as u64 * 4)?;
+        Ok(Self {
+            points: storage_buffer(ctx, label, capacity as u64 * 4),
+            count: storage_buffer(ctx, &format!("{label} count"), 4),
+            capacity,
+        })
+    }
+
+    /// Clears the counter (outside any pass) so the list can be reused for a new frame.
+    pub fn reset(&self, encoder: &mut wgpu::CommandEncoder) {
+        encoder.clear_buffer(&self.count, 0, None);
+    }
+
     /// Copies the count and the whole point buffer (`4 + 4 * capacity` bytes) into `readback`
     /// at `offset`; [`parse_points`] decodes them.
     pub fn copy_points(
@@ -197,7 +216,7 @@ impl EdgeListBinding {
 }
 
 /// The total count and the stored points (at most the capacity) in raster order, from the bytes
-/// [`EdgeListBinding::copy_points`] copied (the GPU appends in any order).
+/// [`PointList::copy_points`] copied (the GPU appends in any order).
 pub fn parse_points(bytes: &[u8], capacity: u32) -> (u32, Vec<u32>) {
     let words = u32s(bytes);
     let total = words.first().copied().unwrap_or(0);
@@ -213,5 +232,5 @@ pub fn edge_points(ctx: &GpuContext, edges: &Gray8, roi: Option<&Roi>) -> Result
     let img = GpuImage::upload_gray(ctx, "edge_list src", edges)?;
     let binding = stage.bind(ctx, &img, roi)?;
     stage.run(ctx, &binding);
-    binding.download(ctx)
+    binding.list.download(ctx)
 }

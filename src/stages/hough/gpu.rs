@@ -180,14 +180,17 @@ impl HoughStage {
                 &self.clear,
                 &[entry(7, &result), entry(9, &hot), entry(10, &accum)],
             ),
-            prepare: group(&self.prepare, &[entry(3, &list.count), entry(5, &indirect)]),
+            prepare: group(
+                &self.prepare,
+                &[entry(3, &list.list.count), entry(5, &indirect)],
+            ),
             vote: if trig {
                 group(
                     &self.vote_trig,
                     &[
                         entry(0, &uniform),
-                        entry(2, &list.points),
-                        entry(3, &list.count),
+                        entry(2, &list.list.points),
+                        entry(3, &list.list.count),
                         entry(4, &accum),
                         entry(8, &table),
                         entry(9, &hot),
@@ -199,8 +202,8 @@ impl HoughStage {
                     &[
                         entry(0, &uniform),
                         entry(1, &table),
-                        entry(2, &list.points),
-                        entry(3, &list.count),
+                        entry(2, &list.list.points),
+                        entry(3, &list.list.count),
                         entry(4, &accum),
                         entry(9, &hot),
                     ],

@@ -4,6 +4,7 @@ use super::LaneFeatureConfig;
 use crate::error::Result;
 use crate::frame::{Gray8, Rgba8};
 use crate::gpu::{bind_group, entry, groups, uniform_buffer, GpuContext, GpuImage, PixelFormat};
+use crate::stages::edge_list::gpu::PointList;
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -19,7 +20,7 @@ struct Params {
     yellow_margin: u32,
     thin: u32,
     segment: u32,
-    _pad: u32,
+    capacity: u32,
 }
 
 /// Pixels of a row one workgroup covers (the shader's `MAX_SEGMENT`: its feature bits and
@@ -38,6 +39,17 @@ pub struct LaneFeatureStage {
 pub struct LaneFeatureBinding {
     bind_group: wgpu::BindGroup,
     workgroups: [u32; 2],
+    /// The list the shader binds: the feature pixels where `listing`, else a 1-point stand-in
+    /// that it never writes.
+    list: PointList,
+    listing: bool,
+}
+
+impl LaneFeatureBinding {
+    /// The feature pixels, listed by the same dispatch ([`LaneFeatureStage::bind_listing`]).
+    pub fn points(&self) -> Option<&PointList> {
+        self.listing.then_some(&self.list)
+    }
 }
 
 impl LaneFeatureStage {
@@ -55,6 +67,33 @@ impl LaneFeatureStage {
         src: &GpuImage,
         dst: &GpuImage,
         config: &LaneFeatureConfig,
+    ) -> Result<LaneFeatureBinding> {
+        let stand_in = PointList::new(ctx, "lane_features no list", 1)?;
+        self.bind_with(ctx, src, dst, config, stand_in, false)
+    }
+
+    /// Like [`Self::bind`], and the dispatch also lists the feature pixels (the mask's non-zero
+    /// pixels, as `edge_list` would) into a list that stores up to `capacity` of them.
+    pub fn bind_listing(
+        &self,
+        ctx: &GpuContext,
+        src: &GpuImage,
+        dst: &GpuImage,
+        config: &LaneFeatureConfig,
+        capacity: u32,
+    ) -> Result<LaneFeatureBinding> {
+        let list = PointList::new(ctx, "lane feature points", capacity)?;
+        self.bind_with(ctx, src, dst, config, list, true)
+    }
+
+    fn bind_with(
+        &self,
+        ctx: &GpuContext,
+        src: &GpuImage,
+        dst: &GpuImage,
+        config: &LaneFeatureConfig,
+        list: PointList,
+        listing: bool,
     ) -> Result<LaneFeatureBinding> {
         config.check()?;
         if src.format != PixelFormat::Rgba8
@@ -81,7 +120,7 @@ impl LaneFeatureStage {
             // The whole row in one workgroup where it fits (no halo loaded twice), in whole
             // words of feature bits.
             segment: src.width.next_multiple_of(32).min(MAX_SEGMENT_PX),
-            _pad: 0,
+            capacity: if listing { list.capacity } else { 0 },
         };
         let uniform = uniform_buffer(ctx, "lane_features params", &params);
         let bind_group = bind_group(
@@ -92,11 +131,15 @@ impl LaneFeatureStage {
                 entry(0, &uniform),
                 entry(1, &src.buffer),
                 entry(2, &dst.buffer),
+                entry(3, &list.count),
+                entry(4, &list.points),
             ],
         );
         Ok(LaneFeatureBinding {
             bind_group,
             workgroups: [groups(src.width, params.segment), src.height],
+            list,
+            listing,
         })
     }
 

@@ -16,7 +16,7 @@ pub fn segments_from_list(
     params: &SegmentConfig,
 ) -> Result<Vec<Segment>> {
     params.check()?;
-    let points = list.download(ctx)?;
+    let points = list.list.download(ctx)?;
     super::cpu::segments_from_points(width, height, &points, params)
 }
 
