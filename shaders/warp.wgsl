@@ -31,8 +31,14 @@ struct Params {
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var<storage, read> src: array<u32>;
-@group(0) @binding(2) var<storage, read_write> dst: array<u32>;
+// The gray warp's images (four pixels a word, rows of src_stride / dst_stride words) and the RGBA
+// warp's (a pixel a word, rows of src_width / dst_width words). Each entry point uses the pair it
+// warps; warp_both uses all four: the frame pipeline's gray and colour bird's-eye views of one
+// frame, from the same source positions.
+@group(0) @binding(1) var<storage, read> gray_src: array<u32>;
+@group(0) @binding(2) var<storage, read_write> gray_dst: array<u32>;
+@group(0) @binding(3) var<storage, read> rgba_src: array<u32>;
+@group(0) @binding(4) var<storage, read_write> rgba_dst: array<u32>;
 
 // xy: source position; z: 1 when valid (w != 0; the sign of w is free, as in OpenCV).
 // `lens` is a constant at every call: the entry points without the lens leave its arithmetic
@@ -167,13 +173,13 @@ fn tap_at(x: i32, y: i32) -> Tap {
 
 fn gray_tap(x: i32, y: i32) -> u32 {
     let t = tap_at(x, y);
-    let v = (src[t.y * params.src_stride + (t.x >> 2u)] >> (8u * (t.x & 3u))) & 0xffu;
+    let v = (gray_src[t.y * params.src_stride + (t.x >> 2u)] >> (8u * (t.x & 3u))) & 0xffu;
     return select(v, params.border_value & 0xffu, t.border);
 }
 
 fn rgba_tap(x: i32, y: i32) -> vec4<u32> {
     let t = tap_at(x, y);
-    return bytes_of(select(src[t.y * params.src_width + t.x], params.border_value, t.border));
+    return bytes_of(select(rgba_src[t.y * params.src_width + t.x], params.border_value, t.border));
 }
 
 fn bytes_of(word: u32) -> vec4<u32> {
@@ -229,17 +235,18 @@ fn warp_gray_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgro
 }
 
 fn gray_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
+    let y = run_row(lid, wid);
     for (var k = 0u; k < RUNS; k = k + 1u) {
-        gray_word(run_index(lid, wid, k), run_row(lid, wid), lens);
+        let run = run_index(lid, wid, k);
+        if (4u * run < params.dst_width && y < params.dst_height) {
+            gray_word(run_of(4u * run, y, lens), run, y);
+        }
     }
 }
 
-fn gray_word(word_x: u32, y: u32, lens: bool) {
-    if (word_x >= params.dst_stride || y >= params.dst_height) {
-        return;
-    }
+// Output word `word_x` of row y (pixels 4 word_x ..), from its run.
+fn gray_word(r: Run, word_x: u32, y: u32) {
     let x = word_x * 4u;
-    let r = run_of(x, y, lens);
     // The window: two words of the top tap row and two of the next, from the word of lo.
     let wx = r.lo >> 2u;
     let origin = wx << 2u;
@@ -247,8 +254,8 @@ fn gray_word(word_x: u32, y: u32, lens: bool) {
     var packed = 0u;
     if (fast) {
         let base = u32(r.t0.y0) * params.src_stride + u32(wx);
-        let top = vec2<u32>(src[base], src[base + 1u]);
-        let bottom = vec2<u32>(src[base + params.src_stride], src[base + params.src_stride + 1u]);
+        let top = vec2<u32>(gray_src[base], gray_src[base + 1u]);
+        let bottom = vec2<u32>(gray_src[base + params.src_stride], gray_src[base + params.src_stride + 1u]);
         packed = window_gray(top, bottom, r.t0, origin)
             | (window_gray(top, bottom, r.t1, origin) << 8u)
             | (window_gray(top, bottom, r.t2, origin) << 16u)
@@ -265,7 +272,7 @@ fn gray_word(word_x: u32, y: u32, lens: bool) {
     }
     let n = min(params.dst_width - x, 4u);
     let keep = select(0xffffffffu, (1u << (8u * n)) - 1u, n < 4u);
-    dst[y * params.dst_stride + word_x] = packed & keep;
+    gray_dst[y * params.dst_stride + word_x] = packed & keep;
 }
 
 // Byte i (0..7) of two consecutive words.
@@ -290,8 +297,36 @@ fn warp_rgba_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgro
 }
 
 fn rgba_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
+    let y = run_row(lid, wid);
     for (var k = 0u; k < RUNS; k = k + 1u) {
-        rgba_run(run_index(lid, wid, k), run_row(lid, wid), lens);
+        let run = run_index(lid, wid, k);
+        if (4u * run < params.dst_width && y < params.dst_height) {
+            rgba_run(run_of(4u * run, y, lens), run, y);
+        }
+    }
+}
+
+// Both views of a frame: each run's source positions computed once, for the gray blend and the
+// RGBA one (as the CPU twin's frame does tile by tile).
+@compute @workgroup_size(GROUP_X, GROUP_Y, 1)
+fn warp_both(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    both_runs(lid, wid, false);
+}
+
+@compute @workgroup_size(GROUP_X, GROUP_Y, 1)
+fn warp_both_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    both_runs(lid, wid, true);
+}
+
+fn both_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
+    let y = run_row(lid, wid);
+    for (var k = 0u; k < RUNS; k = k + 1u) {
+        let run = run_index(lid, wid, k);
+        if (4u * run < params.dst_width && y < params.dst_height) {
+            let r = run_of(4u * run, y, lens);
+            gray_word(r, run, y);
+            rgba_run(r, run, y);
+        }
     }
 }
 
@@ -315,12 +350,9 @@ fn window_rgba(ta: vec3<u32>, tb: vec3<u32>, ba: vec3<u32>, bb: vec3<u32>, t: Ta
     return v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u);
 }
 
-fn rgba_run(run: u32, y: u32, lens: bool) {
+// Output pixels 4 run .. of row y, from their run.
+fn rgba_run(r: Run, run: u32, y: u32) {
     let x = run * 4u;
-    if (x >= params.dst_width || y >= params.dst_height) {
-        return;
-    }
-    let r = run_of(x, y, lens);
     // The window: up to six pixels of the top tap row and of the next, from lo; the last
     // three only as far as the span needs them (lanes that skip a load pay a fraction of it).
     let span = r.hi - r.lo;
@@ -329,21 +361,21 @@ fn rgba_run(run: u32, y: u32, lens: bool) {
     if (fast) {
         let base = u32(r.t0.y0) * params.src_width + u32(r.lo);
         let below = base + params.src_width;
-        let ta = vec3<u32>(src[base], src[base + 1u], src[base + 2u]);
-        let ba = vec3<u32>(src[below], src[below + 1u], src[below + 2u]);
+        let ta = vec3<u32>(rgba_src[base], rgba_src[base + 1u], rgba_src[base + 2u]);
+        let ba = vec3<u32>(rgba_src[below], rgba_src[below + 1u], rgba_src[below + 2u]);
         var tb = vec3<u32>(0u);
         var bb = vec3<u32>(0u);
         if (span >= 3) {
-            tb.x = src[base + 3u];
-            bb.x = src[below + 3u];
+            tb.x = rgba_src[base + 3u];
+            bb.x = rgba_src[below + 3u];
         }
         if (span >= 4) {
-            tb.y = src[base + 4u];
-            bb.y = src[below + 4u];
+            tb.y = rgba_src[base + 4u];
+            bb.y = rgba_src[below + 4u];
         }
         if (span >= 5) {
-            tb.z = src[base + 5u];
-            bb.z = src[below + 5u];
+            tb.z = rgba_src[base + 5u];
+            bb.z = rgba_src[below + 5u];
         }
         p = vec4<u32>(
             window_rgba(ta, tb, ba, bb, r.t0, r.lo),
@@ -361,15 +393,15 @@ fn rgba_run(run: u32, y: u32, lens: bool) {
         let word = select(outside, v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u), run_valid(r, k));
         p = select(p, vec4<u32>(word), vec4<u32>(k) == vec4<u32>(0u, 1u, 2u, 3u));
     }
-    let at = y * params.dst_stride + x;
-    dst[at] = p.x;
+    let at = y * params.dst_width + x;
+    rgba_dst[at] = p.x;
     if (x + 1u < params.dst_width) {
-        dst[at + 1u] = p.y;
+        rgba_dst[at + 1u] = p.y;
     }
     if (x + 2u < params.dst_width) {
-        dst[at + 2u] = p.z;
+        rgba_dst[at + 2u] = p.z;
     }
     if (x + 3u < params.dst_width) {
-        dst[at + 3u] = p.w;
+        rgba_dst[at + 3u] = p.w;
     }
 }

@@ -313,7 +313,8 @@ fn one_device_wait_per_frame_and_small_readback() {
 fn device_times_cover_the_stages_that_ran_on_every_frame() {
     let ctx = common::gpu();
     let img = frame();
-    // With the colour branch (lane features) and without the edges: stages 0-2, 4 and 5 run.
+    // With the colour branch (lane features, its warp in stage 1's dispatch) and without the
+    // edges: stages 0-2 and 4 run.
     let mut with_lanes = config(false);
     with_lanes.edges = None;
     with_lanes.lanes = Some(birdseye::stages::lane_features::LaneFeatureConfig::default());
@@ -332,11 +333,11 @@ fn device_times_cover_the_stages_that_ran_on_every_frame() {
         };
         assert_eq!(times.frames, 5);
         let ran: Vec<&str> = times.per_frame().iter().map(|(s, _)| *s).collect();
-        let mut want = vec!["gray", "undistort + warp gray", "blur"];
+        let mut want = vec!["gray", "undistort + warp gray (+ rgba with lanes)", "blur"];
         if edges {
             want.push("edges (Canny, list, Hough, histogram)");
         } else {
-            want.extend(["undistort + warp rgba", "lane features + list"]);
+            want.push("lane features + list");
         }
         assert_eq!(ran, want);
         for (stage, ms) in times.per_frame() {

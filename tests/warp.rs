@@ -200,7 +200,29 @@ fn gpu_warp_equals_cpu_twin_bit_for_bit() {
             over, 0,
             "rgba {w}x{ht} {border:?}: {over} values differ (max {max})"
         );
+
+        // Both views in one dispatch (the frame pipeline's): the same bytes.
+        let (both_gray, both_rgba) = gpu::warp_both(&ctx, &raw_gray, &raw, &spec).unwrap();
+        assert!(
+            both_gray == cpu_gray,
+            "both views, gray {w}x{ht} {border:?}: differs"
+        );
+        assert!(
+            both_rgba == cpu_rgba,
+            "both views, rgba {w}x{ht} {border:?}: differs"
+        );
     }
+    // Two views of different sizes are not one frame's.
+    let small = gray::cpu::gray(&Rgba8::from_vec(4, 4, vec![0; 64]).unwrap());
+    let spec = WarpConfig {
+        homography: IDENTITY,
+        out_width: 8,
+        out_height: 8,
+        border: Border::Replicate,
+        lens: None,
+    };
+    let err = gpu::warp_both(&ctx, &small, &raw, &spec).unwrap_err();
+    assert!(err.to_string().contains("warp images"), "{err}");
 }
 
 #[test]

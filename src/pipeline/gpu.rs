@@ -25,6 +25,7 @@ struct Slot {
     _bev: GpuImage,
     blurred: GpuImage,
     gray_binding: GrayBinding,
+    /// The gray bird's-eye warp, and the colour one with it where the slot has a colour branch.
     warp_binding: WarpBinding,
     blur_binding: BlurBinding,
     edges: Option<EdgeBindings>,
@@ -47,12 +48,11 @@ impl Slot {
 
 /// The stage passes of a frame, in order; each is one compute pass, bracketed by two
 /// timestamps where the adapter has them.
-pub const DEVICE_STAGES: [&str; 6] = [
+pub const DEVICE_STAGES: [&str; 5] = [
     "gray",
-    "undistort + warp gray",
+    "undistort + warp gray (+ rgba with lanes)",
     "blur",
     "edges (Canny, list, Hough, histogram)",
-    "undistort + warp rgba",
     "lane features + list",
 ];
 
@@ -86,12 +86,11 @@ impl DeviceTimes {
     }
 }
 
-/// The colour branch of a slot: the RGBA bird's-eye frame, its lane-feature mask and the
-/// feature pixels listed by the same dispatch.
+/// The colour branch of a slot: the RGBA bird's-eye frame (warped with the gray one), its
+/// lane-feature mask and the feature pixels listed by the same dispatch.
 #[derive(Debug)]
 struct LaneSlot {
     bev_rgba: GpuImage,
-    warp_binding: WarpBinding,
     features: Option<(GpuImage, LaneFeatureBinding)>,
     /// Where the points (count first) start in the readback.
     points_offset: u64,
@@ -153,7 +152,17 @@ impl GpuFramePipeline {
             let bev = GpuImage::new(ctx, "bev", PixelFormat::Gray8, bw, bh)?;
             let blurred = GpuImage::new(ctx, "bev blurred", PixelFormat::Gray8, bw, bh)?;
             let gray_binding = gray.bind(ctx, &input, &gray_img)?;
-            let warp_binding = warp.bind(ctx, &gray_img, &bev, &config.warp)?;
+            let bev_rgba = config
+                .warps_rgba()
+                .then(|| GpuImage::new(ctx, "bev rgba", PixelFormat::Rgba8, bw, bh))
+                .transpose()?;
+            // With a colour branch one dispatch warps both views (one set of source positions).
+            let warp_binding = match &bev_rgba {
+                Some(bev_rgba) => {
+                    warp.bind_both(ctx, (&gray_img, &bev), (&input, bev_rgba), &config.warp)?
+                }
+                None => warp.bind(ctx, &gray_img, &bev, &config.warp)?,
+            };
             let blur_binding = blur.bind(ctx, &bev, &blurred, &kernel)?;
             let edge_bindings = match (&edges, &config.edges) {
                 (Some(stages), Some(e)) => Some(stages.bind(ctx, &blurred, e, 0)?),
@@ -167,9 +176,7 @@ impl GpuFramePipeline {
                 } else {
                     0
                 };
-            let lane_slot = if config.warps_rgba() {
-                let bev_rgba = GpuImage::new(ctx, "bev rgba", PixelFormat::Rgba8, bw, bh)?;
-                let warp_binding = warp.bind(ctx, &input, &bev_rgba, &config.warp)?;
+            let lane_slot = if let Some(bev_rgba) = bev_rgba {
                 let features = match (&lane_stages, &config.lanes) {
                     (Some(feature_stage), Some(features)) => {
                         let mask = GpuImage::new(ctx, "lane mask", PixelFormat::Gray8, bw, bh)?;
@@ -195,7 +202,6 @@ impl GpuFramePipeline {
                 }
                 Some(LaneSlot {
                     bev_rgba,
-                    warp_binding,
                     features,
                     points_offset,
                     rgba_offset,
@@ -296,9 +302,6 @@ impl GpuFramePipeline {
         slot.input.write_rgba(&self.ctx, frame)?;
         // Every slot holds its own uniform; one 128-byte write when the homography moves.
         slot.warp_binding.update(&self.ctx, &self.config.warp)?;
-        if let Some(l) = &slot.lanes {
-            l.warp_binding.update(&self.ctx, &self.config.warp)?;
-        }
         let mut encoder = self.ctx.encoder("frame");
         if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
             stages.reset(&mut encoder, b);
@@ -328,10 +331,9 @@ impl GpuFramePipeline {
         if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
             stage_pass(3, &mut |pass| stages.record(pass, b));
         }
-        if let Some(l) = &slot.lanes {
-            stage_pass(4, &mut |pass| self.warp.record(pass, &l.warp_binding));
-            if let (Some(feature_stage), Some(f)) = (&self.lane_stages, &l.features) {
-                stage_pass(5, &mut |pass| feature_stage.record(pass, &f.1));
+        if let (Some(feature_stage), Some(l)) = (&self.lane_stages, &slot.lanes) {
+            if let Some(f) = &l.features {
+                stage_pass(4, &mut |pass| feature_stage.record(pass, &f.1));
             }
         }
         if let Some(t) = timer {
@@ -414,7 +416,6 @@ impl GpuFramePipeline {
             true,
             true,
             slot.edges.is_some() && self.edges.is_some(),
-            slot.lanes.is_some(),
             slot.lanes.as_ref().is_some_and(|l| l.features.is_some()) && self.lane_stages.is_some(),
         ];
         let ns_per_tick = self.ctx.queue.get_timestamp_period() as f64;

@@ -17,6 +17,18 @@ pub struct WarpStage {
     // branch, so the plain warps have their own kernels without it.
     gray_lens: wgpu::ComputePipeline,
     rgba_lens: wgpu::ComputePipeline,
+    // Both views of a frame from one set of source positions (`bind_both`).
+    both: wgpu::ComputePipeline,
+    both_lens: wgpu::ComputePipeline,
+}
+
+/// What a [`WarpBinding`] warps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum WarpKind {
+    Gray,
+    Rgba,
+    /// A gray frame and its RGBA original of the same size, to a gray and an RGBA view.
+    Both,
 }
 
 #[derive(Debug)]
@@ -24,7 +36,7 @@ pub struct WarpBinding {
     /// For the plain kernel and the lens one.
     bind_groups: [wgpu::BindGroup; 2],
     uniform: wgpu::Buffer,
-    format: PixelFormat,
+    kind: WarpKind,
     /// Whether the current spec has a lens (set by `bind` and `update`; `record` picks the
     /// kernel by it).
     lens: AtomicBool,
@@ -41,6 +53,8 @@ impl WarpStage {
             rgba: ctx.compute_pipeline("warp rgba", &module, "warp_rgba"),
             gray_lens: ctx.compute_pipeline("warp gray lens", &module, "warp_gray_lens"),
             rgba_lens: ctx.compute_pipeline("warp rgba lens", &module, "warp_rgba_lens"),
+            both: ctx.compute_pipeline("warp gray and rgba", &module, "warp_both"),
+            both_lens: ctx.compute_pipeline("warp gray and rgba lens", &module, "warp_both_lens"),
         }
     }
 
@@ -59,8 +73,57 @@ impl WarpStage {
                 "source and destination formats differ",
             ));
         }
-        let rgba = src.format == PixelFormat::Rgba8;
-        let uniform_value = spec.uniform(src.width, src.height, rgba)?;
+        if src.format == PixelFormat::Rgba8 {
+            self.bind_kind(ctx, WarpKind::Rgba, [src, dst], &[(3, src), (4, dst)], spec)
+        } else {
+            self.bind_kind(ctx, WarpKind::Gray, [src, dst], &[(1, src), (2, dst)], spec)
+        }
+    }
+
+    /// Binds a gray frame and the RGBA frame it came from (same size) to a gray and an RGBA
+    /// view (same size): one dispatch warps both, each run's source positions computed once.
+    /// The views are the bytes [`Self::bind`]'s two warps give.
+    pub fn bind_both(
+        &self,
+        ctx: &GpuContext,
+        (gray_src, gray_dst): (&GpuImage, &GpuImage),
+        (rgba_src, rgba_dst): (&GpuImage, &GpuImage),
+        spec: &WarpConfig,
+    ) -> Result<WarpBinding> {
+        let formats_ok = gray_src.format == PixelFormat::Gray8
+            && gray_dst.format == PixelFormat::Gray8
+            && rgba_src.format == PixelFormat::Rgba8
+            && rgba_dst.format == PixelFormat::Rgba8;
+        let sizes_ok = [gray_src.width, gray_src.height] == [rgba_src.width, rgba_src.height]
+            && [gray_dst.width, gray_dst.height] == [rgba_dst.width, rgba_dst.height];
+        if !formats_ok || !sizes_ok {
+            return Err(crate::Error::param(
+                "warp images",
+                "warping both views needs a gray and an RGBA source of one size, and a gray and \
+                 an RGBA destination of one size",
+            ));
+        }
+        self.bind_kind(
+            ctx,
+            WarpKind::Both,
+            [gray_src, gray_dst],
+            &[(1, gray_src), (2, gray_dst), (3, rgba_src), (4, rgba_dst)],
+            spec,
+        )
+    }
+
+    /// `[src, dst]`: a source and a destination, whose sizes the others share; `images`: the
+    /// buffers at their bindings in shaders/warp.wgsl.
+    fn bind_kind(
+        &self,
+        ctx: &GpuContext,
+        kind: WarpKind,
+        [src, dst]: [&GpuImage; 2],
+        images: &[(u32, &GpuImage)],
+        spec: &WarpConfig,
+    ) -> Result<WarpBinding> {
+        // The gray strides where there is a gray view; the RGBA blend reads only the widths.
+        let uniform_value = spec.uniform(src.width, src.height, kind == WarpKind::Rgba)?;
         if uniform_value.dst_width != dst.width || uniform_value.dst_height != dst.height {
             return Err(crate::Error::param(
                 "warp images",
@@ -72,24 +135,12 @@ impl WarpStage {
         }
         let uniform = uniform_buffer(ctx, "warp params", &uniform_value);
         // A pipeline's own layout serves that pipeline only: one bind group a kernel.
-        let (plain, lens) = if rgba {
-            (&self.rgba, &self.rgba_lens)
-        } else {
-            (&self.gray, &self.gray_lens)
+        let group = |lens| {
+            let mut entries = vec![entry(0, &uniform)];
+            entries.extend(images.iter().map(|(b, img)| entry(*b, &img.buffer)));
+            bind_group(ctx, "warp", self.pipeline(kind, lens), &entries)
         };
-        let group = |pipeline| {
-            bind_group(
-                ctx,
-                "warp",
-                pipeline,
-                &[
-                    entry(0, &uniform),
-                    entry(1, &src.buffer),
-                    entry(2, &dst.buffer),
-                ],
-            )
-        };
-        let bind_groups = [group(plain), group(lens)];
+        let bind_groups = [group(false), group(true)];
         // Runs of four output pixels of a row (a gray run is one word): RUNS_PER_INVOCATION an
         // invocation, workgroups of 16 x 16 invocations (shaders/warp.wgsl).
         let workgroups = [
@@ -99,7 +150,7 @@ impl WarpStage {
         Ok(WarpBinding {
             bind_groups,
             uniform,
-            format: src.format,
+            kind,
             lens: AtomicBool::new(uniform_value.use_lens != 0),
             src_size: [src.width, src.height],
             dst_size: [dst.width, dst.height],
@@ -107,15 +158,20 @@ impl WarpStage {
         })
     }
 
+    fn pipeline(&self, kind: WarpKind, lens: bool) -> &wgpu::ComputePipeline {
+        match (kind, lens) {
+            (WarpKind::Gray, false) => &self.gray,
+            (WarpKind::Gray, true) => &self.gray_lens,
+            (WarpKind::Rgba, false) => &self.rgba,
+            (WarpKind::Rgba, true) => &self.rgba_lens,
+            (WarpKind::Both, false) => &self.both,
+            (WarpKind::Both, true) => &self.both_lens,
+        }
+    }
+
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, binding: &WarpBinding) {
         let lens = binding.lens.load(Ordering::Relaxed);
-        let pipeline = match (binding.format, lens) {
-            (PixelFormat::Rgba8, false) => &self.rgba,
-            (PixelFormat::Rgba8, true) => &self.rgba_lens,
-            (PixelFormat::Gray8, false) => &self.gray,
-            (PixelFormat::Gray8, true) => &self.gray_lens,
-        };
-        pass.set_pipeline(pipeline);
+        pass.set_pipeline(self.pipeline(binding.kind, lens));
         pass.set_bind_group(0, &binding.bind_groups[lens as usize], &[]);
         pass.dispatch_workgroups(binding.workgroups[0], binding.workgroups[1], 1);
     }
@@ -134,7 +190,7 @@ impl WarpBinding {
         let value: WarpUniform = spec.uniform(
             self.src_size[0],
             self.src_size[1],
-            self.format == PixelFormat::Rgba8,
+            self.kind == WarpKind::Rgba,
         )?;
         ctx.queue
             .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&value));
@@ -175,4 +231,24 @@ pub fn warp_rgba(ctx: &GpuContext, img: &Rgba8, spec: &WarpConfig) -> Result<Rgb
     let binding = stage.bind(ctx, &src, &dst, spec)?;
     ctx.run_pass("warp", |pass| stage.record(pass, &binding));
     dst.download_rgba(ctx)
+}
+
+/// One-shot warp of a frame's two views in one dispatch (as the frame pipeline runs them):
+/// upload both, warp, download both. The same bytes as [`warp_gray`] and [`warp_rgba`].
+pub fn warp_both(
+    ctx: &GpuContext,
+    gray: &Gray8,
+    rgba: &Rgba8,
+    spec: &WarpConfig,
+) -> Result<(Gray8, Rgba8)> {
+    spec.uniform(rgba.width, rgba.height, false)?;
+    let stage = WarpStage::new(ctx);
+    let gray_src = GpuImage::upload_gray(ctx, "warp gray src", gray)?;
+    let rgba_src = GpuImage::upload_rgba(ctx, "warp rgba src", rgba)?;
+    let (w, h) = (spec.out_width, spec.out_height);
+    let gray_dst = GpuImage::new(ctx, "warp gray dst", PixelFormat::Gray8, w, h)?;
+    let rgba_dst = GpuImage::new(ctx, "warp rgba dst", PixelFormat::Rgba8, w, h)?;
+    let binding = stage.bind_both(ctx, (&gray_src, &gray_dst), (&rgba_src, &rgba_dst), spec)?;
+    ctx.run_pass("warp both", |pass| stage.record(pass, &binding));
+    Ok((gray_dst.download_gray(ctx)?, rgba_dst.download_rgba(ctx)?))
 }
