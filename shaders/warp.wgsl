@@ -33,8 +33,10 @@ struct Params {
 @group(0) @binding(0) var<uniform> params: Params;
 // The gray warp's images (four pixels a word, rows of src_stride / dst_stride words) and the RGBA
 // warp's (a pixel a word, rows of src_width / dst_width words). Each entry point uses the pair it
-// warps; warp_both uses all four: the frame pipeline's gray and colour bird's-eye views of one
-// frame, from the same source positions.
+// warps; warp_both reads the RGBA frame and writes both views: the frame pipeline's gray and
+// colour bird's-eye views of one frame, from the same source positions and the same loads, the
+// gray taps the luma of the RGBA ones (gray.wgsl's formula, so the bytes are those of warping
+// the gray frame).
 @group(0) @binding(1) var<storage, read> gray_src: array<u32>;
 @group(0) @binding(2) var<storage, read_write> gray_dst: array<u32>;
 @group(0) @binding(3) var<storage, read> rgba_src: array<u32>;
@@ -177,11 +179,6 @@ fn gray_tap(x: i32, y: i32) -> u32 {
     return select(v, params.border_value & 0xffu, t.border);
 }
 
-fn rgba_tap(x: i32, y: i32) -> vec4<u32> {
-    let t = tap_at(x, y);
-    return bytes_of(select(rgba_src[t.y * params.src_width + t.x], params.border_value, t.border));
-}
-
 fn bytes_of(word: u32) -> vec4<u32> {
     return vec4<u32>(word & 0xffu, (word >> 8u) & 0xffu, (word >> 16u) & 0xffu, word >> 24u);
 }
@@ -301,7 +298,7 @@ fn rgba_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
     for (var k = 0u; k < RUNS; k = k + 1u) {
         let run = run_index(lid, wid, k);
         if (4u * run < params.dst_width && y < params.dst_height) {
-            rgba_run(run_of(4u * run, y, lens), run, y);
+            store_rgba(rgba_run(run_of(4u * run, y, lens), run, false).rgba, run, y);
         }
     }
 }
@@ -323,11 +320,33 @@ fn both_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
     for (var k = 0u; k < RUNS; k = k + 1u) {
         let run = run_index(lid, wid, k);
         if (4u * run < params.dst_width && y < params.dst_height) {
-            let r = run_of(4u * run, y, lens);
-            gray_word(r, run, y);
-            rgba_run(r, run, y);
+            let out = rgba_run(run_of(4u * run, y, lens), run, true);
+            store_rgba(out.rgba, run, y);
+            store_gray(out.gray, run, y);
         }
     }
+}
+
+// gray.wgsl's luma (OpenCV's BGR2GRAY) of RGBA words.
+fn luma(p: vec3<u32>) -> vec3<u32> {
+    let r = p & vec3<u32>(0xffu);
+    let g = (p >> vec3<u32>(8u)) & vec3<u32>(0xffu);
+    let b = (p >> vec3<u32>(16u)) & vec3<u32>(0xffu);
+    return (r * 9798u + g * 19235u + b * 3735u + vec3<u32>(16384u)) >> vec3<u32>(15u);
+}
+
+// A tap of the RGBA frame: its texel word (the border value outside, constant border), and its
+// gray value as the gray frame's tap would give it.
+struct Texel {
+    word: u32,
+    gray: u32,
+}
+
+fn rgba_texel(x: i32, y: i32) -> Texel {
+    let t = tap_at(x, y);
+    let word = rgba_src[t.y * params.src_width + t.x];
+    return Texel(select(word, params.border_value, t.border),
+        select(luma(vec3<u32>(word)).x, params.border_value & 0xffu, t.border));
 }
 
 // Word i (0..5) of a row's window (a: words 0..2, b: words 3..5).
@@ -335,6 +354,13 @@ fn window_word(a: vec3<u32>, b: vec3<u32>, i: u32) -> u32 {
     let low = select(select(a.x, a.y, i >= 1u), a.z, i >= 2u);
     let high = select(select(b.x, b.y, i >= 4u), b.z, i >= 5u);
     return select(low, high, i >= 3u);
+}
+
+// The gray blend of a tap from the luma of the RGBA window (the same layout as window_rgba's).
+fn window_luma(ta: vec3<u32>, tb: vec3<u32>, ba: vec3<u32>, bb: vec3<u32>, t: Taps, origin: i32) -> u32 {
+    let i = u32(t.x0 - origin);
+    return blend_gray(window_word(ta, tb, i), window_word(ta, tb, i + 1u), window_word(ba, bb, i),
+        window_word(ba, bb, i + 1u), t.ax, t.ay);
 }
 
 fn window_rgba(ta: vec3<u32>, tb: vec3<u32>, ba: vec3<u32>, bb: vec3<u32>, t: Taps, origin: i32) -> u32 {
@@ -350,14 +376,23 @@ fn window_rgba(ta: vec3<u32>, tb: vec3<u32>, ba: vec3<u32>, bb: vec3<u32>, t: Ta
     return v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u);
 }
 
-// Output pixels 4 run .. of row y, from their run.
-fn rgba_run(r: Run, run: u32, y: u32) {
+// A run's four RGBA output pixels and, where asked, its gray view's word.
+struct RunOut {
+    rgba: vec4<u32>,
+    gray: u32,
+}
+
+// Output pixels 4 run .. of a row, from their run; `with_gray` (a constant at each call): the
+// gray view's word too. The callers store them (an entry point's bindings are the globals it
+// reaches, so the RGBA warp must not reach gray_dst).
+fn rgba_run(r: Run, run: u32, with_gray: bool) -> RunOut {
     let x = run * 4u;
     // The window: up to six pixels of the top tap row and of the next, from lo; the last
     // three only as far as the span needs them (lanes that skip a load pay a fraction of it).
     let span = r.hi - r.lo;
     let fast = r.windowed && span < 6;
     var p = vec4<u32>(0u);
+    var gray = 0u;
     if (fast) {
         let base = u32(r.t0.y0) * params.src_width + u32(r.lo);
         let below = base + params.src_width;
@@ -383,16 +418,46 @@ fn rgba_run(r: Run, run: u32, y: u32) {
             window_rgba(ta, tb, ba, bb, r.t2, r.lo),
             window_rgba(ta, tb, ba, bb, r.t3, r.lo),
         );
+        if (with_gray) {
+            let gta = luma(ta);
+            let gtb = luma(tb);
+            let gba = luma(ba);
+            let gbb = luma(bb);
+            gray = window_luma(gta, gtb, gba, gbb, r.t0, r.lo)
+                | (window_luma(gta, gtb, gba, gbb, r.t1, r.lo) << 8u)
+                | (window_luma(gta, gtb, gba, gbb, r.t2, r.lo) << 16u)
+                | (window_luma(gta, gtb, gba, gbb, r.t3, r.lo) << 24u);
+        }
     }
     let outside = select(params.border_value, 0xff000000u, params.border_mode == 1u);
     let todo = select(4u, 0u, fast);
     for (var k = 0u; k < todo; k = k + 1u) {
         let t = run_taps(r, k);
-        let v = blend(rgba_tap(t.x0, t.y0), rgba_tap(t.x0 + 1, t.y0), rgba_tap(t.x0, t.y0 + 1),
-            rgba_tap(t.x0 + 1, t.y0 + 1), t.ax, t.ay);
-        let word = select(outside, v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u), run_valid(r, k));
+        let p00 = rgba_texel(t.x0, t.y0);
+        let p01 = rgba_texel(t.x0 + 1, t.y0);
+        let p10 = rgba_texel(t.x0, t.y0 + 1);
+        let p11 = rgba_texel(t.x0 + 1, t.y0 + 1);
+        let v = blend(bytes_of(p00.word), bytes_of(p01.word), bytes_of(p10.word),
+            bytes_of(p11.word), t.ax, t.ay);
+        let valid = run_valid(r, k);
+        let word = select(outside, v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u), valid);
         p = select(p, vec4<u32>(word), vec4<u32>(k) == vec4<u32>(0u, 1u, 2u, 3u));
+        if (with_gray) {
+            let g = blend_gray(p00.gray, p01.gray, p10.gray, p11.gray, t.ax, t.ay);
+            gray = gray | (select(outside_gray(), g, valid) << (8u * k));
+        }
     }
+    return RunOut(p, gray);
+}
+
+fn store_gray(gray: u32, run: u32, y: u32) {
+    let n = min(params.dst_width - 4u * run, 4u);
+    let keep = select(0xffffffffu, (1u << (8u * n)) - 1u, n < 4u);
+    gray_dst[y * params.dst_stride + run] = gray & keep;
+}
+
+fn store_rgba(p: vec4<u32>, run: u32, y: u32) {
+    let x = run * 4u;
     let at = y * params.dst_width + x;
     rgba_dst[at] = p.x;
     if (x + 1u < params.dst_width) {

@@ -313,8 +313,8 @@ fn one_device_wait_per_frame_and_small_readback() {
 fn device_times_cover_the_stages_that_ran_on_every_frame() {
     let ctx = common::gpu();
     let img = frame();
-    // With the colour branch (lane features, its warp in stage 1's dispatch) and without the
-    // edges: stages 0-2 and 4 run.
+    // With the colour branch (lane features; stage 1 warps both views from the frame, so no
+    // gray pass) and without the edges: stages 1, 2 and 4 run.
     let mut with_lanes = config(false);
     with_lanes.edges = None;
     with_lanes.lanes = Some(birdseye::stages::lane_features::LaneFeatureConfig::default());
@@ -333,12 +333,17 @@ fn device_times_cover_the_stages_that_ran_on_every_frame() {
         };
         assert_eq!(times.frames, 5);
         let ran: Vec<&str> = times.per_frame().iter().map(|(s, _)| *s).collect();
-        let mut want = vec!["gray", "undistort + warp gray (+ rgba with lanes)", "blur"];
-        if edges {
-            want.push("edges (Canny, list, Hough, histogram)");
+        let warp = "undistort + warp gray (+ rgba from the frame, with lanes)";
+        let want = if edges {
+            vec![
+                "gray",
+                warp,
+                "blur",
+                "edges (Canny, list, Hough, histogram)",
+            ]
         } else {
-            want.push("lane features + list");
-        }
+            vec![warp, "blur", "lane features + list"]
+        };
         assert_eq!(ran, want);
         for (stage, ms) in times.per_frame() {
             // lavapipe's kernels take milliseconds; a real GPU's at least microseconds.

@@ -2,6 +2,7 @@ mod common;
 
 use birdseye::camera::{Distortion, Lens};
 use birdseye::frame::{Gray8, Rgba8};
+use birdseye::gpu::{GpuImage, PixelFormat};
 use birdseye::stages::bands::Threads;
 use birdseye::stages::warp::{self, Border, WarpConfig};
 use birdseye::stages::{gray, warp::cpu, warp::gpu};
@@ -201,8 +202,8 @@ fn gpu_warp_equals_cpu_twin_bit_for_bit() {
             "rgba {w}x{ht} {border:?}: {over} values differ (max {max})"
         );
 
-        // Both views in one dispatch (the frame pipeline's): the same bytes.
-        let (both_gray, both_rgba) = gpu::warp_both(&ctx, &raw_gray, &raw, &spec).unwrap();
+        // Both views in one dispatch from the RGBA frame (the frame pipeline's): the same bytes.
+        let (both_gray, both_rgba) = gpu::warp_both(&ctx, &raw, &spec).unwrap();
         assert!(
             both_gray == cpu_gray,
             "both views, gray {w}x{ht} {border:?}: differs"
@@ -212,8 +213,7 @@ fn gpu_warp_equals_cpu_twin_bit_for_bit() {
             "both views, rgba {w}x{ht} {border:?}: differs"
         );
     }
-    // Two views of different sizes are not one frame's.
-    let small = gray::cpu::gray(&Rgba8::from_vec(4, 4, vec![0; 64]).unwrap());
+    // Views of two sizes are not one warp's.
     let spec = WarpConfig {
         homography: IDENTITY,
         out_width: 8,
@@ -221,7 +221,13 @@ fn gpu_warp_equals_cpu_twin_bit_for_bit() {
         border: Border::Replicate,
         lens: None,
     };
-    let err = gpu::warp_both(&ctx, &small, &raw, &spec).unwrap_err();
+    let stage = gpu::WarpStage::new(&ctx);
+    let src = GpuImage::upload_rgba(&ctx, "src", &raw).unwrap();
+    let gray_view = GpuImage::new(&ctx, "gray view", PixelFormat::Gray8, 8, 8).unwrap();
+    let rgba_view = GpuImage::new(&ctx, "rgba view", PixelFormat::Rgba8, 8, 4).unwrap();
+    let err = stage
+        .bind_both(&ctx, &src, (&gray_view, &rgba_view), &spec)
+        .unwrap_err();
     assert!(err.to_string().contains("warp images"), "{err}");
 }
 

@@ -21,10 +21,11 @@ use crate::stages::warp::WarpConfig;
 /// One frame's worth of device buffers, bindings and readback.
 struct Slot {
     input: GpuImage,
-    _gray: GpuImage,
+    /// The frame's gray image and the gray stage's binding to it, where the gray view is warped
+    /// from it; with a colour branch both views are warped from the frame in one dispatch.
+    gray: Option<(GpuImage, GrayBinding)>,
     _bev: GpuImage,
     blurred: GpuImage,
-    gray_binding: GrayBinding,
     /// The gray bird's-eye warp, and the colour one with it where the slot has a colour branch.
     warp_binding: WarpBinding,
     blur_binding: BlurBinding,
@@ -47,10 +48,11 @@ impl Slot {
 }
 
 /// The stage passes of a frame, in order; each is one compute pass, bracketed by two
-/// timestamps where the adapter has them.
+/// timestamps where the adapter has them. With a colour branch there is no gray pass: the warp
+/// pass makes both views from the frame.
 pub const DEVICE_STAGES: [&str; 5] = [
     "gray",
-    "undistort + warp gray (+ rgba with lanes)",
+    "undistort + warp gray (+ rgba from the frame, with lanes)",
     "blur",
     "edges (Canny, list, Hough, histogram)",
     "lane features + list",
@@ -148,20 +150,25 @@ impl GpuFramePipeline {
         let mut slots = Vec::with_capacity(in_flight);
         for _ in 0..in_flight {
             let input = GpuImage::new(ctx, "frame", PixelFormat::Rgba8, w, h)?;
-            let gray_img = GpuImage::new(ctx, "gray", PixelFormat::Gray8, w, h)?;
             let bev = GpuImage::new(ctx, "bev", PixelFormat::Gray8, bw, bh)?;
             let blurred = GpuImage::new(ctx, "bev blurred", PixelFormat::Gray8, bw, bh)?;
-            let gray_binding = gray.bind(ctx, &input, &gray_img)?;
             let bev_rgba = config
                 .warps_rgba()
                 .then(|| GpuImage::new(ctx, "bev rgba", PixelFormat::Rgba8, bw, bh))
                 .transpose()?;
-            // With a colour branch one dispatch warps both views (one set of source positions).
-            let warp_binding = match &bev_rgba {
-                Some(bev_rgba) => {
-                    warp.bind_both(ctx, (&gray_img, &bev), (&input, bev_rgba), &config.warp)?
+            // With a colour branch one dispatch warps both views from the frame (one set of
+            // source positions and loads, the gray taps their luma); else gray, then its warp.
+            let (gray_slot, warp_binding) = match &bev_rgba {
+                Some(bev_rgba) => (
+                    None,
+                    warp.bind_both(ctx, &input, (&bev, bev_rgba), &config.warp)?,
+                ),
+                None => {
+                    let gray_img = GpuImage::new(ctx, "gray", PixelFormat::Gray8, w, h)?;
+                    let gray_binding = gray.bind(ctx, &input, &gray_img)?;
+                    let warp_binding = warp.bind(ctx, &gray_img, &bev, &config.warp)?;
+                    (Some((gray_img, gray_binding)), warp_binding)
                 }
-                None => warp.bind(ctx, &gray_img, &bev, &config.warp)?,
             };
             let blur_binding = blur.bind(ctx, &bev, &blurred, &kernel)?;
             let edge_bindings = match (&edges, &config.edges) {
@@ -233,10 +240,9 @@ impl GpuFramePipeline {
                 lanes: lane_slot,
                 bev_offset,
                 input,
-                _gray: gray_img,
+                gray: gray_slot,
                 _bev: bev,
                 blurred,
-                gray_binding,
                 warp_binding,
                 blur_binding,
                 edges: edge_bindings,
@@ -325,7 +331,9 @@ impl GpuFramePipeline {
             passes += 1;
             record(&mut pass);
         };
-        stage_pass(0, &mut |pass| self.gray.record(pass, &slot.gray_binding));
+        if let Some((_, binding)) = &slot.gray {
+            stage_pass(0, &mut |pass| self.gray.record(pass, binding));
+        }
         stage_pass(1, &mut |pass| self.warp.record(pass, &slot.warp_binding));
         stage_pass(2, &mut |pass| self.blur.record(pass, &slot.blur_binding));
         if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
@@ -412,7 +420,7 @@ impl GpuFramePipeline {
         };
         // The stage passes this slot records, in order (as `submit` records them).
         let ran = [
-            true,
+            slot.gray.is_some(),
             true,
             true,
             slot.edges.is_some() && self.edges.is_some(),

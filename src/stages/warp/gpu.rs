@@ -17,7 +17,7 @@ pub struct WarpStage {
     // branch, so the plain warps have their own kernels without it.
     gray_lens: wgpu::ComputePipeline,
     rgba_lens: wgpu::ComputePipeline,
-    // Both views of a frame from one set of source positions (`bind_both`).
+    // Both views of a frame from one set of source positions and loads (`bind_both`).
     both: wgpu::ComputePipeline,
     both_lens: wgpu::ComputePipeline,
 }
@@ -80,39 +80,37 @@ impl WarpStage {
         }
     }
 
-    /// Binds a gray frame and the RGBA frame it came from (same size) to a gray and an RGBA
-    /// view (same size): one dispatch warps both, each run's source positions computed once.
-    /// The views are the bytes [`Self::bind`]'s two warps give.
+    /// Binds an RGBA frame to a gray and an RGBA view of one size: one dispatch warps both,
+    /// each run's source positions and loads shared, the gray taps the luma of the RGBA ones.
+    /// The views are the bytes [`Self::bind`] gives for the frame's gray image (the gray stage's
+    /// output) and for the frame.
     pub fn bind_both(
         &self,
         ctx: &GpuContext,
-        (gray_src, gray_dst): (&GpuImage, &GpuImage),
-        (rgba_src, rgba_dst): (&GpuImage, &GpuImage),
+        rgba_src: &GpuImage,
+        (gray_dst, rgba_dst): (&GpuImage, &GpuImage),
         spec: &WarpConfig,
     ) -> Result<WarpBinding> {
-        let formats_ok = gray_src.format == PixelFormat::Gray8
-            && gray_dst.format == PixelFormat::Gray8
+        let formats_ok = gray_dst.format == PixelFormat::Gray8
             && rgba_src.format == PixelFormat::Rgba8
             && rgba_dst.format == PixelFormat::Rgba8;
-        let sizes_ok = [gray_src.width, gray_src.height] == [rgba_src.width, rgba_src.height]
-            && [gray_dst.width, gray_dst.height] == [rgba_dst.width, rgba_dst.height];
-        if !formats_ok || !sizes_ok {
+        if !formats_ok || [gray_dst.width, gray_dst.height] != [rgba_dst.width, rgba_dst.height] {
             return Err(crate::Error::param(
                 "warp images",
-                "warping both views needs a gray and an RGBA source of one size, and a gray and \
-                 an RGBA destination of one size",
+                "warping both views needs an RGBA source, and a gray and an RGBA destination of \
+                 one size",
             ));
         }
         self.bind_kind(
             ctx,
             WarpKind::Both,
-            [gray_src, gray_dst],
-            &[(1, gray_src), (2, gray_dst), (3, rgba_src), (4, rgba_dst)],
+            [rgba_src, rgba_dst],
+            &[(2, gray_dst), (3, rgba_src), (4, rgba_dst)],
             spec,
         )
     }
 
-    /// `[src, dst]`: a source and a destination, whose sizes the others share; `images`: the
+    /// `[src, dst]`: the source and a destination, whose size the other shares; `images`: the
     /// buffers at their bindings in shaders/warp.wgsl.
     fn bind_kind(
         &self,
@@ -234,21 +232,16 @@ pub fn warp_rgba(ctx: &GpuContext, img: &Rgba8, spec: &WarpConfig) -> Result<Rgb
 }
 
 /// One-shot warp of a frame's two views in one dispatch (as the frame pipeline runs them):
-/// upload both, warp, download both. The same bytes as [`warp_gray`] and [`warp_rgba`].
-pub fn warp_both(
-    ctx: &GpuContext,
-    gray: &Gray8,
-    rgba: &Rgba8,
-    spec: &WarpConfig,
-) -> Result<(Gray8, Rgba8)> {
+/// upload the frame, warp, download both. The same bytes as [`warp_gray`] of the frame's gray
+/// image and [`warp_rgba`] of the frame.
+pub fn warp_both(ctx: &GpuContext, rgba: &Rgba8, spec: &WarpConfig) -> Result<(Gray8, Rgba8)> {
     spec.uniform(rgba.width, rgba.height, false)?;
     let stage = WarpStage::new(ctx);
-    let gray_src = GpuImage::upload_gray(ctx, "warp gray src", gray)?;
     let rgba_src = GpuImage::upload_rgba(ctx, "warp rgba src", rgba)?;
     let (w, h) = (spec.out_width, spec.out_height);
     let gray_dst = GpuImage::new(ctx, "warp gray dst", PixelFormat::Gray8, w, h)?;
     let rgba_dst = GpuImage::new(ctx, "warp rgba dst", PixelFormat::Rgba8, w, h)?;
-    let binding = stage.bind_both(ctx, (&gray_src, &gray_dst), (&rgba_src, &rgba_dst), spec)?;
+    let binding = stage.bind_both(ctx, &rgba_src, (&gray_dst, &rgba_dst), spec)?;
     ctx.run_pass("warp both", |pass| stage.record(pass, &binding));
     Ok((gray_dst.download_gray(ctx)?, rgba_dst.download_rgba(ctx)?))
 }
