@@ -303,8 +303,9 @@ fn rgba_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
     }
 }
 
-// Both views of a frame: each run's source positions computed once, for the gray blend and the
-// RGBA one (as the CPU twin's frame does tile by tile).
+// Both views of a frame: each run's source positions computed and its RGBA taps loaded once,
+// for the RGBA blend and the gray one of their luma (as the CPU twin's frame shares positions
+// tile by tile).
 @compute @workgroup_size(GROUP_X, GROUP_Y, 1)
 fn warp_both(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
     both_runs(lid, wid, false);
