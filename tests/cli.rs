@@ -548,7 +548,22 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
     for row in &pipeline[1..] {
         if report["device_timestamps"] == true {
             let stages = row["device_stages"].as_array().unwrap();
-            assert_eq!(stages.len(), 6, "{row}");
+            // The bench's frame has the colour branch: its warp pass makes both views from the
+            // frame, so there is no gray pass.
+            let names: Vec<&str> = stages
+                .iter()
+                .map(|s| s["stage"].as_str().unwrap())
+                .collect();
+            assert_eq!(
+                names,
+                [
+                    "undistort + warp gray (+ rgba from the frame, with lanes)",
+                    "blur",
+                    "edges (Canny, list, Hough, histogram)",
+                    "lane features + list"
+                ],
+                "{row}"
+            );
             let total: f64 = stages.iter().map(|s| s["ms"].as_f64().unwrap()).sum();
             assert!(total > 0.0 && total <= 1.01 * row["device_ms_per_frame"].as_f64().unwrap());
         }
