@@ -19,16 +19,7 @@ fn udacity_bev(name: &str) -> Rgba8 {
         Distortion::from_slice(&cal.dist_coeffs_k1k2p1p2k3).unwrap(),
     )
     .unwrap();
-    let h = birdseye::calib::homography::four_point(
-        &[
-            [585.0, 455.0],
-            [705.0, 455.0],
-            [1130.0, 720.0],
-            [190.0, 720.0],
-        ],
-        &[[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]],
-    )
-    .unwrap();
+    let h = common::udacity_bev_homography();
     let img = Rgba8::load(
         &common::data_dir()
             .join("udacity_advanced_lane_lines/test_images")

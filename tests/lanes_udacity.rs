@@ -9,7 +9,7 @@
 //! lands) and the bottom edge of the view is taken as the car.
 mod common;
 
-use birdseye::calib::homography::{apply, four_point};
+use birdseye::calib::homography::apply;
 use birdseye::camera::{Distortion, Lens};
 use birdseye::frame::Rgba8;
 use birdseye::lanes::{overlay, BevGeometry, LaneFinder, LaneFinderConfig};
@@ -43,19 +43,6 @@ fn lens() -> Lens {
     .unwrap()
 }
 
-fn homography() -> [[f64; 3]; 3] {
-    four_point(
-        &[
-            [585.0, 455.0],
-            [705.0, 455.0],
-            [1130.0, 720.0],
-            [190.0, 720.0],
-        ],
-        &[[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]],
-    )
-    .unwrap()
-}
-
 fn geometry(h: &[[f64; 3]; 3]) -> BevGeometry {
     let car = apply(h, [640.0, 719.5]).unwrap();
     BevGeometry::new(1280, 720, 3.7 / 640.0, 30.0 / 720.0, car[0], 719.5).unwrap()
@@ -64,7 +51,7 @@ fn geometry(h: &[[f64; 3]; 3]) -> BevGeometry {
 #[test]
 fn both_ego_lines_on_all_eight_test_images_with_a_plausible_width() {
     let lens = lens();
-    let h = homography();
+    let h = common::udacity_bev_homography();
     let geometry = geometry(&h);
     let features = LaneFeatureConfig::default();
     let out_dir = std::env::temp_dir().join("birdseye_lanes_udacity");

@@ -92,16 +92,9 @@ fn lane_feature_points_of_the_gpu_frame_match_the_cpu_twin_exactly() {
     // 640 columns wide (the default lane-feature widths are for that scale).
     let ctx = common::gpu();
     let img = frame();
-    let src = [
-        [585.0, 455.0],
-        [705.0, 455.0],
-        [1130.0, 720.0],
-        [190.0, 720.0],
-    ];
-    let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
     let mut with_lanes = config(false);
     with_lanes.warp = WarpConfig {
-        homography: four_point_homography(&src, &dst).unwrap(),
+        homography: common::udacity_bev_homography(),
         out_width: 1280,
         out_height: 720,
         border: Border::Constant([0, 0, 0, 255]),
@@ -209,18 +202,11 @@ fn bird_s_eye_histogram_finds_both_lane_bases() {
         serde_json::from_value(camera["undistort"]["camera_matrix"].clone()).unwrap();
     let d: Vec<f64> = serde_json::from_value(camera["undistort"]["dist"].clone()).unwrap();
     let lens = Lens::new(k, Distortion::from_slice(&d).unwrap()).unwrap();
-    let src = [
-        [585.0, 455.0],
-        [705.0, 455.0],
-        [1130.0, 720.0],
-        [190.0, 720.0],
-    ];
-    let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
     let s = FrameConfig {
         src_width: 1280,
         src_height: 720,
         warp: WarpConfig {
-            homography: four_point_homography(&src, &dst).unwrap(),
+            homography: common::udacity_bev_homography(),
             out_width: 1280,
             out_height: 720,
             border: Border::Replicate,

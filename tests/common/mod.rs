@@ -24,6 +24,21 @@ pub fn opencv_ref(name: &str) -> PathBuf {
     data_dir().join("opencv_ref").join(name)
 }
 
+/// The classic Udacity bird's-eye homography of the 1280x720 road frames: the straight lane's
+/// trapezoid to a lane 640 columns wide in a 1280x720 view.
+pub fn udacity_bev_homography() -> [[f64; 3]; 3] {
+    birdseye::calib::homography::four_point(
+        &[
+            [585.0, 455.0],
+            [705.0, 455.0],
+            [1130.0, 720.0],
+            [190.0, 720.0],
+        ],
+        &[[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]],
+    )
+    .expect("the lane trapezoid gives a homography")
+}
+
 /// A GPU context; panics when no adapter exists (install mesa-vulkan-drivers for lavapipe).
 pub fn gpu() -> GpuContext {
     GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter (lavapipe in CI): {e}"))

@@ -27,7 +27,7 @@ pub struct WarpStage {
 enum WarpKind {
     Gray,
     Rgba,
-    /// A gray frame and its RGBA original of the same size, to a gray and an RGBA view.
+    /// An RGBA frame to a gray and an RGBA view of one size (the gray taps the RGBA ones' luma).
     Both,
 }
 
@@ -120,7 +120,7 @@ impl WarpStage {
         images: &[(u32, &GpuImage)],
         spec: &WarpConfig,
     ) -> Result<WarpBinding> {
-        // The gray strides where there is a gray view; the RGBA blend reads only the widths.
+        // Gray row strides (words) unless only RGBA is warped; the RGBA blend reads the widths.
         let uniform_value = spec.uniform(src.width, src.height, kind == WarpKind::Rgba)?;
         if uniform_value.dst_width != dst.width || uniform_value.dst_height != dst.height {
             return Err(crate::Error::param(
