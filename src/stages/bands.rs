@@ -12,6 +12,10 @@ pub enum Threads {
     #[default]
     One,
     /// Row bands on rayon's current pool: the global one, or the pool the caller `install`s.
+    /// Called from one of the pool's threads (inside `install` or `rayon::scope`), the caller
+    /// takes bands itself; called from any other thread, it hands the frame to the pool and
+    /// sleeps until the bands are done, which on a 2-core VM cost about 0.1 ms a call (a gray
+    /// frame took 0.23 ms so against 0.10 ms from a pool thread), as much as a small stage.
     Pool,
 }
 
