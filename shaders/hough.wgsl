@@ -12,7 +12,9 @@
 //             rounded f32 multiplication, as on the CPU, kept from fusing with the addition
 //             (min with +inf); on lavapipe the uniform reads are scalar loads, while the
 //             table's were a scalar loop over the SIMD lanes each
-//             (both vote kernels list the cells their votes take past the threshold)
+//   vote_rows the votes of vote_trig with an invocation an angle, writing its own row with
+//             plain loads and stores (no atomics): the driver's choice on a software adapter
+//             (all three vote kernels list the cells their votes take past the threshold)
 //   prepare_peaks  one invocation: the dispatch sizes of the two peak kernels (indirect): the
 //             listed cells, or the whole accumulator when the list overflowed
 //   peaks_hot one invocation a listed cell: the peak test below (on lavapipe every load is a
@@ -56,7 +58,11 @@ struct Params {
 // The accumulator (its buffer rounded up to 16 bytes) as plain vec4 words, for the clear.
 @group(0) @binding(10) var<storage, read_write> cells4: array<vec4<u32>>;
 
+// The accumulator again as plain words, for `vote_rows` (an invocation a row: no atomics).
+@group(0) @binding(11) var<storage, read_write> cells: array<u32>;
+
 const TRIG_ANGLES: u32 = 2048u;
+const ROW_GROUP: u32 = 8u;
 const VOTE_GROUP: u32 = 64u;
 const MAX_GROUPS: u32 = 65535u;
 const HOT_CAPACITY: u32 = 65536u;
@@ -145,6 +151,53 @@ fn vote_trig(
         let r = i32(round(v)) + params.offset;
         if (r >= 0 && r < numrho) {
             vote_at((n + 1u) * params.stride + u32(r) + 1u);
+        }
+    }
+}
+
+// The votes of `vote_trig` with an invocation an angle: invocation n walks the whole edge list
+// and alone writes accumulator row n, so its votes are plain loads and stores, no atomics.
+// For a software adapter (lavapipe), where an atomic on a per-lane address is a locked
+// instruction a lane and the 8 angles of one SIMD step read each point with one scalar load;
+// a GPU with thousands of lanes keeps `vote_trig`, an invocation a point. The counts, and the
+// cells listed past the threshold (each once), are the same.
+@compute @workgroup_size(ROW_GROUP, 1, 1)
+fn vote_rows(@builtin(global_invocation_id) id: vec3<u32>) {
+    let n = id.x;
+    if (n >= params.numangle) {
+        return;
+    }
+    let q = trig[n >> 1u];
+    let cs = select(q.xy, q.zw, (n & 1u) != 0u);
+    let inf = bitcast<f32>(params.inf_bits);
+    let numrho = i32(params.numrho);
+    let row = (n + 1u) * params.stride + 1u;
+    let total = min(count[0], arrayLength(&points));
+    for (var i = 0u; i < total; i = i + 1u) {
+        let r = row_cell(points[i], cs, inf, numrho);
+        if (r >= 0) {
+            let c = row + u32(r);
+            let votes = cells[c] + 1u;
+            cells[c] = votes;
+            hot_cell(votes, c);
+        }
+    }
+}
+
+// The rho bin of a point in `vote_rows`'s angle, -1 when outside the accumulator.
+fn row_cell(p: u32, cs: vec2<f32>, inf: f32, numrho: i32) -> i32 {
+    let v = min(f32(p & 0xffffu) * cs.x, inf) + min(f32(p >> 16u) * cs.y, inf);
+    let r = i32(round(v)) + params.offset;
+    return select(-1, r, r >= 0 && r < numrho);
+}
+
+// Lists a cell whose votes just went past the threshold (each cell once: one vote takes it
+// there).
+fn hot_cell(votes: u32, c: u32) {
+    if (votes == params.threshold + 1u) {
+        let slot = atomicAdd(&hot[0], 1u);
+        if (slot < HOT_CAPACITY) {
+            atomicStore(&hot[slot + 1u], c);
         }
     }
 }

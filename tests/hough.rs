@@ -1,6 +1,7 @@
 mod common;
 
 use birdseye::frame::Gray8;
+use birdseye::gpu::GpuImage;
 use birdseye::stages::hough::{self, HoughConfig};
 use birdseye::stages::segments::{self, Segment, SegmentConfig};
 
@@ -117,13 +118,19 @@ fn left_columns(src: &Gray8, width: u32) -> Gray8 {
 }
 
 #[test]
-fn both_vote_kernels_give_the_cpu_accumulator_and_peaks() {
+fn every_vote_kernel_gives_the_cpu_accumulator_and_peaks() {
     use birdseye::stages::edge_list;
+    use hough::gpu::HoughVote;
     let ctx = common::gpu();
     let full = edges();
     let cases = [
-        // 180 angles: (cos, sin) from the kernel's uniform buffer.
-        (full.clone(), HoughConfig::default()),
+        // 180 angles: (cos, sin) from the kernel's uniform buffer, an invocation a point
+        // (atomics) or an invocation an angle (plain stores).
+        (
+            full.clone(),
+            HoughConfig::default(),
+            vec![HoughVote::Points, HoughVote::Rows],
+        ),
         // 2200 angles, more than that buffer holds: the products from a table.
         (
             left_columns(&full, 400),
@@ -132,25 +139,67 @@ fn both_vote_kernels_give_the_cpu_accumulator_and_peaks() {
                 threshold: 60,
                 ..HoughConfig::default()
             },
+            vec![HoughVote::PointsTable],
+        ),
+        // 181 angles (not a whole SIMD step of the angle kernel's), another threshold.
+        (
+            left_columns(&full, 700),
+            HoughConfig {
+                theta: std::f32::consts::PI / 181.0,
+                threshold: 70,
+                ..HoughConfig::default()
+            },
+            vec![HoughVote::Points, HoughVote::Rows, HoughVote::PointsTable],
         ),
     ];
-    for (edges, params) in cases {
-        let run = hough::gpu::HoughRun::new(&ctx, &edges, &params, None).unwrap();
-        run.run(&ctx);
+    let list_stage = edge_list::gpu::EdgeListStage::new(&ctx);
+    let stage = hough::gpu::HoughStage::new(&ctx);
+    for (edges, params, votes) in cases {
         let points = edge_list::cpu::edge_points(&edges, None).unwrap();
         assert!(points.len() > 1000, "{} edge points", points.len());
         let grid = hough::HoughGrid::new(edges.width, edges.height, &params).unwrap();
         let cpu_accum = hough::cpu::accumulate(&grid, &points);
-        assert_eq!(
-            run.hough.download_accumulator(&ctx).unwrap(),
-            cpu_accum,
-            "{} angles",
-            grid.numangle
-        );
         let cpu_peaks = hough::cpu::peaks(&grid, &cpu_accum, params.threshold);
         assert!(!cpu_peaks.is_empty(), "no peak to compare");
-        assert_eq!(run.hough.read_peaks(&ctx).unwrap(), cpu_peaks);
+        let image = GpuImage::upload_gray(&ctx, "edges", &edges).unwrap();
+        let list = list_stage.bind(&ctx, &image, None).unwrap();
+        for vote in votes {
+            let b = stage
+                .bind_with_vote(&ctx, &list, edges.width, edges.height, &params, vote)
+                .unwrap();
+            // Twice on one binding: the clear must leave nothing of the first run.
+            for _ in 0..2 {
+                list_stage.run(&ctx, &list);
+                ctx.run_pass("hough", |pass| stage.record(pass, &b));
+                let what = format!("{vote:?}, {} angles", grid.numangle);
+                assert_eq!(b.download_accumulator(&ctx).unwrap(), cpu_accum, "{what}");
+                assert_eq!(b.read_peaks(&ctx).unwrap(), cpu_peaks, "{what}");
+            }
+        }
     }
+    // The adapter's choice: the angle kernel on a software adapter, atomics on a GPU.
+    let chosen = hough::gpu::HoughVote::for_adapter(&ctx, 180);
+    let expected = if ctx.adapter.software {
+        HoughVote::Rows
+    } else {
+        HoughVote::Points
+    };
+    assert_eq!(chosen, expected);
+    assert_eq!(
+        hough::gpu::HoughVote::for_adapter(&ctx, 2200),
+        HoughVote::PointsTable
+    );
+    // A uniform-buffer kernel asked for more angles than the buffer holds is an error.
+    let image = GpuImage::upload_gray(&ctx, "edges", &full).unwrap();
+    let list = list_stage.bind(&ctx, &image, None).unwrap();
+    let many = HoughConfig {
+        theta: std::f32::consts::PI / 2200.0,
+        ..HoughConfig::default()
+    };
+    let err = stage
+        .bind_with_vote(&ctx, &list, full.width, full.height, &many, HoughVote::Rows)
+        .unwrap_err();
+    assert!(err.to_string().contains("angles"), "{err}");
 }
 
 #[test]

@@ -24,6 +24,9 @@ const HOT_CAPACITY: u64 = 65536;
 /// Angles whose (cos, sin) fit the vote kernel's uniform buffer (16 KiB, within WebGPU's
 /// default 64 KiB uniform binding); `TRIG_ANGLES` in the shader.
 const TRIG_ANGLES: u32 = 2048;
+/// `vote_rows`'s workgroup width (`ROW_GROUP` in the shader): one SIMD step of lavapipe's,
+/// so that 180 angles make 23 workgroups to spread over its threads.
+const ROW_GROUP: u32 = 8;
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -41,12 +44,42 @@ struct Params {
     _pad: [u32; 2],
 }
 
+/// How the vote kernel spreads the votes over invocations. All three give the same
+/// accumulator, and list the same cells for the peak test.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HoughVote {
+    /// An invocation a point, atomics on the accumulator, (cos, sin) from a uniform buffer
+    /// (`vote_trig`): a GPU's choice, with thousands of lanes and atomics in its caches.
+    Points,
+    /// An invocation a point, the products read from a table (`vote`): for more angles than
+    /// the uniform buffer holds (`TRIG_ANGLES`).
+    PointsTable,
+    /// An invocation an angle, walking the whole edge list and alone writing its accumulator
+    /// row, so with plain loads and stores (`vote_rows`): a software adapter's choice
+    /// (lavapipe, where an atomic is a locked instruction a SIMD lane).
+    Rows,
+}
+
+impl HoughVote {
+    /// The vote kernel [`HoughStage::bind`] picks for this adapter and grid.
+    pub fn for_adapter(ctx: &GpuContext, numangle: u32) -> Self {
+        if numangle > TRIG_ANGLES {
+            Self::PointsTable
+        } else if ctx.adapter.software {
+            Self::Rows
+        } else {
+            Self::Points
+        }
+    }
+}
+
 #[derive(Debug)]
 pub struct HoughStage {
     clear: wgpu::ComputePipeline,
     prepare: wgpu::ComputePipeline,
     vote: wgpu::ComputePipeline,
     vote_trig: wgpu::ComputePipeline,
+    vote_rows: wgpu::ComputePipeline,
     prepare_peaks: wgpu::ComputePipeline,
     peaks_hot: wgpu::ComputePipeline,
     peaks: wgpu::ComputePipeline,
@@ -56,11 +89,12 @@ pub struct HoughStage {
 #[derive(Debug)]
 pub struct HoughBinding {
     pub grid: HoughGrid,
-    /// The vote kernel reads (cos, sin) from a uniform buffer (`vote_trig`), not the table.
-    trig: bool,
+    pub vote: HoughVote,
     groups: BindGroups,
     clear_groups: [u32; 2],
     rank_groups: u32,
+    /// `vote_rows`'s workgroups (an invocation an angle).
+    row_groups: u32,
     indirect: wgpu::Buffer,
     pub accum: wgpu::Buffer,
     pub result: wgpu::Buffer,
@@ -88,6 +122,7 @@ impl HoughStage {
             prepare: ctx.compute_pipeline("hough prepare", &module, "prepare"),
             vote: ctx.compute_pipeline("hough vote", &module, "vote"),
             vote_trig: ctx.compute_pipeline("hough vote trig", &module, "vote_trig"),
+            vote_rows: ctx.compute_pipeline("hough vote rows", &module, "vote_rows"),
             prepare_peaks: ctx.compute_pipeline("hough prepare peaks", &module, "prepare_peaks"),
             peaks_hot: ctx.compute_pipeline("hough peaks hot", &module, "peaks_hot"),
             peaks: ctx.compute_pipeline("hough peaks", &module, "peaks"),
@@ -95,7 +130,8 @@ impl HoughStage {
         }
     }
 
-    /// Binds an edge list (from [`EdgeListStage`]) to an accumulator for `params`.
+    /// Binds an edge list (from [`EdgeListStage`]) to an accumulator for `params`, with the
+    /// vote kernel for this adapter ([`HoughVote::for_adapter`]).
     pub fn bind(
         &self,
         ctx: &GpuContext,
@@ -105,10 +141,34 @@ impl HoughStage {
         params: &HoughConfig,
     ) -> Result<HoughBinding> {
         let grid = HoughGrid::new(width, height, params)?;
+        let vote = HoughVote::for_adapter(ctx, grid.numangle);
+        self.bind_with_vote(ctx, list, width, height, params, vote)
+    }
+
+    /// [`Self::bind`] with a chosen vote kernel (parity tests run each on one adapter).
+    /// `Points` and `Rows` need at most `TRIG_ANGLES` angles.
+    pub fn bind_with_vote(
+        &self,
+        ctx: &GpuContext,
+        list: &EdgeListBinding,
+        width: u32,
+        height: u32,
+        params: &HoughConfig,
+        vote: HoughVote,
+    ) -> Result<HoughBinding> {
+        let grid = HoughGrid::new(width, height, params)?;
         // Whole 16-byte words: the clear stores vec4s.
         let accum_bytes = (grid.cells() as u64 * 4).next_multiple_of(16);
         ctx.check_buffer_size("hough accumulator", accum_bytes)?;
-        let trig = grid.numangle <= TRIG_ANGLES;
+        let trig = vote != HoughVote::PointsTable;
+        if trig && grid.numangle > TRIG_ANGLES {
+            return Err(GpuError::TooLarge {
+                what: "hough angles for the uniform (cos, sin) buffer",
+                needed: grid.numangle as u64,
+                limit: TRIG_ANGLES as u64,
+            }
+            .into());
+        }
         let table = if trig {
             Vec::new()
         } else {
@@ -184,8 +244,19 @@ impl HoughStage {
                 &self.prepare,
                 &[entry(3, &list.list.count), entry(5, &indirect)],
             ),
-            vote: if trig {
-                group(
+            vote: match vote {
+                HoughVote::Rows => group(
+                    &self.vote_rows,
+                    &[
+                        entry(0, &uniform),
+                        entry(2, &list.list.points),
+                        entry(3, &list.list.count),
+                        entry(8, &table),
+                        entry(9, &hot),
+                        entry(11, &accum),
+                    ],
+                ),
+                HoughVote::Points => group(
                     &self.vote_trig,
                     &[
                         entry(0, &uniform),
@@ -195,9 +266,8 @@ impl HoughStage {
                         entry(8, &table),
                         entry(9, &hot),
                     ],
-                )
-            } else {
-                group(
+                ),
+                HoughVote::PointsTable => group(
                     &self.vote,
                     &[
                         entry(0, &uniform),
@@ -207,7 +277,7 @@ impl HoughStage {
                         entry(4, &accum),
                         entry(9, &hot),
                     ],
-                )
+                ),
             },
             prepare_peaks: group(
                 &self.prepare_peaks,
@@ -250,8 +320,9 @@ impl HoughStage {
                 [g.min(max_groups), groups(g, max_groups)]
             },
             rank_groups: groups(CANDIDATE_CAPACITY, 64),
+            row_groups: groups(grid.numangle, ROW_GROUP),
             grid,
-            trig,
+            vote,
             groups: groups_,
             indirect,
             accum,
@@ -268,12 +339,21 @@ impl HoughStage {
         pass.set_pipeline(&self.clear);
         pass.set_bind_group(0, &g.clear, &[]);
         pass.dispatch_workgroups(b.clear_groups[0], b.clear_groups[1], 1);
-        pass.set_pipeline(&self.prepare);
-        pass.set_bind_group(0, &g.prepare, &[]);
-        pass.dispatch_workgroups(1, 1, 1);
-        pass.set_pipeline(if b.trig { &self.vote_trig } else { &self.vote });
-        pass.set_bind_group(0, &g.vote, &[]);
-        pass.dispatch_workgroups_indirect(&b.indirect, 0);
+        if b.vote == HoughVote::Rows {
+            pass.set_pipeline(&self.vote_rows);
+            pass.set_bind_group(0, &g.vote, &[]);
+            pass.dispatch_workgroups(b.row_groups, 1, 1);
+        } else {
+            pass.set_pipeline(&self.prepare);
+            pass.set_bind_group(0, &g.prepare, &[]);
+            pass.dispatch_workgroups(1, 1, 1);
+            pass.set_pipeline(match b.vote {
+                HoughVote::PointsTable => &self.vote,
+                _ => &self.vote_trig,
+            });
+            pass.set_bind_group(0, &g.vote, &[]);
+            pass.dispatch_workgroups_indirect(&b.indirect, 0);
+        }
         pass.set_pipeline(&self.prepare_peaks);
         pass.set_bind_group(0, &g.prepare_peaks, &[]);
         pass.dispatch_workgroups(1, 1, 1);
