@@ -24,11 +24,12 @@ fn gpu_histogram_equals_cpu_on_edge_map() {
 #[test]
 fn histogram_of_bright_pixels_in_a_synthetic_frame() {
     let ctx = common::gpu();
-    // Two vertical stripes (x = 3 and 10) in rows 4..9 of a 13x12 frame, value 200; noise 50.
+    // Three vertical stripes (x = 3, 10 and 12, alone in the last word) in rows 4..9 of a
+    // 13x12 frame, value 200; noise 50.
     let mut img = Gray8::new(13, 12).unwrap();
     for y in 0..12 {
         for x in 0..13 {
-            let v = if (4..9).contains(&y) && (x == 3 || x == 10) {
+            let v = if (4..9).contains(&y) && (x == 3 || x == 10 || x == 12) {
                 200
             } else {
                 50
@@ -45,6 +46,7 @@ fn histogram_of_bright_pixels_in_a_synthetic_frame() {
     let mut expected = vec![0u32; 13];
     expected[3] = 5;
     expected[10] = 5;
+    expected[12] = 5;
     assert_eq!(cpu, expected);
     assert_eq!(
         histogram::gpu::column_histogram(&ctx, &img, &params).unwrap(),

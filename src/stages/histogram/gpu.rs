@@ -70,7 +70,7 @@ impl HistogramStage {
         );
         Ok(HistogramBinding {
             bind_group,
-            workgroups: groups(src.width, 64),
+            workgroups: groups(src.width.div_ceil(4), 16),
             counts,
             width: src.width,
         })
