@@ -456,7 +456,30 @@ fn warp_in_row_bands_equals_one_thread() {
     let u = spec.uniform(raw.width, raw.height, true).unwrap();
     let mut c = Rgba8::from_vec(spec.out_width, spec.out_height, vec![0; 4 * 1280 * 720]).unwrap();
     pool.install(|| cpu::warp_rgba_into(&raw, &u, &mut c, Threads::Pool).unwrap());
-    assert_eq!(c, cpu::warp_rgba(&raw, spec).unwrap());
+    let rgba_view = cpu::warp_rgba(&raw, spec).unwrap();
+    assert_eq!(c, rgba_view);
+    // Both views at once, from positions computed per band and from a map, on the pool.
+    let gray_view = cpu::warp_gray(&raw_gray, spec).unwrap();
+    let (mut g2, mut c2) = (
+        Gray8::new(spec.out_width, spec.out_height).unwrap(),
+        c.clone(),
+    );
+    c2.data.fill(0);
+    pool.install(|| {
+        cpu::warp_gray_and_rgba_into(&raw_gray, &raw, &u, &mut g2, &mut c2, Threads::Pool).unwrap()
+    });
+    assert_eq!((&g2, &c2), (&gray_view, &rgba_view));
+    let map = cpu::WarpMap::new(&u);
+    g2.data.fill(0);
+    c2.data.fill(0);
+    pool.install(|| {
+        cpu::warp_gray_and_rgba_mapped_into(&raw_gray, &raw, &map, &mut g2, &mut c2, Threads::Pool)
+            .unwrap()
+    });
+    assert_eq!((&g2, &c2), (&gray_view, &rgba_view));
+    g2.data.fill(0);
+    pool.install(|| cpu::warp_gray_mapped_into(&raw_gray, &map, &mut g2, Threads::Pool).unwrap());
+    assert_eq!(g2, gray_view);
     let u = spec.uniform(raw.width, raw.height, false).unwrap();
     let mut wrong = Gray8::new(3, 3).unwrap();
     let err = cpu::warp_gray_into(&raw_gray, &u, &mut wrong, Threads::One).unwrap_err();

@@ -19,19 +19,43 @@ pub enum Threads {
     Pool,
 }
 
-/// Rows per band: enough work per task to amortise rayon's hand-off (tens of microseconds),
-/// and a few bands per core so a slow core does not hold the frame back.
+/// Bands a thread for most stages: enough work per band to amortise rayon's hand-off (tens of
+/// microseconds), and a few bands per core so a slow core does not hold the frame back.
+pub const BANDS_PER_THREAD: usize = 4;
+/// Bands a thread for the warps, whose bands carry no halo, so finer bands cost nothing: they
+/// let a worker that wakes late, or a core slower than the other (a VM's cores often are),
+/// still take its share. On this project's 2-core VM, seven alternating rounds against 4 bands
+/// a thread: the gray warp 0.6-0.9x the time, the RGBA warp 0.65-1.0x in all but one round.
+pub const WARP_BANDS_PER_THREAD: usize = 16;
+
+/// Rows per band at [`BANDS_PER_THREAD`].
 pub(crate) fn band_rows(height: usize) -> usize {
-    let bands = 4 * rayon::current_num_threads().max(1);
+    band_rows_split(height, BANDS_PER_THREAD)
+}
+
+fn band_rows_split(height: usize, bands_per_thread: usize) -> usize {
+    let bands = bands_per_thread.max(1) * rayon::current_num_threads().max(1);
     height.div_ceil(bands).max(16)
 }
 
 /// Calls `f(first_row, band)` for consecutive bands of `row_len`-element rows of `out`, on one
-/// thread or on the pool. `f` must fill its band from the source alone.
+/// thread or on the pool ([`BANDS_PER_THREAD`] bands a thread). `f` must fill its band from the
+/// source alone.
 pub fn for_each_band<T: Send>(
     out: &mut [T],
     row_len: usize,
     threads: Threads,
+    f: impl Fn(usize, &mut [T]) + Send + Sync,
+) {
+    for_each_band_split(out, row_len, threads, BANDS_PER_THREAD, f)
+}
+
+/// [`for_each_band`] with `bands_per_thread` bands a thread on the pool.
+pub fn for_each_band_split<T: Send>(
+    out: &mut [T],
+    row_len: usize,
+    threads: Threads,
+    bands_per_thread: usize,
     f: impl Fn(usize, &mut [T]) + Send + Sync,
 ) {
     if row_len == 0 || out.is_empty() {
@@ -41,7 +65,7 @@ pub fn for_each_band<T: Send>(
     match threads {
         Threads::One => f(0, out),
         Threads::Pool => {
-            let rows = band_rows(height);
+            let rows = band_rows_split(height, bands_per_thread);
             out.par_chunks_mut(rows * row_len)
                 .enumerate()
                 .for_each(|(i, band)| f(i * rows, band));
@@ -49,12 +73,13 @@ pub fn for_each_band<T: Send>(
     }
 }
 
-/// [`for_each_band`] over two outputs of the same height cut at the same rows: `f(first_row,
-/// band_a, band_b)`.
+/// [`for_each_band_split`] over two outputs of the same height cut at the same rows:
+/// `f(first_row, band_a, band_b)`.
 pub fn for_each_band_pair<A: Send, B: Send>(
     (a, a_row): (&mut [A], usize),
     (b, b_row): (&mut [B], usize),
     threads: Threads,
+    bands_per_thread: usize,
     f: impl Fn(usize, &mut [A], &mut [B]) + Send + Sync,
 ) {
     if a_row == 0 || b_row == 0 || a.is_empty() {
@@ -64,7 +89,7 @@ pub fn for_each_band_pair<A: Send, B: Send>(
     match threads {
         Threads::One => f(0, a, b),
         Threads::Pool => {
-            let rows = band_rows(height);
+            let rows = band_rows_split(height, bands_per_thread);
             a.par_chunks_mut(rows * a_row)
                 .zip(b.par_chunks_mut(rows * b_row))
                 .enumerate()

@@ -7,7 +7,9 @@
 use super::{WarpConfig, WarpUniform, INTER_BITS, INTER_TAB_SIZE};
 use crate::error::{Error, Result};
 use crate::frame::{Gray8, Rgba8};
-use crate::stages::bands::{for_each_band, for_each_band_pair, Threads};
+use crate::stages::bands::{
+    for_each_band_pair, for_each_band_split, Threads, WARP_BANDS_PER_THREAD,
+};
 
 /// Output pixels per tile: the tile's positions live on the stack.
 const TILE: usize = 256;
@@ -200,9 +202,13 @@ fn check_source(
 }
 
 fn warp_gray_rows(src: &Gray8, u: &WarpUniform, out: &mut [u8], threads: Threads) {
-    for_each_band(out, u.dst_width as usize, threads, |first_row, band| {
-        warp_gray_band(src, u, first_row, band)
-    });
+    for_each_band_split(
+        out,
+        u.dst_width as usize,
+        threads,
+        WARP_BANDS_PER_THREAD,
+        |first_row, band| warp_gray_band(src, u, first_row, band),
+    );
 }
 
 crate::simd::avx2_dispatch! {
@@ -360,9 +366,13 @@ pub fn warp_rgba_into(
 }
 
 fn warp_rgba_rows(src: &Rgba8, u: &WarpUniform, out: &mut [u8], threads: Threads) {
-    for_each_band(out, 4 * u.dst_width as usize, threads, |first_row, band| {
-        warp_rgba_band(src, u, first_row, band)
-    });
+    for_each_band_split(
+        out,
+        4 * u.dst_width as usize,
+        threads,
+        WARP_BANDS_PER_THREAD,
+        |first_row, band| warp_rgba_band(src, u, first_row, band),
+    );
 }
 
 crate::simd::avx2_dispatch! {
@@ -523,10 +533,16 @@ pub fn warp_gray_mapped_into(
     check_source(u, src.width, src.height, src.data.len(), 1)?;
     check_destination(u, dst.width, dst.height, dst.data.len(), 1)?;
     let n = u.dst_width as usize;
-    for_each_band(&mut dst.data, n, threads, |first_row, band| {
-        let (qx, qy) = map.rows(first_row, band.len() / n);
-        mapped_gray_band(src, u, qx, qy, band)
-    });
+    for_each_band_split(
+        &mut dst.data,
+        n,
+        threads,
+        WARP_BANDS_PER_THREAD,
+        |first_row, band| {
+            let (qx, qy) = map.rows(first_row, band.len() / n);
+            mapped_gray_band(src, u, qx, qy, band)
+        },
+    );
     Ok(())
 }
 
@@ -575,6 +591,7 @@ fn warp_pair_into(
         (&mut gray_dst.data, n),
         (&mut rgba_dst.data, 4 * n),
         threads,
+        WARP_BANDS_PER_THREAD,
         band,
     );
     Ok(())
