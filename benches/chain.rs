@@ -6,7 +6,6 @@
 //! on all cores; two frames at once, one per core (the time shown is per frame).
 mod common;
 
-use birdseye::camera::{Distortion, Lens};
 use birdseye::frame::{Gray8, Rgba8};
 use birdseye::stages::bands::Threads;
 use birdseye::stages::blur::{self, BlurConfig};
@@ -68,24 +67,9 @@ impl Chain {
 }
 
 fn fused_spec() -> WarpConfig {
-    let src = [
-        [585.0, 455.0],
-        [705.0, 455.0],
-        [1130.0, 720.0],
-        [190.0, 720.0],
-    ];
-    let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
-    let lens = Lens::new(
-        [
-            [1156.4576, 0.0, 671.3197],
-            [0.0, 1151.2673, 389.2167],
-            [0.0, 0.0, 1.0],
-        ],
-        Distortion::from_slice(&[-0.24667, -0.025444, -0.00067022, 0.00013403, 0.010671]).unwrap(),
-    )
-    .unwrap();
+    let lens = common::udacity_lens();
     WarpConfig {
-        homography: birdseye::calib::homography::four_point(&src, &dst).unwrap(),
+        homography: common::udacity_bev_homography(),
         out_width: 1280,
         out_height: 720,
         border: Border::Constant([0, 0, 0, 255]),

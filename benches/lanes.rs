@@ -3,7 +3,7 @@
 //! previous fit).
 mod common;
 
-use birdseye::calib::homography::{apply, four_point};
+use birdseye::calib::homography::apply;
 use birdseye::gpu::{GpuImage, PixelFormat};
 use birdseye::lanes::{BevGeometry, LaneFinder, LaneFinderConfig};
 use birdseye::stages::edge_list;
@@ -14,16 +14,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 fn bench(c: &mut Criterion) {
     // The classic Udacity bird's-eye view of the road frame (already undistorted by OpenCV).
     let frame = common::road_frame();
-    let h = four_point(
-        &[
-            [585.0, 455.0],
-            [705.0, 455.0],
-            [1130.0, 720.0],
-            [190.0, 720.0],
-        ],
-        &[[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]],
-    )
-    .expect("homography");
+    let h = common::udacity_bev_homography();
     let spec = WarpConfig {
         homography: h,
         out_width: 1280,

@@ -25,18 +25,11 @@ fn config() -> FrameConfig {
         Distortion::from_slice(&[-0.24, -0.05, 0.0, 0.0, 0.03]).expect("lens"),
     )
     .expect("lens");
-    let src = [
-        [585.0, 455.0],
-        [705.0, 455.0],
-        [1130.0, 720.0],
-        [190.0, 720.0],
-    ];
-    let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
     FrameConfig {
         src_width: 1280,
         src_height: 720,
         warp: WarpConfig {
-            homography: birdseye::calib::homography::four_point(&src, &dst).expect("H"),
+            homography: common::udacity_bev_homography(),
             out_width: 1280,
             out_height: 720,
             border: Border::Constant([0, 0, 0, 255]),

@@ -2,7 +2,6 @@
 //! undistortion (OpenCV pays undistort 3.0 ms + warp 1.2 ms for the two passes).
 mod common;
 
-use birdseye::camera::{Distortion, Lens};
 use birdseye::frame::{Gray8, Rgba8};
 use birdseye::gpu::{GpuImage, PixelFormat};
 use birdseye::stages::bands::Threads;
@@ -11,23 +10,8 @@ use birdseye::stages::warp::{self, Border, WarpConfig};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn specs() -> Vec<(&'static str, WarpConfig)> {
-    let src = [
-        [585.0, 455.0],
-        [705.0, 455.0],
-        [1130.0, 720.0],
-        [190.0, 720.0],
-    ];
-    let dst = [[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]];
-    let h = birdseye::calib::homography::four_point(&src, &dst).unwrap();
-    let lens = Lens::new(
-        [
-            [1156.4576, 0.0, 671.3197],
-            [0.0, 1151.2673, 389.2167],
-            [0.0, 0.0, 1.0],
-        ],
-        Distortion::from_slice(&[-0.24667, -0.025444, -0.00067022, 0.00013403, 0.010671]).unwrap(),
-    )
-    .unwrap();
+    let h = common::udacity_bev_homography();
+    let lens = common::udacity_lens();
     let base = WarpConfig {
         homography: h,
         out_width: 1280,

@@ -11,11 +11,31 @@ use birdseye::gpu::GpuContext;
 mod test_common;
 // Not every bench uses both.
 #[allow(unused_imports)]
-pub use test_common::{data_dir, gpu};
+pub use test_common::{data_dir, gpu, udacity_bev_homography};
 
 /// OpenCV's decoded straight_lines1 frame, 1280x720.
 pub fn road_frame() -> Rgba8 {
     Rgba8::load(&data_dir().join("opencv_ref/straight_lines1_decoded_bgr.png")).expect("frame")
+}
+
+/// The Udacity camera's lens (its chessboard calibration, as OpenCV computes it).
+pub fn udacity_lens() -> birdseye::camera::Lens {
+    birdseye::camera::Lens::new(
+        [
+            [1156.4576, 0.0, 671.3197],
+            [0.0, 1151.2673, 389.2167],
+            [0.0, 0.0, 1.0],
+        ],
+        birdseye::camera::Distortion::from_slice(&[
+            -0.24667,
+            -0.025444,
+            -0.00067022,
+            0.00013403,
+            0.010671,
+        ])
+        .expect("five coefficients"),
+    )
+    .expect("a valid lens")
 }
 
 pub fn config() -> criterion::Criterion {
