@@ -274,6 +274,24 @@ fn compute_pipelines_are_built_once_per_context_whatever_the_frames_in_flight() 
 }
 
 #[test]
+fn a_colour_branch_builds_no_gray_pipeline() {
+    // A context of its own: the gray pipelines must not exist before the one-shot gray.
+    let ctx = common::gpu();
+    let colour = FrameConfig {
+        read_back_bev_rgba: true,
+        ..config(false)
+    };
+    let mut pipeline = GpuFramePipeline::new(&ctx, colour, 1).unwrap();
+    pipeline.process(0, &frame(), None).unwrap();
+    let before = ctx.pipelines_built();
+    birdseye::stages::gray::gpu::gray(&ctx, &frame()).unwrap();
+    assert!(
+        ctx.pipelines_built() > before,
+        "the gray stage was compiled by a pipeline that has no gray pass"
+    );
+}
+
+#[test]
 fn one_device_wait_per_frame_and_small_readback() {
     let ctx = common::gpu();
     let img = frame();

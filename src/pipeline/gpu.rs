@@ -112,7 +112,8 @@ pub struct GpuPipelineStats {
 pub struct GpuFramePipeline {
     ctx: GpuContext,
     config: FrameConfig,
-    gray: GrayStage,
+    /// `None` with a colour branch (no gray pass).
+    gray: Option<GrayStage>,
     warp: WarpStage,
     blur: BlurStage,
     edges: Option<EdgeStages>,
@@ -140,7 +141,9 @@ impl GpuFramePipeline {
         if in_flight == 0 {
             return Err(crate::Error::param("in-flight", "must be at least 1"));
         }
-        let gray = GrayStage::new(ctx);
+        // Built for the first slot that has a gray pass: with a colour branch the warp takes
+        // the gray view from the RGBA frame, and there is no gray pipeline to build.
+        let mut gray: Option<GrayStage> = None;
         let warp = WarpStage::new(ctx);
         let blur = BlurStage::new(ctx);
         let edges = config.edges.as_ref().map(|_| EdgeStages::new(ctx));
@@ -164,6 +167,7 @@ impl GpuFramePipeline {
                     warp.bind_both(ctx, &input, (&bev, bev_rgba), &config.warp)?,
                 ),
                 None => {
+                    let gray = gray.get_or_insert_with(|| GrayStage::new(ctx));
                     let gray_img = GpuImage::new(ctx, "gray", PixelFormat::Gray8, w, h)?;
                     let gray_binding = gray.bind(ctx, &input, &gray_img)?;
                     let warp_binding = warp.bind(ctx, &gray_img, &bev, &config.warp)?;
@@ -331,8 +335,8 @@ impl GpuFramePipeline {
             passes += 1;
             record(&mut pass);
         };
-        if let Some((_, binding)) = &slot.gray {
-            stage_pass(0, &mut |pass| self.gray.record(pass, binding));
+        if let (Some((_, binding)), Some(gray)) = (&slot.gray, &self.gray) {
+            stage_pass(0, &mut |pass| gray.record(pass, binding));
         }
         stage_pass(1, &mut |pass| self.warp.record(pass, &slot.warp_binding));
         stage_pass(2, &mut |pass| self.blur.record(pass, &slot.blur_binding));
