@@ -21,6 +21,11 @@ pub enum Threads {
 
 /// Bands a thread for most stages: enough work per band to amortise rayon's hand-off (tens of
 /// microseconds), and a few bands per core so a slow core does not hold the frame back.
+///
+/// Every band is a job of its own (`with_max_len(1)`): rayon would otherwise cut the bands in
+/// halves up front, and a worker that wakes late (55-90 us on a 2-core VM, a third of a blur)
+/// would still get a whole half. Four alternating rounds against halves, 2 threads: blur 0.74-
+/// 0.94x the time, Canny 0.52-0.97x, the RGBA warp 0.58-1.0x.
 pub const BANDS_PER_THREAD: usize = 4;
 /// Bands a thread for the warps, whose bands carry no halo, so finer bands cost nothing: they
 /// let a worker that wakes late, or a core slower than the other (a VM's cores often are),
@@ -67,6 +72,7 @@ pub fn for_each_band_split<T: Send>(
         Threads::Pool => {
             let rows = band_rows_split(height, bands_per_thread);
             out.par_chunks_mut(rows * row_len)
+                .with_max_len(1)
                 .enumerate()
                 .for_each(|(i, band)| f(i * rows, band));
         }
@@ -92,6 +98,7 @@ pub fn for_each_band_pair<A: Send, B: Send>(
             let rows = band_rows_split(height, bands_per_thread);
             a.par_chunks_mut(rows * a_row)
                 .zip(b.par_chunks_mut(rows * b_row))
+                .with_max_len(1)
                 .enumerate()
                 .for_each(|(i, (band_a, band_b))| f(i * rows, band_a, band_b));
         }
