@@ -20,7 +20,9 @@ fn bench(c: &mut Criterion) {
         ("cpu_into_all_threads", Threads::Pool),
     ] {
         group.bench_function(name, |b| {
-            b.iter(|| blur::cpu::blur_into(&frame, &kernel, &mut out, threads).unwrap())
+            common::on_threads(threads, || {
+                b.iter(|| blur::cpu::blur_into(&frame, &kernel, &mut out, threads).unwrap())
+            })
         });
     }
 

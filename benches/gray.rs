@@ -17,7 +17,9 @@ fn bench(c: &mut Criterion) {
         ("cpu_into_all_threads", Threads::Pool),
     ] {
         group.bench_function(name, |b| {
-            b.iter(|| gray::cpu::gray_into(&frame, &mut out, threads).unwrap())
+            common::on_threads(threads, || {
+                b.iter(|| gray::cpu::gray_into(&frame, &mut out, threads).unwrap())
+            })
         });
     }
 
