@@ -7,9 +7,9 @@
 // every tap from registers; only the few words whose taps cross the frame's edge take the
 // per-pixel path with the reflection. Both paths compute the same integer sums.
 // `fused` (radius <= 2, the pipeline's 5x5) does both passes in one: an invocation walks down
-// a 32x32-pixel tile with the horizontal sums of the last five rows in registers, so each
-// source word is loaded about once and the 16-bit sums never go through memory (on lavapipe a
-// load from a buffer costs a scalar loop over the SIMD lanes; arithmetic and stores are cheap).
+// a tile of 32 rows and 8 pixels with the horizontal sums of the last five rows in registers, so
+// each source word is loaded twice (the tile's two words and a word on each side) and the 16-bit
+// sums never go through memory.
 
 struct Params {
     width: u32,
@@ -166,7 +166,14 @@ fn vertical(@builtin(global_invocation_id) id: vec3<u32>) {
     dst[y * params.stride + word_x] = packed;
 }
 
+// A fused tile: TILE rows of TILE_WORDS words (4 * TILE_WORDS pixels); its invocation keeps the
+// horizontal sums of five rows of it live. `FUSED_TILE` and `FUSED_WORDS` in the driver. Two
+// words, not eight: each lane's live sums are 40 values instead of 160 (on lavapipe each is a
+// SIMD register of its own, the rest spilled), for 1.6x the source loads; the 5x5 blur took
+// 0.82x the time in seven alternating rounds (one word: slower than two).
 const TILE: u32 = 32u;
+const TILE_WORDS: u32 = 2u;
+const ROW_WORDS: u32 = TILE_WORDS + 2u; // with one word of halo on each side
 
 fn unpack(w: u32) -> vec4<u32> {
     return (vec4<u32>(w) >> vec4<u32>(0u, 8u, 16u, 24u)) & vec4<u32>(0xffu);
@@ -183,30 +190,31 @@ fn reflected(len: i32) -> vec4<i32> {
     );
 }
 
-// Pixel x of the row words w (words 8 tx - 1 ..= 8 tx + 8), for x inside them.
-fn pick_pixel(w: array<u32, 10>, x0: i32, x: i32) -> u32 {
+// Pixel x of the row words w (words TILE_WORDS tx - 1 ..= TILE_WORDS (tx + 1)), for x inside them.
+fn pick_pixel(w: array<u32, ROW_WORDS>, x0: i32, x: i32) -> u32 {
     let rel = (x - x0) >> 2u;
     var word = w[0];
-    for (var k = 1; k < 10; k = k + 1) {
+    for (var k = 1; k < i32(ROW_WORDS); k = k + 1) {
         word = select(word, w[k], rel == k);
     }
     return (word >> (8u * u32(x & 3))) & 0xffu;
 }
 
-// The 16-bit horizontal sums of pixels 32 tx ..= 32 tx + 31 of source row y, four a vector.
-fn horizontal_sums(tx: u32, y: u32, hx: vec4<i32>, k: vec3<u32>) -> array<vec4<u32>, 8> {
+// The 16-bit horizontal sums of the tile's pixels 4 TILE_WORDS tx .. of source row y, four a
+// vector.
+fn horizontal_sums(tx: u32, y: u32, hx: vec4<i32>, k: vec3<u32>) -> array<vec4<u32>, TILE_WORDS> {
     let row = y * params.stride;
-    let w0 = tx * 8u;
-    var words: array<u32, 10>;
-    for (var i = 0u; i < 10u; i = i + 1u) {
+    let w0 = tx * TILE_WORDS;
+    var words: array<u32, ROW_WORDS>;
+    for (var i = 0u; i < ROW_WORDS; i = i + 1u) {
         words[i] = src[row + u32(clamp(i32(w0 + i) - 1, 0, i32(params.stride) - 1))];
     }
-    // Pixels 32 tx - 4 ..= 32 tx + 35; those outside the frame that a tap reaches reflected.
-    let x0 = i32(tx * TILE) - 4;
+    // The tile's pixels and 4 on each side; those outside the frame that a tap reaches reflected.
+    let x0 = i32(w0 * 4u) - 4;
     let w = i32(params.width);
     let r = vec4<u32>(pick_pixel(words, x0, hx.x), pick_pixel(words, x0, hx.y), pick_pixel(words, x0, hx.z), pick_pixel(words, x0, hx.w));
-    var p: array<vec4<u32>, 10>;
-    for (var i = 0; i < 10; i = i + 1) {
+    var p: array<vec4<u32>, ROW_WORDS>;
+    for (var i = 0; i < i32(ROW_WORDS); i = i + 1) {
         let x = vec4<i32>(x0 + 4 * i) + vec4<i32>(0, 1, 2, 3);
         var v = unpack(words[i]);
         v = select(v, vec4<u32>(r.x), x == vec4<i32>(-2));
@@ -214,8 +222,8 @@ fn horizontal_sums(tx: u32, y: u32, hx: vec4<i32>, k: vec3<u32>) -> array<vec4<u
         v = select(v, vec4<u32>(r.z), x == vec4<i32>(w));
         p[i] = select(v, vec4<u32>(r.w), x == vec4<i32>(w + 1));
     }
-    var sums: array<vec4<u32>, 8>;
-    for (var i = 1u; i < 9u; i = i + 1u) {
+    var sums: array<vec4<u32>, TILE_WORDS>;
+    for (var i = 1u; i <= TILE_WORDS; i = i + 1u) {
         let c = p[i];
         let l = p[i - 1u];
         let n = p[i + 1u];
@@ -232,7 +240,7 @@ fn horizontal_sums(tx: u32, y: u32, hx: vec4<i32>, k: vec3<u32>) -> array<vec4<u
 fn fused(@builtin(global_invocation_id) id: vec3<u32>) {
     let tx = id.x;
     let ty = id.y;
-    if (tx * 8u >= params.stride || ty * TILE >= params.height) {
+    if (tx * TILE_WORDS >= params.stride || ty * TILE >= params.height) {
         return;
     }
     // Taps k0 (outer) .. k2 (centre) of a kernel of radius <= 2, padded with zeros.
@@ -258,10 +266,10 @@ fn fused(@builtin(global_invocation_id) id: vec3<u32>) {
         }
         let s4 = horizontal_sums(tx, source_row(y + 2, h, vy), hx, k);
         let row = u32(y) * params.stride;
-        for (var q = 0u; q < 8u; q = q + 1u) {
+        for (var q = 0u; q < TILE_WORDS; q = q + 1u) {
             let v = k.x * (s0[q] + s4[q]) + k.y * (s1[q] + s3[q]) + k.z * s2[q] + vec4<u32>(32768u);
             let o = min(v >> vec4<u32>(16u), vec4<u32>(255u));
-            let wx = tx * 8u + q;
+            let wx = tx * TILE_WORDS + q;
             // Pixels past the width in the last word stay 0.
             let x = vec4<i32>(i32(wx * 4u)) + vec4<i32>(0, 1, 2, 3);
             let b = select(vec4<u32>(0u), o, x < vec4<i32>(width)) << vec4<u32>(0u, 8u, 16u, 24u);

@@ -47,8 +47,10 @@ enum BlurPasses {
 
 /// Largest radius of the one-pass kernel (its five rows of sums live in registers).
 const FUSED_MAX_RADIUS: u32 = 2;
-/// Pixels a side of the tile one invocation of the one-pass kernel covers.
+/// Rows of the tile one invocation of the one-pass kernel covers.
 const FUSED_TILE: u32 = 32;
+/// Words a fused tile is wide (`TILE_WORDS` in the shader).
+const FUSED_WORDS: u32 = 2;
 
 impl BlurStage {
     pub fn new(ctx: &GpuContext) -> Self {
@@ -85,7 +87,6 @@ impl BlurStage {
         };
         let uniform = uniform_buffer(ctx, "blur params", &params);
         let passes = if params.radius <= FUSED_MAX_RADIUS {
-            let tile_words = FUSED_TILE / 4;
             BlurPasses::Fused {
                 group: bind_group(
                     ctx,
@@ -99,7 +100,7 @@ impl BlurStage {
                 ),
                 // Workgroups of 8 x 4 tiles.
                 workgroups: [
-                    groups(groups(params.stride, tile_words), 8),
+                    groups(groups(params.stride, FUSED_WORDS), 8),
                     groups(groups(src.height, FUSED_TILE), 4),
                 ],
             }
