@@ -156,10 +156,10 @@ fn vote_trig(
 }
 
 // The votes of `vote_trig` with an invocation an angle: invocation n walks the whole edge list
-// and alone writes accumulator row n, so its votes are plain loads and stores, no atomics.
-// For a software adapter (lavapipe), where an atomic on a per-lane address is a locked
-// instruction a lane and the 8 angles of one SIMD step read each point with one scalar load;
-// a GPU with thousands of lanes keeps `vote_trig`, an invocation a point. The counts, and the
+// and alone writes accumulator row n, so its votes are plain loads and stores, no atomics. The
+// driver picks it on a software adapter (lavapipe): there an atomic on a per-lane address is a
+// locked instruction a lane, while here the 8 angles of a SIMD step share each point's load. A
+// GPU, with thousands of lanes, keeps `vote_trig`, an invocation a point. The counts, and the
 // cells listed past the threshold (each once), are the same.
 @compute @workgroup_size(ROW_GROUP, 1, 1)
 fn vote_rows(@builtin(global_invocation_id) id: vec3<u32>) {

@@ -36,7 +36,16 @@ fn gpu_blur_handles_small_and_odd_sizes() {
     let ctx = common::gpu();
     // Also rows of an odd number of words (the fused kernel's tiles are two words wide) and
     // more than one 32-row tile down.
-    for (w, h) in [(1, 1), (2, 3), (5, 1), (7, 9), (13, 4), (21, 35), (37, 66), (1283, 7)] {
+    for (w, h) in [
+        (1, 1),
+        (2, 3),
+        (5, 1),
+        (7, 9),
+        (13, 4),
+        (21, 35),
+        (37, 66),
+        (1283, 7),
+    ] {
         let data: Vec<u8> = (0..w * h).map(|i| (i * 97 % 253) as u8).collect();
         let img = Gray8::from_vec(w, h, data).unwrap();
         let cpu = blur::cpu::gaussian_blur(&img, 5, 0.0).unwrap();

@@ -25,7 +25,7 @@ pub enum Threads {
 /// Every band is a job of its own (`with_max_len(1)`): rayon would otherwise cut the bands in
 /// halves up front, and a worker that wakes late (55-90 us on a 2-core VM, a third of a blur)
 /// would still get a whole half. Four alternating rounds against halves, 2 threads: blur 0.74-
-/// 0.94x the time, Canny 0.52-0.97x, the RGBA warp 0.58-1.0x.
+/// 0.94x the time, the RGBA warp 0.58-1.0x. (Canny and HoughLines split their own bands.)
 pub const BANDS_PER_THREAD: usize = 4;
 /// Bands a thread for the warps, whose bands carry no halo, so finer bands cost nothing: they
 /// let a worker that wakes late, or a core slower than the other (a VM's cores often are),
