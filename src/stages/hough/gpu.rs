@@ -142,7 +142,7 @@ impl HoughStage {
     ) -> Result<HoughBinding> {
         let grid = HoughGrid::new(width, height, params)?;
         let vote = HoughVote::for_adapter(ctx, grid.numangle);
-        self.bind_with_vote(ctx, list, width, height, params, vote)
+        self.bind_grid(ctx, list, (width, height), params, grid, vote)
     }
 
     /// [`Self::bind`] with a chosen vote kernel (parity tests run each on one adapter).
@@ -157,6 +157,18 @@ impl HoughStage {
         vote: HoughVote,
     ) -> Result<HoughBinding> {
         let grid = HoughGrid::new(width, height, params)?;
+        self.bind_grid(ctx, list, (width, height), params, grid, vote)
+    }
+
+    fn bind_grid(
+        &self,
+        ctx: &GpuContext,
+        list: &EdgeListBinding,
+        (width, height): (u32, u32),
+        params: &HoughConfig,
+        grid: HoughGrid,
+        vote: HoughVote,
+    ) -> Result<HoughBinding> {
         // Whole 16-byte words: the clear stores vec4s.
         let accum_bytes = (grid.cells() as u64 * 4).next_multiple_of(16);
         ctx.check_buffer_size("hough accumulator", accum_bytes)?;
@@ -244,40 +256,25 @@ impl HoughStage {
                 &self.prepare,
                 &[entry(3, &list.list.count), entry(5, &indirect)],
             ),
-            vote: match vote {
-                HoughVote::Rows => group(
-                    &self.vote_rows,
+            vote: {
+                // The vote kernels' (table, accumulator) bindings: `vote_rows` takes the
+                // accumulator as plain words, `vote` the products instead of (cos, sin).
+                let (table_at, accum_at) = match vote {
+                    HoughVote::Rows => (8, 11),
+                    HoughVote::Points => (8, 4),
+                    HoughVote::PointsTable => (1, 4),
+                };
+                group(
+                    self.vote_pipeline(vote),
                     &[
                         entry(0, &uniform),
+                        entry(table_at, &table),
                         entry(2, &list.list.points),
                         entry(3, &list.list.count),
-                        entry(8, &table),
-                        entry(9, &hot),
-                        entry(11, &accum),
-                    ],
-                ),
-                HoughVote::Points => group(
-                    &self.vote_trig,
-                    &[
-                        entry(0, &uniform),
-                        entry(2, &list.list.points),
-                        entry(3, &list.list.count),
-                        entry(4, &accum),
-                        entry(8, &table),
+                        entry(accum_at, &accum),
                         entry(9, &hot),
                     ],
-                ),
-                HoughVote::PointsTable => group(
-                    &self.vote,
-                    &[
-                        entry(0, &uniform),
-                        entry(1, &table),
-                        entry(2, &list.list.points),
-                        entry(3, &list.list.count),
-                        entry(4, &accum),
-                        entry(9, &hot),
-                    ],
-                ),
+                )
             },
             prepare_peaks: group(
                 &self.prepare_peaks,
@@ -333,25 +330,32 @@ impl HoughStage {
         })
     }
 
+    fn vote_pipeline(&self, vote: HoughVote) -> &wgpu::ComputePipeline {
+        match vote {
+            HoughVote::Points => &self.vote_trig,
+            HoughVote::PointsTable => &self.vote,
+            HoughVote::Rows => &self.vote_rows,
+        }
+    }
+
     /// Clear, vote, peaks and ranking, all on the device.
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, b: &HoughBinding) {
         let g = &b.groups;
         pass.set_pipeline(&self.clear);
         pass.set_bind_group(0, &g.clear, &[]);
         pass.dispatch_workgroups(b.clear_groups[0], b.clear_groups[1], 1);
-        if b.vote == HoughVote::Rows {
-            pass.set_pipeline(&self.vote_rows);
-            pass.set_bind_group(0, &g.vote, &[]);
-            pass.dispatch_workgroups(b.row_groups, 1, 1);
-        } else {
+        // An invocation an angle needs no dispatch size from the edge count.
+        let by_angle = b.vote == HoughVote::Rows;
+        if !by_angle {
             pass.set_pipeline(&self.prepare);
             pass.set_bind_group(0, &g.prepare, &[]);
             pass.dispatch_workgroups(1, 1, 1);
-            pass.set_pipeline(match b.vote {
-                HoughVote::PointsTable => &self.vote,
-                _ => &self.vote_trig,
-            });
-            pass.set_bind_group(0, &g.vote, &[]);
+        }
+        pass.set_pipeline(self.vote_pipeline(b.vote));
+        pass.set_bind_group(0, &g.vote, &[]);
+        if by_angle {
+            pass.dispatch_workgroups(b.row_groups, 1, 1);
+        } else {
             pass.dispatch_workgroups_indirect(&b.indirect, 0);
         }
         pass.set_pipeline(&self.prepare_peaks);
