@@ -20,7 +20,7 @@ fn bench(c: &mut Criterion) {
         ("cpu_into_all_threads", Threads::Pool),
     ] {
         group.bench_function(name, |b| {
-            common::on_threads(threads, || {
+            threads.run_caller(|| {
                 b.iter(|| blur::cpu::blur_into(&frame, &kernel, &mut out, threads).unwrap())
             })
         });

@@ -95,9 +95,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| chain.run(&frame, &u, &kernel, Threads::One))
     });
     group.bench_function("cpu_row_bands_all_threads", |b| {
-        common::on_threads(Threads::Pool, || {
-            b.iter(|| chain.run(&frame, &u, &kernel, Threads::Pool))
-        })
+        Threads::Pool.run_caller(|| b.iter(|| chain.run(&frame, &u, &kernel, Threads::Pool)))
     });
     // Frames across cores: as many chains as the pool has threads, each on its own frame.
     let n = rayon::current_num_threads().max(1);

@@ -17,9 +17,8 @@ fn bench(c: &mut Criterion) {
         ("cpu_into_all_threads", Threads::Pool),
     ] {
         group.bench_function(name, |b| {
-            common::on_threads(threads, || {
-                b.iter(|| gray::cpu::gray_into(&frame, &mut out, threads).unwrap())
-            })
+            threads
+                .run_caller(|| b.iter(|| gray::cpu::gray_into(&frame, &mut out, threads).unwrap()))
         });
     }
 

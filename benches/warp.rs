@@ -52,14 +52,14 @@ fn bench(c: &mut Criterion) {
         let mut out_rgba = Rgba8::from_vec(1280, 720, vec![0; 4 * 1280 * 720]).unwrap();
         for (suffix, threads) in [("", Threads::One), ("_all_threads", Threads::Pool)] {
             group.bench_function(format!("cpu_gray_into{suffix}"), |b| {
-                common::on_threads(threads, || {
+                threads.run_caller(|| {
                     b.iter(|| {
                         warp::cpu::warp_gray_into(&frame, &u_gray, &mut out_gray, threads).unwrap()
                     })
                 })
             });
             group.bench_function(format!("cpu_rgba_into{suffix}"), |b| {
-                common::on_threads(threads, || {
+                threads.run_caller(|| {
                     b.iter(|| {
                         warp::cpu::warp_rgba_into(&rgba, &u_rgba, &mut out_rgba, threads).unwrap()
                     })

@@ -381,13 +381,10 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         match backend {
             Backend::Cpu => {
                 for &threads in &config.threads {
-                    stages.extend(match threads {
-                        Threads::One => cpu_rows(&inputs, config, threads)?,
-                        // Timed from one of the pool's own threads, so that the caller takes
-                        // bands itself (as OpenCV's parallel_for_ does) instead of handing the
-                        // frame to the pool and sleeping until it is done.
-                        Threads::Pool => rayon::scope(|_| cpu_rows(&inputs, config, threads))?,
-                    });
+                    // Timed from one of the pool's own threads, so that the caller takes bands
+                    // itself (as OpenCV's parallel_for_ does) instead of handing the frame to
+                    // the pool and sleeping until it is done.
+                    stages.extend(threads.run_caller(|| cpu_rows(&inputs, config, threads))?);
                 }
             }
             Backend::Gpu(ctx) => stages.extend(gpu_rows(ctx, &inputs, config)?),

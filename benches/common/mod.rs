@@ -38,17 +38,6 @@ pub fn udacity_lens() -> birdseye::camera::Lens {
     .expect("a valid lens")
 }
 
-/// Runs `f` on the calling thread for `Threads::One`, and on one of rayon's threads for
-/// `Threads::Pool`, so that the caller takes row bands itself as `birdseye bench` times them
-/// (called from outside the pool, a stage hands the frame over and sleeps: about 0.1 ms a call
-/// on a 2-core VM).
-pub fn on_threads(threads: birdseye::stages::bands::Threads, f: impl FnOnce() + Send) {
-    match threads {
-        birdseye::stages::bands::Threads::One => f(),
-        birdseye::stages::bands::Threads::Pool => rayon::scope(|_| f()),
-    }
-}
-
 pub fn config() -> criterion::Criterion {
     criterion::Criterion::default()
         .sample_size(20)

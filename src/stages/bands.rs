@@ -19,6 +19,18 @@ pub enum Threads {
     Pool,
 }
 
+impl Threads {
+    /// Runs `f` on the calling thread for `One`, and on one of the pool's threads for `Pool`,
+    /// so that the stages `f` calls with `Pool` take bands on the caller too (what a timing
+    /// loop wants: see `Pool`).
+    pub fn run_caller<R: Send>(self, f: impl FnOnce() -> R + Send) -> R {
+        match self {
+            Threads::One => f(),
+            Threads::Pool => rayon::scope(|_| f()),
+        }
+    }
+}
+
 /// Bands a thread for most stages: enough work per band to amortise rayon's hand-off (tens of
 /// microseconds), and a few bands per core so a slow core does not hold the frame back.
 ///
