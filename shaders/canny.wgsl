@@ -167,6 +167,15 @@ fn suppress_word(m: vec4<i32>, ml: i32, mr: i32, u: vec4<i32>, ul: i32, ur: i32,
     return vec2<u32>(nibble(is_cand), nibble(is_cand & (m > vec4<i32>(params.high))));
 }
 
+// Whether a pixel of the row's 32 has a magnitude above `low`.
+fn above_low(row: MagRow) -> bool {
+    var m = max(row.m[0], row.m[1]);
+    for (var k = 2u; k < 8u; k = k + 1u) {
+        m = max(m, row.m[k]);
+    }
+    return any(m > vec4<i32>(params.low));
+}
+
 // Word k of a row: its four pixels with their neighbours.
 fn suppress_at(k: u32, up: MagRow, here: GradRow, down: MagRow) -> vec2<u32> {
     let kl = max(k, 1u) - 1u;
@@ -325,7 +334,13 @@ fn detect(@builtin(global_invocation_id) id: vec3<u32>) {
         pb = pc;
         pc = source_row(tx, u32(clamp(y + 2, 0, h - 1)));
         let down = gradients(pa, pb, pc, tx, y + 1 < h);
-        let bits = suppress(up, here, down.mag);
+        // A candidate needs a magnitude above `low`: the sector test is skipped where no pixel
+        // of the row has one in the whole group (about half the rows of a road frame), by the
+        // vote (shaders/vote.wgsl); its bits there are zero anyway.
+        var bits = Bits(0u, 0u);
+        if (!subgroup_all(!above_low(here.mag))) {
+            bits = suppress(up, here, down.mag);
+        }
         let at = plane_index(ty * TILE + r, tx);
         cand[at] = bits.cand;
         atomicStore(&strong[at], bits.strong);
@@ -446,8 +461,10 @@ fn hysteresis(@builtin(global_invocation_id) id: vec3<u32>) {
     }
 }
 
-// One invocation a plane word: its 32 bits become eight gray words.
-@compute @workgroup_size(64, 1, 1)
+// One invocation a plane word (a tile row): its 32 bits become eight gray words. Workgroups of
+// 8 x 8, not 64 x 1: a 1280-pixel frame has 40 tiles a row, and lanes past the last tile (24
+// of 64) still ran the kernel on lavapipe.
+@compute @workgroup_size(8, 8, 1)
 fn finalize(@builtin(global_invocation_id) id: vec3<u32>) {
     if (id.x >= params.tiles_x || id.y >= params.height) {
         return;

@@ -36,7 +36,7 @@ struct Params {
     capacity: u32, // candidate slots
     k: u32,        // results kept
     inf_bits: u32, // +inf as f32 bits (a value the compiler cannot fold)
-    _pad1: u32,
+    magic_bits: u32, // 1.5 * 2^23 as f32 bits (round_half_even)
     _pad2: u32,
 }
 
@@ -123,7 +123,7 @@ fn vote(
     let numrho = i32(params.numrho);
     for (var n = 0u; n < params.numangle; n = n + 1u) {
         let v = table[n * params.width + x] + table[sin_base + n * params.height + y];
-        let r = i32(round(v)) + params.offset;
+        let r = round_half_even(v) + params.offset;
         if (r >= 0 && r < numrho) {
             vote_at((n + 1u) * params.stride + u32(r) + 1u);
         }
@@ -148,7 +148,7 @@ fn vote_trig(
         let q = trig[n >> 1u];
         let cs = select(q.xy, q.zw, (n & 1u) != 0u);
         let v = min(x * cs.x, inf) + min(y * cs.y, inf);
-        let r = i32(round(v)) + params.offset;
+        let r = round_half_even(v) + params.offset;
         if (r >= 0 && r < numrho) {
             vote_at((n + 1u) * params.stride + u32(r) + 1u);
         }
@@ -184,10 +184,21 @@ fn vote_rows(@builtin(global_invocation_id) id: vec3<u32>) {
     }
 }
 
+// `round_half_even` of the CPU (stages::hough): adding 1.5 * 2^23 rounds |v| <= 2^22 to an
+// integer (half to even) whose bits sit in the low mantissa. The constant comes from the
+// uniform, so that the compiler can neither fold nor reassociate the addition: as a literal,
+// every vote on lavapipe fell outside the accumulator (NIR may rewrite (a + b) + constant as
+// (a + constant) + b, which rounds a alone). Not i32(round(v)): lavapipe converts f32 to i32
+// lane by lane (LLVM 15 scalarizes the saturating conversion), about ten instructions a lane;
+// the vote executed a sixth more instructions so (callgrind).
+fn round_half_even(v: f32) -> i32 {
+    return bitcast<i32>(v + bitcast<f32>(params.magic_bits)) - i32(params.magic_bits);
+}
+
 // The rho bin of a point in `vote_rows`'s angle, -1 when outside the accumulator.
 fn row_cell(p: u32, cs: vec2<f32>, inf: f32, numrho: i32) -> i32 {
     let v = min(f32(p & 0xffffu) * cs.x, inf) + min(f32(p >> 16u) * cs.y, inf);
-    let r = i32(round(v)) + params.offset;
+    let r = round_half_even(v) + params.offset;
     return select(-1, r, r >= 0 && r < numrho);
 }
 

@@ -6,7 +6,9 @@
 // taps share one source row pair and a few columns (about 93% of the bird's-eye runs), one
 // window of loads serves all sixteen taps: 4 loads for a gray run (two words a row) instead of
 // 8 to 16, 6 to 12 for an RGBA run instead of 16. The other runs (borders, the line at
-// infinity, steep or stretched spots) go tap by tap in a loop.
+// infinity, steep or stretched spots) go tap by tap in a second loop, which a SIMD group
+// skips when none of its runs is left (the vote of shaders/vote.wgsl: of the Udacity
+// bird's-eye view's groups of eight runs, 95% gray and 98% RGBA without the lens, 87% with it).
 // The positions mirror src/stages/warp/cpu.rs step by step (f32, same order); the blend is
 // OpenCV's fixed point (1/32-px positions, integer weights summing to 1024), integer from the
 // quantization on, so it matches the CPU twin bit for bit wherever the positions round alike.
@@ -25,7 +27,7 @@ struct Params {
     border_mode: u32,  // 0 constant, 1 replicate
     border_value: u32, // RGBA packed, low byte R
     use_lens: u32,
-    _pad0: u32,
+    magic_bits: u32, // 1.5 * 2^23 as f32 bits (see quantize_position)
     _pad1: u32,
     _pad2: u32,
 }
@@ -82,9 +84,15 @@ fn source_position(x: u32, y: u32, lens: bool) -> vec3<f32> {
 }
 
 // 1/32-px fixed point of a position, rounded half to even (OpenCV's INTER_BITS = 5); beyond
-// +-65536 px it is pinned there, far outside any image. Same as `quantize_position` on the CPU.
+// +-65536 px it is pinned there (NaN too: `max` first), far outside any image. The same
+// expression as `quantize_position` on the CPU: adding 1.5 * 2^23 rounds |v| <= 2^22 to an
+// integer (half to even) whose bits sit in the low mantissa (stages::ROUNDING_MAGIC, taken
+// from the uniform so that the compiler cannot reassociate the addition). Not i32(round(v)):
+// lavapipe converts f32 to i32 lane by lane (LLVM 15 scalarizes the saturating conversion),
+// about ten instructions a lane; this was a fifth of the gray warp's instructions.
 fn quantize_position(v: f32) -> i32 {
-    return i32(round(clamp(v * 32.0, -2097152.0, 2097152.0)));
+    let q = min(max(v * 32.0, -2097152.0), 2097152.0);
+    return bitcast<i32>(q + bitcast<f32>(params.magic_bits)) - i32(params.magic_bits);
 }
 
 // Top-left tap and fractions (0..31) of a position.
@@ -231,45 +239,62 @@ fn warp_gray_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgro
     gray_runs(lid, wid, true);
 }
 
+// An invocation's runs: the windowed ones first, then the others tap by tap, their positions
+// computed again. The second loop is skipped where the group's vote says no run of it is left
+// (shaders/vote.wgsl): lavapipe otherwise runs it, its lanes masked, for every SIMD group. One
+// vote an invocation, not one a run: on lavapipe a vote costs hundreds of instructions.
 fn gray_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
     let y = run_row(lid, wid);
+    var slow = 0u; // bit k: run k is left for the tap-by-tap loop
     for (var k = 0u; k < RUNS; k = k + 1u) {
         let run = run_index(lid, wid, k);
         if (4u * run < params.dst_width && y < params.dst_height) {
-            gray_word(run_of(4u * run, y, lens), run, y);
+            let r = run_of(4u * run, y, lens);
+            if (gray_windowed(r)) {
+                store_gray(gray_window_word(r), run, y);
+            } else {
+                slow = slow | (1u << k);
+            }
+        }
+    }
+    if (!subgroup_all(slow == 0u)) {
+        for (var k = 0u; k < RUNS; k = k + 1u) {
+            if ((slow & (1u << k)) != 0u) {
+                let run = run_index(lid, wid, k);
+                store_gray(gray_tap_word(run_of(4u * run, y, lens)), run, y);
+            }
         }
     }
 }
 
-// Output word `word_x` of row y (pixels 4 word_x ..), from its run.
-fn gray_word(r: Run, word_x: u32, y: u32) {
-    let x = word_x * 4u;
-    // The window: two words of the top tap row and two of the next, from the word of lo.
+// Whether a run's taps lie in one window of two words of its top tap row and of the next.
+fn gray_windowed(r: Run) -> bool {
+    return r.windowed && r.hi - ((r.lo >> 2) << 2) < 8;
+}
+
+// A windowed run's output word: four loads for its sixteen taps.
+fn gray_window_word(r: Run) -> u32 {
     let wx = r.lo >> 2u;
     let origin = wx << 2u;
-    let fast = r.windowed && r.hi - origin < 8;
+    let base = u32(r.t0.y0) * params.src_stride + u32(wx);
+    let top = vec2<u32>(gray_src[base], gray_src[base + 1u]);
+    let bottom = vec2<u32>(gray_src[base + params.src_stride], gray_src[base + params.src_stride + 1u]);
+    return window_gray(top, bottom, r.t0, origin)
+        | (window_gray(top, bottom, r.t1, origin) << 8u)
+        | (window_gray(top, bottom, r.t2, origin) << 16u)
+        | (window_gray(top, bottom, r.t3, origin) << 24u);
+}
+
+// Any run's output word, tap by tap (borders, the line at infinity, steep or stretched spots).
+fn gray_tap_word(r: Run) -> u32 {
     var packed = 0u;
-    if (fast) {
-        let base = u32(r.t0.y0) * params.src_stride + u32(wx);
-        let top = vec2<u32>(gray_src[base], gray_src[base + 1u]);
-        let bottom = vec2<u32>(gray_src[base + params.src_stride], gray_src[base + params.src_stride + 1u]);
-        packed = window_gray(top, bottom, r.t0, origin)
-            | (window_gray(top, bottom, r.t1, origin) << 8u)
-            | (window_gray(top, bottom, r.t2, origin) << 16u)
-            | (window_gray(top, bottom, r.t3, origin) << 24u);
-    }
-    // The other runs, one pixel an iteration: a loop has its loads once in the code, and
-    // lavapipe runs a branch's code for every SIMD group, with the lanes that skip it masked.
-    let todo = select(4u, 0u, fast);
-    for (var k = 0u; k < todo; k = k + 1u) {
+    for (var k = 0u; k < 4u; k = k + 1u) {
         let t = run_taps(r, k);
         let v = blend_gray(gray_tap(t.x0, t.y0), gray_tap(t.x0 + 1, t.y0),
             gray_tap(t.x0, t.y0 + 1), gray_tap(t.x0 + 1, t.y0 + 1), t.ax, t.ay);
         packed = packed | (select(outside_gray(), v, run_valid(r, k)) << (8u * k));
     }
-    let n = min(params.dst_width - x, 4u);
-    let keep = select(0xffffffffu, (1u << (8u * n)) - 1u, n < 4u);
-    gray_dst[y * params.dst_stride + word_x] = packed & keep;
+    return packed;
 }
 
 // Byte i (0..7) of two consecutive words.
@@ -293,12 +318,27 @@ fn warp_rgba_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgro
     rgba_runs(lid, wid, true);
 }
 
+// As gray_runs.
 fn rgba_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
     let y = run_row(lid, wid);
+    var slow = 0u;
     for (var k = 0u; k < RUNS; k = k + 1u) {
         let run = run_index(lid, wid, k);
         if (4u * run < params.dst_width && y < params.dst_height) {
-            store_rgba(rgba_run(run_of(4u * run, y, lens), run, false).rgba, run, y);
+            let r = run_of(4u * run, y, lens);
+            if (rgba_windowed(r)) {
+                store_rgba(rgba_window_run(r, false).rgba, run, y);
+            } else {
+                slow = slow | (1u << k);
+            }
+        }
+    }
+    if (!subgroup_all(slow == 0u)) {
+        for (var k = 0u; k < RUNS; k = k + 1u) {
+            if ((slow & (1u << k)) != 0u) {
+                let run = run_index(lid, wid, k);
+                store_rgba(rgba_tap_run(run_of(4u * run, y, lens), false).rgba, run, y);
+            }
         }
     }
 }
@@ -316,24 +356,45 @@ fn warp_both_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgro
     both_runs(lid, wid, true);
 }
 
+// As gray_runs.
 fn both_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
     let y = run_row(lid, wid);
+    var slow = 0u;
     for (var k = 0u; k < RUNS; k = k + 1u) {
         let run = run_index(lid, wid, k);
         if (4u * run < params.dst_width && y < params.dst_height) {
-            let out = rgba_run(run_of(4u * run, y, lens), run, true);
-            store_rgba(out.rgba, run, y);
-            store_gray(out.gray, run, y);
+            let r = run_of(4u * run, y, lens);
+            if (rgba_windowed(r)) {
+                let out = rgba_window_run(r, true);
+                store_rgba(out.rgba, run, y);
+                store_gray(out.gray, run, y);
+            } else {
+                slow = slow | (1u << k);
+            }
+        }
+    }
+    if (!subgroup_all(slow == 0u)) {
+        for (var k = 0u; k < RUNS; k = k + 1u) {
+            if ((slow & (1u << k)) != 0u) {
+                let run = run_index(lid, wid, k);
+                let out = rgba_tap_run(run_of(4u * run, y, lens), true);
+                store_rgba(out.rgba, run, y);
+                store_gray(out.gray, run, y);
+            }
         }
     }
 }
 
 // gray.wgsl's luma (OpenCV's BGR2GRAY) of RGBA words.
-fn luma(p: vec3<u32>) -> vec3<u32> {
-    let r = p & vec3<u32>(0xffu);
-    let g = (p >> vec3<u32>(8u)) & vec3<u32>(0xffu);
-    let b = (p >> vec3<u32>(16u)) & vec3<u32>(0xffu);
-    return (r * 9798u + g * 19235u + b * 3735u + vec3<u32>(16384u)) >> vec3<u32>(15u);
+fn luma4(p: vec4<u32>) -> vec4<u32> {
+    let r = p & vec4<u32>(0xffu);
+    let g = (p >> vec4<u32>(8u)) & vec4<u32>(0xffu);
+    let b = (p >> vec4<u32>(16u)) & vec4<u32>(0xffu);
+    return (r * 9798u + g * 19235u + b * 3735u + vec4<u32>(16384u)) >> vec4<u32>(15u);
+}
+
+fn luma(p: u32) -> u32 {
+    return luma4(vec4<u32>(p)).x;
 }
 
 // A tap of the RGBA frame: its texel word (the border value outside, constant border), and its
@@ -347,7 +408,7 @@ fn rgba_texel(x: i32, y: i32) -> Texel {
     let t = tap_at(x, y);
     let word = rgba_src[t.y * params.src_width + t.x];
     return Texel(select(word, params.border_value, t.border),
-        select(luma(vec3<u32>(word)).x, params.border_value & 0xffu, t.border));
+        select(luma(word), params.border_value & 0xffu, t.border));
 }
 
 // Word i (0..5) of a row's window (a: words 0..2, b: words 3..5).
@@ -357,13 +418,22 @@ fn window_word(a: vec3<u32>, b: vec3<u32>, i: u32) -> u32 {
     return select(low, high, i >= 3u);
 }
 
-// The gray blend of a tap from the luma of the RGBA window (the same layout as window_rgba's).
-fn window_luma(ta: vec3<u32>, tb: vec3<u32>, ba: vec3<u32>, bb: vec3<u32>, t: Taps, origin: i32) -> u32 {
+// A pixel's four tap words (top left, top right, bottom left, bottom right) from the RGBA window
+// (a: words 0..2 of a row, b: words 3..5).
+fn window_taps(ta: vec3<u32>, tb: vec3<u32>, ba: vec3<u32>, bb: vec3<u32>, t: Taps, origin: i32) -> vec4<u32> {
     let i = u32(t.x0 - origin);
-    return blend_gray(window_word(ta, tb, i), window_word(ta, tb, i + 1u), window_word(ba, bb, i),
-        window_word(ba, bb, i + 1u), t.ax, t.ay);
+    return vec4<u32>(window_word(ta, tb, i), window_word(ta, tb, i + 1u), window_word(ba, bb, i),
+        window_word(ba, bb, i + 1u));
 }
 
+// OpenCV's fixed-point blend of a pixel's four RGBA tap words, packed into one word.
+fn blend_rgba(w: vec4<u32>, ax: u32, ay: u32) -> u32 {
+    let v = blend(bytes_of(w.x), bytes_of(w.y), bytes_of(w.z), bytes_of(w.w), ax, ay);
+    return v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u);
+}
+
+// As blend_rgba(window_taps(..)), written out: that form executed 1.4% more instructions in
+// the RGBA warp on lavapipe (callgrind), the same arithmetic scheduled otherwise.
 fn window_rgba(ta: vec3<u32>, tb: vec3<u32>, ba: vec3<u32>, bb: vec3<u32>, t: Taps, origin: i32) -> u32 {
     let i = u32(t.x0 - origin);
     let v = blend(
@@ -377,71 +447,81 @@ fn window_rgba(ta: vec3<u32>, tb: vec3<u32>, ba: vec3<u32>, bb: vec3<u32>, t: Ta
     return v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u);
 }
 
+// A pixel's RGBA blend (x) and gray blend (y) from the RGBA window: the tap words picked once,
+// the gray taps their luma.
+fn window_both(ta: vec3<u32>, tb: vec3<u32>, ba: vec3<u32>, bb: vec3<u32>, t: Taps, origin: i32) -> vec2<u32> {
+    let w = window_taps(ta, tb, ba, bb, t, origin);
+    let g = luma4(w);
+    return vec2<u32>(blend_rgba(w, t.ax, t.ay), blend_gray(g.x, g.y, g.z, g.w, t.ax, t.ay));
+}
+
 // A run's four RGBA output pixels and, where asked, its gray view's word.
 struct RunOut {
     rgba: vec4<u32>,
     gray: u32,
 }
 
-// Output pixels 4 run .. of a row, from their run; `with_gray` (a constant at each call): the
-// gray view's word too. The callers store them (an entry point's bindings are the globals it
+// Whether a run's taps lie in one window of six pixels of its top tap row and of the next.
+fn rgba_windowed(r: Run) -> bool {
+    return r.windowed && r.hi - r.lo < 6;
+}
+
+// A windowed run's four RGBA output pixels and, with `with_gray` (a constant at each call), its
+// gray view's word. The callers store them (an entry point's bindings are the globals it
 // reaches, so the RGBA warp must not reach gray_dst).
-fn rgba_run(r: Run, run: u32, with_gray: bool) -> RunOut {
-    let x = run * 4u;
+fn rgba_window_run(r: Run, with_gray: bool) -> RunOut {
     // The window: up to six pixels of the top tap row and of the next, from lo; the last
     // three only as far as the span needs them (lanes that skip a load pay a fraction of it).
     let span = r.hi - r.lo;
-    let fast = r.windowed && span < 6;
+    let base = u32(r.t0.y0) * params.src_width + u32(r.lo);
+    let below = base + params.src_width;
+    let ta = vec3<u32>(rgba_src[base], rgba_src[base + 1u], rgba_src[base + 2u]);
+    let ba = vec3<u32>(rgba_src[below], rgba_src[below + 1u], rgba_src[below + 2u]);
+    var tb = vec3<u32>(0u);
+    var bb = vec3<u32>(0u);
+    if (span >= 3) {
+        tb.x = rgba_src[base + 3u];
+        bb.x = rgba_src[below + 3u];
+    }
+    if (span >= 4) {
+        tb.y = rgba_src[base + 4u];
+        bb.y = rgba_src[below + 4u];
+    }
+    if (span >= 5) {
+        tb.z = rgba_src[base + 5u];
+        bb.z = rgba_src[below + 5u];
+    }
+    if (with_gray) {
+        // Each pixel's four tap words picked once, for its RGBA blend and its gray one.
+        let b0 = window_both(ta, tb, ba, bb, r.t0, r.lo);
+        let b1 = window_both(ta, tb, ba, bb, r.t1, r.lo);
+        let b2 = window_both(ta, tb, ba, bb, r.t2, r.lo);
+        let b3 = window_both(ta, tb, ba, bb, r.t3, r.lo);
+        return RunOut(vec4<u32>(b0.x, b1.x, b2.x, b3.x), b0.y | (b1.y << 8u) | (b2.y << 16u) | (b3.y << 24u));
+    }
+    let p = vec4<u32>(
+        window_rgba(ta, tb, ba, bb, r.t0, r.lo),
+        window_rgba(ta, tb, ba, bb, r.t1, r.lo),
+        window_rgba(ta, tb, ba, bb, r.t2, r.lo),
+        window_rgba(ta, tb, ba, bb, r.t3, r.lo),
+    );
+    return RunOut(p, 0u);
+}
+
+// Any run's output, tap by tap (borders, the line at infinity, steep or stretched spots).
+fn rgba_tap_run(r: Run, with_gray: bool) -> RunOut {
+    let outside = select(params.border_value, 0xff000000u, params.border_mode == 1u);
     var p = vec4<u32>(0u);
     var gray = 0u;
-    if (fast) {
-        let base = u32(r.t0.y0) * params.src_width + u32(r.lo);
-        let below = base + params.src_width;
-        let ta = vec3<u32>(rgba_src[base], rgba_src[base + 1u], rgba_src[base + 2u]);
-        let ba = vec3<u32>(rgba_src[below], rgba_src[below + 1u], rgba_src[below + 2u]);
-        var tb = vec3<u32>(0u);
-        var bb = vec3<u32>(0u);
-        if (span >= 3) {
-            tb.x = rgba_src[base + 3u];
-            bb.x = rgba_src[below + 3u];
-        }
-        if (span >= 4) {
-            tb.y = rgba_src[base + 4u];
-            bb.y = rgba_src[below + 4u];
-        }
-        if (span >= 5) {
-            tb.z = rgba_src[base + 5u];
-            bb.z = rgba_src[below + 5u];
-        }
-        p = vec4<u32>(
-            window_rgba(ta, tb, ba, bb, r.t0, r.lo),
-            window_rgba(ta, tb, ba, bb, r.t1, r.lo),
-            window_rgba(ta, tb, ba, bb, r.t2, r.lo),
-            window_rgba(ta, tb, ba, bb, r.t3, r.lo),
-        );
-        if (with_gray) {
-            let gta = luma(ta);
-            let gtb = luma(tb);
-            let gba = luma(ba);
-            let gbb = luma(bb);
-            gray = window_luma(gta, gtb, gba, gbb, r.t0, r.lo)
-                | (window_luma(gta, gtb, gba, gbb, r.t1, r.lo) << 8u)
-                | (window_luma(gta, gtb, gba, gbb, r.t2, r.lo) << 16u)
-                | (window_luma(gta, gtb, gba, gbb, r.t3, r.lo) << 24u);
-        }
-    }
-    let outside = select(params.border_value, 0xff000000u, params.border_mode == 1u);
-    let todo = select(4u, 0u, fast);
-    for (var k = 0u; k < todo; k = k + 1u) {
+    for (var k = 0u; k < 4u; k = k + 1u) {
         let t = run_taps(r, k);
         let p00 = rgba_texel(t.x0, t.y0);
         let p01 = rgba_texel(t.x0 + 1, t.y0);
         let p10 = rgba_texel(t.x0, t.y0 + 1);
         let p11 = rgba_texel(t.x0 + 1, t.y0 + 1);
-        let v = blend(bytes_of(p00.word), bytes_of(p01.word), bytes_of(p10.word),
-            bytes_of(p11.word), t.ax, t.ay);
+        let v = blend_rgba(vec4<u32>(p00.word, p01.word, p10.word, p11.word), t.ax, t.ay);
         let valid = run_valid(r, k);
-        let word = select(outside, v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u), valid);
+        let word = select(outside, v, valid);
         p = select(p, vec4<u32>(word), vec4<u32>(k) == vec4<u32>(0u, 1u, 2u, 3u));
         if (with_gray) {
             let g = blend_gray(p00.gray, p01.gray, p10.gray, p11.gray, t.ax, t.ay);

@@ -181,6 +181,9 @@ pub struct BenchReport {
     /// The GPU rows' `device` times come from timestamp queries (false: the adapter has none,
     /// and only the host-side kernel times are shown).
     pub device_timestamps: bool,
+    /// The GPU kernels vote across subgroups (shaders/vote.wgsl) to skip their rare paths a
+    /// SIMD group at a time (false: the device has no subgroups, and the fallback runs them).
+    pub subgroup_vote: bool,
     pub stages: Vec<StageRow>,
     pub pipeline: Vec<PipelineRow>,
 }
@@ -423,6 +426,9 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         device_timestamps: backends
             .iter()
             .any(|b| b.gpu().is_some_and(|c| c.timestamps)),
+        subgroup_vote: backends
+            .iter()
+            .any(|b| b.gpu().is_some_and(|c| c.subgroup_vote())),
         stages,
         pipeline,
     })

@@ -35,14 +35,17 @@ fn cpu_canny_equals_opencv_on_blurred_frame() {
 
 #[test]
 fn gpu_canny_equals_cpu_twin_and_opencv() {
-    let ctx = common::gpu();
     let src = load("straight_lines1_blur5.png");
     let expected = load("straight_lines1_canny_50_150.png");
     let params = CannyConfig::default();
-    let gpu = canny::gpu::canny(&ctx, &src, &params).unwrap();
     let cpu = canny::cpu::canny(&src, &params).unwrap();
-    assert_eq!(gpu, cpu);
-    assert_eq!(gpu, expected);
+    assert_eq!(cpu, expected);
+    // With the subgroup vote (rows without a magnitude above `low` skip the sector test,
+    // about half of this frame's) and with its fallback.
+    for ctx in common::gpu_with_and_without_vote() {
+        let gpu = canny::gpu::canny(&ctx, &src, &params).unwrap();
+        assert!(gpu == cpu, "vote {}: GPU edges differ", ctx.subgroup_vote());
+    }
 }
 
 #[test]
@@ -89,7 +92,12 @@ fn texture(w: u32, h: u32, seed: u32) -> Gray8 {
 
 #[test]
 fn gpu_canny_equals_cpu_on_odd_sizes_l1_and_l2() {
-    let ctx = common::gpu();
+    for ctx in common::gpu_with_and_without_vote() {
+        canny_on_odd_sizes(&ctx);
+    }
+}
+
+fn canny_on_odd_sizes(ctx: &birdseye::gpu::GpuContext) {
     for (w, h, seed) in [(1, 1, 1), (3, 2, 2), (203, 150, 3), (130, 67, 4)] {
         let img = texture(w, h, seed);
         for params in [
@@ -105,9 +113,13 @@ fn gpu_canny_equals_cpu_on_odd_sizes_l1_and_l2() {
             },
         ] {
             let cpu = canny::cpu::canny(&img, &params).unwrap();
-            let gpu = canny::gpu::canny(&ctx, &img, &params).unwrap();
+            let gpu = canny::gpu::canny(ctx, &img, &params).unwrap();
             let edges = cpu.data.iter().filter(|&&v| v != 0).count();
-            assert_eq!(gpu, cpu, "{w}x{h} {params:?} ({edges} edge pixels)");
+            let vote = ctx.subgroup_vote();
+            assert_eq!(
+                gpu, cpu,
+                "{w}x{h} {params:?}, vote {vote} ({edges} edge pixels)"
+            );
             if w > 100 {
                 assert!(edges > 500, "{w}x{h}: only {edges} edge pixels");
             }

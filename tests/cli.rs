@@ -515,6 +515,14 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
         (report["width"].as_u64(), report["height"].as_u64()),
         (Some(320), Some(180))
     );
+    // Whether the kernels voted across subgroups, in the JSON and on the screen.
+    assert!(report["subgroup_vote"].is_boolean(), "{report}");
+    let shown = if report["subgroup_vote"] == true {
+        "subgroup vote: on"
+    } else {
+        "subgroup vote: off"
+    };
+    assert!(String::from_utf8_lossy(&o.stdout).contains(shown));
     let rows = report["stages"].as_array().unwrap();
     let stages: Vec<(&str, &str)> = rows
         .iter()

@@ -1,29 +1,59 @@
-//! Every WGSL file of the crate parses and validates with naga (the compiler wgpu uses), with
-//! the same capabilities wgpu gives a plain compute device.
+//! Every WGSL file of the crate parses and validates with naga (the compiler wgpu uses), as the
+//! context compiles it: each stage's shader with the vote appended (shaders/vote.wgsl), the
+//! fallback under the capabilities wgpu gives a plain compute device, the subgroup vote under
+//! those of a device with subgroups.
 
+use birdseye::gpu::vote;
 use birdseye::stages::SHADERS;
 use wgpu::naga;
+
+fn validate(name: &str, source: &str, capabilities: naga::valid::Capabilities) -> naga::Module {
+    let module = naga::front::wgsl::parse_str(source)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), capabilities)
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
+    module
+}
 
 #[test]
 fn every_shader_parses_and_validates() {
     assert!(!SHADERS.is_empty());
     for (name, source) in SHADERS {
-        let module = naga::front::wgsl::parse_str(source)
-            .unwrap_or_else(|e| panic!("{name}.wgsl: {}", e.emit_to_string(source)));
-        naga::valid::Validator::new(
-            naga::valid::ValidationFlags::all(),
+        let plain = validate(
+            &format!("{name}.wgsl with the fallback vote"),
+            &vote::with_vote(source, false),
             naga::valid::Capabilities::empty(),
-        )
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("{name}.wgsl: {}", e.emit_to_string(source)));
+        );
+        validate(
+            &format!("{name}.wgsl with the subgroup vote"),
+            &vote::with_vote(source, true),
+            naga::valid::Capabilities::SUBGROUP,
+        );
         assert!(
-            module
+            plain
                 .entry_points
                 .iter()
                 .all(|ep| ep.stage == naga::ShaderStage::Compute),
             "{name}.wgsl has a non-compute entry point"
         );
     }
+}
+
+#[test]
+fn the_subgroup_vote_needs_subgroups_and_its_fallback_does_not() {
+    let module = naga::front::wgsl::parse_str(&vote::source(true)).unwrap();
+    let plain = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::empty(),
+    )
+    .validate(&module);
+    assert!(plain.is_err(), "subgroupAll validated without subgroups");
+    validate(
+        "vote.wgsl's fallback",
+        &vote::source(false),
+        naga::valid::Capabilities::empty(),
+    );
 }
 
 #[test]
@@ -35,8 +65,8 @@ fn every_shader_file_is_registered() {
             let stem = path.file_stem().unwrap().to_string_lossy().to_string();
             let text = std::fs::read_to_string(&path).unwrap();
             assert!(
-                SHADERS.iter().any(|(_, s)| *s == text),
-                "shaders/{stem}.wgsl is not in stages::SHADERS"
+                SHADERS.iter().any(|(_, s)| *s == text) || text == vote::SOURCE,
+                "shaders/{stem}.wgsl is neither in stages::SHADERS nor the vote"
             );
         }
     }

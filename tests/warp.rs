@@ -155,8 +155,16 @@ fn fused_undistort_and_bev_is_close_to_the_two_step_opencv_chain() {
 #[test]
 fn gpu_warp_equals_cpu_twin_bit_for_bit() {
     // Integer blend after a 1/32-px quantization: the twins can differ only where their f32
-    // positions round to different 1/32 steps, which lavapipe's never do on these cases.
-    let ctx = common::gpu();
+    // positions round to different 1/32 steps, which lavapipe's never do on these cases. Both
+    // shapes of the kernels: with the subgroup vote (the windowed runs' groups skip the
+    // tap-by-tap code) and with its fallback.
+    for ctx in common::gpu_with_and_without_vote() {
+        gpu_warp_equals_cpu_twin_on(&ctx);
+    }
+}
+
+fn gpu_warp_equals_cpu_twin_on(ctx: &birdseye::gpu::GpuContext) {
+    let vote = ctx.subgroup_vote();
     let p = pipeline();
     let raw = Rgba8::load(&common::opencv_ref("straight_lines1_decoded_bgr.png")).unwrap();
     let raw_gray = gray::cpu::gray(&raw);
@@ -187,30 +195,30 @@ fn gpu_warp_equals_cpu_twin_bit_for_bit() {
             lens,
         };
         let cpu_gray = cpu::warp_gray(&raw_gray, &spec).unwrap();
-        let gpu_gray = gpu::warp_gray(&ctx, &raw_gray, &spec).unwrap();
+        let gpu_gray = gpu::warp_gray(ctx, &raw_gray, &spec).unwrap();
         let (over, max) = common::diff_stats(&cpu_gray.data, &gpu_gray.data, 0);
         assert_eq!(
             over, 0,
-            "gray {w}x{ht} {border:?}: {over} pixels differ (max {max})"
+            "gray {w}x{ht} {border:?} (vote {vote}): {over} pixels differ (max {max})"
         );
 
         let cpu_rgba = cpu::warp_rgba(&raw, &spec).unwrap();
-        let gpu_rgba = gpu::warp_rgba(&ctx, &raw, &spec).unwrap();
+        let gpu_rgba = gpu::warp_rgba(ctx, &raw, &spec).unwrap();
         let (over, max) = common::diff_stats(&cpu_rgba.data, &gpu_rgba.data, 0);
         assert_eq!(
             over, 0,
-            "rgba {w}x{ht} {border:?}: {over} values differ (max {max})"
+            "rgba {w}x{ht} {border:?} (vote {vote}): {over} values differ (max {max})"
         );
 
         // Both views in one dispatch from the RGBA frame (the frame pipeline's): the same bytes.
-        let (both_gray, both_rgba) = gpu::warp_both(&ctx, &raw, &spec).unwrap();
+        let (both_gray, both_rgba) = gpu::warp_both(ctx, &raw, &spec).unwrap();
         assert!(
             both_gray == cpu_gray,
-            "both views, gray {w}x{ht} {border:?}: differs"
+            "both views, gray {w}x{ht} {border:?} (vote {vote}): differs"
         );
         assert!(
             both_rgba == cpu_rgba,
-            "both views, rgba {w}x{ht} {border:?}: differs"
+            "both views, rgba {w}x{ht} {border:?} (vote {vote}): differs"
         );
     }
     // Views of two sizes are not one warp's.
@@ -221,12 +229,12 @@ fn gpu_warp_equals_cpu_twin_bit_for_bit() {
         border: Border::Replicate,
         lens: None,
     };
-    let stage = gpu::WarpStage::new(&ctx);
-    let src = GpuImage::upload_rgba(&ctx, "src", &raw).unwrap();
-    let gray_view = GpuImage::new(&ctx, "gray view", PixelFormat::Gray8, 8, 8).unwrap();
-    let rgba_view = GpuImage::new(&ctx, "rgba view", PixelFormat::Rgba8, 8, 4).unwrap();
+    let stage = gpu::WarpStage::new(ctx);
+    let src = GpuImage::upload_rgba(ctx, "src", &raw).unwrap();
+    let gray_view = GpuImage::new(ctx, "gray view", PixelFormat::Gray8, 8, 8).unwrap();
+    let rgba_view = GpuImage::new(ctx, "rgba view", PixelFormat::Rgba8, 8, 4).unwrap();
     let err = stage
-        .bind_both(&ctx, &src, (&gray_view, &rgba_view), &spec)
+        .bind_both(ctx, &src, (&gray_view, &rgba_view), &spec)
         .unwrap_err();
     assert!(err.to_string().contains("warp images"), "{err}");
 }

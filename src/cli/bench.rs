@@ -286,6 +286,11 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
         } else {
             println!("device ms: - (the adapter has no TIMESTAMP_QUERY; kernel ms is submit + wait on the host)");
         }
+        if r.subgroup_vote {
+            println!("subgroup vote: on (kernels skip their rare paths where a whole SIMD group can; shaders/vote.wgsl)");
+        } else {
+            println!("subgroup vote: off (the device has no subgroups: kernels run their rare paths in every SIMD group)");
+        }
     }
     let t = |t: &Option<Timing>| {
         t.map(|t| format!("{:.3}", t.median_ms))

@@ -117,6 +117,8 @@ pub struct GpuContext {
     pub adapter: AdapterSummary,
     pub limits: wgpu::Limits,
     pub timestamps: bool,
+    /// Whether the shaders get the subgroup vote (shaders/vote.wgsl) or its fallback.
+    subgroup_vote: bool,
     health: Arc<Health>,
     _instance: Option<Arc<wgpu::Instance>>,
 }
@@ -200,11 +202,13 @@ impl GpuContext {
         let adapter = chosen.ok_or(GpuError::NoAdapter)?;
         let summary = summarize(&adapter.get_info());
         let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
-        let required_features = if timestamps {
+        let mut required_features = if timestamps {
             wgpu::Features::TIMESTAMP_QUERY
         } else {
             wgpu::Features::empty()
         };
+        // Subgroups where offered: the shaders' vote (shaders/vote.wgsl) needs them.
+        required_features |= adapter.features() & wgpu::Features::SUBGROUP;
         // Ask for what the adapter offers: big frames need big storage buffers.
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
@@ -244,6 +248,7 @@ impl GpuContext {
         Self {
             limits: device.limits(),
             timestamps: device.features().contains(wgpu::Features::TIMESTAMP_QUERY),
+            subgroup_vote: device.features().contains(wgpu::Features::SUBGROUP),
             device,
             queue,
             adapter: summarize(info),
@@ -275,12 +280,14 @@ impl GpuContext {
         lock(&self.health.compiled).len()
     }
 
-    /// Compiles one of the crate's WGSL files, once per context: a second driver of the same
-    /// stage (a one-shot call, another frame pipeline) gets the same module.
+    /// Compiles one of the crate's WGSL files with the vote appended (shaders/vote.wgsl, or its
+    /// fallback where the device has no subgroups), once per context: a second driver of the
+    /// same stage (a one-shot call, another frame pipeline) gets the same module.
     pub fn shader(&self, label: &str, source: &str) -> wgpu::ShaderModule {
+        let source = super::vote::with_vote(source, self.subgroup_vote);
         cached(
             &self.health.modules,
-            (label.to_string(), source.to_string()),
+            (label.to_string(), source.clone()),
             || {
                 self.device
                     .create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -289,6 +296,21 @@ impl GpuContext {
                     })
             },
         )
+    }
+
+    /// Whether the shaders compiled on this context vote across subgroups (shaders/vote.wgsl):
+    /// the device has subgroups, and [`with_subgroup_vote`](Self::with_subgroup_vote) did not
+    /// turn it off.
+    pub fn subgroup_vote(&self) -> bool {
+        self.subgroup_vote
+    }
+
+    /// The same device and queue, its stages compiled with the subgroup vote (`on`, where the
+    /// device has subgroups) or with its fallback: for tests and benchmarks of both.
+    pub fn with_subgroup_vote(&self, on: bool) -> Self {
+        let mut ctx = self.clone();
+        ctx.subgroup_vote = on && self.device.features().contains(wgpu::Features::SUBGROUP);
+        ctx
     }
 
     /// A compute pipeline with an automatic layout, compiled once per (module, entry point):

@@ -8,6 +8,7 @@
 pub mod buffers;
 mod context;
 pub mod readback;
+pub mod vote;
 
 pub use buffers::{bind_group, entry, storage_buffer, uniform_buffer, GpuImage, PixelFormat};
 pub use context::{list_adapters, AdapterSummary, GpuContext};

@@ -13,6 +13,15 @@ pub mod segments;
 pub mod warp;
 pub mod words;
 
+/// 1.5 * 2^23: an f32 `v` with |v| <= 2^22 plus this is `v` rounded to an integer (half to even,
+/// the default mode) in the low mantissa bits, so `bits(v + ROUNDING_MAGIC) - bits(ROUNDING_MAGIC)`
+/// is that integer. The CPU twins round so, and so do the shaders (warp positions, Hough bins):
+/// lavapipe converts f32 to i32 lane by lane. The shaders take the constant from their uniform,
+/// not as a literal, so that the compiler can neither fold nor reassociate the addition: as a
+/// literal, every Hough vote on lavapipe fell outside the accumulator (Mesa's NIR may rewrite
+/// `(a + b) + constant` as `(a + constant) + b`, which rounds `a` alone).
+pub const ROUNDING_MAGIC: f32 = 12_582_912.0;
+
 /// Every shader of the crate, by stage name, for validation and for the drivers.
 pub const SHADERS: &[(&str, &str)] = &[
     ("gray", gray::SHADER),

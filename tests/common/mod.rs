@@ -44,6 +44,21 @@ pub fn gpu() -> GpuContext {
     GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter (lavapipe in CI): {e}"))
 }
 
+/// The GPU context twice: its kernels with the subgroup vote (shaders/vote.wgsl; on wherever
+/// the device has subgroups, as lavapipe does) and with the fallback, for parity tests of both.
+pub fn gpu_with_and_without_vote() -> [GpuContext; 2] {
+    let ctx = gpu();
+    let has_subgroups = ctx.device.features().contains(wgpu::Features::SUBGROUP);
+    assert_eq!(
+        ctx.subgroup_vote(),
+        has_subgroups,
+        "the vote is on exactly where the device has subgroups"
+    );
+    let off = ctx.with_subgroup_vote(false);
+    assert!(!off.subgroup_vote());
+    [ctx, off]
+}
+
 /// Counts pixels whose absolute difference exceeds `tol`, and the largest difference.
 pub fn diff_stats(a: &[u8], b: &[u8], tol: u8) -> (usize, u8) {
     assert_eq!(a.len(), b.len(), "images differ in size");

@@ -196,7 +196,7 @@ impl CannyStage {
                 &[entry(0, &uniform), entry(3, &strong), entry(4, &dst.buffer)],
             ),
             tile_groups,
-            finalize_groups: [groups(tiles_x, 64), src.height],
+            finalize_groups: [groups(tiles_x, 8), groups(src.height, 8)],
             status,
             args,
             _buffers: [cand, strong, cols, work, uniform],

@@ -41,7 +41,8 @@ struct Params {
     capacity: u32,
     k: u32,
     inf_bits: u32,
-    _pad: [u32; 2],
+    magic_bits: u32,
+    _pad: u32,
 }
 
 /// How the vote kernel spreads the votes over invocations. All three give the same
@@ -208,7 +209,8 @@ impl HoughStage {
             capacity: CANDIDATE_CAPACITY,
             k,
             inf_bits: f32::INFINITY.to_bits(),
-            _pad: [0; 2],
+            magic_bits: super::super::ROUNDING_MAGIC.to_bits(),
+            _pad: 0,
         };
         let uniform = uniform_buffer(ctx, "hough params", &p);
         // Up to TRIG_ANGLES angles, the vote kernel takes (cos, sin) from a uniform buffer;

@@ -76,7 +76,7 @@ pub struct HoughGrid {
 /// [`HoughGrid::new`]); the same rule as WGSL's `round`.
 #[inline]
 pub fn round_half_even(v: f32) -> i32 {
-    const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23: adding it leaves unit spacing
+    const MAGIC: f32 = super::ROUNDING_MAGIC;
     ((v + MAGIC).to_bits() as i32) - (MAGIC.to_bits() as i32)
 }
 

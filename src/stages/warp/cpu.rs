@@ -71,7 +71,7 @@ pub fn quantize_position(s: f32) -> i32 {
     // `max` first: it maps NaN to -LIMIT. 1.5 * 2^23 rounds |v| <= 2^22 to an integer
     // (half to even, the default mode) whose bits sit in the low mantissa.
     let v = (s * INTER_TAB_SIZE as f32).max(-LIMIT).min(LIMIT);
-    const MAGIC: f32 = 12_582_912.0;
+    const MAGIC: f32 = crate::stages::ROUNDING_MAGIC;
     ((v + MAGIC).to_bits() as i32) - MAGIC.to_bits() as i32
 }
 

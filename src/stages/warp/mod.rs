@@ -84,7 +84,9 @@ pub struct WarpUniform {
     pub border_value: u32,
     /// 1 when the lens model is applied.
     pub use_lens: u32,
-    pub _pad: [u32; 3],
+    /// `ROUNDING_MAGIC`'s bits (the quantization of positions).
+    pub magic_bits: u32,
+    pub _pad: [u32; 2],
 }
 
 /// Inverse of a 3x3 matrix, refusing NaN, infinity and (numerically) singular matrices.
@@ -166,7 +168,8 @@ impl WarpConfig {
             border_mode,
             border_value,
             use_lens,
-            _pad: [0; 3],
+            magic_bits: crate::stages::ROUNDING_MAGIC.to_bits(),
+            _pad: [0; 2],
         })
     }
 }
