@@ -13,10 +13,15 @@
 // 1. Each source pixel of the segment and its halo is loaded once and turned into its two paint
 //    channels in workgroup memory, one byte a pixel. (Each pixel is read by 2 * win + 5 window
 //    tests; from storage memory that was 400 ms a frame on lavapipe.)
+//    Each paint word with a pixel at or above a channel's minimum sets its bit in `candidates`.
 // 2. Each invocation slides the two windows along 32 consecutive pixels, four at a time, and
-//    writes one word of feature bits. Each stream it reads (the pixel, and the pixels entering and
-//    leaving each window) takes one word a channel per four pixels. lavapipe pays per load and lane
-//    (a vec4 load is four), so packing four pixels a word is what halves the loads.
+//    writes one word of feature bits. Each stream it reads (the pixel, and the pixels entering
+//    and leaving each window) takes one word a channel per four pixels. lavapipe pays per load
+//    and lane (a vec4 load is four), so packing four pixels a word is what halves the loads.
+//    Still, those ten loads per four pixels were most of the kernel, so a SIMD group none of
+//    whose stretches holds a candidate skips the step (the vote of shaders/vote.wgsl; most of
+//    a road is darker than paint): callgrind, the Udacity bird's-eye view, 99 -> 55 million
+//    instructions a frame.
 // 3. Each invocation packs output words from the bits (and, with `thin`, the runs around them,
 //    counted a word at a time), and appends the word's features to the point list if one is bound
 //    (the frame pipeline's: no separate pass over the mask to list them).
@@ -59,6 +64,10 @@ const PAINT_WORDS: u32 = 576u; // (MAX_SEGMENT + 2 * (FEATURE_HALO + WINDOW_HALO
 var<workgroup> white: array<u32, PAINT_WORDS>;
 var<workgroup> yellow: array<u32, PAINT_WORDS>;
 var<workgroup> features: array<u32, THREADS>;
+// Bit j: paint word j has a pixel at or above a channel's minimum (`white_min`, `yellow_min`),
+// without which no pixel is a feature. Zero at the workgroup's start (WGSL's rule).
+var<workgroup> candidates: array<atomic<u32>, CANDIDATE_WORDS>;
+const CANDIDATE_WORDS: u32 = 18u; // PAINT_WORDS / 32
 
 // (W, Y) of four RGBA pixels, pixel m in byte m of each word.
 fn paint_of(p: vec4<u32>) -> vec2<u32> {
@@ -201,6 +210,12 @@ fn main(
         let p = paint_of(four);
         white[j] = p.x;
         yellow[j] = p.y;
+        let bytes = vec4<u32>(0u, 8u, 16u, 24u);
+        let w = (vec4<u32>(p.x) >> bytes) & vec4<u32>(0xffu);
+        let yl = (vec4<u32>(p.y) >> bytes) & vec4<u32>(0xffu);
+        if (any(w >= vec4<u32>(params.white_min)) || any(yl >= vec4<u32>(params.yellow_min))) {
+            atomicOr(&candidates[j >> 5u], 1u << (j & 31u));
+        }
     }
     workgroupBarrier();
 
@@ -211,8 +226,14 @@ fn main(
     let hi = width - gap - win;
     var word = 0u;
     let words = (params.segment + u32(2 * FEATURE_HALO)) / 32u;
-    if (t < words && x_first + 31 >= lo && x_first <= hi) {
-        let p0 = x_first - paint_base; // a multiple of 4
+    let p0 = x_first - paint_base; // a multiple of 32
+    // The candidate bits of the invocation's eight centre words (one byte of one word: p0 / 4
+    // is a multiple of 8). Most of a road is no candidate; a SIMD group none of whose
+    // invocations has one skips the windows' loads (the vote of shaders/vote.wgsl).
+    let centre_words = u32(p0) / 4u;
+    let any_candidate = ((atomicLoad(&candidates[centre_words >> 5u]) >> (centre_words & 31u)) & 0xffu) != 0u;
+    let tests = t < words && x_first + 31 >= lo && x_first <= hi && any_candidate;
+    if (!subgroup_all(!tests) && tests) {
         // Sums of the windows of pixel x_first - 1; each step moves them on by four pixels.
         let left0 = window_sum(p0 - gap - win, win);
         let right0 = window_sum(p0 - 1 + gap, win);

@@ -32,7 +32,13 @@ struct Params {
     _pad2: u32,
 }
 
-@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(0) var<uniform> uniforms: Params;
+// The uniform copied once an invocation, by each entry point's first statement: lavapipe loads
+// a uniform's field again, bounds-checked, at each use after a store or a branch, and the lens
+// arithmetic uses many (callgrind: the undistorting gray warp executed 986 -> 803 million
+// instructions, the frame's warp of both views 112 -> 97 million a frame). The same copy in the
+// other kernels changed nothing or cost more (the Hough vote 26% more instructions).
+var<private> params: Params;
 // The gray warp's images (four pixels a word, rows of src_stride / dst_stride words) and the RGBA
 // warp's (a pixel a word, rows of src_width / dst_width words). Each entry point uses the pair it
 // warps; warp_both reads the RGBA frame and writes both views: the frame pipeline's gray and
@@ -231,11 +237,13 @@ fn run_row(lid: vec3<u32>, wid: vec3<u32>) -> u32 {
 
 @compute @workgroup_size(GROUP_X, GROUP_Y, 1)
 fn warp_gray(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    params = uniforms;
     gray_runs(lid, wid, false);
 }
 
 @compute @workgroup_size(GROUP_X, GROUP_Y, 1)
 fn warp_gray_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    params = uniforms;
     gray_runs(lid, wid, true);
 }
 
@@ -310,11 +318,13 @@ fn window_gray(top: vec2<u32>, bottom: vec2<u32>, t: Taps, origin: i32) -> u32 {
 
 @compute @workgroup_size(GROUP_X, GROUP_Y, 1)
 fn warp_rgba(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    params = uniforms;
     rgba_runs(lid, wid, false);
 }
 
 @compute @workgroup_size(GROUP_X, GROUP_Y, 1)
 fn warp_rgba_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    params = uniforms;
     rgba_runs(lid, wid, true);
 }
 
@@ -348,11 +358,13 @@ fn rgba_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
 // tile by tile).
 @compute @workgroup_size(GROUP_X, GROUP_Y, 1)
 fn warp_both(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    params = uniforms;
     both_runs(lid, wid, false);
 }
 
 @compute @workgroup_size(GROUP_X, GROUP_Y, 1)
 fn warp_both_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    params = uniforms;
     both_runs(lid, wid, true);
 }
 

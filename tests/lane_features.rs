@@ -87,7 +87,9 @@ fn assert_parity(ctx: &birdseye::gpu::GpuContext, img: &Rgba8, config: &LaneFeat
 
 #[test]
 fn gpu_matches_cpu_bit_for_bit_on_real_frames() {
-    let ctx = common::gpu();
+    // With the vote, a SIMD group whose pixels are all below both channels' minimum skips the
+    // window tests; without it, every group runs them.
+    let contexts = common::gpu_with_and_without_vote();
     let wide = LaneFeatureConfig {
         thin: false,
         ..LaneFeatureConfig::default()
@@ -95,7 +97,9 @@ fn gpu_matches_cpu_bit_for_bit_on_real_frames() {
     for name in ["test1.jpg", "test4.jpg", "test5.jpg"] {
         let bev = udacity_bev(name);
         for config in [LaneFeatureConfig::default(), wide] {
-            assert_parity(&ctx, &bev, &config);
+            for ctx in &contexts {
+                assert_parity(ctx, &bev, &config);
+            }
         }
         let n = count(&cpu::lane_features(&bev, &LaneFeatureConfig::default()).unwrap());
         eprintln!("{name}: {n} thin features");
@@ -106,7 +110,7 @@ fn gpu_matches_cpu_bit_for_bit_on_real_frames() {
 
 #[test]
 fn gpu_matches_cpu_on_odd_sizes_and_configs() {
-    let ctx = common::gpu();
+    let contexts = common::gpu_with_and_without_vote();
     let bev = udacity_bev("test5.jpg");
     let small = LaneFeatureConfig::new(
         3,
@@ -152,7 +156,9 @@ fn gpu_matches_cpu_on_odd_sizes_and_configs() {
                 LaneFeatureConfig::for_stripe_width(9).unwrap(),
             ] {
                 for thin in [true, false] {
-                    assert_parity(&ctx, img, &LaneFeatureConfig { thin, ..config });
+                    for ctx in &contexts {
+                        assert_parity(ctx, img, &LaneFeatureConfig { thin, ..config });
+                    }
                 }
             }
         }
