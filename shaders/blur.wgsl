@@ -201,26 +201,34 @@ fn pick_pixel(w: array<u32, ROW_WORDS>, x0: i32, x: i32) -> u32 {
 }
 
 // The 16-bit horizontal sums of the tile's pixels 4 TILE_WORDS tx .. of source row y, four a
-// vector.
-fn horizontal_sums(tx: u32, y: u32, hx: vec4<i32>, k: vec3<u32>) -> array<vec4<u32>, TILE_WORDS> {
+// vector. `edge` (a constant at each call) says whether a tap may fall outside the row; without
+// it the reflection and the clamped loads are left out.
+fn horizontal_sums(tx: u32, y: u32, hx: vec4<i32>, k: vec3<u32>, edge: bool) -> array<vec4<u32>, TILE_WORDS> {
     let row = y * params.stride;
     let w0 = tx * TILE_WORDS;
     var words: array<u32, ROW_WORDS>;
-    for (var i = 0u; i < ROW_WORDS; i = i + 1u) {
-        words[i] = src[row + u32(clamp(i32(w0 + i) - 1, 0, i32(params.stride) - 1))];
-    }
-    // The tile's pixels and 4 on each side; those outside the frame that a tap reaches reflected.
-    let x0 = i32(w0 * 4u) - 4;
-    let w = i32(params.width);
-    let r = vec4<u32>(pick_pixel(words, x0, hx.x), pick_pixel(words, x0, hx.y), pick_pixel(words, x0, hx.z), pick_pixel(words, x0, hx.w));
     var p: array<vec4<u32>, ROW_WORDS>;
-    for (var i = 0; i < i32(ROW_WORDS); i = i + 1) {
-        let x = vec4<i32>(x0 + 4 * i) + vec4<i32>(0, 1, 2, 3);
-        var v = unpack(words[i]);
-        v = select(v, vec4<u32>(r.x), x == vec4<i32>(-2));
-        v = select(v, vec4<u32>(r.y), x == vec4<i32>(-1));
-        v = select(v, vec4<u32>(r.z), x == vec4<i32>(w));
-        p[i] = select(v, vec4<u32>(r.w), x == vec4<i32>(w + 1));
+    if (edge) {
+        for (var i = 0u; i < ROW_WORDS; i = i + 1u) {
+            words[i] = src[row + u32(clamp(i32(w0 + i) - 1, 0, i32(params.stride) - 1))];
+        }
+        // The tile's pixels and 4 on each side; those outside the frame that a tap reaches
+        // reflected.
+        let x0 = i32(w0 * 4u) - 4;
+        let w = i32(params.width);
+        let r = vec4<u32>(pick_pixel(words, x0, hx.x), pick_pixel(words, x0, hx.y), pick_pixel(words, x0, hx.z), pick_pixel(words, x0, hx.w));
+        for (var i = 0; i < i32(ROW_WORDS); i = i + 1) {
+            let x = vec4<i32>(x0 + 4 * i) + vec4<i32>(0, 1, 2, 3);
+            var v = unpack(words[i]);
+            v = select(v, vec4<u32>(r.x), x == vec4<i32>(-2));
+            v = select(v, vec4<u32>(r.y), x == vec4<i32>(-1));
+            v = select(v, vec4<u32>(r.z), x == vec4<i32>(w));
+            p[i] = select(v, vec4<u32>(r.w), x == vec4<i32>(w + 1));
+        }
+    } else {
+        for (var i = 0u; i < ROW_WORDS; i = i + 1u) {
+            p[i] = unpack(src[row + w0 + i - 1u]);
+        }
     }
     var sums: array<vec4<u32>, TILE_WORDS>;
     for (var i = 1u; i <= TILE_WORDS; i = i + 1u) {
@@ -236,10 +244,25 @@ fn horizontal_sums(tx: u32, y: u32, hx: vec4<i32>, k: vec3<u32>) -> array<vec4<u
     return sums;
 }
 
-@compute @workgroup_size(8, 4, 1)
-fn fused(@builtin(global_invocation_id) id: vec3<u32>) {
-    let tx = id.x;
-    let ty = id.y;
+const FUSED_GROUP_X: u32 = 8u; // tiles a workgroup is wide
+
+@compute @workgroup_size(FUSED_GROUP_X, 4, 1)
+fn fused(@builtin(global_invocation_id) id: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    // A workgroup whose tiles' taps all lie inside the row skips the reflection and the clamped
+    // loads: a test on the workgroup's position is the same in every lane, so lavapipe branches
+    // instead of running both sides (callgrind: 391 -> 376 million instructions for the bench's
+    // blur row; the rest is the scalarized loads and stores, and spilled sums).
+    let group_words = FUSED_GROUP_X * TILE_WORDS;
+    let inside = wid.x >= 1u && (wid.x + 1u) * group_words * 4u + 2u <= params.width;
+    if (inside) {
+        fused_tile(id.x, id.y, false);
+    } else {
+        fused_tile(id.x, id.y, true);
+    }
+}
+
+// One fused tile (`edge`: whether a tap may fall outside the row, a constant at each call).
+fn fused_tile(tx: u32, ty: u32, edge: bool) {
     if (tx * TILE_WORDS >= params.stride || ty * TILE >= params.height) {
         return;
     }
@@ -254,17 +277,17 @@ fn fused(@builtin(global_invocation_id) id: vec3<u32>) {
     let hx = reflected(i32(params.width));
     let vy = reflected(h);
     let y0 = i32(ty * TILE);
-    var s0 = horizontal_sums(tx, source_row(y0 - 2, h, vy), hx, k);
-    var s1 = horizontal_sums(tx, source_row(y0 - 1, h, vy), hx, k);
-    var s2 = horizontal_sums(tx, source_row(y0, h, vy), hx, k);
-    var s3 = horizontal_sums(tx, source_row(y0 + 1, h, vy), hx, k);
+    var s0 = horizontal_sums(tx, source_row(y0 - 2, h, vy), hx, k, edge);
+    var s1 = horizontal_sums(tx, source_row(y0 - 1, h, vy), hx, k, edge);
+    var s2 = horizontal_sums(tx, source_row(y0, h, vy), hx, k, edge);
+    var s3 = horizontal_sums(tx, source_row(y0 + 1, h, vy), hx, k, edge);
     let width = i32(params.width);
     for (var i = 0u; i < TILE; i = i + 1u) {
         let y = y0 + i32(i);
         if (y >= h) {
             break;
         }
-        let s4 = horizontal_sums(tx, source_row(y + 2, h, vy), hx, k);
+        let s4 = horizontal_sums(tx, source_row(y + 2, h, vy), hx, k, edge);
         let row = u32(y) * params.stride;
         for (var q = 0u; q < TILE_WORDS; q = q + 1u) {
             let v = k.x * (s0[q] + s4[q]) + k.y * (s1[q] + s3[q]) + k.z * s2[q] + vec4<u32>(32768u);
