@@ -80,6 +80,7 @@ impl EdgeStages {
     /// Clears what a frame accumulates; outside any pass, before [`Self::record`].
     pub fn reset(&self, encoder: &mut wgpu::CommandEncoder, b: &EdgeBindings) {
         self.list.reset(encoder, &b.list);
+        self.hough.reset(encoder, &b.hough);
     }
 
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, b: &EdgeBindings) {
@@ -96,7 +97,7 @@ impl EdgeStages {
 
     fn record_after_canny(&self, pass: &mut wgpu::ComputePass<'_>, b: &EdgeBindings) {
         self.list.record(pass, &b.list);
-        self.hough.record(pass, &b.hough);
+        self.hough.record_after_reset(pass, &b.hough);
         self.histogram.record(pass, &b.histogram);
     }
 

@@ -99,9 +99,11 @@ pub struct HoughBinding {
     indirect: wgpu::Buffer,
     pub accum: wgpu::Buffer,
     pub result: wgpu::Buffer,
+    /// The cells past the threshold; word 0 counts them.
+    hot: wgpu::Buffer,
     k: u32,
     max_lines: usize,
-    _buffers: [wgpu::Buffer; 4],
+    _buffers: [wgpu::Buffer; 3],
 }
 
 #[derive(Debug)]
@@ -326,9 +328,10 @@ impl HoughStage {
             indirect,
             accum,
             result,
+            hot,
             k,
             max_lines: params.max_lines,
-            _buffers: [uniform, table, cand, hot],
+            _buffers: [uniform, table, cand],
         })
     }
 
@@ -342,10 +345,25 @@ impl HoughStage {
 
     /// Clear, vote, peaks and ranking, all on the device.
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, b: &HoughBinding) {
-        let g = &b.groups;
         pass.set_pipeline(&self.clear);
-        pass.set_bind_group(0, &g.clear, &[]);
+        pass.set_bind_group(0, &b.groups.clear, &[]);
         pass.dispatch_workgroups(b.clear_groups[0], b.clear_groups[1], 1);
+        self.record_after_reset(pass, b);
+    }
+
+    /// What the `clear` kernel zeroes (the accumulator, the peak and hot-cell counts), as
+    /// buffer clears: outside any pass, before [`Self::record_after_reset`]. For a frame
+    /// pipeline, whose encoder is at hand: on lavapipe a buffer clear is a `memset`, while the
+    /// kernel stores lane by lane (6 million instructions a 1280x720 frame's accumulator).
+    pub fn reset(&self, encoder: &mut wgpu::CommandEncoder, b: &HoughBinding) {
+        encoder.clear_buffer(&b.accum, 0, None);
+        encoder.clear_buffer(&b.result, 0, Some(4));
+        encoder.clear_buffer(&b.hot, 0, Some(4));
+    }
+
+    /// [`Self::record`] without its clear: after [`Self::reset`] in the same encoder.
+    pub fn record_after_reset(&self, pass: &mut wgpu::ComputePass<'_>, b: &HoughBinding) {
+        let g = &b.groups;
         // An invocation an angle needs no dispatch size from the edge count.
         let by_angle = b.vote == HoughVote::Rows;
         if !by_angle {
