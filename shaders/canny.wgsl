@@ -469,15 +469,109 @@ fn finalize(@builtin(global_invocation_id) id: vec3<u32>) {
     if (id.x >= params.tiles_x || id.y >= params.height) {
         return;
     }
-    let bits = atomicLoad(&strong[plane_index(id.y, id.x)]);
-    let row = id.y * params.stride;
+    write_edges(id.x, id.y);
+}
+
+// The eight gray words of plane word (tx, y); returns its bits (bit b: pixel 32 tx + b).
+fn write_edges(tx: u32, y: u32) -> u32 {
+    let bits = atomicLoad(&strong[plane_index(y, tx)]);
+    let row = y * params.stride;
     for (var k = 0u; k < 8u; k = k + 1u) {
-        let wx = id.x * 8u + k;
+        let wx = tx * 8u + k;
         if (wx < params.stride) {
             let n = bits >> (4u * k);
             dst[row + wx] = ((n & 1u) * 0xffu) | (((n >> 1u) & 1u) * 0xff00u)
                 | (((n >> 2u) & 1u) * 0xff0000u) | (((n >> 3u) & 1u) * 0xff000000u);
         }
+    }
+    return bits;
+}
+
+// The edge list's uniform and buffers (edge_list.wgsl's bindings 0, 2, 3 and 4), for
+// `finalize_list`: the frame pipeline lists the edges where they are written, from the bits in
+// hand, instead of a pass that loads every word of the edge map again (on lavapipe a load a
+// lane and word: edge_list took 9 million instructions a 1280x720 frame).
+struct ListParams {
+    width: u32,
+    height: u32,
+    stride: u32,
+    capacity: u32,
+    n_rects: u32,
+    has_mask: u32,
+    _pad0: u32,
+    _pad1: u32,
+    rects: array<vec4<u32>, 64>,
+}
+
+@group(0) @binding(10) var<uniform> list_params: ListParams;
+@group(0) @binding(11) var<storage, read> list_mask: array<u32>;
+@group(0) @binding(12) var<storage, read_write> list_count: array<atomic<u32>>;
+@group(0) @binding(13) var<storage, read_write> list_points: array<u32>;
+
+// edge_list.wgsl's region test: inside the row, the mask's pixel set (if there is a mask) and
+// inside a rectangle (if there are any).
+fn list_keeps(x: u32, y: u32) -> bool {
+    if (x >= list_params.width) {
+        return false;
+    }
+    if (list_params.has_mask != 0u) {
+        let m = list_mask[y * list_params.stride + (x >> 2u)];
+        if (((m >> (8u * (x & 3u))) & 0xffu) == 0u) {
+            return false;
+        }
+    }
+    if (list_params.n_rects == 0u) {
+        return true;
+    }
+    for (var i = 0u; i < list_params.n_rects; i = i + 1u) {
+        let r = list_params.rects[i];
+        if (x >= r.x && x < r.z && y >= r.y && y < r.w) {
+            return true;
+        }
+    }
+    return false;
+}
+
+// `finalize`, then the word's edges inside the region appended to the list, as edge_list does
+// (every edge counted, the first `capacity` stored, `x | y << 16`, in any order).
+@compute @workgroup_size(8, 8, 1)
+fn finalize_list(@builtin(global_invocation_id) id: vec3<u32>) {
+    var bits = 0u;
+    if (id.x < params.tiles_x && id.y < params.height) {
+        bits = write_edges(id.x, id.y);
+    }
+    // Most plane words have no edge: a SIMD group none of whose words has one is done.
+    if (subgroup_all(bits == 0u)) {
+        return;
+    }
+    var kept = 0u;
+    var rest = bits;
+    loop {
+        if (rest == 0u) {
+            break;
+        }
+        let b = countTrailingZeros(rest);
+        rest = rest & (rest - 1u);
+        if (list_keeps(id.x * 32u + b, id.y)) {
+            kept = kept | (1u << b);
+        }
+    }
+    if (kept == 0u) {
+        return;
+    }
+    let base = atomicAdd(&list_count[0], countOneBits(kept));
+    var j = 0u;
+    rest = kept;
+    loop {
+        if (rest == 0u) {
+            break;
+        }
+        let b = countTrailingZeros(rest);
+        rest = rest & (rest - 1u);
+        if (base + j < list_params.capacity) {
+            list_points[base + j] = (id.x * 32u + b) | (id.y << 16u);
+        }
+        j = j + 1u;
     }
 }
 

@@ -125,3 +125,78 @@ fn chain_on_an_existing_gpu_image() {
         "{left} {right}"
     );
 }
+
+/// The edge chain lists the edges inside a region of interest (a polygon mask and rectangles)
+/// where Canny writes them: the count and the lines are those of the CPU edge list over
+/// OpenCV's bird's-eye Canny with the same region.
+#[test]
+fn chain_lists_the_region_of_interest_like_the_cpu_edge_list() {
+    use birdseye::stages::edge_list::{self, Rect, Roi};
+    let ctx = common::gpu();
+    let bev = Gray8::load(&common::opencv_ref("straight_lines1_bev.png")).unwrap();
+    let blurred = blur::cpu::gaussian_blur(&bev, 5, 0.0).unwrap();
+    let resident = GpuImage::upload_gray(&ctx, "bev", &blurred).unwrap();
+    let (w, h) = (bev.width as f64, bev.height as f64);
+    let mut roi = Roi::polygon(
+        bev.width,
+        bev.height,
+        &[[0.1 * w, h], [0.3 * w, 0.2 * h], [0.9 * w, 0.3 * h], [w, h]],
+    )
+    .unwrap();
+    roi.rects = vec![
+        Rect {
+            x0: 0,
+            y0: 0,
+            x1: bev.width / 2 + 3,
+            y1: bev.height,
+        },
+        Rect {
+            x0: 900,
+            y0: 101,
+            x1: 1101,
+            y1: 700,
+        },
+    ];
+    let config = EdgeConfig {
+        canny: canny::CannyConfig::default(),
+        hough: HoughConfig {
+            threshold: 30,
+            max_lines: 64,
+            ..HoughConfig::default()
+        },
+        histogram: HistogramConfig::lower_half(bev.height),
+        roi: Some(roi.clone()),
+    };
+    let stages = EdgeStages::new(&ctx);
+    let bindings = stages.bind(&ctx, &resident, &config, 0).unwrap();
+    let mut readback = Readback::new(&ctx, "edges", bindings.readback_bytes());
+    // Twice through the same binding: the second frame starts from the reset list.
+    for _ in 0..2 {
+        let mut encoder = ctx.encoder("edges");
+        stages.reset(&mut encoder, &bindings);
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            stages.record(&mut pass, &bindings);
+        }
+        stages.copy_results(&mut encoder, &bindings, &readback);
+        readback.request(ctx.queue.submit([encoder.finish()]));
+        let out = readback
+            .read(&ctx, |bytes| bindings.parse(bytes))
+            .unwrap()
+            .unwrap();
+        let expected =
+            Gray8::load(&common::opencv_ref("straight_lines1_bev_canny_50_150.png")).unwrap();
+        let points = edge_list::cpu::edge_points(&expected, Some(&roi)).unwrap();
+        assert!(
+            (200..2000).contains(&points.len()),
+            "the region keeps some of the 2189 edges: {}",
+            points.len()
+        );
+        assert_eq!(out.edge_count as usize, points.len());
+        let grid = hough::HoughGrid::new(bev.width, bev.height, &config.hough).unwrap();
+        let accum = hough::cpu::accumulate(&grid, &points);
+        let lines = hough::cpu::lines(&grid, &accum, config.hough.threshold, 64);
+        assert!(!lines.is_empty());
+        assert_eq!(out.lines, lines);
+    }
+}

@@ -63,8 +63,10 @@ impl EdgeStages {
     ) -> Result<EdgeBindings> {
         let (width, height) = (src.width, src.height);
         let edges = GpuImage::new(ctx, "edges", PixelFormat::Gray8, width, height)?;
-        let canny = self.canny.bind(ctx, src, &edges, &config.canny)?;
+        let mut canny = self.canny.bind(ctx, src, &edges, &config.canny)?;
         let list = self.list.bind(ctx, &edges, config.roi.as_ref())?;
+        // Canny's last kernel lists the edges as it writes them: no edge-list pass.
+        self.canny.list_edges(ctx, &mut canny, &list);
         let hough = self.hough.bind(ctx, &list, width, height, &config.hough)?;
         let histogram = self.histogram.bind(ctx, &edges, &config.histogram)?;
         Ok(EdgeBindings {
@@ -96,7 +98,6 @@ impl EdgeStages {
     }
 
     fn record_after_canny(&self, pass: &mut wgpu::ComputePass<'_>, b: &EdgeBindings) {
-        self.list.record(pass, &b.list);
         self.hough.record_after_reset(pass, &b.hough);
         self.histogram.record(pass, &b.histogram);
     }

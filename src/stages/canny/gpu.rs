@@ -13,6 +13,7 @@ use crate::gpu::{
     bind_group, entry, groups, storage_buffer, uniform_buffer, GpuContext, GpuError, GpuImage,
     PixelFormat, Readback,
 };
+use crate::stages::edge_list::gpu::EdgeListBinding;
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -69,6 +70,7 @@ pub struct CannyStage {
     resume: wgpu::ComputePipeline,
     control: wgpu::ComputePipeline,
     finalize: wgpu::ComputePipeline,
+    finalize_list: wgpu::ComputePipeline,
 }
 
 /// One source/destination pair with its device-resident intermediates.
@@ -80,10 +82,14 @@ pub struct CannyBinding {
     resume: wgpu::BindGroup,
     control: wgpu::BindGroup,
     finalize: wgpu::BindGroup,
+    /// `finalize_list`'s group, where [`CannyStage::list_edges`] gave the binding an edge list.
+    finalize_list: Option<wgpu::BindGroup>,
     tile_groups: [u32; 2],
     finalize_groups: [u32; 2],
     status: wgpu::Buffer,
     args: wgpu::Buffer,
+    /// The edge map's buffer (for [`CannyStage::list_edges`]).
+    dst: wgpu::Buffer,
     _buffers: [wgpu::Buffer; 5],
 }
 
@@ -101,7 +107,32 @@ impl CannyStage {
                 "hysteresis_control",
             ),
             finalize: ctx.compute_pipeline("canny finalize", &module, "finalize"),
+            finalize_list: ctx.compute_pipeline("canny finalize list", &module, "finalize_list"),
         }
+    }
+
+    /// Makes `binding` list its edges into `list` as it writes the edge map (the frame
+    /// pipeline's edge chain): the list then holds what [`EdgeListStage::record`] over the same
+    /// map would give, in its own order, and that pass is left out. `list` must be bound to
+    /// this binding's destination.
+    ///
+    /// [`EdgeListStage::record`]: crate::stages::edge_list::gpu::EdgeListStage::record
+    pub fn list_edges(&self, ctx: &GpuContext, binding: &mut CannyBinding, list: &EdgeListBinding) {
+        let [_, strong, _, _, uniform] = &binding._buffers;
+        binding.finalize_list = Some(bind_group(
+            ctx,
+            "canny finalize list",
+            &self.finalize_list,
+            &[
+                entry(0, uniform),
+                entry(3, strong),
+                entry(4, &binding.dst),
+                entry(10, &list.uniform),
+                entry(11, &list.mask),
+                entry(12, &list.list.count),
+                entry(13, &list.list.points),
+            ],
+        ));
     }
 
     /// Binds a gray source to a gray edge-map destination of the same size.
@@ -199,6 +230,8 @@ impl CannyStage {
             finalize_groups: [groups(tiles_x, 8), groups(src.height, 8)],
             status,
             args,
+            finalize_list: None,
+            dst: dst.buffer.clone(),
             _buffers: [cand, strong, cols, work, uniform],
         })
     }
@@ -236,8 +269,16 @@ impl CannyStage {
             pass.set_bind_group(0, &b.control, &[]);
             pass.dispatch_workgroups(1, 1, 1);
         }
-        pass.set_pipeline(&self.finalize);
-        pass.set_bind_group(0, &b.finalize, &[]);
+        match &b.finalize_list {
+            Some(group) => {
+                pass.set_pipeline(&self.finalize_list);
+                pass.set_bind_group(0, group, &[]);
+            }
+            None => {
+                pass.set_pipeline(&self.finalize);
+                pass.set_bind_group(0, &b.finalize, &[]);
+            }
+        }
         pass.dispatch_workgroups(b.finalize_groups[0], b.finalize_groups[1], 1);
     }
 

@@ -44,7 +44,10 @@ pub struct EdgeListBinding {
     bind_group: wgpu::BindGroup,
     workgroups: [u32; 2],
     pub list: PointList,
-    _mask: wgpu::Buffer,
+    /// The uniform and the region mask (a 4-byte stand-in without one), which Canny's
+    /// `finalize_list` binds too.
+    pub(crate) uniform: wgpu::Buffer,
+    pub(crate) mask: wgpu::Buffer,
 }
 
 impl EdgeListStage {
@@ -126,7 +129,8 @@ impl EdgeListStage {
             bind_group,
             workgroups: [groups(p.stride, 64), groups(edges.height, 4)],
             list,
-            _mask: mask,
+            uniform,
+            mask,
         })
     }
 
