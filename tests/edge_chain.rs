@@ -2,12 +2,41 @@ mod common;
 
 use birdseye::frame::{Gray8, Rgba8};
 use birdseye::gpu::{GpuImage, Readback};
-use birdseye::pipeline::edges::EdgeStages;
+use birdseye::pipeline::edges::{EdgeBindings, EdgeResults, EdgeStages};
 use birdseye::pipeline::{lane_bases, Backend, EdgeConfig, FrameConfig, FramePipeline};
 use birdseye::stages::histogram::HistogramConfig;
 use birdseye::stages::hough::HoughConfig;
 use birdseye::stages::warp::{Border, WarpConfig};
 use birdseye::stages::{blur, canny, histogram, hough};
+
+/// OpenCV's bird's-eye view of straight_lines1, and its blur by the CPU twin uploaded.
+fn resident_bev(ctx: &birdseye::gpu::GpuContext) -> (Gray8, GpuImage) {
+    let bev = Gray8::load(&common::opencv_ref("straight_lines1_bev.png")).unwrap();
+    let blurred = blur::cpu::gaussian_blur(&bev, 5, 0.0).unwrap();
+    let resident = GpuImage::upload_gray(ctx, "bev", &blurred).unwrap();
+    (bev, resident)
+}
+
+/// One frame of the edge stages: reset, one pass, the results copied and read back.
+fn run_edges(
+    ctx: &birdseye::gpu::GpuContext,
+    stages: &EdgeStages,
+    bindings: &EdgeBindings,
+    readback: &mut Readback,
+) -> EdgeResults {
+    let mut encoder = ctx.encoder("edges");
+    stages.reset(&mut encoder, bindings);
+    {
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        stages.record(&mut pass, bindings);
+    }
+    stages.copy_results(&mut encoder, bindings, readback);
+    readback.request(ctx.queue.submit([encoder.finish()]));
+    readback
+        .read(ctx, |bytes| bindings.parse(bytes))
+        .unwrap()
+        .unwrap()
+}
 
 /// The frame pipeline's edge chain (identity warp: exact) reads back under 64 KiB a frame and
 /// equals the CPU twins and OpenCV's Canny.
@@ -78,9 +107,7 @@ fn chain_reads_back_little_and_equals_cpu() {
 #[test]
 fn chain_on_an_existing_gpu_image() {
     let ctx = common::gpu();
-    let bev = Gray8::load(&common::opencv_ref("straight_lines1_bev.png")).unwrap();
-    let blurred = blur::cpu::gaussian_blur(&bev, 5, 0.0).unwrap();
-    let resident = GpuImage::upload_gray(&ctx, "bev", &blurred).unwrap();
+    let (bev, resident) = resident_bev(&ctx);
     let config = EdgeConfig {
         canny: canny::CannyConfig::default(),
         hough: HoughConfig {
@@ -94,18 +121,7 @@ fn chain_on_an_existing_gpu_image() {
     let stages = EdgeStages::new(&ctx);
     let bindings = stages.bind(&ctx, &resident, &config, 0).unwrap();
     let mut readback = Readback::new(&ctx, "edges", bindings.readback_bytes());
-    let mut encoder = ctx.encoder("edges");
-    stages.reset(&mut encoder, &bindings);
-    {
-        let mut pass = encoder.begin_compute_pass(&Default::default());
-        stages.record(&mut pass, &bindings);
-    }
-    stages.copy_results(&mut encoder, &bindings, &readback);
-    readback.request(ctx.queue.submit([encoder.finish()]));
-    let out = readback
-        .read(&ctx, |bytes| bindings.parse(bytes))
-        .unwrap()
-        .unwrap();
+    let out = run_edges(&ctx, &stages, &bindings, &mut readback);
     assert!(out.hysteresis.settled);
     eprintln!("hysteresis: {} dispatches", out.hysteresis.dispatches);
     let expected =
@@ -133,9 +149,7 @@ fn chain_on_an_existing_gpu_image() {
 fn chain_lists_the_region_of_interest_like_the_cpu_edge_list() {
     use birdseye::stages::edge_list::{self, Rect, Roi};
     let ctx = common::gpu();
-    let bev = Gray8::load(&common::opencv_ref("straight_lines1_bev.png")).unwrap();
-    let blurred = blur::cpu::gaussian_blur(&bev, 5, 0.0).unwrap();
-    let resident = GpuImage::upload_gray(&ctx, "bev", &blurred).unwrap();
+    let (bev, resident) = resident_bev(&ctx);
     let (w, h) = (bev.width as f64, bev.height as f64);
     let mut roi = Roi::polygon(
         bev.width,
@@ -170,33 +184,22 @@ fn chain_lists_the_region_of_interest_like_the_cpu_edge_list() {
     let stages = EdgeStages::new(&ctx);
     let bindings = stages.bind(&ctx, &resident, &config, 0).unwrap();
     let mut readback = Readback::new(&ctx, "edges", bindings.readback_bytes());
+    let expected =
+        Gray8::load(&common::opencv_ref("straight_lines1_bev_canny_50_150.png")).unwrap();
+    let points = edge_list::cpu::edge_points(&expected, Some(&roi)).unwrap();
+    assert!(
+        (200..2000).contains(&points.len()),
+        "the region keeps some of the 2189 edges: {}",
+        points.len()
+    );
+    let grid = hough::HoughGrid::new(bev.width, bev.height, &config.hough).unwrap();
+    let accum = hough::cpu::accumulate(&grid, &points);
+    let lines = hough::cpu::lines(&grid, &accum, config.hough.threshold, 64);
+    assert!(!lines.is_empty());
     // Twice through the same binding: the second frame starts from the reset list.
     for _ in 0..2 {
-        let mut encoder = ctx.encoder("edges");
-        stages.reset(&mut encoder, &bindings);
-        {
-            let mut pass = encoder.begin_compute_pass(&Default::default());
-            stages.record(&mut pass, &bindings);
-        }
-        stages.copy_results(&mut encoder, &bindings, &readback);
-        readback.request(ctx.queue.submit([encoder.finish()]));
-        let out = readback
-            .read(&ctx, |bytes| bindings.parse(bytes))
-            .unwrap()
-            .unwrap();
-        let expected =
-            Gray8::load(&common::opencv_ref("straight_lines1_bev_canny_50_150.png")).unwrap();
-        let points = edge_list::cpu::edge_points(&expected, Some(&roi)).unwrap();
-        assert!(
-            (200..2000).contains(&points.len()),
-            "the region keeps some of the 2189 edges: {}",
-            points.len()
-        );
+        let out = run_edges(&ctx, &stages, &bindings, &mut readback);
         assert_eq!(out.edge_count as usize, points.len());
-        let grid = hough::HoughGrid::new(bev.width, bev.height, &config.hough).unwrap();
-        let accum = hough::cpu::accumulate(&grid, &points);
-        let lines = hough::cpu::lines(&grid, &accum, config.hough.threshold, 64);
-        assert!(!lines.is_empty());
         assert_eq!(out.lines, lines);
     }
 }
