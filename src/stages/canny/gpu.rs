@@ -90,7 +90,10 @@ pub struct CannyBinding {
     args: wgpu::Buffer,
     /// The edge map's buffer (for [`CannyStage::list_edges`]).
     dst: wgpu::Buffer,
-    _buffers: [wgpu::Buffer; 5],
+    /// The strong plane and the uniform (for [`CannyStage::list_edges`] too).
+    strong: wgpu::Buffer,
+    uniform: wgpu::Buffer,
+    _buffers: [wgpu::Buffer; 3],
 }
 
 impl CannyStage {
@@ -118,14 +121,13 @@ impl CannyStage {
     ///
     /// [`EdgeListStage::record`]: crate::stages::edge_list::gpu::EdgeListStage::record
     pub fn list_edges(&self, ctx: &GpuContext, binding: &mut CannyBinding, list: &EdgeListBinding) {
-        let [_, strong, _, _, uniform] = &binding._buffers;
         binding.finalize_list = Some(bind_group(
             ctx,
             "canny finalize list",
             &self.finalize_list,
             &[
-                entry(0, uniform),
-                entry(3, strong),
+                entry(0, &binding.uniform),
+                entry(3, &binding.strong),
                 entry(4, &binding.dst),
                 entry(10, &list.uniform),
                 entry(11, &list.mask),
@@ -232,7 +234,9 @@ impl CannyStage {
             args,
             finalize_list: None,
             dst: dst.buffer.clone(),
-            _buffers: [cand, strong, cols, work, uniform],
+            strong,
+            uniform,
+            _buffers: [cand, cols, work],
         })
     }
 
