@@ -7,9 +7,9 @@
 // every tap from registers; only the few words whose taps cross the frame's edge take the
 // per-pixel path with the reflection. Both paths compute the same integer sums.
 // `fused` (radius <= 2, the pipeline's 5x5) does both passes in one: an invocation walks down
-// a tile of 32 rows and 8 pixels with the horizontal sums of the last five rows in registers, so
-// each source word is loaded twice (the tile's two words and a word on each side) and the 16-bit
-// sums never go through memory.
+// a tile of 64 rows and 16 pixels with the horizontal sums of the last five rows in registers
+// (two 16-bit sums a word), so each source word is loaded 1.5 times (the tile's four words and a
+// word on each side) and the 16-bit sums never go through memory.
 
 struct Params {
     width: u32,
@@ -167,12 +167,15 @@ fn vertical(@builtin(global_invocation_id) id: vec3<u32>) {
 }
 
 // A fused tile: TILE rows of TILE_WORDS words (4 * TILE_WORDS pixels); its invocation keeps the
-// horizontal sums of five rows of it live. `FUSED_TILE` and `FUSED_WORDS` in the driver. Two
-// words, not eight: each lane's live sums are 40 values instead of 160 (on lavapipe each is a
-// SIMD register of its own, the rest spilled), for 1.6x the source loads; the 5x5 blur took
-// 0.82x the time in seven alternating rounds (one word: slower than two).
-const TILE: u32 = 32u;
-const TILE_WORDS: u32 = 2u;
+// horizontal sums of five rows of it live. `FUSED_TILE` and `FUSED_WORDS` in the driver. On
+// lavapipe a per-lane load costs about ten instructions and a spilled SIMD register two, so the
+// tile is as wide as the spills allow: with the sums two to a word (packed_sums), four words
+// keep 40 values live (the same as two words of four sums a vector did) for 1.5 loads a word
+// instead of 2. Device time, the bench's blur row, four alternating rounds (2026-12-22): 32
+// rows of two words of vector sums 0.85 ms; of packed sums 0.77; four words 0.69; 64 rows of
+// four words 0.63 (callgrind: 230 -> 184 million instructions); 32 rows of eight words 1.3-2.1.
+const TILE: u32 = 64u;
+const TILE_WORDS: u32 = 4u;
 const ROW_WORDS: u32 = TILE_WORDS + 2u; // with one word of halo on each side
 
 fn unpack(w: u32) -> vec4<u32> {
@@ -200,48 +203,70 @@ fn pick_pixel(w: array<u32, ROW_WORDS>, x0: i32, x: i32) -> u32 {
     return (word >> (8u * u32(x & 3))) & 0xffu;
 }
 
-// The 16-bit horizontal sums of the tile's pixels 4 TILE_WORDS tx .. of source row y, four a
-// vector. `edge` (a constant at each call) says whether a tap may fall outside the row; without
-// it the reflection and the clamped loads are left out.
-fn horizontal_sums(tx: u32, y: u32, hx: vec4<i32>, k: vec3<u32>, edge: bool) -> array<vec4<u32>, TILE_WORDS> {
+// Pixels d and d + 2 of a word's window, one a 16-bit half (pairs(c): pixels 0 and 2).
+fn pairs(w: u32) -> u32 {
+    return w & 0x00ff00ffu;
+}
+
+// The 16-bit horizontal sums of word c's four pixels (its left and right neighbour words l and
+// n), two to a word as SWAR: x holds pixels 0 and 2, y pixels 1 and 3, in its low and high
+// halves. No half overflows: the taps are nonnegative and sum to 256, so every partial sum is
+// at most 255 * 256. Half the registers of four sums a vector, which on lavapipe is half the
+// live SIMD registers a tile row keeps (and spills).
+fn packed_sums(l: u32, c: u32, n: u32, k: vec3<u32>) -> vec2<u32> {
+    let m2 = pairs((l >> 16u) | (c << 16u));
+    let m1 = pairs((l >> 24u) | (c << 8u));
+    let z = pairs(c);
+    let p1 = pairs((c >> 8u) | (n << 24u));
+    let p2 = pairs((c >> 16u) | (n << 16u));
+    let p3 = pairs((c >> 24u) | (n << 8u));
+    return vec2<u32>(
+        k.x * (m2 + p2) + k.y * (m1 + p1) + k.z * z,
+        k.x * (m1 + p3) + k.y * (z + p2) + k.z * p1,
+    );
+}
+
+// The horizontal sums of the tile's words TILE_WORDS tx .. of source row y (packed_sums).
+// `edge` (a constant at each call) says whether a tap may fall outside the row; without it the
+// reflection and the clamped loads are left out.
+fn horizontal_sums(tx: u32, y: u32, hx: vec4<i32>, k: vec3<u32>, edge: bool) -> array<vec2<u32>, TILE_WORDS> {
     let row = y * params.stride;
     let w0 = tx * TILE_WORDS;
     var words: array<u32, ROW_WORDS>;
-    var p: array<vec4<u32>, ROW_WORDS>;
     if (edge) {
+        var loaded: array<u32, ROW_WORDS>;
         for (var i = 0u; i < ROW_WORDS; i = i + 1u) {
-            words[i] = src[row + u32(clamp(i32(w0 + i) - 1, 0, i32(params.stride) - 1))];
+            loaded[i] = src[row + u32(clamp(i32(w0 + i) - 1, 0, i32(params.stride) - 1))];
         }
         // The tile's pixels and 4 on each side; those outside the frame that a tap reaches
         // reflected.
         let x0 = i32(w0 * 4u) - 4;
         let w = i32(params.width);
-        let r = vec4<u32>(pick_pixel(words, x0, hx.x), pick_pixel(words, x0, hx.y), pick_pixel(words, x0, hx.z), pick_pixel(words, x0, hx.w));
+        let r = vec4<u32>(pick_pixel(loaded, x0, hx.x), pick_pixel(loaded, x0, hx.y), pick_pixel(loaded, x0, hx.z), pick_pixel(loaded, x0, hx.w));
         for (var i = 0; i < i32(ROW_WORDS); i = i + 1) {
             let x = vec4<i32>(x0 + 4 * i) + vec4<i32>(0, 1, 2, 3);
-            var v = unpack(words[i]);
+            var v = unpack(loaded[i]);
             v = select(v, vec4<u32>(r.x), x == vec4<i32>(-2));
             v = select(v, vec4<u32>(r.y), x == vec4<i32>(-1));
             v = select(v, vec4<u32>(r.z), x == vec4<i32>(w));
-            p[i] = select(v, vec4<u32>(r.w), x == vec4<i32>(w + 1));
+            v = select(v, vec4<u32>(r.w), x == vec4<i32>(w + 1));
+            words[i] = v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u);
         }
     } else {
         for (var i = 0u; i < ROW_WORDS; i = i + 1u) {
-            p[i] = unpack(src[row + w0 + i - 1u]);
+            words[i] = src[row + w0 + i - 1u];
         }
     }
-    var sums: array<vec4<u32>, TILE_WORDS>;
+    var sums: array<vec2<u32>, TILE_WORDS>;
     for (var i = 1u; i <= TILE_WORDS; i = i + 1u) {
-        let c = p[i];
-        let l = p[i - 1u];
-        let n = p[i + 1u];
-        let m2 = vec4<u32>(l.zw, c.xy);
-        let m1 = vec4<u32>(l.w, c.xyz);
-        let p1 = vec4<u32>(c.yzw, n.x);
-        let p2 = vec4<u32>(c.zw, n.xy);
-        sums[i - 1u] = k.x * (m2 + p2) + k.y * (m1 + p1) + k.z * c;
+        sums[i - 1u] = packed_sums(words[i - 1u], words[i], words[i + 1u], k);
     }
     return sums;
+}
+
+// A word's four horizontal sums (packed_sums) in pixel order.
+fn spread(s: vec2<u32>) -> vec4<u32> {
+    return vec4<u32>(s.x & 0xffffu, s.y & 0xffffu, s.x >> 16u, s.y >> 16u);
 }
 
 const FUSED_GROUP_X: u32 = 8u; // tiles a workgroup is wide
@@ -290,7 +315,8 @@ fn fused_tile(tx: u32, ty: u32, edge: bool) {
         let s4 = horizontal_sums(tx, source_row(y + 2, h, vy), hx, k, edge);
         let row = u32(y) * params.stride;
         for (var q = 0u; q < TILE_WORDS; q = q + 1u) {
-            let v = k.x * (s0[q] + s4[q]) + k.y * (s1[q] + s3[q]) + k.z * s2[q] + vec4<u32>(32768u);
+            let v = k.x * (spread(s0[q]) + spread(s4[q])) + k.y * (spread(s1[q]) + spread(s3[q]))
+                + k.z * spread(s2[q]) + vec4<u32>(32768u);
             let o = min(v >> vec4<u32>(16u), vec4<u32>(255u));
             let wx = tx * TILE_WORDS + q;
             // Pixels past the width in the last word stay 0.

@@ -34,8 +34,10 @@ fn gpu_blur_equals_cpu_twin_for_every_kernel_size() {
 #[test]
 fn gpu_blur_handles_small_and_odd_sizes() {
     let ctx = common::gpu();
-    // Also rows of an odd number of words (the fused kernel's tiles are two words wide) and
-    // more than one 32-row tile down.
+    // Also rows of a number of words that is not a multiple of four (the fused kernel's tiles
+    // are four words wide), more than one and two 64-row tiles down, and rows wide enough for
+    // workgroups (eight tiles, 128 pixels) whose taps all lie inside the row: 258 is the
+    // narrowest with one, beside a partial edge group.
     for (w, h) in [
         (1, 1),
         (2, 3),
@@ -44,6 +46,8 @@ fn gpu_blur_handles_small_and_odd_sizes() {
         (13, 4),
         (21, 35),
         (37, 66),
+        (258, 70),
+        (300, 140),
         (1283, 7),
     ] {
         let data: Vec<u8> = (0..w * h).map(|i| (i * 97 % 253) as u8).collect();

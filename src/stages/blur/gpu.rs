@@ -48,9 +48,9 @@ enum BlurPasses {
 /// Largest radius of the one-pass kernel (its five rows of sums live in registers).
 const FUSED_MAX_RADIUS: u32 = 2;
 /// Rows of the tile one invocation of the one-pass kernel covers.
-const FUSED_TILE: u32 = 32;
+const FUSED_TILE: u32 = 64;
 /// Words a fused tile is wide (`TILE_WORDS` in the shader).
-const FUSED_WORDS: u32 = 2;
+const FUSED_WORDS: u32 = 4;
 
 impl BlurStage {
     pub fn new(ctx: &GpuContext) -> Self {
