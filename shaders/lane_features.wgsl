@@ -39,6 +39,7 @@ struct Params {
     thin: u32,
     segment: u32, // pixels per workgroup: a multiple of 32, at most MAX_SEGMENT
     capacity: u32, // points the list stores; 0: no list
+    write_mask: u32, // 0: only the list (dst is a stand-in)
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -308,7 +309,9 @@ fn main(
                 }
             }
         }
-        dst[y * params.out_stride + w] = packed;
+        if (params.write_mask != 0u) {
+            dst[y * params.out_stride + w] = packed;
+        }
         // Thin features are a few a row: one atomic a word that has any.
         if (params.capacity != 0u && packed != 0u) {
             let base = atomicAdd(&count[0], countOneBits(packed) / 8u);

@@ -263,6 +263,15 @@ fn gpu_feature_list_gives_the_same_lanes_as_the_cpu_twins() {
             cpu_mask,
             "{name}: masks differ"
         );
+        // The frame pipeline's binding: the same list, no mask written.
+        let list_only = stage
+            .bind_list_only(&ctx, &src, &config, MAX_FEATURE_POINTS as u32)
+            .unwrap();
+        ctx.run_pass("lane_features list only", |pass| {
+            stage.record(pass, &list_only)
+        });
+        let only = list_only.points().expect("a list-only binding lists");
+        assert_eq!(only.download(&ctx).unwrap(), on_cpu, "{name}: list only");
         eprintln!("{name}: {count} points, {} bytes read back", 4 + 4 * count);
         let mut a = LaneFinder::new(LaneFinderConfig::default(), geometry).unwrap();
         let mut b = a.clone();

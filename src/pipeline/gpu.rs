@@ -43,7 +43,7 @@ struct Slot {
 impl Slot {
     /// The lane-feature points of the frame's colour branch, if it lists them.
     fn lane_points(&self) -> Option<&PointList> {
-        self.lanes.as_ref()?.features.as_ref()?.1.points()
+        self.lanes.as_ref()?.features.as_ref()?.points()
     }
 }
 
@@ -88,12 +88,12 @@ impl DeviceTimes {
     }
 }
 
-/// The colour branch of a slot: the RGBA bird's-eye frame (warped with the gray one), its
-/// lane-feature mask and the feature pixels listed by the same dispatch.
+/// The colour branch of a slot: the RGBA bird's-eye frame (warped with the gray one) and the
+/// lane-feature pixels its dispatch lists (no mask: the frame reads only the list).
 #[derive(Debug)]
 struct LaneSlot {
     bev_rgba: GpuImage,
-    features: Option<(GpuImage, LaneFeatureBinding)>,
+    features: Option<LaneFeatureBinding>,
     /// Where the points (count first) start in the readback.
     points_offset: u64,
     /// Where the colour bird's-eye image starts in the readback (with `read_back_bev_rgba`).
@@ -189,23 +189,18 @@ impl GpuFramePipeline {
                 };
             let lane_slot = if let Some(bev_rgba) = bev_rgba {
                 let features = match (&lane_stages, &config.lanes) {
-                    (Some(feature_stage), Some(features)) => {
-                        let mask = GpuImage::new(ctx, "lane mask", PixelFormat::Gray8, bw, bh)?;
-                        let binding = feature_stage.bind_listing(
-                            ctx,
-                            &bev_rgba,
-                            &mask,
-                            features,
-                            MAX_FEATURE_POINTS as u32,
-                        )?;
-                        Some((mask, binding))
-                    }
+                    (Some(feature_stage), Some(features)) => Some(feature_stage.bind_list_only(
+                        ctx,
+                        &bev_rgba,
+                        features,
+                        MAX_FEATURE_POINTS as u32,
+                    )?),
                     _ => None,
                 };
                 let points_offset = end;
                 end += features
                     .as_ref()
-                    .and_then(|f| f.1.points())
+                    .and_then(|f| f.points())
                     .map_or(0, |list| list.points_bytes());
                 let rgba_offset = end;
                 if config.read_back_bev_rgba {
@@ -345,7 +340,7 @@ impl GpuFramePipeline {
         }
         if let (Some(feature_stage), Some(l)) = (&self.lane_stages, &slot.lanes) {
             if let Some(f) = &l.features {
-                stage_pass(4, &mut |pass| feature_stage.record(pass, &f.1));
+                stage_pass(4, &mut |pass| feature_stage.record(pass, f));
             }
         }
         if let Some(t) = timer {
@@ -354,7 +349,7 @@ impl GpuFramePipeline {
                 .copy(&mut encoder, &t.resolved, 0, t.offset, TIMESTAMP_BYTES);
         }
         if let Some(l) = &slot.lanes {
-            if let Some(list) = l.features.as_ref().and_then(|f| f.1.points()) {
+            if let Some(list) = l.features.as_ref().and_then(|f| f.points()) {
                 list.copy_points(&mut encoder, &slot.readback, l.points_offset);
             }
             if self.config.read_back_bev_rgba {
@@ -460,7 +455,7 @@ impl GpuFramePipeline {
                     let edges = edges.map(|e| e.parse(bytes)).transpose();
                     let bev = read_bev.then(|| unpack_gray(&bytes[bev_offset..], width, height));
                     let points = lanes.and_then(|l| {
-                        let list = l.features.as_ref()?.1.points()?;
+                        let list = l.features.as_ref()?.points()?;
                         let start = l.points_offset as usize;
                         let end = start + list.points_bytes() as usize;
                         Some(parse_points(&bytes[start..end], list.capacity))

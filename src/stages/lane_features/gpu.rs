@@ -3,7 +3,9 @@
 use super::LaneFeatureConfig;
 use crate::error::Result;
 use crate::frame::{Gray8, Rgba8};
-use crate::gpu::{bind_group, entry, groups, uniform_buffer, GpuContext, GpuImage, PixelFormat};
+use crate::gpu::{
+    bind_group, entry, groups, storage_buffer, uniform_buffer, GpuContext, GpuImage, PixelFormat,
+};
 use crate::stages::edge_list::gpu::PointList;
 
 #[repr(C)]
@@ -21,6 +23,7 @@ struct Params {
     thin: u32,
     segment: u32,
     capacity: u32,
+    write_mask: u32,
 }
 
 /// Pixels of a row one workgroup covers (the shader's `MAX_SEGMENT`: its feature bits and
@@ -69,7 +72,7 @@ impl LaneFeatureStage {
         config: &LaneFeatureConfig,
     ) -> Result<LaneFeatureBinding> {
         let stand_in = PointList::new(ctx, "lane_features no list", 1)?;
-        self.bind_with(ctx, src, dst, config, stand_in, false)
+        self.bind_with(ctx, src, Some(dst), config, stand_in, false)
     }
 
     /// Like [`Self::bind`], and the dispatch also lists the feature pixels (the mask's non-zero
@@ -83,24 +86,38 @@ impl LaneFeatureStage {
         capacity: u32,
     ) -> Result<LaneFeatureBinding> {
         let list = PointList::new(ctx, "lane feature points", capacity)?;
-        self.bind_with(ctx, src, dst, config, list, true)
+        self.bind_with(ctx, src, Some(dst), config, list, true)
     }
 
+    /// Lists the feature pixels of an RGBA bird's-eye source as [`Self::bind_listing`] does,
+    /// without writing the mask: the frame pipeline reads only the list, and the mask's stores
+    /// were a sixth of the kernel's per-lane memory operations on lavapipe.
+    pub fn bind_list_only(
+        &self,
+        ctx: &GpuContext,
+        src: &GpuImage,
+        config: &LaneFeatureConfig,
+        capacity: u32,
+    ) -> Result<LaneFeatureBinding> {
+        let list = PointList::new(ctx, "lane feature points", capacity)?;
+        self.bind_with(ctx, src, None, config, list, true)
+    }
+
+    /// `dst`: the mask, or none (a stand-in buffer the shader does not write).
     fn bind_with(
         &self,
         ctx: &GpuContext,
         src: &GpuImage,
-        dst: &GpuImage,
+        dst: Option<&GpuImage>,
         config: &LaneFeatureConfig,
         list: PointList,
         listing: bool,
     ) -> Result<LaneFeatureBinding> {
         config.check()?;
-        if src.format != PixelFormat::Rgba8
-            || dst.format != PixelFormat::Gray8
-            || src.width != dst.width
-            || src.height != dst.height
-        {
+        let mask_fits = dst.is_none_or(|d| {
+            d.format == PixelFormat::Gray8 && src.width == d.width && src.height == d.height
+        });
+        if src.format != PixelFormat::Rgba8 || !mask_fits {
             return Err(crate::Error::param(
                 "lane_features images",
                 "needs an RGBA source and a gray destination of the same size",
@@ -109,7 +126,7 @@ impl LaneFeatureStage {
         let params = Params {
             width: src.width,
             height: src.height,
-            out_stride: dst.stride_words(),
+            out_stride: PixelFormat::Gray8.stride_words(src.width),
             gap: config.stripe_max_px,
             win: config.side_window_px,
             white_min: config.white.min as u32,
@@ -121,6 +138,15 @@ impl LaneFeatureStage {
             // words of feature bits.
             segment: src.width.next_multiple_of(32).min(MAX_SEGMENT_PX),
             capacity: if listing { list.capacity } else { 0 },
+            write_mask: dst.is_some() as u32,
+        };
+        let stand_in;
+        let dst_buffer = match dst {
+            Some(d) => &d.buffer,
+            None => {
+                stand_in = storage_buffer(ctx, "lane_features no mask", 4);
+                &stand_in
+            }
         };
         let uniform = uniform_buffer(ctx, "lane_features params", &params);
         let bind_group = bind_group(
@@ -130,7 +156,7 @@ impl LaneFeatureStage {
             &[
                 entry(0, &uniform),
                 entry(1, &src.buffer),
-                entry(2, &dst.buffer),
+                entry(2, dst_buffer),
                 entry(3, &list.count),
                 entry(4, &list.points),
             ],
