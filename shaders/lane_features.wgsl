@@ -50,6 +50,9 @@ struct Params {
 // is counted, the first `capacity` are stored, `x | y << 16`.
 @group(0) @binding(3) var<storage, read_write> count: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read_write> points: array<u32>;
+// The entry point `from_paint`'s source instead of `src`: the warp's paint channels (white, yellow)
+// of each word of the bird's-eye view, a row of out_stride of them.
+@group(0) @binding(5) var<storage, read> paint: array<vec2<u32>>;
 
 const THREADS: u32 = 64u;
 // Feature bits are needed gap + 1 <= 65 pixels beyond the segment (the runs of `thin`); rounded
@@ -70,19 +73,7 @@ var<workgroup> features: array<u32, THREADS>;
 var<workgroup> candidates: array<atomic<u32>, CANDIDATE_WORDS>;
 const CANDIDATE_WORDS: u32 = 18u; // PAINT_WORDS / 32
 
-// (W, Y) of four RGBA pixels, pixel m in byte m of each word.
-fn paint_of(p: vec4<u32>) -> vec2<u32> {
-    let r = p & vec4<u32>(0xffu);
-    let g = (p >> vec4<u32>(8u)) & vec4<u32>(0xffu);
-    let b = (p >> vec4<u32>(16u)) & vec4<u32>(0xffu);
-    let rg = min(r, g);
-    let white = min(rg, b);
-    let yellow = select(vec4<u32>(0u), rg - b, rg > b);
-    let bytes = vec4<u32>(0u, 8u, 16u, 24u);
-    let w = white << bytes;
-    let y = yellow << bytes;
-    return vec2<u32>(w.x | w.y | w.z | w.w, y.x | y.y | y.z | y.w);
-}
+// paint_of: shaders/paint.wgsl, appended.
 
 // Pixel i of the frame (row-major, one word a pixel).
 fn pixel(i: u32) -> u32 {
@@ -175,6 +166,29 @@ fn ones_above(c: i32, cap: i32) -> i32 {
     return min(n, cap);
 }
 
+// Pixel 0 of the paint words of the workgroup's segment.
+fn paint_base_of(group: vec3<u32>) -> i32 {
+    return i32(group.x * params.segment) - FEATURE_HALO - WINDOW_HALO;
+}
+
+fn paint_word_count() -> u32 {
+    return (params.segment + u32(2 * (FEATURE_HALO + WINDOW_HALO))) / 4u;
+}
+
+// Step 1's bookkeeping of paint word j: its two channels into workgroup memory, and its
+// candidate bit where a pixel reaches a channel's minimum.
+fn keep_paint(j: u32, p: vec2<u32>) {
+    white[j] = p.x;
+    yellow[j] = p.y;
+    let bytes = vec4<u32>(0u, 8u, 16u, 24u);
+    let w = (vec4<u32>(p.x) >> bytes) & vec4<u32>(0xffu);
+    let yl = (vec4<u32>(p.y) >> bytes) & vec4<u32>(0xffu);
+    if (any(w >= vec4<u32>(params.white_min)) || any(yl >= vec4<u32>(params.yellow_min))) {
+        atomicOr(&candidates[j >> 5u], 1u << (j & 31u));
+    }
+}
+
+// From the RGBA bird's-eye view.
 @compute @workgroup_size(64, 1, 1)
 fn main(
     @builtin(workgroup_id) group: vec3<u32>,
@@ -182,16 +196,13 @@ fn main(
 ) {
     let y = group.y;
     let width = i32(params.width);
-    let gap = i32(params.gap);
-    let win = i32(params.win);
-    let start = i32(group.x * params.segment);
-    let paint_base = start - FEATURE_HALO - WINDOW_HALO; // pixel 0 of the paint words
+    let paint_base = paint_base_of(group);
     let row = y * params.width;
 
     // 1. Paint of the segment and its halo, four pixels a word; zero outside the row. Where the
     // width is a multiple of 4, each word's pixels are one vector of the frame, all inside the
     // row or all outside (x is a multiple of 4); the branch is the same for every invocation.
-    let paint_words = (params.segment + u32(2 * (FEATURE_HALO + WINDOW_HALO))) / 4u;
+    let paint_words = paint_word_count();
     let aligned = params.width % 4u == 0u;
     for (var j = t; j < paint_words; j = j + THREADS) {
         let x = paint_base + i32(4u * j);
@@ -208,17 +219,46 @@ fn main(
                 }
             }
         }
-        let p = paint_of(four);
-        white[j] = p.x;
-        yellow[j] = p.y;
-        let bytes = vec4<u32>(0u, 8u, 16u, 24u);
-        let w = (vec4<u32>(p.x) >> bytes) & vec4<u32>(0xffu);
-        let yl = (vec4<u32>(p.y) >> bytes) & vec4<u32>(0xffu);
-        if (any(w >= vec4<u32>(params.white_min)) || any(yl >= vec4<u32>(params.yellow_min))) {
-            atomicOr(&candidates[j >> 5u], 1u << (j & 31u));
-        }
+        keep_paint(j, paint_of(four));
     }
     workgroupBarrier();
+    features_and_output(group, t);
+}
+
+// From the paint channels the warp wrote (warp.wgsl's `warp_paint`): for gray word i of the
+// bird's-eye view (out_stride words a row), its white word and its yellow one, zero past the
+// row's end. Two loads a paint word instead of the RGBA view's four.
+@compute @workgroup_size(64, 1, 1)
+fn from_paint(
+    @builtin(workgroup_id) group: vec3<u32>,
+    @builtin(local_invocation_index) t: u32,
+) {
+    let y = group.y;
+    let width = i32(params.width);
+    let paint_base = paint_base_of(group);
+    // 1. As in `main`. x is a multiple of 4 (paint_base is of 32), so a paint word is one word
+    // of the view's row.
+    let paint_words = paint_word_count();
+    for (var j = t; j < paint_words; j = j + THREADS) {
+        let x = paint_base + i32(4u * j);
+        var p = vec2<u32>(0u);
+        if (x >= 0 && x < width) {
+            p = paint[y * params.out_stride + u32(x) / 4u];
+        }
+        keep_paint(j, p);
+    }
+    workgroupBarrier();
+    features_and_output(group, t);
+}
+
+// Steps 2 and 3, once step 1 has filled `white`, `yellow` and `candidates`.
+fn features_and_output(group: vec3<u32>, t: u32) {
+    let y = group.y;
+    let width = i32(params.width);
+    let gap = i32(params.gap);
+    let win = i32(params.win);
+    let start = i32(group.x * params.segment);
+    let paint_base = start - FEATURE_HALO - WINDOW_HALO; // pixel 0 of the paint words
 
     // 2. Feature bits of pixels [x_first, x_first + 32). A pixel needs both windows in the row:
     // lo <= x <= hi. Left window of x: [x - gap - win + 1, x - gap]; right: [x + gap, x + gap + win - 1].

@@ -49,6 +49,9 @@ var<private> params: Params;
 @group(0) @binding(2) var<storage, read_write> gray_dst: array<u32>;
 @group(0) @binding(3) var<storage, read> rgba_src: array<u32>;
 @group(0) @binding(4) var<storage, read_write> rgba_dst: array<u32>;
+// warp_paint's colour output: the paint channels (white, yellow; shaders/paint.wgsl) of each gray
+// word's four pixels, which is all the frame pipeline's lane features read of the colour view.
+@group(0) @binding(5) var<storage, read_write> paint_dst: array<vec2<u32>>;
 
 // xy: source position; z: 1 when valid (w != 0; the sign of w is free, as in OpenCV).
 // `lens` is a constant at every call: the entry points without the lens leave its arithmetic
@@ -395,6 +398,59 @@ fn both_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
             }
         }
     }
+}
+
+// The gray view and the paint channels of the RGBA one (warp_both's blends, the RGBA words
+// turned into paint instead of stored): the frame pipeline's kernel where the colour view is
+// not read back. Three stores a run instead of five; the lane features then load two words a
+// paint word instead of four.
+@compute @workgroup_size(GROUP_X, GROUP_Y, 1)
+fn warp_paint(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    params = uniforms;
+    paint_runs(lid, wid, false);
+}
+
+@compute @workgroup_size(GROUP_X, GROUP_Y, 1)
+fn warp_paint_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    params = uniforms;
+    paint_runs(lid, wid, true);
+}
+
+// As both_runs.
+fn paint_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
+    let y = run_row(lid, wid);
+    var slow = 0u;
+    for (var k = 0u; k < RUNS; k = k + 1u) {
+        let run = run_index(lid, wid, k);
+        if (4u * run < params.dst_width && y < params.dst_height) {
+            let r = run_of(4u * run, y, lens);
+            if (rgba_windowed(r)) {
+                let out = rgba_window_run(r, true);
+                store_paint(out.rgba, run, y);
+                store_gray(out.gray, run, y);
+            } else {
+                slow = slow | (1u << k);
+            }
+        }
+    }
+    if (!subgroup_all(slow == 0u)) {
+        for (var k = 0u; k < RUNS; k = k + 1u) {
+            if ((slow & (1u << k)) != 0u) {
+                let run = run_index(lid, wid, k);
+                let out = rgba_tap_run(run_of(4u * run, y, lens), true);
+                store_paint(out.rgba, run, y);
+                store_gray(out.gray, run, y);
+            }
+        }
+    }
+}
+
+// A run's paint channels; the bytes of pixels past the row's end are zero (as the lane features'
+// RGBA path takes them).
+fn store_paint(p: vec4<u32>, run: u32, y: u32) {
+    let n = min(params.dst_width - 4u * run, 4u);
+    let keep = select(0xffffffffu, (1u << (8u * n)) - 1u, n < 4u);
+    paint_dst[y * params.dst_stride + run] = paint_of(p) & vec2<u32>(keep);
 }
 
 // gray.wgsl's luma (OpenCV's BGR2GRAY) of RGBA words.

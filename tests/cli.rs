@@ -565,7 +565,7 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
             assert_eq!(
                 names,
                 [
-                    "undistort + warp gray (+ rgba from the frame, with lanes)",
+                    "undistort + warp gray (+ colour or its paint from the frame, with lanes)",
                     "blur",
                     "edges (Canny, list, Hough, histogram)",
                     "lane features + list"

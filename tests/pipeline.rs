@@ -89,34 +89,39 @@ fn gpu_pipeline_with_frames_in_flight_matches_cpu_twin() {
 #[test]
 fn lane_feature_points_of_the_gpu_frame_match_the_cpu_twin_exactly() {
     // The colour branch at the bench's size: the bird's-eye view as wide as the frame, the lane
-    // 640 columns wide (the default lane-feature widths are for that scale).
+    // 640 columns wide (the default lane-feature widths are for that scale). Without the colour
+    // view read back the GPU warp writes only its paint for the lane features (warp_paint);
+    // with it, the RGBA view (warp_both), from which the lane features take their paint.
     let ctx = common::gpu();
     let img = frame();
-    let mut with_lanes = config(false);
-    with_lanes.warp = WarpConfig {
-        homography: common::udacity_bev_homography(),
-        out_width: 1280,
-        out_height: 720,
-        border: Border::Constant([0, 0, 0, 255]),
-        lens: None,
-    };
-    with_lanes.edges = None;
-    with_lanes.lanes = Some(birdseye::stages::lane_features::LaneFeatureConfig::default());
-    let mut cpu = CpuFramePipeline::new(with_lanes.clone()).unwrap();
-    let mut gpu = GpuFramePipeline::new(&ctx, with_lanes, 2).unwrap();
-    for i in 0..3 {
-        let expected = cpu.process(i, &img, None).unwrap();
-        let ours = gpu.process(i, &img, None).unwrap();
-        assert!(
-            expected.lane_points.len() > 500,
-            "{} points",
-            expected.lane_points.len()
-        );
-        assert_eq!(
-            ours.lane_point_count, expected.lane_point_count,
-            "frame {i}"
-        );
-        assert_eq!(ours.lane_points, expected.lane_points, "frame {i}");
+    for read_back_bev_rgba in [false, true] {
+        let mut with_lanes = config(false);
+        with_lanes.warp = WarpConfig {
+            homography: common::udacity_bev_homography(),
+            out_width: 1280,
+            out_height: 720,
+            border: Border::Constant([0, 0, 0, 255]),
+            lens: None,
+        };
+        with_lanes.edges = None;
+        with_lanes.lanes = Some(birdseye::stages::lane_features::LaneFeatureConfig::default());
+        with_lanes.read_back_bev_rgba = read_back_bev_rgba;
+        let mut cpu = CpuFramePipeline::new(with_lanes.clone()).unwrap();
+        let mut gpu = GpuFramePipeline::new(&ctx, with_lanes, 2).unwrap();
+        for i in 0..3 {
+            let expected = cpu.process(i, &img, None).unwrap();
+            let ours = gpu.process(i, &img, None).unwrap();
+            assert!(
+                expected.lane_points.len() > 500,
+                "{} points",
+                expected.lane_points.len()
+            );
+            let case = format!("frame {i}, colour view read back: {read_back_bev_rgba}");
+            assert_eq!(ours.lane_point_count, expected.lane_point_count, "{case}");
+            assert_eq!(ours.lane_points, expected.lane_points, "{case}");
+            assert_eq!(ours.bev_rgba.is_some(), read_back_bev_rgba, "{case}");
+            assert_eq!(ours.bev_rgba, expected.bev_rgba, "{case}");
+        }
     }
 }
 
@@ -337,7 +342,7 @@ fn device_times_cover_the_stages_that_ran_on_every_frame() {
         };
         assert_eq!(times.frames, 5);
         let ran: Vec<&str> = times.per_frame().iter().map(|(s, _)| *s).collect();
-        let warp = "undistort + warp gray (+ rgba from the frame, with lanes)";
+        let warp = "undistort + warp gray (+ colour or its paint from the frame, with lanes)";
         let want = if edges {
             vec![
                 "gray",

@@ -65,8 +65,8 @@ fn every_shader_file_is_registered() {
             let stem = path.file_stem().unwrap().to_string_lossy().to_string();
             let text = std::fs::read_to_string(&path).unwrap();
             assert!(
-                SHADERS.iter().any(|(_, s)| *s == text) || text == vote::SOURCE,
-                "shaders/{stem}.wgsl is neither in stages::SHADERS nor the vote"
+                SHADERS.iter().any(|(_, s)| s.contains(&text)) || text == vote::SOURCE,
+                "shaders/{stem}.wgsl is neither part of a shader in stages::SHADERS nor the vote"
             );
         }
     }

@@ -10,12 +10,12 @@ use super::{FrameConfig, FrameOutput, MAX_FEATURE_POINTS};
 use crate::error::Result;
 use crate::frame::Rgba8;
 use crate::gpu::buffers::unpack_gray;
-use crate::gpu::{GpuContext, GpuImage, PixelFormat, Readback};
+use crate::gpu::{storage_buffer, GpuContext, GpuImage, PixelFormat, Readback};
 use crate::stages::blur::gpu::{BlurBinding, BlurStage};
 use crate::stages::edge_list::gpu::{parse_points, PointList};
 use crate::stages::gray::gpu::{GrayBinding, GrayStage};
 use crate::stages::lane_features::gpu::{LaneFeatureBinding, LaneFeatureStage};
-use crate::stages::warp::gpu::{WarpBinding, WarpStage};
+use crate::stages::warp::gpu::{paint_bytes, WarpBinding, WarpStage};
 use crate::stages::warp::WarpConfig;
 
 /// One frame's worth of device buffers, bindings and readback.
@@ -52,7 +52,7 @@ impl Slot {
 /// pass makes both views from the frame.
 pub const DEVICE_STAGES: [&str; 5] = [
     "gray",
-    "undistort + warp gray (+ rgba from the frame, with lanes)",
+    "undistort + warp gray (+ colour or its paint from the frame, with lanes)",
     "blur",
     "edges (Canny, list, Hough, histogram)",
     "lane features + list",
@@ -88,11 +88,21 @@ impl DeviceTimes {
     }
 }
 
-/// The colour branch of a slot: the RGBA bird's-eye frame (warped with the gray one) and the
+/// The colour bird's-eye view a slot keeps: the RGBA image where the frame reads it back, else
+/// only its lane-marking paint, which is all the lane features read of it (the warp then stores
+/// three words a run of four pixels instead of five, and the lane features load two a paint
+/// word instead of four).
+#[derive(Debug)]
+enum ColourView {
+    Rgba(GpuImage),
+    Paint(wgpu::Buffer),
+}
+
+/// The colour branch of a slot: the colour bird's-eye view (warped with the gray one) and the
 /// lane-feature pixels its dispatch lists (no mask: the frame reads only the list).
 #[derive(Debug)]
 struct LaneSlot {
-    bev_rgba: GpuImage,
+    colour: ColourView,
     features: Option<LaneFeatureBinding>,
     /// Where the points (count first) start in the readback.
     points_offset: u64,
@@ -155,16 +165,26 @@ impl GpuFramePipeline {
             let input = GpuImage::new(ctx, "frame", PixelFormat::Rgba8, w, h)?;
             let bev = GpuImage::new(ctx, "bev", PixelFormat::Gray8, bw, bh)?;
             let blurred = GpuImage::new(ctx, "bev blurred", PixelFormat::Gray8, bw, bh)?;
-            let bev_rgba = config
-                .warps_rgba()
-                .then(|| GpuImage::new(ctx, "bev rgba", PixelFormat::Rgba8, bw, bh))
-                .transpose()?;
+            let colour = if !config.warps_rgba() {
+                None
+            } else if config.read_back_bev_rgba || config.lanes.is_none() {
+                let rgba = GpuImage::new(ctx, "bev rgba", PixelFormat::Rgba8, bw, bh)?;
+                Some(ColourView::Rgba(rgba))
+            } else {
+                let bytes = paint_bytes(bw, bh);
+                ctx.check_buffer_size("bird's-eye paint", bytes)?;
+                Some(ColourView::Paint(storage_buffer(ctx, "bev paint", bytes)))
+            };
             // With a colour branch one dispatch warps both views from the frame (one set of
             // source positions and loads, the gray taps their luma); else gray, then its warp.
-            let (gray_slot, warp_binding) = match &bev_rgba {
-                Some(bev_rgba) => (
+            let (gray_slot, warp_binding) = match &colour {
+                Some(ColourView::Rgba(bev_rgba)) => (
                     None,
                     warp.bind_both(ctx, &input, (&bev, bev_rgba), &config.warp)?,
+                ),
+                Some(ColourView::Paint(paint)) => (
+                    None,
+                    warp.bind_paint(ctx, &input, &bev, paint, &config.warp)?,
                 ),
                 None => {
                     let gray = gray.get_or_insert_with(|| GrayStage::new(ctx));
@@ -187,14 +207,15 @@ impl GpuFramePipeline {
                 } else {
                     0
                 };
-            let lane_slot = if let Some(bev_rgba) = bev_rgba {
-                let features = match (&lane_stages, &config.lanes) {
-                    (Some(feature_stage), Some(features)) => Some(feature_stage.bind_list_only(
-                        ctx,
-                        &bev_rgba,
-                        features,
-                        MAX_FEATURE_POINTS as u32,
-                    )?),
+            let lane_slot = if let Some(colour) = colour {
+                let capacity = MAX_FEATURE_POINTS as u32;
+                let features = match (&lane_stages, &config.lanes, &colour) {
+                    (Some(stage), Some(features), ColourView::Rgba(bev_rgba)) => {
+                        Some(stage.bind_list_only(ctx, bev_rgba, features, capacity)?)
+                    }
+                    (Some(stage), Some(features), ColourView::Paint(paint)) => {
+                        Some(stage.bind_paint_list(ctx, paint, (bw, bh), features, capacity)?)
+                    }
                     _ => None,
                 };
                 let points_offset = end;
@@ -204,10 +225,10 @@ impl GpuFramePipeline {
                     .map_or(0, |list| list.points_bytes());
                 let rgba_offset = end;
                 if config.read_back_bev_rgba {
-                    end += bev_rgba.byte_size();
+                    end += GpuImage::byte_len(PixelFormat::Rgba8, bw, bh);
                 }
                 Some(LaneSlot {
-                    bev_rgba,
+                    colour,
                     features,
                     points_offset,
                     rgba_offset,
@@ -352,13 +373,14 @@ impl GpuFramePipeline {
             if let Some(list) = l.features.as_ref().and_then(|f| f.points()) {
                 list.copy_points(&mut encoder, &slot.readback, l.points_offset);
             }
-            if self.config.read_back_bev_rgba {
+            if let (true, ColourView::Rgba(bev_rgba)) = (self.config.read_back_bev_rgba, &l.colour)
+            {
                 slot.readback.copy(
                     &mut encoder,
-                    &l.bev_rgba.buffer,
+                    &bev_rgba.buffer,
                     0,
                     l.rgba_offset,
-                    l.bev_rgba.byte_size(),
+                    bev_rgba.byte_size(),
                 );
             }
         }
@@ -460,13 +482,16 @@ impl GpuFramePipeline {
                         let end = start + list.points_bytes() as usize;
                         Some(parse_points(&bytes[start..end], list.capacity))
                     });
-                    let rgba = lanes.filter(|_| read_rgba).map(|l| {
-                        let start = l.rgba_offset as usize;
-                        Rgba8 {
-                            width,
-                            height,
-                            data: bytes[start..start + l.bev_rgba.byte_size() as usize].to_vec(),
+                    let rgba = lanes.filter(|_| read_rgba).and_then(|l| match &l.colour {
+                        ColourView::Rgba(bev_rgba) => {
+                            let start = l.rgba_offset as usize;
+                            Some(Rgba8 {
+                                width,
+                                height,
+                                data: bytes[start..start + bev_rgba.byte_size() as usize].to_vec(),
+                            })
                         }
+                        ColourView::Paint(_) => None,
                     });
                     (edges, bev, points, rgba)
                 })?;

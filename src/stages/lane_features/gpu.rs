@@ -36,11 +36,15 @@ const MAX_SEGMENT_PX: u32 = 1856;
 #[derive(Debug)]
 pub struct LaneFeatureStage {
     pipeline: wgpu::ComputePipeline,
+    /// The same features from the warp's paint channels (`bind_paint_list`).
+    from_paint: wgpu::ComputePipeline,
 }
 
 #[derive(Debug)]
 pub struct LaneFeatureBinding {
     bind_group: wgpu::BindGroup,
+    /// Whether it reads the warp's paint channels (`from_paint`) rather than an RGBA view.
+    from_paint: bool,
     workgroups: [u32; 2],
     /// The list the shader binds: the feature pixels where `listing`, else a 1-point stand-in
     /// that it never writes.
@@ -60,6 +64,7 @@ impl LaneFeatureStage {
         let module = ctx.shader("lane_features", super::SHADER);
         Self {
             pipeline: ctx.compute_pipeline("lane_features", &module, "main"),
+            from_paint: ctx.compute_pipeline("lane_features from paint", &module, "from_paint"),
         }
     }
 
@@ -103,6 +108,77 @@ impl LaneFeatureStage {
         self.bind_with(ctx, src, None, config, list, true)
     }
 
+    /// Lists the feature pixels of a `width` x `height` bird's-eye view from its paint channels,
+    /// as the warp's `bind_paint` writes them (`warp::gpu::paint_bytes`), without a mask: the
+    /// frame pipeline's binding where the colour view is not read back. The same list as
+    /// [`Self::bind_list_only`] of the RGBA view.
+    pub fn bind_paint_list(
+        &self,
+        ctx: &GpuContext,
+        paint: &wgpu::Buffer,
+        (width, height): (u32, u32),
+        config: &LaneFeatureConfig,
+        capacity: u32,
+    ) -> Result<LaneFeatureBinding> {
+        config.check()?;
+        if paint.size() < crate::stages::warp::gpu::paint_bytes(width, height) {
+            return Err(crate::Error::param(
+                "lane_features paint",
+                "the paint buffer is smaller than two words a word of the view",
+            ));
+        }
+        let list = PointList::new(ctx, "lane feature points", capacity)?;
+        let params = self.params(width, height, config, list.capacity, false);
+        let uniform = uniform_buffer(ctx, "lane_features params", &params);
+        let stand_in = storage_buffer(ctx, "lane_features no mask", 4);
+        let bind_group = bind_group(
+            ctx,
+            "lane_features from paint",
+            &self.from_paint,
+            &[
+                entry(0, &uniform),
+                entry(2, &stand_in),
+                entry(3, &list.count),
+                entry(4, &list.points),
+                entry(5, paint),
+            ],
+        );
+        Ok(LaneFeatureBinding {
+            bind_group,
+            from_paint: true,
+            workgroups: [groups(width, params.segment), height],
+            list,
+            listing: true,
+        })
+    }
+
+    fn params(
+        &self,
+        width: u32,
+        height: u32,
+        config: &LaneFeatureConfig,
+        capacity: u32,
+        write_mask: bool,
+    ) -> Params {
+        Params {
+            width,
+            height,
+            out_stride: PixelFormat::Gray8.stride_words(width),
+            gap: config.stripe_max_px,
+            win: config.side_window_px,
+            white_min: config.white.min as u32,
+            white_margin: config.white.margin as u32,
+            yellow_min: config.yellow.min as u32,
+            yellow_margin: config.yellow.margin as u32,
+            thin: config.thin as u32,
+            // The whole row in one workgroup where it fits (no halo loaded twice), in whole
+            // words of feature bits.
+            segment: width.next_multiple_of(32).min(MAX_SEGMENT_PX),
+            capacity,
+            write_mask: write_mask as u32,
+        }
+    }
+
     /// `dst`: the mask, or none (a stand-in buffer the shader does not write).
     fn bind_with(
         &self,
@@ -123,23 +199,8 @@ impl LaneFeatureStage {
                 "needs an RGBA source and a gray destination of the same size",
             ));
         }
-        let params = Params {
-            width: src.width,
-            height: src.height,
-            out_stride: PixelFormat::Gray8.stride_words(src.width),
-            gap: config.stripe_max_px,
-            win: config.side_window_px,
-            white_min: config.white.min as u32,
-            white_margin: config.white.margin as u32,
-            yellow_min: config.yellow.min as u32,
-            yellow_margin: config.yellow.margin as u32,
-            thin: config.thin as u32,
-            // The whole row in one workgroup where it fits (no halo loaded twice), in whole
-            // words of feature bits.
-            segment: src.width.next_multiple_of(32).min(MAX_SEGMENT_PX),
-            capacity: if listing { list.capacity } else { 0 },
-            write_mask: dst.is_some() as u32,
-        };
+        let capacity = if listing { list.capacity } else { 0 };
+        let params = self.params(src.width, src.height, config, capacity, dst.is_some());
         let stand_in;
         let dst_buffer = match dst {
             Some(d) => &d.buffer,
@@ -163,6 +224,7 @@ impl LaneFeatureStage {
         );
         Ok(LaneFeatureBinding {
             bind_group,
+            from_paint: false,
             workgroups: [groups(src.width, params.segment), src.height],
             list,
             listing,
@@ -170,7 +232,11 @@ impl LaneFeatureStage {
     }
 
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, binding: &LaneFeatureBinding) {
-        pass.set_pipeline(&self.pipeline);
+        pass.set_pipeline(if binding.from_paint {
+            &self.from_paint
+        } else {
+            &self.pipeline
+        });
         pass.set_bind_group(0, &binding.bind_group, &[]);
         pass.dispatch_workgroups(binding.workgroups[0], binding.workgroups[1], 1);
     }

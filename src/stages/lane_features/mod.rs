@@ -26,7 +26,12 @@ pub mod gpu;
 
 use crate::error::{Error, Result};
 
-pub const SHADER: &str = include_str!("../../../shaders/lane_features.wgsl");
+/// shaders/lane_features.wgsl with shaders/paint.wgsl appended (`paint_of`, shared by the two).
+pub const SHADER: &str = concat!(
+    include_str!("../../../shaders/lane_features.wgsl"),
+    "\n",
+    include_str!("../../../shaders/paint.wgsl")
+);
 
 /// Largest `stripe_max_px` and `side_window_px` (the shader loads a halo of `stripe_max_px +
 /// side_window_px <= 128` pixels of paint beyond its feature bits, and `stripe_max_px + 1 <= 96` of

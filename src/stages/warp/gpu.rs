@@ -20,6 +20,9 @@ pub struct WarpStage {
     // Both views of a frame from one set of source positions and loads (`bind_both`).
     both: wgpu::ComputePipeline,
     both_lens: wgpu::ComputePipeline,
+    // The gray view and the colour one's lane-marking paint (`bind_paint`).
+    paint: wgpu::ComputePipeline,
+    paint_lens: wgpu::ComputePipeline,
 }
 
 /// What a [`WarpBinding`] warps.
@@ -29,6 +32,8 @@ enum WarpKind {
     Rgba,
     /// An RGBA frame to a gray and an RGBA view of one size (the gray taps the RGBA ones' luma).
     Both,
+    /// An RGBA frame to a gray view and the paint channels of the RGBA one.
+    Paint,
 }
 
 #[derive(Debug)]
@@ -55,6 +60,12 @@ impl WarpStage {
             rgba_lens: ctx.compute_pipeline("warp rgba lens", &module, "warp_rgba_lens"),
             both: ctx.compute_pipeline("warp gray and rgba", &module, "warp_both"),
             both_lens: ctx.compute_pipeline("warp gray and rgba lens", &module, "warp_both_lens"),
+            paint: ctx.compute_pipeline("warp gray and paint", &module, "warp_paint"),
+            paint_lens: ctx.compute_pipeline(
+                "warp gray and paint lens",
+                &module,
+                "warp_paint_lens",
+            ),
         }
     }
 
@@ -74,9 +85,11 @@ impl WarpStage {
             ));
         }
         if src.format == PixelFormat::Rgba8 {
-            self.bind_kind(ctx, WarpKind::Rgba, [src, dst], &[(3, src), (4, dst)], spec)
+            let images = [(3, &src.buffer), (4, &dst.buffer)];
+            self.bind_kind(ctx, WarpKind::Rgba, [src, dst], &images, spec)
         } else {
-            self.bind_kind(ctx, WarpKind::Gray, [src, dst], &[(1, src), (2, dst)], spec)
+            let images = [(1, &src.buffer), (2, &dst.buffer)];
+            self.bind_kind(ctx, WarpKind::Gray, [src, dst], &images, spec)
         }
     }
 
@@ -105,7 +118,43 @@ impl WarpStage {
             ctx,
             WarpKind::Both,
             [rgba_src, rgba_dst],
-            &[(2, gray_dst), (3, rgba_src), (4, rgba_dst)],
+            &[
+                (2, &gray_dst.buffer),
+                (3, &rgba_src.buffer),
+                (4, &rgba_dst.buffer),
+            ],
+            spec,
+        )
+    }
+
+    /// Binds an RGBA frame to a gray view and to `paint`, the lane-marking paint channels of its
+    /// RGBA view (shaders/paint.wgsl: for each word of the gray view, its four pixels' white
+    /// word and yellow word): the gray bytes [`Self::bind_both`] gives, and what
+    /// `LaneFeatureStage::bind_paint_list` reads, with three stores a run of four pixels
+    /// instead of five. `paint` holds [`paint_bytes`] of the gray view.
+    pub fn bind_paint(
+        &self,
+        ctx: &GpuContext,
+        rgba_src: &GpuImage,
+        gray_dst: &GpuImage,
+        paint: &wgpu::Buffer,
+        spec: &WarpConfig,
+    ) -> Result<WarpBinding> {
+        if gray_dst.format != PixelFormat::Gray8
+            || rgba_src.format != PixelFormat::Rgba8
+            || paint.size() < paint_bytes(gray_dst.width, gray_dst.height)
+        {
+            return Err(crate::Error::param(
+                "warp images",
+                "warping the paint needs an RGBA source, a gray destination and a paint buffer \
+                 of twice its size",
+            ));
+        }
+        self.bind_kind(
+            ctx,
+            WarpKind::Paint,
+            [rgba_src, gray_dst],
+            &[(2, &gray_dst.buffer), (3, &rgba_src.buffer), (5, paint)],
             spec,
         )
     }
@@ -117,7 +166,7 @@ impl WarpStage {
         ctx: &GpuContext,
         kind: WarpKind,
         [src, dst]: [&GpuImage; 2],
-        images: &[(u32, &GpuImage)],
+        images: &[(u32, &wgpu::Buffer)],
         spec: &WarpConfig,
     ) -> Result<WarpBinding> {
         // Gray row strides (words) unless only RGBA is warped; the RGBA blend reads the widths.
@@ -135,7 +184,7 @@ impl WarpStage {
         // A pipeline's own layout serves that pipeline only: one bind group a kernel.
         let group = |lens| {
             let mut entries = vec![entry(0, &uniform)];
-            entries.extend(images.iter().map(|(b, img)| entry(*b, &img.buffer)));
+            entries.extend(images.iter().map(|(b, buffer)| entry(*b, buffer)));
             bind_group(ctx, "warp", self.pipeline(kind, lens), &entries)
         };
         let bind_groups = [group(false), group(true)];
@@ -164,6 +213,8 @@ impl WarpStage {
             (WarpKind::Rgba, true) => &self.rgba_lens,
             (WarpKind::Both, false) => &self.both,
             (WarpKind::Both, true) => &self.both_lens,
+            (WarpKind::Paint, false) => &self.paint,
+            (WarpKind::Paint, true) => &self.paint_lens,
         }
     }
 
@@ -173,6 +224,12 @@ impl WarpStage {
         pass.set_bind_group(0, &binding.bind_groups[lens as usize], &[]);
         pass.dispatch_workgroups(binding.workgroups[0], binding.workgroups[1], 1);
     }
+}
+
+/// Bytes of the paint channels of a `width` x `height` view (`bind_paint`): two words for each
+/// word of its gray image.
+pub fn paint_bytes(width: u32, height: u32) -> u64 {
+    2 * GpuImage::byte_len(PixelFormat::Gray8, width, height)
 }
 
 impl WarpBinding {

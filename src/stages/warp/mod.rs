@@ -25,7 +25,12 @@ use crate::camera::Lens;
 use crate::error::{Error, Result};
 use crate::frame::check_size;
 
-pub const SHADER: &str = include_str!("../../../shaders/warp.wgsl");
+/// shaders/warp.wgsl with shaders/paint.wgsl appended (`paint_of`, shared by the two).
+pub const SHADER: &str = concat!(
+    include_str!("../../../shaders/warp.wgsl"),
+    "\n",
+    include_str!("../../../shaders/paint.wgsl")
+);
 
 /// Fraction bits of a quantized source position (OpenCV's `INTER_BITS`).
 pub const INTER_BITS: u32 = 5;
