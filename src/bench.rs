@@ -184,6 +184,10 @@ pub struct BenchReport {
     /// The GPU kernels vote across subgroups (shaders/vote.wgsl) to skip their rare paths a
     /// SIMD group at a time (false: the device has no subgroups, and the fallback runs them).
     pub subgroup_vote: bool,
+    /// The GPU frame pipeline writes each frame into the kernels' own buffer, mapped (the
+    /// device shares the host's memory; src/gpu/upload.rs), rather than through the queue's
+    /// staging buffer and a device copy.
+    pub mapped_frame_upload: bool,
     pub stages: Vec<StageRow>,
     pub pipeline: Vec<PipelineRow>,
 }
@@ -429,6 +433,9 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         subgroup_vote: backends
             .iter()
             .any(|b| b.gpu().is_some_and(|c| c.subgroup_vote())),
+        mapped_frame_upload: backends
+            .iter()
+            .any(|b| b.gpu().is_some_and(|c| c.maps_storage)),
         stages,
         pipeline,
     })

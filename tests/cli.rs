@@ -523,6 +523,14 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
         "subgroup vote: off"
     };
     assert!(String::from_utf8_lossy(&o.stdout).contains(shown));
+    // And how the whole-frame rows upload a frame.
+    let upload = if report["mapped_frame_upload"] == true {
+        "frame upload: mapped"
+    } else {
+        assert_eq!(report["mapped_frame_upload"], false, "{report}");
+        "frame upload: staged"
+    };
+    assert!(String::from_utf8_lossy(&o.stdout).contains(upload));
     let rows = report["stages"].as_array().unwrap();
     let stages: Vec<(&str, &str)> = rows
         .iter()

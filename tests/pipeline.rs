@@ -382,3 +382,29 @@ fn frame_pipeline_gives_the_same_results_on_both_backends() {
     assert_eq!(cpu.len(), 4);
     assert_eq!(cpu, gpu);
 }
+
+#[test]
+fn frames_written_one_after_another_reach_the_device() {
+    use birdseye::gpu::{PixelFormat, UploadImage};
+    let ctx = common::gpu();
+    let upload = UploadImage::new(&ctx, "frame", PixelFormat::Rgba8, 37, 5).unwrap();
+    // A device that shares the host's memory (lavapipe in CI) maps the kernels' buffer itself.
+    assert_eq!(upload.is_direct(), ctx.maps_storage);
+    if ctx.adapter.software {
+        assert!(upload.is_direct(), "{}: no mappable storage", ctx.adapter);
+    }
+    for k in 0..3u32 {
+        let data = (0..37 * 5 * 4).map(|i| (i * 7 + k * 31) as u8).collect();
+        let img = Rgba8 {
+            width: 37,
+            height: 5,
+            data,
+        };
+        upload.write(&ctx, &img.data).unwrap();
+        assert_eq!(
+            upload.image().download_rgba(&ctx).unwrap(),
+            img,
+            "frame {k}"
+        );
+    }
+}

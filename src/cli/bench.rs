@@ -291,6 +291,11 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
         } else {
             println!("subgroup vote: off (the device has no subgroups: kernels run their rare paths in every SIMD group)");
         }
+        if r.mapped_frame_upload {
+            println!("frame upload: mapped (the whole-frame rows write each frame into the kernels' buffer: the device shares the host's memory)");
+        } else {
+            println!("frame upload: staged (the whole-frame rows write each frame through the queue's staging buffer, then a device copy)");
+        }
     }
     let t = |t: &Option<Timing>| {
         t.map(|t| format!("{:.3}", t.median_ms))

@@ -117,6 +117,9 @@ pub struct GpuContext {
     pub adapter: AdapterSummary,
     pub limits: wgpu::Limits,
     pub timestamps: bool,
+    /// Whether storage buffers may be mapped for writing (wgpu's `MAPPABLE_PRIMARY_BUFFERS`,
+    /// asked for on adapters that share the host's memory: `UploadImage` writes frames there).
+    pub maps_storage: bool,
     /// Whether the shaders get the subgroup vote (shaders/vote.wgsl) or its fallback.
     subgroup_vote: bool,
     health: Arc<Health>,
@@ -209,6 +212,15 @@ impl GpuContext {
         };
         // Subgroups where offered: the shaders' vote (shaders/vote.wgsl) needs them.
         required_features |= adapter.features() & wgpu::Features::SUBGROUP;
+        // Frames written straight into the kernels' buffer where the device's memory is the
+        // host's (src/gpu/upload.rs); on a discrete GPU such a buffer would be slow to read.
+        let shares_host_memory = matches!(
+            adapter.get_info().device_type,
+            wgpu::DeviceType::Cpu | wgpu::DeviceType::IntegratedGpu
+        );
+        if shares_host_memory {
+            required_features |= adapter.features() & wgpu::Features::MAPPABLE_PRIMARY_BUFFERS;
+        }
         // Ask for what the adapter offers: big frames need big storage buffers.
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
@@ -248,6 +260,9 @@ impl GpuContext {
         Self {
             limits: device.limits(),
             timestamps: device.features().contains(wgpu::Features::TIMESTAMP_QUERY),
+            maps_storage: device
+                .features()
+                .contains(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS),
             subgroup_vote: device.features().contains(wgpu::Features::SUBGROUP),
             device,
             queue,

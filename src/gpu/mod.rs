@@ -8,11 +8,13 @@
 pub mod buffers;
 mod context;
 pub mod readback;
+pub mod upload;
 pub mod vote;
 
 pub use buffers::{bind_group, entry, storage_buffer, uniform_buffer, GpuImage, PixelFormat};
 pub use context::{list_adapters, AdapterSummary, GpuContext};
 pub use readback::Readback;
+pub use upload::UploadImage;
 
 #[derive(Debug, thiserror::Error)]
 pub enum GpuError {

@@ -10,7 +10,7 @@ use super::{FrameConfig, FrameOutput, MAX_FEATURE_POINTS};
 use crate::error::Result;
 use crate::frame::Rgba8;
 use crate::gpu::buffers::unpack_gray;
-use crate::gpu::{storage_buffer, GpuContext, GpuImage, PixelFormat, Readback};
+use crate::gpu::{storage_buffer, GpuContext, GpuImage, PixelFormat, Readback, UploadImage};
 use crate::stages::blur::gpu::{BlurBinding, BlurStage};
 use crate::stages::edge_list::gpu::{parse_points, PointList};
 use crate::stages::gray::gpu::{GrayBinding, GrayStage};
@@ -20,7 +20,8 @@ use crate::stages::warp::WarpConfig;
 
 /// One frame's worth of device buffers, bindings and readback.
 struct Slot {
-    input: GpuImage,
+    /// The frame, written by the host each time the slot is used.
+    input: UploadImage,
     /// The frame's gray image and the gray stage's binding to it, where the gray view is warped
     /// from it; with a colour branch both views are warped from the frame in one dispatch.
     gray: Option<(GpuImage, GrayBinding)>,
@@ -162,7 +163,8 @@ impl GpuFramePipeline {
         let (bw, bh) = (config.warp.out_width, config.warp.out_height);
         let mut slots = Vec::with_capacity(in_flight);
         for _ in 0..in_flight {
-            let input = GpuImage::new(ctx, "frame", PixelFormat::Rgba8, w, h)?;
+            let upload = UploadImage::new(ctx, "frame", PixelFormat::Rgba8, w, h)?;
+            let input = upload.image();
             let bev = GpuImage::new(ctx, "bev", PixelFormat::Gray8, bw, bh)?;
             let blurred = GpuImage::new(ctx, "bev blurred", PixelFormat::Gray8, bw, bh)?;
             let colour = if !config.warps_rgba() {
@@ -180,16 +182,16 @@ impl GpuFramePipeline {
             let (gray_slot, warp_binding) = match &colour {
                 Some(ColourView::Rgba(bev_rgba)) => (
                     None,
-                    warp.bind_both(ctx, &input, (&bev, bev_rgba), &config.warp)?,
+                    warp.bind_both(ctx, input, (&bev, bev_rgba), &config.warp)?,
                 ),
                 Some(ColourView::Paint(paint)) => (
                     None,
-                    warp.bind_paint(ctx, &input, &bev, paint, &config.warp)?,
+                    warp.bind_paint(ctx, input, &bev, paint, &config.warp)?,
                 ),
                 None => {
                     let gray = gray.get_or_insert_with(|| GrayStage::new(ctx));
                     let gray_img = GpuImage::new(ctx, "gray", PixelFormat::Gray8, w, h)?;
-                    let gray_binding = gray.bind(ctx, &input, &gray_img)?;
+                    let gray_binding = gray.bind(ctx, input, &gray_img)?;
                     let warp_binding = warp.bind(ctx, &gray_img, &bev, &config.warp)?;
                     (Some((gray_img, gray_binding)), warp_binding)
                 }
@@ -259,7 +261,7 @@ impl GpuFramePipeline {
                 readback: Readback::new(ctx, "frame results", end),
                 lanes: lane_slot,
                 bev_offset,
-                input,
+                input: upload,
                 gray: gray_slot,
                 _bev: bev,
                 blurred,
@@ -325,7 +327,7 @@ impl GpuFramePipeline {
         let previous = self.collect(slot_index)?;
 
         let slot = &mut self.slots[slot_index];
-        slot.input.write_rgba(&self.ctx, frame)?;
+        slot.input.write(&self.ctx, &frame.data)?;
         // Every slot holds its own uniform; one 128-byte write when the homography moves.
         slot.warp_binding.update(&self.ctx, &self.config.warp)?;
         let mut encoder = self.ctx.encoder("frame");
