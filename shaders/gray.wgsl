@@ -3,7 +3,11 @@
 // Shape: one invocation writes several output words (ALIGNED_WORDS or WORDS), and reads each
 // word's four pixels as one vec4 load. On lavapipe (Mesa 25) both matter: a vec4 load costs
 // about what a scalar one does, and starting an invocation costs about what its loads do:
-// against 16 words an invocation, one word with scalar loads was 4x slower, four words 1.3x.
+// against 16 words an invocation, one word with scalar loads was 4x slower, four words 1.3x;
+// 64 words took 0.94x the time of 16 (the bench's gray row, three alternating rounds on an idle
+// machine, 2026-12-22: 0.44-0.46 ms against 0.48-0.51). A 1280x720 frame is then 57 workgroups,
+// fewer than a large GPU has cores, but there a kernel this small is a few microseconds either
+// way, its launch as much as its work.
 // The source buffer is padded to whole vec4s (`GpuImage`).
 // `aligned` (width % 4 == 0, so output word i is source vec4 i): the frame as one flat run, no
 // row arithmetic. `main` (any width): rows whose first pixel is not on a vec4 boundary take
@@ -22,7 +26,7 @@ struct Params {
 @group(0) @binding(2) var<storage, read_write> dst: array<u32>;
 
 // Output words per invocation (the driver's dispatch divides by them): `aligned`, `main`.
-const ALIGNED_WORDS: u32 = 16u;
+const ALIGNED_WORDS: u32 = 64u;
 const WORDS: u32 = 4u;
 
 fn luma(rgba: vec4<u32>) -> vec4<u32> {

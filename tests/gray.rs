@@ -32,8 +32,8 @@ fn gpu_gray_equals_cpu_twin_at_any_width() {
     // Widths that are not whole vec4s (the row kernel): rows of one partial output word, of
     // several whole ones, of whole ones then a partial one; rows starting at every offset in a
     // vec4; one workgroup (64 words x 16 rows) and several each way.
-    // Widths that are (the flat kernel, a block of 64 x 16 words a workgroup): one word, and
-    // runs that end inside the first block or after several.
+    // Widths that are (the flat kernel, a block of 64 x 64 words a workgroup): one word, and
+    // runs that end inside the first block, in the second or after several.
     for (w, h) in [
         (1, 1),
         (3, 2),
@@ -48,6 +48,7 @@ fn gpu_gray_equals_cpu_twin_at_any_width() {
         (64, 2),
         (1028, 5),
         (1280, 17),
+        (1280, 40),
     ] {
         let data: Vec<u8> = (0..w * h * 4).map(|i| (i * 37 % 251) as u8).collect();
         let img = Rgba8::from_vec(w, h, data).unwrap();

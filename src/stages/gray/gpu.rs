@@ -12,7 +12,7 @@ struct Params {
 
 /// Output words one invocation writes (shaders/gray.wgsl): `ALIGNED_WORDS` for widths that
 /// are whole vec4s, `WORDS` for the others.
-const ALIGNED_WORDS: u32 = 16;
+const ALIGNED_WORDS: u32 = 64;
 const WORDS: u32 = 4;
 
 /// GPU driver of the gray stage: the pipeline is built once; a [`GrayBinding`] ties it to one
