@@ -95,8 +95,8 @@ impl LaneFeatureStage {
     }
 
     /// Lists the feature pixels of an RGBA bird's-eye source as [`Self::bind_listing`] does,
-    /// without writing the mask: the frame pipeline reads only the list, and the mask's stores
-    /// were a sixth of the kernel's per-lane memory operations on lavapipe.
+    /// without writing the mask: the frame pipeline reads only the list (on lavapipe the mask's
+    /// stores were 2 million of a frame's 220 million kernel instructions).
     pub fn bind_list_only(
         &self,
         ctx: &GpuContext,
