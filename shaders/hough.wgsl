@@ -60,6 +60,12 @@ struct Params {
 
 // The accumulator again as plain words, for `vote_rows` (an invocation a row: no atomics).
 @group(0) @binding(11) var<storage, read_write> cells: array<u32>;
+// The edge list's first HEAD_POINTS points once more, bound as a uniform buffer (`vote_rows_head`,
+// where the list's buffer holds that many): on lavapipe a loop's load of one point for every
+// lane is lane by lane from a storage buffer, with a mask test and a bounds check each, and a
+// gather without them from a uniform one (a scratch vote of 4096 points: 3.57 -> 2.81 ms).
+@group(0) @binding(12) var<uniform> head_points: array<vec4<u32>, 4096>;
+const HEAD_POINTS: u32 = 16384u;
 
 const TRIG_ANGLES: u32 = 2048u;
 const ROW_GROUP: u32 = 8u;
@@ -174,13 +180,40 @@ fn vote_rows(@builtin(global_invocation_id) id: vec3<u32>) {
     let row = (n + 1u) * params.stride + 1u;
     let total = min(count[0], arrayLength(&points));
     for (var i = 0u; i < total; i = i + 1u) {
-        let r = row_cell(points[i], cs, inf, numrho);
-        if (r >= 0) {
-            let c = row + u32(r);
-            let votes = cells[c] + 1u;
-            cells[c] = votes;
-            hot_cell(votes, c);
-        }
+        vote_in_row(points[i], cs, inf, numrho, row);
+    }
+}
+
+// As vote_rows, the first HEAD_POINTS points from the uniform copy of the list's start.
+@compute @workgroup_size(ROW_GROUP, 1, 1)
+fn vote_rows_head(@builtin(global_invocation_id) id: vec3<u32>) {
+    let n = id.x;
+    if (n >= params.numangle) {
+        return;
+    }
+    let q = trig[n >> 1u];
+    let cs = select(q.xy, q.zw, (n & 1u) != 0u);
+    let inf = bitcast<f32>(params.inf_bits);
+    let numrho = i32(params.numrho);
+    let row = (n + 1u) * params.stride + 1u;
+    let total = min(count[0], arrayLength(&points));
+    let head = min(total, HEAD_POINTS);
+    for (var i = 0u; i < head; i = i + 1u) {
+        vote_in_row(head_points[i >> 2u][i & 3u], cs, inf, numrho, row);
+    }
+    for (var i = head; i < total; i = i + 1u) {
+        vote_in_row(points[i], cs, inf, numrho, row);
+    }
+}
+
+// One point's vote in accumulator row `row` (its angle's), by the invocation that alone writes it.
+fn vote_in_row(p: u32, cs: vec2<f32>, inf: f32, numrho: i32, row: u32) {
+    let r = row_cell(p, cs, inf, numrho);
+    if (r >= 0) {
+        let c = row + u32(r);
+        let votes = cells[c] + 1u;
+        cells[c] = votes;
+        hot_cell(votes, c);
     }
 }
 

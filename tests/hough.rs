@@ -108,6 +108,20 @@ fn gpu_edge_list_accumulator_and_peaks_equal_cpu() {
     );
 }
 
+/// Edges of a few lines across a `width` x `height` image: rows, columns and a diagonal.
+fn drawn_lines(width: u32, height: u32) -> Gray8 {
+    let mut data = vec![0u8; (width * height) as usize];
+    for y in 0..height {
+        for x in 0..width {
+            let on = y % 17 == 3 || x % 23 == 5 || x * height == y * width;
+            if on {
+                data[(y * width + x) as usize] = 255;
+            }
+        }
+    }
+    Gray8::from_vec(width, height, data).unwrap()
+}
+
 /// The first `width` columns of `src`.
 fn left_columns(src: &Gray8, width: u32) -> Gray8 {
     let data = (0..src.height)
@@ -141,6 +155,13 @@ fn every_vote_kernel_gives_the_cpu_accumulator_and_peaks() {
             },
             vec![HoughVote::PointsTable],
         ),
+        // A list buffer too small for the angle kernel's uniform binding of its first 16384
+        // points (100 x 150 pixels): every point from the storage buffer.
+        (
+            drawn_lines(100, 150),
+            HoughConfig::default(),
+            vec![HoughVote::Points, HoughVote::Rows],
+        ),
         // 181 angles (not a whole SIMD step of the angle kernel's), another threshold.
         (
             left_columns(&full, 700),
@@ -167,6 +188,11 @@ fn every_vote_kernel_gives_the_cpu_accumulator_and_peaks() {
             let b = stage
                 .bind_with_vote(&ctx, &list, edges.width, edges.height, &params, vote)
                 .unwrap();
+            // The angle kernel takes the list's first 16384 points from a uniform binding
+            // where the list's buffer holds them (the full frame's 18433 points: those and
+            // the rest from storage), else all from storage.
+            let head = vote == HoughVote::Rows && edges.width * edges.height >= 16384;
+            assert_eq!(b.reads_head_from_uniform(), head, "{vote:?}");
             // Twice on one binding: the clear must leave nothing of the first run.
             for _ in 0..2 {
                 list_stage.run(&ctx, &list);

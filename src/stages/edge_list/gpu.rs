@@ -163,7 +163,14 @@ impl PointList {
         let capacity = capacity.max(1);
         ctx.check_buffer_size(label, capacity as u64 * 4)?;
         Ok(Self {
-            points: storage_buffer(ctx, label, capacity as u64 * 4),
+            // Also a uniform: the Hough vote of a software adapter reads the list's first points
+            // through a uniform binding (hough.wgsl's `vote_rows_head`).
+            points: ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: capacity as u64 * 4,
+                usage: crate::gpu::buffers::STORAGE_USAGE | wgpu::BufferUsages::UNIFORM,
+                mapped_at_creation: false,
+            }),
             count: storage_buffer(ctx, &format!("{label} count"), 4),
             capacity,
         })

@@ -28,6 +28,9 @@ const TRIG_ANGLES: u32 = 2048;
 /// so that 180 angles make 23 workgroups to spread over its threads.
 const ROW_GROUP: u32 = 8;
 
+/// Bytes of the edge list `vote_rows_head` reads from a uniform binding (`HEAD_POINTS` points).
+const HEAD_POINT_BYTES: u64 = 16384 * 4;
+
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct Params {
@@ -81,6 +84,8 @@ pub struct HoughStage {
     vote: wgpu::ComputePipeline,
     vote_trig: wgpu::ComputePipeline,
     vote_rows: wgpu::ComputePipeline,
+    /// `vote_rows` with the list's first points from a uniform binding of its buffer.
+    vote_rows_head: wgpu::ComputePipeline,
     prepare_peaks: wgpu::ComputePipeline,
     peaks_hot: wgpu::ComputePipeline,
     peaks: wgpu::ComputePipeline,
@@ -96,6 +101,8 @@ pub struct HoughBinding {
     rank_groups: u32,
     /// `vote_rows`'s workgroups (an invocation an angle).
     row_groups: u32,
+    /// Whether `Rows` reads the list's first points from a uniform binding (`vote_rows_head`).
+    rows_head: bool,
     indirect: wgpu::Buffer,
     pub accum: wgpu::Buffer,
     pub result: wgpu::Buffer,
@@ -117,6 +124,14 @@ struct BindGroups {
     rank: wgpu::BindGroup,
 }
 
+impl HoughBinding {
+    /// Whether the vote reads the edge list's first points through a uniform binding
+    /// (`vote_rows_head`: the angle kernel, on a list buffer of at least 16384 points).
+    pub fn reads_head_from_uniform(&self) -> bool {
+        self.rows_head
+    }
+}
+
 impl HoughStage {
     pub fn new(ctx: &GpuContext) -> Self {
         let module = ctx.shader("hough", super::SHADER);
@@ -126,6 +141,7 @@ impl HoughStage {
             vote: ctx.compute_pipeline("hough vote", &module, "vote"),
             vote_trig: ctx.compute_pipeline("hough vote trig", &module, "vote_trig"),
             vote_rows: ctx.compute_pipeline("hough vote rows", &module, "vote_rows"),
+            vote_rows_head: ctx.compute_pipeline("hough vote rows head", &module, "vote_rows_head"),
             prepare_peaks: ctx.compute_pipeline("hough prepare peaks", &module, "prepare_peaks"),
             peaks_hot: ctx.compute_pipeline("hough peaks hot", &module, "peaks_hot"),
             peaks: ctx.compute_pipeline("hough peaks", &module, "peaks"),
@@ -176,6 +192,11 @@ impl HoughStage {
         let accum_bytes = (grid.cells() as u64 * 4).next_multiple_of(16);
         ctx.check_buffer_size("hough accumulator", accum_bytes)?;
         let trig = vote != HoughVote::PointsTable;
+        // The list's first points from a uniform binding where its buffer holds them all and
+        // the device allows a binding that large (lavapipe does; WebGPU's default is 64 KiB).
+        let rows_head = vote == HoughVote::Rows
+            && list.list.points.size() >= HEAD_POINT_BYTES
+            && ctx.limits.max_uniform_buffer_binding_size >= HEAD_POINT_BYTES;
         if trig && grid.numangle > TRIG_ANGLES {
             return Err(GpuError::TooLarge {
                 what: "hough angles for the uniform (cos, sin) buffer",
@@ -268,17 +289,25 @@ impl HoughStage {
                     HoughVote::Points => (8, 4),
                     HoughVote::PointsTable => (1, 4),
                 };
-                group(
-                    self.vote_pipeline(vote),
-                    &[
-                        entry(0, &uniform),
-                        entry(table_at, &table),
-                        entry(2, &list.list.points),
-                        entry(3, &list.list.count),
-                        entry(accum_at, &accum),
-                        entry(9, &hot),
-                    ],
-                )
+                let mut entries = vec![
+                    entry(0, &uniform),
+                    entry(table_at, &table),
+                    entry(2, &list.list.points),
+                    entry(3, &list.list.count),
+                    entry(accum_at, &accum),
+                    entry(9, &hot),
+                ];
+                if rows_head {
+                    entries.push(wgpu::BindGroupEntry {
+                        binding: 12,
+                        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                            buffer: &list.list.points,
+                            offset: 0,
+                            size: std::num::NonZeroU64::new(HEAD_POINT_BYTES),
+                        }),
+                    });
+                }
+                group(self.vote_pipeline(vote, rows_head), &entries)
             },
             prepare_peaks: group(
                 &self.prepare_peaks,
@@ -322,6 +351,7 @@ impl HoughStage {
             },
             rank_groups: groups(CANDIDATE_CAPACITY, 64),
             row_groups: groups(grid.numangle, ROW_GROUP),
+            rows_head,
             grid,
             vote,
             groups: groups_,
@@ -335,10 +365,11 @@ impl HoughStage {
         })
     }
 
-    fn vote_pipeline(&self, vote: HoughVote) -> &wgpu::ComputePipeline {
+    fn vote_pipeline(&self, vote: HoughVote, rows_head: bool) -> &wgpu::ComputePipeline {
         match vote {
             HoughVote::Points => &self.vote_trig,
             HoughVote::PointsTable => &self.vote,
+            HoughVote::Rows if rows_head => &self.vote_rows_head,
             HoughVote::Rows => &self.vote_rows,
         }
     }
@@ -371,7 +402,7 @@ impl HoughStage {
             pass.set_bind_group(0, &g.prepare, &[]);
             pass.dispatch_workgroups(1, 1, 1);
         }
-        pass.set_pipeline(self.vote_pipeline(b.vote));
+        pass.set_pipeline(self.vote_pipeline(b.vote, b.rows_head));
         pass.set_bind_group(0, &g.vote, &[]);
         if by_angle {
             pass.dispatch_workgroups(b.row_groups, 1, 1);
