@@ -173,15 +173,8 @@ fn vote_rows(@builtin(global_invocation_id) id: vec3<u32>) {
     if (n >= params.numangle) {
         return;
     }
-    let q = trig[n >> 1u];
-    let cs = select(q.xy, q.zw, (n & 1u) != 0u);
-    let inf = bitcast<f32>(params.inf_bits);
-    let numrho = i32(params.numrho);
-    let row = (n + 1u) * params.stride + 1u;
-    let total = min(count[0], arrayLength(&points));
-    for (var i = 0u; i < total; i = i + 1u) {
-        vote_in_row(points[i], cs, inf, numrho, row);
-    }
+    let a = angle_row(n);
+    vote_stored(a, 0u, listed());
 }
 
 // As vote_rows, the first HEAD_POINTS points from the uniform copy of the list's start.
@@ -191,26 +184,51 @@ fn vote_rows_head(@builtin(global_invocation_id) id: vec3<u32>) {
     if (n >= params.numangle) {
         return;
     }
-    let q = trig[n >> 1u];
-    let cs = select(q.xy, q.zw, (n & 1u) != 0u);
-    let inf = bitcast<f32>(params.inf_bits);
-    let numrho = i32(params.numrho);
-    let row = (n + 1u) * params.stride + 1u;
-    let total = min(count[0], arrayLength(&points));
+    let a = angle_row(n);
+    let total = listed();
     let head = min(total, HEAD_POINTS);
     for (var i = 0u; i < head; i = i + 1u) {
-        vote_in_row(head_points[i >> 2u][i & 3u], cs, inf, numrho, row);
+        vote_in_row(head_points[i >> 2u][i & 3u], a);
     }
-    for (var i = head; i < total; i = i + 1u) {
-        vote_in_row(points[i], cs, inf, numrho, row);
+    vote_stored(a, head, total);
+}
+
+// What the angle kernels' invocation of angle n needs for each vote: its (cos, sin), the
+// rounding limits and its accumulator row.
+struct AngleRow {
+    cs: vec2<f32>,
+    inf: f32,
+    numrho: i32,
+    row: u32,
+}
+
+fn angle_row(n: u32) -> AngleRow {
+    let q = trig[n >> 1u];
+    return AngleRow(
+        select(q.xy, q.zw, (n & 1u) != 0u),
+        bitcast<f32>(params.inf_bits),
+        i32(params.numrho),
+        (n + 1u) * params.stride + 1u,
+    );
+}
+
+// The points the list holds (every one counted, at most its buffer's).
+fn listed() -> u32 {
+    return min(count[0], arrayLength(&points));
+}
+
+// The votes of points [first, end) of the storage list.
+fn vote_stored(a: AngleRow, first: u32, end: u32) {
+    for (var i = first; i < end; i = i + 1u) {
+        vote_in_row(points[i], a);
     }
 }
 
-// One point's vote in accumulator row `row` (its angle's), by the invocation that alone writes it.
-fn vote_in_row(p: u32, cs: vec2<f32>, inf: f32, numrho: i32, row: u32) {
-    let r = row_cell(p, cs, inf, numrho);
+// One point's vote in its angle's accumulator row, by the invocation that alone writes it.
+fn vote_in_row(p: u32, a: AngleRow) {
+    let r = row_cell(p, a.cs, a.inf, a.numrho);
     if (r >= 0) {
-        let c = row + u32(r);
+        let c = a.row + u32(r);
         let votes = cells[c] + 1u;
         cells[c] = votes;
         hot_cell(votes, c);

@@ -69,9 +69,28 @@ impl GpuImage {
         width: u32,
         height: u32,
     ) -> Result<Self, GpuError> {
+        Self::new_with(
+            ctx,
+            label,
+            format,
+            width,
+            height,
+            wgpu::BufferUsages::empty(),
+        )
+    }
+
+    /// [`Self::new`] with `extra` usages of its buffer (`UploadImage`'s map for writing).
+    pub fn new_with(
+        ctx: &GpuContext,
+        label: &str,
+        format: PixelFormat,
+        width: u32,
+        height: u32,
+        extra: wgpu::BufferUsages,
+    ) -> Result<Self, GpuError> {
         let size = Self::buffer_len(format, width, height);
         ctx.check_buffer_size("image buffer", size)?;
-        let buffer = storage_buffer(ctx, label, size);
+        let buffer = storage_buffer_with(ctx, label, size, extra);
         Ok(Self {
             buffer,
             width,
@@ -237,10 +256,20 @@ pub fn read_buffer(
 
 /// A storage buffer of `size` bytes (at least one word: wgpu refuses empty bindings), zeroed.
 pub fn storage_buffer(ctx: &GpuContext, label: &str, size: u64) -> wgpu::Buffer {
+    storage_buffer_with(ctx, label, size, wgpu::BufferUsages::empty())
+}
+
+/// [`storage_buffer`] with `extra` usages as well (a uniform binding of it, a map for writing).
+pub fn storage_buffer_with(
+    ctx: &GpuContext,
+    label: &str,
+    size: u64,
+    extra: wgpu::BufferUsages,
+) -> wgpu::Buffer {
     ctx.device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
         size: size.max(4),
-        usage: STORAGE_USAGE,
+        usage: STORAGE_USAGE | extra,
         mapped_at_creation: false,
     })
 }

@@ -11,7 +11,9 @@ pub mod readback;
 pub mod upload;
 pub mod vote;
 
-pub use buffers::{bind_group, entry, storage_buffer, uniform_buffer, GpuImage, PixelFormat};
+pub use buffers::{
+    bind_group, entry, storage_buffer, storage_buffer_with, uniform_buffer, GpuImage, PixelFormat,
+};
 pub use context::{list_adapters, AdapterSummary, GpuContext};
 pub use readback::Readback;
 pub use upload::UploadImage;

@@ -27,24 +27,12 @@ impl UploadImage {
         height: u32,
     ) -> Result<Self, GpuError> {
         let direct = ctx.maps_storage;
-        let image = if direct {
-            let size = GpuImage::buffer_len(format, width, height);
-            ctx.check_buffer_size("image buffer", size)?;
-            let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size,
-                usage: super::buffers::STORAGE_USAGE | wgpu::BufferUsages::MAP_WRITE,
-                mapped_at_creation: false,
-            });
-            GpuImage {
-                buffer,
-                width,
-                height,
-                format,
-            }
+        let extra = if direct {
+            wgpu::BufferUsages::MAP_WRITE
         } else {
-            GpuImage::new(ctx, label, format, width, height)?
+            wgpu::BufferUsages::empty()
         };
+        let image = GpuImage::new_with(ctx, label, format, width, height, extra)?;
         Ok(Self { image, direct })
     }
 

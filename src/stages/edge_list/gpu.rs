@@ -4,7 +4,7 @@
 use super::Roi;
 use crate::error::Result;
 use crate::frame::Gray8;
-use crate::gpu::buffers::read_buffer;
+use crate::gpu::buffers::{read_buffer, storage_buffer_with};
 use crate::gpu::{
     bind_group, entry, groups, storage_buffer, uniform_buffer, GpuContext, GpuImage, PixelFormat,
     Readback,
@@ -165,12 +165,12 @@ impl PointList {
         Ok(Self {
             // Also a uniform: the Hough vote of a software adapter reads the list's first points
             // through a uniform binding (hough.wgsl's `vote_rows_head`).
-            points: ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: capacity as u64 * 4,
-                usage: crate::gpu::buffers::STORAGE_USAGE | wgpu::BufferUsages::UNIFORM,
-                mapped_at_creation: false,
-            }),
+            points: storage_buffer_with(
+                ctx,
+                label,
+                capacity as u64 * 4,
+                wgpu::BufferUsages::UNIFORM,
+            ),
             count: storage_buffer(ctx, &format!("{label} count"), 4),
             capacity,
         })
