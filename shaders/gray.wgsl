@@ -1,17 +1,17 @@
 // gray: RGBA8 (one pixel per word) to 8-bit luma (four pixels per word), bit-exact with
 // OpenCV's cvtColor(COLOR_BGR2GRAY): Y = (R*9798 + G*19235 + B*3735 + 2^14) >> 15.
-// Shape: one invocation writes several output words (ALIGNED_WORDS or WORDS), and reads each
-// word's four pixels as one vec4 load. On lavapipe (Mesa 25) both matter: a vec4 load costs
-// about what a scalar one does, and starting an invocation costs about what its loads do:
-// against 16 words an invocation, one word with scalar loads was 4x slower, four words 1.3x;
-// 64 words took 0.94x the time of 16 (the bench's gray row, three alternating rounds on an idle
-// machine, 2026-12-22: 0.44-0.46 ms against 0.48-0.51). A 1280x720 frame is then 57 workgroups,
-// fewer than a large GPU has cores, but there a kernel this small is a few microseconds either
-// way, its launch as much as its work.
-// The source buffer is padded to whole vec4s (`GpuImage`).
+// Shape: one invocation writes several output words (ALIGNED_VECS vec4s or WORDS words), and
+// reads each word's four pixels as one vec4 load. On lavapipe (Mesa 25) all of it matters:
+// starting an invocation costs about what its loads do (against 16 words an invocation, one
+// word with scalar loads was 4x slower, four words 1.3x; 64 words took 0.94x the time of 16),
+// and each store is a loop over the SIMD lanes, so `aligned` stores four words as one vec4
+// (callgrind, the bench's gray row: 174 -> 165 million instructions). A 1280x720 frame is then
+// 57 workgroups, fewer than a large GPU has cores, but there a kernel this small is a few
+// microseconds either way, its launch as much as its work.
+// Both buffers are padded to whole vec4s (`GpuImage`).
 // `aligned` (width % 4 == 0, so output word i is source vec4 i): the frame as one flat run, no
-// row arithmetic. `main` (any width): rows whose first pixel is not on a vec4 boundary take
-// their four pixels from two vec4s. The driver picks by the width, a test every lane agrees on
+// row arithmetic; its output vector v is words 4v ..= 4v + 3. `main` (any width): rows whose
+// first pixel is not on a vec4 boundary take their four pixels from two vec4s. The driver picks by the width, a test every lane agrees on
 // (a test on the pixel index would be divergent, and lavapipe runs both sides of it).
 
 struct Params {
@@ -25,8 +25,11 @@ struct Params {
 @group(0) @binding(1) var<storage, read> src: array<vec4<u32>>;
 @group(0) @binding(2) var<storage, read_write> dst: array<u32>;
 
-// Output words per invocation (the driver's dispatch divides by them): `aligned`, `main`.
-const ALIGNED_WORDS: u32 = 64u;
+@group(0) @binding(3) var<storage, read_write> dst_vectors: array<vec4<u32>>;
+
+// Output vec4s (`aligned`) and words (`main`) per invocation: the driver's dispatch divides by
+// them.
+const ALIGNED_VECS: u32 = 16u;
 const WORDS: u32 = 4u;
 
 fn luma(rgba: vec4<u32>) -> vec4<u32> {
@@ -34,6 +37,12 @@ fn luma(rgba: vec4<u32>) -> vec4<u32> {
     let g = (rgba >> vec4<u32>(8u)) & vec4<u32>(0xffu);
     let b = (rgba >> vec4<u32>(16u)) & vec4<u32>(0xffu);
     return (r * 9798u + g * 19235u + b * 3735u + vec4<u32>(16384u)) >> vec4<u32>(15u);
+}
+
+// Four pixels' luma in one word, the first in the low byte.
+fn pack_luma(rgba: vec4<u32>) -> u32 {
+    let b = luma(rgba) << vec4<u32>(0u, 8u, 16u, 24u);
+    return b.x | b.y | b.z | b.w;
 }
 
 // Pixels i ..= i + 3 of the frame (flat index i).
@@ -57,17 +66,29 @@ fn aligned(
     @builtin(workgroup_id) wid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
-    // A workgroup converts a block of 64 * ALIGNED_WORDS words, its invocations side by side
-    // at every step (adjacent lanes, adjacent words: coalesced on a GPU). Big frames spread the
-    // blocks over a 2D grid of workgroups (65535 a dimension at most).
+    // A workgroup converts a block of 64 * ALIGNED_VECS output vec4s (four words, 16 pixels
+    // each), its invocations side by side at every step (adjacent lanes, adjacent vectors:
+    // coalesced on a GPU). Big frames spread the blocks over a 2D grid of workgroups (65535 a
+    // dimension at most).
     let block = wid.y * groups.x + wid.x;
-    let first = block * 64u * ALIGNED_WORDS + lid.x;
+    let first = block * 64u * ALIGNED_VECS + lid.x;
     let total = params.out_stride * params.height;
-    for (var k = 0u; k < ALIGNED_WORDS; k = k + 1u) {
-        let i = first + k * 64u;
-        if (i < total) {
-            let b = luma(src[i]) << vec4<u32>(0u, 8u, 16u, 24u);
-            dst[i] = b.x | b.y | b.z | b.w;
+    let vectors = (total + 3u) >> 2u;
+    let last = total - 1u;
+    for (var k = 0u; k < ALIGNED_VECS; k = k + 1u) {
+        let v = first + k * 64u;
+        if (v < vectors) {
+            // Output words 4v ..= 4v + 3 from source vectors of the same numbers; the words
+            // past the frame's last (the buffer's padding to a whole vector) are written 0.
+            let w = vec4<u32>(4u * v) + vec4<u32>(0u, 1u, 2u, 3u);
+            let q = min(w, vec4<u32>(last));
+            let words = vec4<u32>(
+                pack_luma(src[q.x]),
+                pack_luma(src[q.y]),
+                pack_luma(src[q.z]),
+                pack_luma(src[q.w]),
+            );
+            dst_vectors[v] = select(vec4<u32>(0u), words, w <= vec4<u32>(last));
         }
     }
 }

@@ -10,9 +10,9 @@ struct Params {
     _pad: u32,
 }
 
-/// Output words one invocation writes (shaders/gray.wgsl): `ALIGNED_WORDS` for widths that
-/// are whole vec4s, `WORDS` for the others.
-const ALIGNED_WORDS: u32 = 64;
+/// What one invocation writes (shaders/gray.wgsl): `ALIGNED_VECS` vec4s of output words for
+/// widths that are whole vec4s, `WORDS` words for the others.
+const ALIGNED_VECS: u32 = 16;
 const WORDS: u32 = 4;
 
 /// GPU driver of the gray stage: the pipeline is built once; a [`GrayBinding`] ties it to one
@@ -72,11 +72,16 @@ impl GrayStage {
             &[
                 entry(0, &uniform),
                 entry(1, &src.buffer),
-                entry(2, &dst.buffer),
+                if aligned {
+                    entry(3, &dst.buffer)
+                } else {
+                    entry(2, &dst.buffer)
+                },
             ],
         );
         let workgroups = if aligned {
-            let total = groups(params.out_stride * params.height, 64 * ALIGNED_WORDS);
+            let vectors = (params.out_stride * params.height).div_ceil(4);
+            let total = groups(vectors, 64 * ALIGNED_VECS);
             let x = total.min(ctx.limits.max_compute_workgroups_per_dimension);
             [x, total.div_ceil(x.max(1))]
         } else {
