@@ -17,7 +17,7 @@ struct Params {
     inverse: array<vec4<f32>, 3>,
     intrinsics: vec4<f32>,   // fx, fy, cx, cy
     distortion_a: vec4<f32>, // skew, k1, k2, p1
-    distortion_b: vec4<f32>, // p2, k3, -, -
+    distortion_b: vec4<f32>, // p2, k3, 1 / fx, 1 / fy
     src_width: u32,
     src_height: u32,
     dst_width: u32,
@@ -83,8 +83,8 @@ fn source_position(x: u32, y: u32, lens: bool) -> vec3<f32> {
     let p1 = params.distortion_a.w;
     let p2 = params.distortion_b.x;
     let k3 = params.distortion_b.y;
-    let ny = (sy - cy) / fy;
-    let nx = (sx - cx - skew * ny) / fx;
+    let ny = (sy - cy) * params.distortion_b.w;
+    let nx = (sx - cx - skew * ny) * params.distortion_b.z;
     let r2 = nx * nx + ny * ny;
     let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
     let xd = nx * radial + 2.0 * p1 * nx * ny + p2 * (r2 + 2.0 * nx * nx);

@@ -48,10 +48,10 @@ pub fn row_positions(u: &WarpUniform, x0: u32, y: u32, xs: &mut [f32], ys: &mut 
     }
     let [fx, fy, cx, cy] = u.intrinsics;
     let [skew, k1, k2, p1] = u.distortion_a;
-    let [p2, k3, _, _] = u.distortion_b;
+    let [p2, k3, inv_fx, inv_fy] = u.distortion_b;
     for (sx, sy) in xs.iter_mut().zip(ys.iter_mut()) {
-        let ny = (*sy - cy) / fy;
-        let nx = (*sx - cx - skew * ny) / fx;
+        let ny = (*sy - cy) * inv_fy;
+        let nx = (*sx - cx - skew * ny) * inv_fx;
         let r2 = nx * nx + ny * ny;
         let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
         let xd = nx * radial + 2.0 * p1 * nx * ny + p2 * (r2 + 2.0 * nx * nx);

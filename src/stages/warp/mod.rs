@@ -75,7 +75,8 @@ pub struct WarpUniform {
     pub intrinsics: [f32; 4],
     /// skew, k1, k2, p1.
     pub distortion_a: [f32; 4],
-    /// p2, k3, unused, unused.
+    /// p2, k3, 1 / fx, 1 / fy (the lens model multiplies by the reciprocals: a division is
+    /// several times a multiply's cost on most hardware, lavapipe's SIMD included).
     pub distortion_b: [f32; 4],
     pub src_width: u32,
     pub src_height: u32,
@@ -148,7 +149,12 @@ impl WarpConfig {
                 (
                     [l.fx() as f32, l.fy() as f32, l.cx() as f32, l.cy() as f32],
                     [l.skew() as f32, d.k1 as f32, d.k2 as f32, d.p1 as f32],
-                    [d.p2 as f32, d.k3 as f32, 0.0, 0.0],
+                    [
+                        d.p2 as f32,
+                        d.k3 as f32,
+                        (1.0 / l.fx()) as f32,
+                        (1.0 / l.fy()) as f32,
+                    ],
                     1,
                 )
             }
