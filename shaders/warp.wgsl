@@ -619,3 +619,137 @@ fn store_rgba(p: vec4<u32>, run: u32, y: u32) {
         rgba_dst[at + 3u] = p.w;
     }
 }
+
+// The run map: each windowed run's taps, computed once (warp_run_map, warp_run_map_lens) while
+// the homography and the lens stay the same (a fixed camera, as the CPU twin's WarpMap is),
+// then read by the mapped kernels in place of the source positions: three loads a run instead
+// of four positions' projective and lens arithmetic. Three planes of `runs` words (runs =
+// dst_stride * dst_height, run y * dst_stride + r the run r of row y), for a GPU's coalescing:
+//   plane 0: lo | ty << 16 (the window's left column and top row), SLOW_RUN where the run is not
+//            windowed (the mapped kernels compute its taps again, tap by tap);
+//   plane 1: byte k = (x0 - lo) | ax << 3 of pixel k (x0 - lo is 0..4 in a window of six);
+//   plane 2: byte k = ay of pixel k.
+@group(0) @binding(6) var<storage, read_write> run_map_dst: array<u32>;
+@group(0) @binding(7) var<storage, read> run_map: array<u32>;
+
+// Sources are at most 16384 pixels a side, so no windowed run's head is all ones.
+const SLOW_RUN: u32 = 0xffffffffu;
+
+@compute @workgroup_size(GROUP_X, GROUP_Y, 1)
+fn warp_run_map(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    params = uniforms;
+    map_runs(lid, wid, false);
+}
+
+@compute @workgroup_size(GROUP_X, GROUP_Y, 1)
+fn warp_run_map_lens(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    params = uniforms;
+    map_runs(lid, wid, true);
+}
+
+fn map_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
+    let y = run_row(lid, wid);
+    let runs = params.dst_stride * params.dst_height;
+    for (var k = 0u; k < RUNS; k = k + 1u) {
+        let run = run_index(lid, wid, k);
+        if (4u * run < params.dst_width && y < params.dst_height) {
+            let r = run_of(4u * run, y, lens);
+            let i = y * params.dst_stride + run;
+            var head = SLOW_RUN;
+            var xs = 0u;
+            var ys = 0u;
+            if (rgba_windowed(r)) {
+                head = u32(r.lo) | (u32(r.t0.y0) << 16u);
+                xs = window_tap(r.t0, r.lo) | (window_tap(r.t1, r.lo) << 8u)
+                    | (window_tap(r.t2, r.lo) << 16u) | (window_tap(r.t3, r.lo) << 24u);
+                ys = r.t0.ay | (r.t1.ay << 8u) | (r.t2.ay << 16u) | (r.t3.ay << 24u);
+            }
+            run_map_dst[i] = head;
+            run_map_dst[runs + i] = xs;
+            run_map_dst[2u * runs + i] = ys;
+        }
+    }
+}
+
+// A pixel's byte of plane 1.
+fn window_tap(t: Taps, lo: i32) -> u32 {
+    return u32(t.x0 - lo) | (t.ax << 3u);
+}
+
+// The windowed run i of the map (its head already loaded), as run_of gave it.
+fn mapped_run(i: u32, head: u32) -> Run {
+    let runs = params.dst_stride * params.dst_height;
+    let xs = vec4<u32>(run_map[runs + i]) >> vec4<u32>(0u, 8u, 16u, 24u);
+    let ay = (vec4<u32>(run_map[2u * runs + i]) >> vec4<u32>(0u, 8u, 16u, 24u)) & vec4<u32>(31u);
+    let lo = i32(head & 0xffffu);
+    let ty = i32(head >> 16u);
+    let x0 = vec4<i32>(lo) + vec4<i32>(xs & vec4<u32>(7u));
+    let ax = (xs >> vec4<u32>(3u)) & vec4<u32>(31u);
+    let hi = max(max(x0.x, x0.y), max(x0.z, x0.w)) + 1;
+    return Run(Taps(x0.x, ty, ax.x, ay.x), Taps(x0.y, ty, ax.y, ay.y), Taps(x0.z, ty, ax.z, ay.z),
+        Taps(x0.w, ty, ax.w, ay.w), vec4<bool>(true), lo, hi, true);
+}
+
+// warp_paint and warp_both by the run map (any lens: the runs left out of the map compute
+// their taps with the uniform's).
+@compute @workgroup_size(GROUP_X, GROUP_Y, 1)
+fn warp_paint_mapped(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    params = uniforms;
+    let y = run_row(lid, wid);
+    var slow = 0u;
+    for (var k = 0u; k < RUNS; k = k + 1u) {
+        let run = run_index(lid, wid, k);
+        if (4u * run < params.dst_width && y < params.dst_height) {
+            let i = y * params.dst_stride + run;
+            let head = run_map[i];
+            if (head != SLOW_RUN) {
+                let out = rgba_window_run(mapped_run(i, head), true);
+                store_paint(out.rgba, run, y);
+                store_gray(out.gray, run, y);
+            } else {
+                slow = slow | (1u << k);
+            }
+        }
+    }
+    if (!subgroup_all(slow == 0u)) {
+        for (var k = 0u; k < RUNS; k = k + 1u) {
+            if ((slow & (1u << k)) != 0u) {
+                let run = run_index(lid, wid, k);
+                let out = rgba_tap_run(run_of(4u * run, y, true), true);
+                store_paint(out.rgba, run, y);
+                store_gray(out.gray, run, y);
+            }
+        }
+    }
+}
+
+@compute @workgroup_size(GROUP_X, GROUP_Y, 1)
+fn warp_both_mapped(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    params = uniforms;
+    let y = run_row(lid, wid);
+    var slow = 0u;
+    for (var k = 0u; k < RUNS; k = k + 1u) {
+        let run = run_index(lid, wid, k);
+        if (4u * run < params.dst_width && y < params.dst_height) {
+            let i = y * params.dst_stride + run;
+            let head = run_map[i];
+            if (head != SLOW_RUN) {
+                let out = rgba_window_run(mapped_run(i, head), true);
+                store_rgba(out.rgba, run, y);
+                store_gray(out.gray, run, y);
+            } else {
+                slow = slow | (1u << k);
+            }
+        }
+    }
+    if (!subgroup_all(slow == 0u)) {
+        for (var k = 0u; k < RUNS; k = k + 1u) {
+            if ((slow & (1u << k)) != 0u) {
+                let run = run_index(lid, wid, k);
+                let out = rgba_tap_run(run_of(4u * run, y, true), true);
+                store_rgba(out.rgba, run, y);
+                store_gray(out.gray, run, y);
+            }
+        }
+    }
+}

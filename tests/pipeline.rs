@@ -125,6 +125,75 @@ fn lane_feature_points_of_the_gpu_frame_match_the_cpu_twin_exactly() {
     }
 }
 
+/// The Udacity camera's lens (straight_lines1_pipeline.json).
+fn udacity_lens() -> Lens {
+    let camera: serde_json::Value =
+        birdseye::json::read_json(&common::opencv_ref("straight_lines1_pipeline.json")).unwrap();
+    let k: [[f64; 3]; 3] =
+        serde_json::from_value(camera["undistort"]["camera_matrix"].clone()).unwrap();
+    let d: Vec<f64> = serde_json::from_value(camera["undistort"]["dist"].clone()).unwrap();
+    Lens::new(k, Distortion::from_slice(&d).unwrap()).unwrap()
+}
+
+#[test]
+fn the_colour_warp_by_the_run_map_matches_the_cpu_twin_and_follows_each_new_homography() {
+    // The GPU builds its run map when a frame's homography equals the previous frame's and
+    // warps by it while the homography stays (as the CPU twin's WarpMap). Homographies A A A B
+    // B A A, two frames in flight (a frame reads the map while the next rebuilds it): builds at
+    // frames 1, 4 and 6, the map used on frames 1, 2, 4 and 6; every frame's gray view, lane
+    // points and colour view equal the CPU twin's.
+    let ctx = common::gpu();
+    let img = frame();
+    let warp_for = |i: u64| {
+        let lift = if (3..5).contains(&i) { 12.0 } else { 0.0 };
+        let h = four_point_homography(
+            &[
+                [585.0, 455.0 - lift],
+                [705.0, 455.0 - lift],
+                [1130.0, 720.0],
+                [190.0, 720.0],
+            ],
+            &[[320.0, 0.0], [960.0, 0.0], [960.0, 720.0], [320.0, 720.0]],
+        )
+        .unwrap();
+        WarpConfig {
+            homography: h,
+            out_width: 1280,
+            out_height: 720,
+            border: Border::Constant([0, 0, 0, 255]),
+            lens: Some(udacity_lens()),
+        }
+    };
+    for read_back_bev_rgba in [false, true] {
+        let mut setup = config(true);
+        setup.warp = warp_for(0);
+        setup.edges = None;
+        setup.lanes = Some(birdseye::stages::lane_features::LaneFeatureConfig::default());
+        setup.read_back_bev_rgba = read_back_bev_rgba;
+        let mut cpu = CpuFramePipeline::new(setup.clone()).unwrap();
+        let mut gpu = GpuFramePipeline::new(&ctx, setup, 2).unwrap();
+        let mut outputs = Vec::new();
+        for i in 0..7 {
+            outputs.extend(gpu.submit(i, &img, Some(&warp_for(i))).unwrap());
+        }
+        outputs.extend(gpu.finish().unwrap());
+        let stats = gpu.stats();
+        assert_eq!(stats.run_map_builds, 3, "read back {read_back_bev_rgba}");
+        assert_eq!(stats.mapped_warps, 4, "read back {read_back_bev_rgba}");
+        assert_eq!(outputs.len(), 7);
+        for ours in outputs {
+            let i = ours.index;
+            let expected = cpu.process(i, &img, Some(&warp_for(i))).unwrap();
+            let case = format!("frame {i}, colour view read back: {read_back_bev_rgba}");
+            assert!(expected.lane_points.len() > 500, "{case}");
+            assert_eq!(ours.lane_points, expected.lane_points, "{case}");
+            assert_eq!(ours.bev_rgba, expected.bev_rgba, "{case}");
+            assert!(ours.bev.is_some(), "{case}");
+            assert_eq!(ours.bev, expected.bev, "{case}");
+        }
+    }
+}
+
 #[test]
 fn pipeline_reads_back_no_image_unless_asked() {
     let ctx = common::gpu();

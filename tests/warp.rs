@@ -220,6 +220,17 @@ fn gpu_warp_equals_cpu_twin_on(ctx: &birdseye::gpu::GpuContext) {
             both_rgba == cpu_rgba,
             "both views, rgba {w}x{ht} {border:?} (vote {vote}): differs"
         );
+
+        // By the run map (built, then read in place of the positions): the same bytes.
+        let (mapped_gray, mapped_rgba) = gpu::warp_both_by_run_map(ctx, &raw, &spec).unwrap();
+        assert!(
+            mapped_gray == cpu_gray,
+            "by the run map, gray {w}x{ht} {border:?} (vote {vote}): differs"
+        );
+        assert!(
+            mapped_rgba == cpu_rgba,
+            "by the run map, rgba {w}x{ht} {border:?} (vote {vote}): differs"
+        );
     }
     // Views of two sizes are not one warp's.
     let spec = WarpConfig {

@@ -15,8 +15,8 @@ use crate::stages::blur::gpu::{BlurBinding, BlurStage};
 use crate::stages::edge_list::gpu::{parse_points, PointList};
 use crate::stages::gray::gpu::{GrayBinding, GrayStage};
 use crate::stages::lane_features::gpu::{LaneFeatureBinding, LaneFeatureStage};
-use crate::stages::warp::gpu::{paint_bytes, WarpBinding, WarpStage};
-use crate::stages::warp::WarpConfig;
+use crate::stages::warp::gpu::{paint_bytes, run_map_bytes, WarpBinding, WarpStage};
+use crate::stages::warp::{WarpConfig, WarpUniform};
 
 /// One frame's worth of device buffers, bindings and readback.
 struct Slot {
@@ -118,6 +118,39 @@ pub struct GpuPipelineStats {
     pub device_waits: u64,
     /// Frames whose hysteresis needed more than one pass (each adds a wait).
     pub resumed_frames: u64,
+    /// Frames warped by the run map (the colour warps, while the homography and lens stay).
+    pub mapped_warps: u64,
+    /// Times the run map was built (the second frame of each homography that stays).
+    pub run_map_builds: u64,
+}
+
+/// The colour warps' run map (shaders/warp.wgsl), shared by the slots: built on the device from
+/// a frame's uniform when it equals the previous frame's (the CPU twin's `WarpMap` policy: a
+/// homography that changes every frame, as an IMU's does, never pays for a map), and used
+/// while the uniform stays. Frames run in submission order, so a frame still in flight that
+/// reads the map is done before a later frame rebuilds it.
+#[derive(Debug)]
+struct RunMap {
+    buffer: wgpu::Buffer,
+    /// The uniform whose runs the map holds (once built).
+    holds: Option<WarpUniform>,
+    /// The previous frame's uniform.
+    previous: Option<WarpUniform>,
+}
+
+impl RunMap {
+    /// For a frame with `uniform`: whether to build the map first, and whether to warp by it.
+    fn plan(&mut self, uniform: WarpUniform) -> (bool, bool) {
+        if self.holds != Some(uniform) {
+            self.holds = None;
+        }
+        let build = self.holds.is_none() && self.previous == Some(uniform);
+        if build {
+            self.holds = Some(uniform);
+        }
+        self.previous = Some(uniform);
+        (build, self.holds.is_some())
+    }
 }
 
 pub struct GpuFramePipeline {
@@ -130,6 +163,8 @@ pub struct GpuFramePipeline {
     edges: Option<EdgeStages>,
     lane_stages: Option<LaneFeatureStage>,
     slots: Vec<Slot>,
+    /// With a colour branch.
+    run_map: Option<RunMap>,
     next: usize,
     stats: GpuPipelineStats,
     device_times: Option<DeviceTimes>,
@@ -161,6 +196,17 @@ impl GpuFramePipeline {
         let lane_stages = config.lanes.as_ref().map(|_| LaneFeatureStage::new(ctx));
         let (w, h) = (config.src_width, config.src_height);
         let (bw, bh) = (config.warp.out_width, config.warp.out_height);
+        let run_map = if config.warps_rgba() {
+            let bytes = run_map_bytes(bw, bh);
+            ctx.check_buffer_size("bird's-eye run map", bytes)?;
+            Some(RunMap {
+                buffer: storage_buffer(ctx, "bev run map", bytes),
+                holds: None,
+                previous: None,
+            })
+        } else {
+            None
+        };
         let mut slots = Vec::with_capacity(in_flight);
         for _ in 0..in_flight {
             let upload = UploadImage::new(ctx, "frame", PixelFormat::Rgba8, w, h)?;
@@ -179,7 +225,7 @@ impl GpuFramePipeline {
             };
             // With a colour branch one dispatch warps both views from the frame (one set of
             // source positions and loads, the gray taps their luma); else gray, then its warp.
-            let (gray_slot, warp_binding) = match &colour {
+            let (gray_slot, mut warp_binding) = match &colour {
                 Some(ColourView::Rgba(bev_rgba)) => (
                     None,
                     warp.bind_both(ctx, input, (&bev, bev_rgba), &config.warp)?,
@@ -196,6 +242,9 @@ impl GpuFramePipeline {
                     (Some((gray_img, gray_binding)), warp_binding)
                 }
             };
+            if let Some(map) = &run_map {
+                warp.attach_run_map(ctx, &mut warp_binding, &map.buffer)?;
+            }
             let blur_binding = blur.bind(ctx, &bev, &blurred, &kernel)?;
             let edge_bindings = match (&edges, &config.edges) {
                 (Some(stages), Some(e)) => Some(stages.bind(ctx, &blurred, e, 0)?),
@@ -280,6 +329,7 @@ impl GpuFramePipeline {
             edges,
             lane_stages,
             slots,
+            run_map,
             next: 0,
             stats: GpuPipelineStats::default(),
             device_times: ctx.timestamps.then(DeviceTimes::default),
@@ -329,7 +379,13 @@ impl GpuFramePipeline {
         let slot = &mut self.slots[slot_index];
         slot.input.write(&self.ctx, &frame.data)?;
         // Every slot holds its own uniform; one 128-byte write when the homography moves.
-        slot.warp_binding.update(&self.ctx, &self.config.warp)?;
+        let uniform = slot.warp_binding.update(&self.ctx, &self.config.warp)?;
+        let (build_map, by_map) = self
+            .run_map
+            .as_mut()
+            .map_or((false, false), |m| m.plan(uniform));
+        self.stats.run_map_builds += build_map as u64;
+        self.stats.mapped_warps += by_map as u64;
         let mut encoder = self.ctx.encoder("frame");
         if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
             stages.reset(&mut encoder, b);
@@ -356,7 +412,16 @@ impl GpuFramePipeline {
         if let (Some((_, binding)), Some(gray)) = (&slot.gray, &self.gray) {
             stage_pass(0, &mut |pass| gray.record(pass, binding));
         }
-        stage_pass(1, &mut |pass| self.warp.record(pass, &slot.warp_binding));
+        stage_pass(1, &mut |pass| {
+            if build_map {
+                self.warp.record_run_map(pass, &slot.warp_binding);
+            }
+            if by_map {
+                self.warp.record_mapped(pass, &slot.warp_binding);
+            } else {
+                self.warp.record(pass, &slot.warp_binding);
+            }
+        });
         stage_pass(2, &mut |pass| self.blur.record(pass, &slot.blur_binding));
         if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
             stage_pass(3, &mut |pass| stages.record(pass, b));

@@ -3,6 +3,7 @@ use crate::error::Result;
 use crate::frame::{Gray8, Rgba8};
 use crate::gpu::{bind_group, entry, groups, uniform_buffer, GpuContext, GpuImage, PixelFormat};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
 
 /// Runs of four output pixels one invocation warps: `RUNS` in shaders/warp.wgsl.
 const RUNS_PER_INVOCATION: u32 = 4;
@@ -23,6 +24,17 @@ pub struct WarpStage {
     // The gray view and the colour one's lane-marking paint (`bind_paint`).
     paint: wgpu::ComputePipeline,
     paint_lens: wgpu::ComputePipeline,
+    /// The run map's kernels, compiled when a binding first takes a run map.
+    mapped: OnceLock<MappedPipelines>,
+}
+
+/// The kernels of the run map (shaders/warp.wgsl): its build, and the colour warps that read it.
+#[derive(Debug)]
+struct MappedPipelines {
+    /// Without the lens, with it.
+    build: [wgpu::ComputePipeline; 2],
+    both: wgpu::ComputePipeline,
+    paint: wgpu::ComputePipeline,
 }
 
 /// What a [`WarpBinding`] warps.
@@ -48,6 +60,23 @@ pub struct WarpBinding {
     src_size: [u32; 2],
     dst_size: [u32; 2],
     workgroups: [u32; 2],
+    /// The buffers at their bindings, for the run map's bind groups.
+    images: Vec<(u32, wgpu::Buffer)>,
+    /// With a run map attached: its build's bind groups (without the lens, with it) and the
+    /// mapped kernel's.
+    mapped: Option<MappedGroups>,
+}
+
+#[derive(Debug)]
+struct MappedGroups {
+    build: [wgpu::BindGroup; 2],
+    warp: wgpu::BindGroup,
+}
+
+/// Bytes of the run map of a `width` x `height` view (shaders/warp.wgsl): three words a run of
+/// four pixels.
+pub fn run_map_bytes(width: u32, height: u32) -> u64 {
+    3 * GpuImage::byte_len(PixelFormat::Gray8, width, height)
 }
 
 impl WarpStage {
@@ -66,6 +95,7 @@ impl WarpStage {
                 &module,
                 "warp_paint_lens",
             ),
+            mapped: OnceLock::new(),
         }
     }
 
@@ -202,7 +232,89 @@ impl WarpStage {
             src_size: [src.width, src.height],
             dst_size: [dst.width, dst.height],
             workgroups,
+            images: images
+                .iter()
+                .map(|(b, buffer)| (*b, (*buffer).clone()))
+                .collect(),
+            mapped: None,
         })
+    }
+
+    /// Gives a colour warp (`bind_both`, `bind_paint`) a run map: `map` holds
+    /// [`run_map_bytes`] of the view. [`Self::record_run_map`] fills it from the binding's
+    /// current uniform; until the uniform changes, [`Self::record_mapped`] then warps by it,
+    /// the same bytes as [`Self::record`] without the source positions' arithmetic. Frames
+    /// recorded in order on one queue see the map their encoder's earlier passes built.
+    pub fn attach_run_map(
+        &self,
+        ctx: &GpuContext,
+        binding: &mut WarpBinding,
+        map: &wgpu::Buffer,
+    ) -> Result<()> {
+        let [w, h] = binding.dst_size;
+        if !matches!(binding.kind, WarpKind::Both | WarpKind::Paint)
+            || map.size() < run_map_bytes(w, h)
+        {
+            return Err(crate::Error::param(
+                "warp run map",
+                "a run map serves the colour warps (both views, or gray and paint) and holds \
+                 three words a run of the view",
+            ));
+        }
+        let module = ctx.shader("warp", super::SHADER);
+        let kernels = self.mapped.get_or_init(|| MappedPipelines {
+            build: [
+                ctx.compute_pipeline("warp run map", &module, "warp_run_map"),
+                ctx.compute_pipeline("warp run map lens", &module, "warp_run_map_lens"),
+            ],
+            both: ctx.compute_pipeline("warp both by the run map", &module, "warp_both_mapped"),
+            paint: ctx.compute_pipeline("warp paint by the run map", &module, "warp_paint_mapped"),
+        });
+        let build = |k: usize| {
+            bind_group(
+                ctx,
+                "warp run map",
+                &kernels.build[k],
+                &[entry(0, &binding.uniform), entry(6, map)],
+            )
+        };
+        let mut entries = vec![entry(0, &binding.uniform)];
+        entries.extend(binding.images.iter().map(|(b, buffer)| entry(*b, buffer)));
+        entries.push(entry(7, map));
+        let warp = bind_group(
+            ctx,
+            "warp by the run map",
+            kernels.warp(binding.kind),
+            &entries,
+        );
+        binding.mapped = Some(MappedGroups {
+            build: [build(0), build(1)],
+            warp,
+        });
+        Ok(())
+    }
+
+    /// Fills the binding's run map from its current uniform (nothing without a run map).
+    pub fn record_run_map(&self, pass: &mut wgpu::ComputePass<'_>, binding: &WarpBinding) {
+        if let (Some(groups), Some(kernels)) = (&binding.mapped, self.mapped.get()) {
+            let lens = binding.lens.load(Ordering::Relaxed) as usize;
+            pass.set_pipeline(&kernels.build[lens]);
+            pass.set_bind_group(0, &groups.build[lens], &[]);
+            pass.dispatch_workgroups(binding.workgroups[0], binding.workgroups[1], 1);
+        }
+    }
+
+    /// Warps by the binding's run map, which must hold the runs of its current uniform
+    /// ([`Self::record`] without a run map).
+    pub fn record_mapped(&self, pass: &mut wgpu::ComputePass<'_>, binding: &WarpBinding) {
+        match (&binding.mapped, self.mapped.get()) {
+            (Some(groups), Some(kernels)) => {
+                pass.set_pipeline(kernels.warp(binding.kind));
+                pass.set_bind_group(0, &groups.warp, &[]);
+                pass.dispatch_workgroups(binding.workgroups[0], binding.workgroups[1], 1);
+            }
+            _ => self.record(pass, binding),
+        }
     }
 
     fn pipeline(&self, kind: WarpKind, lens: bool) -> &wgpu::ComputePipeline {
@@ -226,6 +338,17 @@ impl WarpStage {
     }
 }
 
+impl MappedPipelines {
+    /// The mapped kernel of a colour warp.
+    fn warp(&self, kind: WarpKind) -> &wgpu::ComputePipeline {
+        if kind == WarpKind::Paint {
+            &self.paint
+        } else {
+            &self.both
+        }
+    }
+}
+
 /// Bytes of the paint channels of a `width` x `height` view (`bind_paint`): two words for each
 /// word of its gray image.
 pub fn paint_bytes(width: u32, height: u32) -> u64 {
@@ -235,7 +358,8 @@ pub fn paint_bytes(width: u32, height: u32) -> u64 {
 impl WarpBinding {
     /// Replaces the homography (and lens, border) for the next frames: one uniform write
     /// (frames recorded after it run the kernel that matches the new lens).
-    pub fn update(&self, ctx: &GpuContext, spec: &WarpConfig) -> Result<()> {
+    /// Returns the uniform written (a run map built from it serves while it stays the same).
+    pub fn update(&self, ctx: &GpuContext, spec: &WarpConfig) -> Result<WarpUniform> {
         if [spec.out_width, spec.out_height] != self.dst_size {
             return Err(crate::Error::param(
                 "warp update",
@@ -250,7 +374,7 @@ impl WarpBinding {
         ctx.queue
             .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&value));
         self.lens.store(value.use_lens != 0, Ordering::Relaxed);
-        Ok(())
+        Ok(value)
     }
 }
 
@@ -300,5 +424,30 @@ pub fn warp_both(ctx: &GpuContext, rgba: &Rgba8, spec: &WarpConfig) -> Result<(G
     let rgba_dst = GpuImage::new(ctx, "warp rgba dst", PixelFormat::Rgba8, w, h)?;
     let binding = stage.bind_both(ctx, &rgba_src, (&gray_dst, &rgba_dst), spec)?;
     ctx.run_pass("warp both", |pass| stage.record(pass, &binding));
+    Ok((gray_dst.download_gray(ctx)?, rgba_dst.download_rgba(ctx)?))
+}
+
+/// [`warp_both`] by a run map: the map built from the spec, then both views warped by it (as
+/// the frame pipeline does while the camera stays fixed). The same bytes as [`warp_both`].
+pub fn warp_both_by_run_map(
+    ctx: &GpuContext,
+    rgba: &Rgba8,
+    spec: &WarpConfig,
+) -> Result<(Gray8, Rgba8)> {
+    spec.uniform(rgba.width, rgba.height, false)?;
+    let stage = WarpStage::new(ctx);
+    let rgba_src = GpuImage::upload_rgba(ctx, "warp rgba src", rgba)?;
+    let (w, h) = (spec.out_width, spec.out_height);
+    let gray_dst = GpuImage::new(ctx, "warp gray dst", PixelFormat::Gray8, w, h)?;
+    let rgba_dst = GpuImage::new(ctx, "warp rgba dst", PixelFormat::Rgba8, w, h)?;
+    let mut binding = stage.bind_both(ctx, &rgba_src, (&gray_dst, &rgba_dst), spec)?;
+    let bytes = run_map_bytes(w, h);
+    ctx.check_buffer_size("warp run map", bytes)?;
+    let map = crate::gpu::storage_buffer(ctx, "warp run map", bytes);
+    stage.attach_run_map(ctx, &mut binding, &map)?;
+    ctx.run_pass("warp both by the run map", |pass| {
+        stage.record_run_map(pass, &binding);
+        stage.record_mapped(pass, &binding);
+    });
     Ok((gray_dst.download_gray(ctx)?, rgba_dst.download_rgba(ctx)?))
 }
