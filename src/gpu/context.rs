@@ -298,17 +298,38 @@ impl GpuContext {
     /// Compiles one of the crate's WGSL files with the vote appended (shaders/vote.wgsl, or its
     /// fallback where the device has no subgroups), once per context: a second driver of the
     /// same stage (a one-shot call, another frame pipeline) gets the same module.
-    pub fn shader(&self, label: &str, source: &str) -> wgpu::ShaderModule {
+    ///
+    /// Buffer bounds checks stay as wgpu makes them (the driver's robust access, or naga's);
+    /// two of naga's guards are left out, which the crate's shaders do not need: a counter that
+    /// bounds every loop, and the guards of integer division against a zero or -1 divisor.
+    /// Callgrind, four of the bench's whole frames on lavapipe: 789 -> 755 million instructions
+    /// (the lane features' window loop 118 -> 102). Crate-private: only the crate's own WGSL,
+    /// whose loops all end and whose divisors are nonzero constants or values above 1, comes
+    /// here.
+    pub(crate) fn shader(&self, label: &str, source: &str) -> wgpu::ShaderModule {
         let source = super::vote::with_vote(source, self.subgroup_vote);
         cached(
             &self.health.modules,
             (label.to_string(), source.clone()),
-            || {
-                self.device
-                    .create_shader_module(wgpu::ShaderModuleDescriptor {
+            // SAFETY: `create_shader_module_trusted` asks that the shader's loops terminate
+            // and that no integer division divides by zero or overflows (INT_MIN / -1) once
+            // those checks are off. Every loop of shaders/*.wgsl runs a counter to a bound
+            // or clears a bit of a word each time round (canny.wgsl's edge lists), or, in
+            // lane_features.wgsl's `ones_below` / `ones_above`, adds at least one to a count
+            // capped by the loop's test; every divisor is a nonzero literal except blur.wgsl's
+            // reflection `period`, which is at least 2 there.
+            || unsafe {
+                self.device.create_shader_module_trusted(
+                    wgpu::ShaderModuleDescriptor {
                         label: Some(label),
                         source: wgpu::ShaderSource::Wgsl(source.into()),
-                    })
+                    },
+                    wgpu::ShaderRuntimeChecks {
+                        force_loop_bounding: false,
+                        int_div_checks: false,
+                        ..wgpu::ShaderRuntimeChecks::checked()
+                    },
+                )
             },
         )
     }
