@@ -78,6 +78,19 @@ fn instance() -> wgpu::Instance {
             | wgpu::Backends::DX12
             | wgpu::Backends::GL;
     }
+    // wgpu checks every indirect dispatch's group counts against the device's limits with a
+    // compute dispatch of its own ahead of it. The crate's indirect arguments are written by
+    // its own kernels (Canny's hysteresis control, the Hough vote's and peaks' sizing), each
+    // bounded below the limit that the stage checks on the host when it binds, so the check
+    // adds nothing but its cost: on lavapipe a dispatch is about 20 us however small, and the
+    // check doubles each of the frame's 16 hysteresis rounds, most of which have nothing
+    // left to do (the scratch timing of 64 indirect dispatches of zero groups: 1.57 ms with
+    // it, 0.06 ms without; the bench's edges pass 6.7-7.7 -> 6.1-6.5 ms a frame). It stays on
+    // where WGPU_VALIDATION_INDIRECT_CALL asks for it.
+    if std::env::var_os("WGPU_VALIDATION_INDIRECT_CALL").is_none() {
+        desc.flags
+            .remove(wgpu::InstanceFlags::VALIDATION_INDIRECT_CALL);
+    }
     wgpu::Instance::new(desc)
 }
 
