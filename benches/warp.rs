@@ -92,6 +92,38 @@ fn bench(c: &mut Criterion) {
                 common::submit_and_wait(&ctx, "warp", |pass| stage.record(pass, &binding_rgba))
             })
         });
+        // The frame pipeline's warp of both views from the RGBA frame, computing its positions
+        // (a new homography) and by the run map (a fixed camera), beside the CPU twin's pair
+        // warp by its WarpMap.
+        let map = warp::cpu::WarpMap::new(&u_gray);
+        group.bench_function("cpu_both_mapped_into", |b| {
+            b.iter(|| {
+                warp::cpu::warp_gray_and_rgba_mapped_into(
+                    &frame,
+                    &rgba,
+                    &map,
+                    &mut out_gray,
+                    &mut out_rgba,
+                    Threads::One,
+                )
+                .unwrap()
+            })
+        });
+        let mut both = stage
+            .bind_both(&ctx, &src_rgba, (&dst, &dst_rgba), &spec)
+            .unwrap();
+        let run_map =
+            birdseye::gpu::storage_buffer(&ctx, "run map", warp::gpu::run_map_bytes(1280, 720));
+        stage.attach_run_map(&ctx, &mut both, &run_map).unwrap();
+        common::submit_and_wait(&ctx, "run map", |pass| stage.record_run_map(pass, &both));
+        group.bench_function("gpu_kernel_both", |b| {
+            b.iter(|| common::submit_and_wait(&ctx, "warp", |pass| stage.record(pass, &both)))
+        });
+        group.bench_function("gpu_kernel_both_by_run_map", |b| {
+            b.iter(|| {
+                common::submit_and_wait(&ctx, "warp", |pass| stage.record_mapped(pass, &both))
+            })
+        });
         group.bench_function("gpu_download_gray", |b| {
             b.iter(|| dst.download_gray(&ctx).unwrap())
         });
