@@ -11,8 +11,9 @@
 // Both buffers are padded to whole vec4s (`GpuImage`).
 // `aligned` (width % 4 == 0, so output word i is source vec4 i): the frame as one flat run, no
 // row arithmetic; its output vector v is words 4v ..= 4v + 3. `main` (any width): rows whose
-// first pixel is not on a vec4 boundary take their four pixels from two vec4s. The driver picks by the width, a test every lane agrees on
-// (a test on the pixel index would be divergent, and lavapipe runs both sides of it).
+// first pixel is not on a vec4 boundary take their four pixels from two vec4s. The driver
+// picks by the width, a test every lane agrees on (a test on the pixel index would be
+// divergent, and lavapipe runs both sides of it).
 
 struct Params {
     width: u32,
