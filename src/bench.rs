@@ -159,6 +159,10 @@ pub struct PipelineRow {
     /// Bytes uploaded and read back per frame.
     pub upload_bytes: u64,
     pub readback_bytes: Option<u64>,
+    /// GPU frames of the row whose colour warp read the run map instead of computing its
+    /// positions (the row's frames share one homography, so all but the warm-up: as the CPU
+    /// pipeline warps by its `WarpMap`).
+    pub warped_by_run_map: Option<u64>,
     pub digest: String,
 }
 
@@ -954,9 +958,9 @@ fn pipeline_row(
     };
     // Warm-up: shaders compiled, buffers touched.
     pipeline.process(0, &i.frame, None)?;
-    let waits_before = match &pipeline {
-        FramePipeline::Gpu(g) => g.stats().device_waits,
-        FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => 0,
+    let (waits_before, mapped_before) = match &pipeline {
+        FramePipeline::Gpu(g) => (g.stats().device_waits, g.stats().mapped_warps),
+        FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => (0, 0),
     };
     let device_before = match &pipeline {
         FramePipeline::Gpu(g) => g.device_times().cloned(),
@@ -994,12 +998,13 @@ fn pipeline_row(
             format!("{} of {frames} frames came back", outputs.len()),
         ));
     }
-    let (waits, readback) = match &pipeline {
+    let (waits, readback, mapped) = match &pipeline {
         FramePipeline::Gpu(g) => (
             Some((g.stats().device_waits - waits_before) as f64 / frames as f64),
             Some(g.readback_bytes()),
+            Some(g.stats().mapped_warps - mapped_before),
         ),
-        FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => (None, None),
+        FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => (None, None, None),
     };
     // The warm-up frame's times are left out: the difference of the totals after and before.
     let device_stages: Vec<DeviceStageRow> = match (&pipeline, &device_before) {
@@ -1037,6 +1042,7 @@ fn pipeline_row(
         device_stages,
         upload_bytes: i.frame.data.len() as u64,
         readback_bytes: readback,
+        warped_by_run_map: mapped,
         // Every frame is the same: one output stands for all.
         digest: output_digest(&outputs[..1]),
     })

@@ -561,7 +561,11 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
         assert_eq!(row["frames"].as_u64(), Some(4));
         assert_eq!(row["digest"], pipeline[0]["digest"]);
     }
+    assert!(pipeline[0]["warped_by_run_map"].is_null(), "the CPU row");
     for row in &pipeline[1..] {
+        // The bench's frames share one homography: after the warm-up frame, every frame's
+        // colour warp reads the run map.
+        assert_eq!(row["warped_by_run_map"].as_u64(), Some(4), "{row}");
         if report["device_timestamps"] == true {
             let stages = row["device_stages"].as_array().unwrap();
             // The bench's frame has the colour branch: its warp pass makes both views from the
@@ -584,6 +588,8 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
             assert!(total > 0.0 && total <= 1.01 * row["device_ms_per_frame"].as_f64().unwrap());
         }
     }
+    assert!(String::from_utf8_lossy(&o.stdout)
+        .contains("warp by the run map (the homography repeats): 4 of 4 frames"));
     assert!(std::fs::metadata(&plot).unwrap().len() > 1000);
     std::fs::remove_dir_all(&dir).ok();
 }

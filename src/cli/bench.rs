@@ -364,6 +364,12 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
                 p.ms_per_frame
             );
         }
+        if let Some(n) = p.warped_by_run_map {
+            println!(
+                "    warp by the run map (the homography repeats): {n} of {} frames",
+                p.frames
+            );
+        }
     }
     if let Some(ms) = opencv_ms(timings, WHOLE_FRAME) {
         println!(
