@@ -380,21 +380,30 @@ fn both_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
         if (4u * run < params.dst_width && y < params.dst_height) {
             let r = run_of(4u * run, y, lens);
             if (rgba_windowed(r)) {
-                let out = rgba_window_run(r, true);
-                store_rgba(out.rgba, run, y);
-                store_gray(out.gray, run, y);
+                store_both(rgba_window_run(r, true), run, y);
             } else {
                 slow = slow | (1u << k);
             }
         }
     }
+    both_slow_runs(lid, wid, slow, lens);
+}
+
+// A run's RGBA words and its gray word.
+fn store_both(out: RunOut, run: u32, y: u32) {
+    store_rgba(out.rgba, run, y);
+    store_gray(out.gray, run, y);
+}
+
+// The runs an invocation left for the tap-by-tap loop (bit k of `slow`: run k), in the SIMD
+// groups that have any (the vote; as gray_runs), stored as both views.
+fn both_slow_runs(lid: vec3<u32>, wid: vec3<u32>, slow: u32, lens: bool) {
     if (!subgroup_all(slow == 0u)) {
+        let y = run_row(lid, wid);
         for (var k = 0u; k < RUNS; k = k + 1u) {
             if ((slow & (1u << k)) != 0u) {
                 let run = run_index(lid, wid, k);
-                let out = rgba_tap_run(run_of(4u * run, y, lens), true);
-                store_rgba(out.rgba, run, y);
-                store_gray(out.gray, run, y);
+                store_both(rgba_tap_run(run_of(4u * run, y, lens), true), run, y);
             }
         }
     }
@@ -425,21 +434,29 @@ fn paint_runs(lid: vec3<u32>, wid: vec3<u32>, lens: bool) {
         if (4u * run < params.dst_width && y < params.dst_height) {
             let r = run_of(4u * run, y, lens);
             if (rgba_windowed(r)) {
-                let out = rgba_window_run(r, true);
-                store_paint(out.rgba, run, y);
-                store_gray(out.gray, run, y);
+                store_paint_views(rgba_window_run(r, true), run, y);
             } else {
                 slow = slow | (1u << k);
             }
         }
     }
+    paint_slow_runs(lid, wid, slow, lens);
+}
+
+// A run's paint channels and its gray word.
+fn store_paint_views(out: RunOut, run: u32, y: u32) {
+    store_paint(out.rgba, run, y);
+    store_gray(out.gray, run, y);
+}
+
+// As both_slow_runs, stored as the gray view and the paint.
+fn paint_slow_runs(lid: vec3<u32>, wid: vec3<u32>, slow: u32, lens: bool) {
     if (!subgroup_all(slow == 0u)) {
+        let y = run_row(lid, wid);
         for (var k = 0u; k < RUNS; k = k + 1u) {
             if ((slow & (1u << k)) != 0u) {
                 let run = run_index(lid, wid, k);
-                let out = rgba_tap_run(run_of(4u * run, y, lens), true);
-                store_paint(out.rgba, run, y);
-                store_gray(out.gray, run, y);
+                store_paint_views(rgba_tap_run(run_of(4u * run, y, lens), true), run, y);
             }
         }
     }
@@ -703,24 +720,13 @@ fn warp_paint_mapped(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(work
             let i = y * params.dst_stride + run;
             let head = run_map[i];
             if (head != SLOW_RUN) {
-                let out = rgba_window_run(mapped_run(i, head), true);
-                store_paint(out.rgba, run, y);
-                store_gray(out.gray, run, y);
+                store_paint_views(rgba_window_run(mapped_run(i, head), true), run, y);
             } else {
                 slow = slow | (1u << k);
             }
         }
     }
-    if (!subgroup_all(slow == 0u)) {
-        for (var k = 0u; k < RUNS; k = k + 1u) {
-            if ((slow & (1u << k)) != 0u) {
-                let run = run_index(lid, wid, k);
-                let out = rgba_tap_run(run_of(4u * run, y, true), true);
-                store_paint(out.rgba, run, y);
-                store_gray(out.gray, run, y);
-            }
-        }
-    }
+    paint_slow_runs(lid, wid, slow, true);
 }
 
 @compute @workgroup_size(GROUP_X, GROUP_Y, 1)
@@ -734,22 +740,11 @@ fn warp_both_mapped(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workg
             let i = y * params.dst_stride + run;
             let head = run_map[i];
             if (head != SLOW_RUN) {
-                let out = rgba_window_run(mapped_run(i, head), true);
-                store_rgba(out.rgba, run, y);
-                store_gray(out.gray, run, y);
+                store_both(rgba_window_run(mapped_run(i, head), true), run, y);
             } else {
                 slow = slow | (1u << k);
             }
         }
     }
-    if (!subgroup_all(slow == 0u)) {
-        for (var k = 0u; k < RUNS; k = k + 1u) {
-            if ((slow & (1u << k)) != 0u) {
-                let run = run_index(lid, wid, k);
-                let out = rgba_tap_run(run_of(4u * run, y, true), true);
-                store_rgba(out.rgba, run, y);
-                store_gray(out.gray, run, y);
-            }
-        }
-    }
+    both_slow_runs(lid, wid, slow, true);
 }
