@@ -210,27 +210,25 @@ fn gpu_warp_equals_cpu_twin_on(ctx: &birdseye::gpu::GpuContext) {
             "rgba {w}x{ht} {border:?} (vote {vote}): {over} values differ (max {max})"
         );
 
-        // Both views in one dispatch from the RGBA frame (the frame pipeline's): the same bytes.
-        let (both_gray, both_rgba) = gpu::warp_both(ctx, &raw, &spec).unwrap();
-        assert!(
-            both_gray == cpu_gray,
-            "both views, gray {w}x{ht} {border:?} (vote {vote}): differs"
-        );
-        assert!(
-            both_rgba == cpu_rgba,
-            "both views, rgba {w}x{ht} {border:?} (vote {vote}): differs"
-        );
-
-        // By the run map (built, then read in place of the positions): the same bytes.
-        let (mapped_gray, mapped_rgba) = gpu::warp_both_by_run_map(ctx, &raw, &spec).unwrap();
-        assert!(
-            mapped_gray == cpu_gray,
-            "by the run map, gray {w}x{ht} {border:?} (vote {vote}): differs"
-        );
-        assert!(
-            mapped_rgba == cpu_rgba,
-            "by the run map, rgba {w}x{ht} {border:?} (vote {vote}): differs"
-        );
+        // Both views in one dispatch from the RGBA frame (the frame pipeline's), computing the
+        // positions or by the run map (built, then read in place of them): the same bytes.
+        type BothViews =
+            fn(&birdseye::gpu::GpuContext, &Rgba8, &WarpConfig) -> birdseye::Result<(Gray8, Rgba8)>;
+        let both_ways: [(&str, BothViews); 2] = [
+            ("both views", gpu::warp_both),
+            ("by the run map", gpu::warp_both_by_run_map),
+        ];
+        for (way, warp_both) in both_ways {
+            let (both_gray, both_rgba) = warp_both(ctx, &raw, &spec).unwrap();
+            assert!(
+                both_gray == cpu_gray,
+                "{way}, gray {w}x{ht} {border:?} (vote {vote}): differs"
+            );
+            assert!(
+                both_rgba == cpu_rgba,
+                "{way}, rgba {w}x{ht} {border:?} (vote {vote}): differs"
+            );
+        }
     }
     // Views of two sizes are not one warp's.
     let spec = WarpConfig {

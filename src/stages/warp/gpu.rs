@@ -416,15 +416,7 @@ pub fn warp_rgba(ctx: &GpuContext, img: &Rgba8, spec: &WarpConfig) -> Result<Rgb
 /// upload the frame, warp, download both. The same bytes as [`warp_gray`] of the frame's gray
 /// image and [`warp_rgba`] of the frame.
 pub fn warp_both(ctx: &GpuContext, rgba: &Rgba8, spec: &WarpConfig) -> Result<(Gray8, Rgba8)> {
-    spec.uniform(rgba.width, rgba.height, false)?;
-    let stage = WarpStage::new(ctx);
-    let rgba_src = GpuImage::upload_rgba(ctx, "warp rgba src", rgba)?;
-    let (w, h) = (spec.out_width, spec.out_height);
-    let gray_dst = GpuImage::new(ctx, "warp gray dst", PixelFormat::Gray8, w, h)?;
-    let rgba_dst = GpuImage::new(ctx, "warp rgba dst", PixelFormat::Rgba8, w, h)?;
-    let binding = stage.bind_both(ctx, &rgba_src, (&gray_dst, &rgba_dst), spec)?;
-    ctx.run_pass("warp both", |pass| stage.record(pass, &binding));
-    Ok((gray_dst.download_gray(ctx)?, rgba_dst.download_rgba(ctx)?))
+    both_views(ctx, rgba, spec, false)
 }
 
 /// [`warp_both`] by a run map: the map built from the spec, then both views warped by it (as
@@ -434,6 +426,15 @@ pub fn warp_both_by_run_map(
     rgba: &Rgba8,
     spec: &WarpConfig,
 ) -> Result<(Gray8, Rgba8)> {
+    both_views(ctx, rgba, spec, true)
+}
+
+fn both_views(
+    ctx: &GpuContext,
+    rgba: &Rgba8,
+    spec: &WarpConfig,
+    by_run_map: bool,
+) -> Result<(Gray8, Rgba8)> {
     spec.uniform(rgba.width, rgba.height, false)?;
     let stage = WarpStage::new(ctx);
     let rgba_src = GpuImage::upload_rgba(ctx, "warp rgba src", rgba)?;
@@ -441,13 +442,17 @@ pub fn warp_both_by_run_map(
     let gray_dst = GpuImage::new(ctx, "warp gray dst", PixelFormat::Gray8, w, h)?;
     let rgba_dst = GpuImage::new(ctx, "warp rgba dst", PixelFormat::Rgba8, w, h)?;
     let mut binding = stage.bind_both(ctx, &rgba_src, (&gray_dst, &rgba_dst), spec)?;
-    let bytes = run_map_bytes(w, h);
-    ctx.check_buffer_size("warp run map", bytes)?;
-    let map = crate::gpu::storage_buffer(ctx, "warp run map", bytes);
-    stage.attach_run_map(ctx, &mut binding, &map)?;
-    ctx.run_pass("warp both by the run map", |pass| {
-        stage.record_run_map(pass, &binding);
-        stage.record_mapped(pass, &binding);
-    });
+    if by_run_map {
+        let bytes = run_map_bytes(w, h);
+        ctx.check_buffer_size("warp run map", bytes)?;
+        let map = crate::gpu::storage_buffer(ctx, "warp run map", bytes);
+        stage.attach_run_map(ctx, &mut binding, &map)?;
+        ctx.run_pass("warp both by the run map", |pass| {
+            stage.record_run_map(pass, &binding);
+            stage.record_mapped(pass, &binding);
+        });
+    } else {
+        ctx.run_pass("warp both", |pass| stage.record(pass, &binding));
+    }
     Ok((gray_dst.download_gray(ctx)?, rgba_dst.download_rgba(ctx)?))
 }
