@@ -17,7 +17,8 @@ pub struct CpuFramePipeline {
     /// The warp's source positions, once a frame has repeated its predecessor's warp (a fixed
     /// camera): later frames with that warp skip the position arithmetic.
     map: Option<warp::cpu::WarpMap>,
-    previous: Option<warp::WarpUniform>,
+    /// When to build and drop `map` (the GPU pipeline's run map follows the same policy).
+    map_policy: warp::MapPolicy,
 }
 
 /// The frame's intermediate images and the stages' working memory.
@@ -60,7 +61,7 @@ impl Clone for CpuFramePipeline {
             buffers: FrameBuffers::new(&self.config)
                 .expect("the configuration was validated when the pipeline was built"),
             map: None,
-            previous: None,
+            map_policy: Default::default(),
         }
     }
 }
@@ -74,7 +75,7 @@ impl CpuFramePipeline {
             kernel,
             buffers,
             map: None,
-            previous: None,
+            map_policy: Default::default(),
         })
     }
 
@@ -93,13 +94,12 @@ impl CpuFramePipeline {
         let one = Threads::One;
         gray::cpu::gray_into(frame, &mut b.gray, one)?;
         let uniform = self.config.warp.uniform(frame.width, frame.height, false)?;
-        if self.map.as_ref().is_some_and(|m| !m.matches(&uniform)) {
+        let plan = self.map_policy.plan(uniform);
+        if plan.build {
+            self.map = Some(warp::cpu::WarpMap::new(&uniform));
+        } else if !plan.by_map {
             self.map = None;
         }
-        if self.map.is_none() && self.previous == Some(uniform) {
-            self.map = Some(warp::cpu::WarpMap::new(&uniform));
-        }
-        self.previous = Some(uniform);
         // One position pass (or none, with the map) for both bird's-eye frames.
         match (&self.map, self.config.warps_rgba()) {
             (Some(map), true) => warp::cpu::warp_gray_and_rgba_mapped_into(

@@ -16,7 +16,7 @@ use crate::stages::edge_list::gpu::{parse_points, PointList};
 use crate::stages::gray::gpu::{GrayBinding, GrayStage};
 use crate::stages::lane_features::gpu::{LaneFeatureBinding, LaneFeatureStage};
 use crate::stages::warp::gpu::{paint_bytes, run_map_bytes, WarpBinding, WarpStage};
-use crate::stages::warp::{WarpConfig, WarpUniform};
+use crate::stages::warp::{MapPolicy, WarpConfig};
 
 /// One frame's worth of device buffers, bindings and readback.
 struct Slot {
@@ -124,33 +124,13 @@ pub struct GpuPipelineStats {
     pub run_map_builds: u64,
 }
 
-/// The colour warps' run map (shaders/warp.wgsl), shared by the slots: built on the device from
-/// a frame's uniform when it equals the previous frame's (the CPU twin's `WarpMap` policy: a
-/// homography that changes every frame, as an IMU's does, never pays for a map), and used
-/// while the uniform stays. Frames run in submission order, so a frame still in flight that
-/// reads the map is done before a later frame rebuilds it.
+/// The colour warps' run map (shaders/warp.wgsl), shared by the slots, built and used as the
+/// CPU twin's `WarpMap` is (`MapPolicy`). Frames run in submission order, so a frame still in
+/// flight that reads the map is done before a later frame rebuilds it.
 #[derive(Debug)]
 struct RunMap {
     buffer: wgpu::Buffer,
-    /// The uniform whose runs the map holds (once built).
-    holds: Option<WarpUniform>,
-    /// The previous frame's uniform.
-    previous: Option<WarpUniform>,
-}
-
-impl RunMap {
-    /// For a frame with `uniform`: whether to build the map first, and whether to warp by it.
-    fn plan(&mut self, uniform: WarpUniform) -> (bool, bool) {
-        if self.holds != Some(uniform) {
-            self.holds = None;
-        }
-        let build = self.holds.is_none() && self.previous == Some(uniform);
-        if build {
-            self.holds = Some(uniform);
-        }
-        self.previous = Some(uniform);
-        (build, self.holds.is_some())
-    }
+    policy: MapPolicy,
 }
 
 pub struct GpuFramePipeline {
@@ -201,8 +181,7 @@ impl GpuFramePipeline {
             ctx.check_buffer_size("bird's-eye run map", bytes)?;
             Some(RunMap {
                 buffer: storage_buffer(ctx, "bev run map", bytes),
-                holds: None,
-                previous: None,
+                policy: MapPolicy::default(),
             })
         } else {
             None
@@ -380,10 +359,10 @@ impl GpuFramePipeline {
         slot.input.write(&self.ctx, &frame.data)?;
         // Every slot holds its own uniform; one 128-byte write when the homography moves.
         let uniform = slot.warp_binding.update(&self.ctx, &self.config.warp)?;
-        let (build_map, by_map) = self
-            .run_map
-            .as_mut()
-            .map_or((false, false), |m| m.plan(uniform));
+        let (build_map, by_map) = self.run_map.as_mut().map_or((false, false), |m| {
+            let plan = m.policy.plan(uniform);
+            (plan.build, plan.by_map)
+        });
         self.stats.run_map_builds += build_map as u64;
         self.stats.mapped_warps += by_map as u64;
         let mut encoder = self.ctx.encoder("frame");

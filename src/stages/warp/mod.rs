@@ -95,6 +95,45 @@ pub struct WarpUniform {
     pub _pad: [u32; 2],
 }
 
+/// When a frame pipeline keeps its warp's positions in a map (the CPU's `cpu::WarpMap`, the
+/// GPU's run map): built once a frame's uniform equals the previous frame's (a fixed camera; a
+/// homography new every frame, as an IMU's is, never pays for one), used while the uniform
+/// stays, dropped when it changes. One policy, so both backends map the same frames.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MapPolicy {
+    /// The uniform whose positions the map holds (once built).
+    holds: Option<WarpUniform>,
+    /// The previous frame's uniform.
+    previous: Option<WarpUniform>,
+}
+
+/// What a frame does with the map ([`MapPolicy::plan`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MapPlan {
+    /// Build the map from this frame's uniform first.
+    pub build: bool,
+    /// Warp by the map (it holds this frame's uniform, once built); else compute positions.
+    pub by_map: bool,
+}
+
+impl MapPolicy {
+    /// The plan for the next frame, whose warp uniform is `uniform`.
+    pub fn plan(&mut self, uniform: WarpUniform) -> MapPlan {
+        if self.holds != Some(uniform) {
+            self.holds = None;
+        }
+        let build = self.holds.is_none() && self.previous == Some(uniform);
+        if build {
+            self.holds = Some(uniform);
+        }
+        self.previous = Some(uniform);
+        MapPlan {
+            build,
+            by_map: self.holds.is_some(),
+        }
+    }
+}
+
 /// Inverse of a 3x3 matrix, refusing NaN, infinity and (numerically) singular matrices.
 pub fn invert_homography(h: &[[f64; 3]; 3], name: &'static str) -> Result<[[f64; 3]; 3]> {
     if h.iter().flatten().any(|v| !v.is_finite()) {
@@ -197,6 +236,41 @@ mod tests {
         assert!(invert_homography(&nan, "H").is_err());
         let zero = [[0.0; 3]; 3];
         assert!(invert_homography(&zero, "H").is_err());
+    }
+
+    #[test]
+    fn a_map_is_built_on_a_repeated_uniform_and_dropped_on_a_new_one() {
+        let spec = |shift: f64| WarpConfig {
+            homography: [[1.0, 0.0, shift], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            out_width: 8,
+            out_height: 8,
+            border: Border::Replicate,
+            lens: None,
+        };
+        let (a, b) = (
+            spec(0.0).uniform(8, 8, false).unwrap(),
+            spec(1.0).uniform(8, 8, false).unwrap(),
+        );
+        let mut policy = MapPolicy::default();
+        let plans: Vec<(bool, bool)> = [a, a, a, b, b, a, a]
+            .into_iter()
+            .map(|u| {
+                let p = policy.plan(u);
+                (p.build, p.by_map)
+            })
+            .collect();
+        assert_eq!(
+            plans,
+            [
+                (false, false),
+                (true, true),
+                (false, true),
+                (false, false),
+                (true, true),
+                (false, false),
+                (true, true)
+            ]
+        );
     }
 
     #[test]
