@@ -1,4 +1,5 @@
-//! gray at 1280x720: CPU twin; GPU upload, kernel and download separately.
+//! gray at 1280x720: CPU twin; GPU upload, kernel and download separately; the kernel with
+//! 32-bit loads beside the 64-bit one where the device has 64-bit integers.
 mod common;
 
 use birdseye::frame::Gray8;
@@ -37,6 +38,13 @@ fn bench(c: &mut Criterion) {
     group.bench_function("gpu_kernel", |b| {
         b.iter(|| common::submit_and_wait(&ctx, "gray", |pass| stage.record(pass, &binding)))
     });
+    if ctx.int64() {
+        let words = gray::gpu::GrayStage::new(&ctx.with_int64(false));
+        let binding = words.bind(&ctx, &src, &dst).unwrap();
+        group.bench_function("gpu_kernel_32_bit_loads", |b| {
+            b.iter(|| common::submit_and_wait(&ctx, "gray", |pass| words.record(pass, &binding)))
+        });
+    }
     group.bench_function("gpu_download", |b| {
         b.iter(|| dst.download_gray(&ctx).unwrap())
     });

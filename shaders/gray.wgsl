@@ -13,7 +13,9 @@
 // row arithmetic; its output vector v is words 4v ..= 4v + 3. `main` (any width): rows whose
 // first pixel is not on a vec4 boundary take their four pixels from two vec4s. The driver
 // picks by the width, a test every lane agrees on (a test on the pixel index would be
-// divergent, and lavapipe runs both sides of it).
+// divergent, and lavapipe runs both sides of it). On devices with 64-bit integers the driver
+// runs `aligned_pairs` (gray_int64.wgsl, appended to this file) in place of `aligned`: the same
+// flat kernel, reading a word's four pixels as two u64.
 
 struct Params {
     width: u32,
@@ -61,35 +63,56 @@ fn four_pixels(i: u32) -> vec4<u32> {
     return select(select(s1, s2, shift == 2u), s3, shift == 3u);
 }
 
+// The flat kernels' (`aligned` here, `aligned_pairs` in gray_int64.wgsl) layout: a workgroup
+// converts a block of 64 * ALIGNED_VECS output vec4s (four words, 16 pixels each), its
+// invocations side by side at every step (adjacent lanes, adjacent vectors: coalesced on a
+// GPU). Big frames spread the blocks over a 2D grid of workgroups (65535 a dimension at most).
+// Output vector v is words 4v ..= 4v + 3, from source vectors of the same numbers.
+fn flat_first_vector(lid: vec3<u32>, wid: vec3<u32>, groups: vec3<u32>) -> u32 {
+    let block = wid.y * groups.x + wid.x;
+    return block * 64u * ALIGNED_VECS + lid.x;
+}
+
+// Output vectors in the frame (the last one may hold padding words).
+fn flat_vectors() -> u32 {
+    return (params.out_stride * params.height + 3u) >> 2u;
+}
+
+// The output words of vector v, each clamped to the frame's last word for its load.
+fn flat_words(v: u32) -> vec4<u32> {
+    return vec4<u32>(4u * v) + vec4<u32>(0u, 1u, 2u, 3u);
+}
+
+// Where vector v's words load from: each word's own source vector, clamped to the frame's last.
+fn flat_loads(v: u32) -> vec4<u32> {
+    return min(flat_words(v), vec4<u32>(params.out_stride * params.height - 1u));
+}
+
+// Vector v's words as stored: those past the frame's last (the buffer's padding to a whole
+// vector) are 0.
+fn flat_padded(v: u32, words: vec4<u32>) -> vec4<u32> {
+    let last = params.out_stride * params.height - 1u;
+    return select(vec4<u32>(0u), words, flat_words(v) <= vec4<u32>(last));
+}
+
 @compute @workgroup_size(64, 1, 1)
 fn aligned(
     @builtin(local_invocation_id) lid: vec3<u32>,
     @builtin(workgroup_id) wid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
-    // A workgroup converts a block of 64 * ALIGNED_VECS output vec4s (four words, 16 pixels
-    // each), its invocations side by side at every step (adjacent lanes, adjacent vectors:
-    // coalesced on a GPU). Big frames spread the blocks over a 2D grid of workgroups (65535 a
-    // dimension at most).
-    let block = wid.y * groups.x + wid.x;
-    let first = block * 64u * ALIGNED_VECS + lid.x;
-    let total = params.out_stride * params.height;
-    let vectors = (total + 3u) >> 2u;
-    let last = total - 1u;
+    let first = flat_first_vector(lid, wid, groups);
+    let vectors = flat_vectors();
     for (var k = 0u; k < ALIGNED_VECS; k = k + 1u) {
         let v = first + k * 64u;
         if (v < vectors) {
-            // Output words 4v ..= 4v + 3 from source vectors of the same numbers; the words
-            // past the frame's last (the buffer's padding to a whole vector) are written 0.
-            let w = vec4<u32>(4u * v) + vec4<u32>(0u, 1u, 2u, 3u);
-            let q = min(w, vec4<u32>(last));
-            let words = vec4<u32>(
+            let q = flat_loads(v);
+            dst_vectors[v] = flat_padded(v, vec4<u32>(
                 pack_luma(src[q.x]),
                 pack_luma(src[q.y]),
                 pack_luma(src[q.z]),
                 pack_luma(src[q.w]),
-            );
-            dst_vectors[v] = select(vec4<u32>(0u), words, w <= vec4<u32>(last));
+            ));
         }
     }
 }

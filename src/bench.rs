@@ -188,6 +188,9 @@ pub struct BenchReport {
     /// The GPU kernels vote across subgroups (shaders/vote.wgsl) to skip their rare paths a
     /// SIMD group at a time (false: the device has no subgroups, and the fallback runs them).
     pub subgroup_vote: bool,
+    /// The GPU stages run their 64-bit-integer kernels (`stages::SHADERS_INT64`: gray's flat
+    /// kernel loads and stores two words a component), the device having 64-bit integers.
+    pub shader_int64: bool,
     /// The GPU frame pipeline writes each frame into the kernels' own buffer, mapped (the
     /// device shares the host's memory; src/gpu/upload.rs), rather than through the queue's
     /// staging buffer and a device copy.
@@ -437,6 +440,7 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         subgroup_vote: backends
             .iter()
             .any(|b| b.gpu().is_some_and(|c| c.subgroup_vote())),
+        shader_int64: backends.iter().any(|b| b.gpu().is_some_and(|c| c.int64())),
         mapped_frame_upload: backends
             .iter()
             .any(|b| b.gpu().is_some_and(|c| c.maps_storage)),

@@ -523,6 +523,13 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
         "subgroup vote: off"
     };
     assert!(String::from_utf8_lossy(&o.stdout).contains(shown));
+    // Whether the stages ran their 64-bit-integer kernels, likewise.
+    let shown = match report["shader_int64"].as_bool() {
+        Some(true) => "64-bit integers: on",
+        Some(false) => "64-bit integers: off",
+        None => panic!("no shader_int64 in {report}"),
+    };
+    assert!(String::from_utf8_lossy(&o.stdout).contains(shown));
     // And how the whole-frame rows upload a frame.
     let upload = if report["mapped_frame_upload"] == true {
         "frame upload: mapped"

@@ -19,44 +19,49 @@ fn cpu_gray_equals_opencv_cvtcolor() {
 
 #[test]
 fn gpu_gray_equals_cpu_twin() {
-    let ctx = common::gpu();
     let frame = decoded_frame();
     let cpu = gray::cpu::gray(&frame);
-    let gpu = gray::gpu::gray(&ctx, &frame).unwrap();
-    assert_eq!(cpu, gpu);
+    // The flat kernel with 64-bit loads (shaders/gray_int64.wgsl) and with 32-bit ones.
+    for ctx in common::gpu_with_and_without_int64() {
+        assert_eq!(gray::gpu::GrayStage::new(&ctx).loads_pairs(), ctx.int64());
+        let gpu = gray::gpu::gray(&ctx, &frame).unwrap();
+        assert!(cpu == gpu, "int64 {}: GPU gray differs", ctx.int64());
+    }
 }
 
 #[test]
 fn gpu_gray_equals_cpu_twin_at_any_width() {
-    let ctx = common::gpu();
-    // Widths that are not whole vec4s (the row kernel): rows of one partial output word, of
-    // several whole ones, of whole ones then a partial one; rows starting at every offset in a
-    // vec4; one workgroup (64 words x 16 rows) and several each way.
-    // Widths that are (the flat kernel, a block of 64 x 64 words a workgroup): one word, and
-    // runs that end inside the first block, in the second or after several.
-    for (w, h) in [
-        (1, 1),
-        (3, 2),
-        (5, 7),
-        (13, 3),
-        (75, 3),
-        (257, 5),
-        (263, 2),
-        (1283, 19),
-        (4, 1),
-        (8, 3),
-        (64, 2),
-        (1028, 5),
-        (1280, 17),
-        (1280, 40),
-    ] {
-        let data: Vec<u8> = (0..w * h * 4).map(|i| (i * 37 % 251) as u8).collect();
-        let img = Rgba8::from_vec(w, h, data).unwrap();
-        assert_eq!(
-            gray::cpu::gray(&img),
-            gray::gpu::gray(&ctx, &img).unwrap(),
-            "{w}x{h}"
-        );
+    for ctx in common::gpu_with_and_without_int64() {
+        // Widths that are not whole vec4s (the row kernel): rows of one partial output word, of
+        // several whole ones, of whole ones then a partial one; rows starting at every offset in a
+        // vec4; one workgroup (64 words x 16 rows) and several each way.
+        // Widths that are (the flat kernel, a block of 64 x 64 words a workgroup): one word, and
+        // runs that end inside the first block, in the second or after several.
+        for (w, h) in [
+            (1, 1),
+            (3, 2),
+            (5, 7),
+            (13, 3),
+            (75, 3),
+            (257, 5),
+            (263, 2),
+            (1283, 19),
+            (4, 1),
+            (8, 3),
+            (64, 2),
+            (1028, 5),
+            (1280, 17),
+            (1280, 40),
+        ] {
+            let data: Vec<u8> = (0..w * h * 4).map(|i| (i * 37 % 251) as u8).collect();
+            let img = Rgba8::from_vec(w, h, data).unwrap();
+            assert_eq!(
+                gray::cpu::gray(&img),
+                gray::gpu::gray(&ctx, &img).unwrap(),
+                "{w}x{h}, int64 {}",
+                ctx.int64()
+            );
+        }
     }
 }
 

@@ -1,10 +1,11 @@
 //! Every WGSL file of the crate parses and validates with naga (the compiler wgpu uses), as the
 //! context compiles it: each stage's shader with the vote appended (shaders/vote.wgsl), the
 //! fallback under the capabilities wgpu gives a plain compute device, the subgroup vote under
-//! those of a device with subgroups.
+//! those of a device with subgroups; the 64-bit-integer variants under that capability, and
+//! not without it.
 
 use birdseye::gpu::vote;
-use birdseye::stages::SHADERS;
+use birdseye::stages::{SHADERS, SHADERS_INT64};
 use wgpu::naga;
 
 fn validate(name: &str, source: &str, capabilities: naga::valid::Capabilities) -> naga::Module {
@@ -41,6 +42,33 @@ fn every_shader_parses_and_validates() {
 }
 
 #[test]
+fn the_int64_shaders_validate_with_64_bit_integers_only() {
+    assert!(!SHADERS_INT64.is_empty());
+    for (name, source) in SHADERS_INT64 {
+        for vote in [false, true] {
+            let source = vote::with_vote(source, vote);
+            let caps = naga::valid::Capabilities::SHADER_INT64
+                | if vote {
+                    naga::valid::Capabilities::SUBGROUP
+                } else {
+                    naga::valid::Capabilities::empty()
+                };
+            validate(&format!("{name}.wgsl, vote {vote}"), &source, caps);
+            let module = naga::front::wgsl::parse_str(&source).unwrap();
+            let without = naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                caps - naga::valid::Capabilities::SHADER_INT64,
+            )
+            .validate(&module);
+            assert!(
+                without.is_err(),
+                "{name}.wgsl validated without 64-bit integers"
+            );
+        }
+    }
+}
+
+#[test]
 fn the_subgroup_vote_needs_subgroups_and_its_fallback_does_not() {
     let module = naga::front::wgsl::parse_str(&vote::source(true)).unwrap();
     let plain = naga::valid::Validator::new(
@@ -65,8 +93,13 @@ fn every_shader_file_is_registered() {
             let stem = path.file_stem().unwrap().to_string_lossy().to_string();
             let text = std::fs::read_to_string(&path).unwrap();
             assert!(
-                SHADERS.iter().any(|(_, s)| s.contains(&text)) || text == vote::SOURCE,
-                "shaders/{stem}.wgsl is neither part of a shader in stages::SHADERS nor the vote"
+                SHADERS
+                    .iter()
+                    .chain(SHADERS_INT64)
+                    .any(|(_, s)| s.contains(&text))
+                    || text == vote::SOURCE,
+                "shaders/{stem}.wgsl is neither part of a shader in stages::SHADERS(_INT64) nor \
+                 the vote"
             );
         }
     }

@@ -135,6 +135,8 @@ pub struct GpuContext {
     pub maps_storage: bool,
     /// Whether the shaders get the subgroup vote (shaders/vote.wgsl) or its fallback.
     subgroup_vote: bool,
+    /// Whether the stages may run their 64-bit-integer kernels (`stages::SHADERS_INT64`).
+    int64: bool,
     health: Arc<Health>,
     _instance: Option<Arc<wgpu::Instance>>,
 }
@@ -225,6 +227,9 @@ impl GpuContext {
         };
         // Subgroups where offered: the shaders' vote (shaders/vote.wgsl) needs them.
         required_features |= adapter.features() & wgpu::Features::SUBGROUP;
+        // 64-bit integers where offered: gray's flat kernel loads pixels two at a time with them
+        // (shaders/gray_int64.wgsl).
+        required_features |= adapter.features() & wgpu::Features::SHADER_INT64;
         // Frames written straight into the kernels' buffer where the device's memory is the
         // host's (src/gpu/upload.rs); on a discrete GPU such a buffer would be slow to read.
         let shares_host_memory = matches!(
@@ -277,6 +282,7 @@ impl GpuContext {
                 .features()
                 .contains(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS),
             subgroup_vote: device.features().contains(wgpu::Features::SUBGROUP),
+            int64: device.features().contains(wgpu::Features::SHADER_INT64),
             device,
             queue,
             adapter: summarize(info),
@@ -359,6 +365,24 @@ impl GpuContext {
     pub fn with_subgroup_vote(&self, on: bool) -> Self {
         let mut ctx = self.clone();
         ctx.subgroup_vote = on && self.device.features().contains(wgpu::Features::SUBGROUP);
+        ctx
+    }
+
+    /// Whether the stages run their 64-bit-integer kernels (`stages::SHADERS_INT64`): the device
+    /// has wgpu's `SHADER_INT64`, and [`with_int64`](Self::with_int64) did not turn them off.
+    pub fn int64(&self) -> bool {
+        self.int64
+    }
+
+    /// The same device and queue, its stages using their 64-bit-integer kernels (`on`, where
+    /// the device has 64-bit integers) or the 32-bit ones: for tests and benchmarks of both.
+    pub fn with_int64(&self, on: bool) -> Self {
+        let mut ctx = self.clone();
+        ctx.int64 = on
+            && self
+                .device
+                .features()
+                .contains(wgpu::Features::SHADER_INT64);
         ctx
     }
 

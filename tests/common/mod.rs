@@ -59,6 +59,26 @@ pub fn gpu_with_and_without_vote() -> [GpuContext; 2] {
     [ctx, off]
 }
 
+/// The GPU context twice: its stages with their 64-bit-integer kernels (`stages::SHADERS_INT64`;
+/// on wherever the device has 64-bit integers, as lavapipe does) and without, for parity tests
+/// of both.
+pub fn gpu_with_and_without_int64() -> [GpuContext; 2] {
+    let ctx = gpu();
+    let has_int64 = ctx.device.features().contains(wgpu::Features::SHADER_INT64);
+    assert_eq!(
+        ctx.int64(),
+        has_int64,
+        "the 64-bit kernels are on exactly where the device has 64-bit integers"
+    );
+    if ctx.adapter.software {
+        // lavapipe, as in CI: the 64-bit kernels must be among those tested.
+        assert!(has_int64, "{} has no 64-bit integers", ctx.adapter.name);
+    }
+    let off = ctx.with_int64(false);
+    assert!(!off.int64());
+    [ctx, off]
+}
+
 /// Counts pixels whose absolute difference exceeds `tol`, and the largest difference.
 pub fn diff_stats(a: &[u8], b: &[u8], tol: u8) -> (usize, u8) {
     assert_eq!(a.len(), b.len(), "images differ in size");

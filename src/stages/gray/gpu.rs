@@ -21,8 +21,12 @@ const WORDS: u32 = 4;
 pub struct GrayStage {
     /// Any width.
     pipeline: wgpu::ComputePipeline,
-    /// Widths that are whole vec4s: the frame as one flat run.
+    /// Widths that are whole vec4s: the frame as one flat run (`aligned`, or `aligned_pairs`
+    /// with its 64-bit loads on a device with 64-bit integers).
     aligned: wgpu::ComputePipeline,
+    /// Whether `aligned` is `aligned_pairs`: its source and output are bindings 4 and 5, not 1
+    /// and 3.
+    pairs: bool,
 }
 
 #[derive(Debug)]
@@ -34,11 +38,26 @@ pub struct GrayBinding {
 
 impl GrayStage {
     pub fn new(ctx: &GpuContext) -> Self {
-        let module = ctx.shader("gray", super::SHADER);
+        let pairs = ctx.int64();
+        let module = if pairs {
+            ctx.shader("gray int64", super::SHADER_INT64)
+        } else {
+            ctx.shader("gray", super::SHADER)
+        };
         Self {
             pipeline: ctx.compute_pipeline("gray", &module, "main"),
-            aligned: ctx.compute_pipeline("gray", &module, "aligned"),
+            aligned: ctx.compute_pipeline(
+                "gray",
+                &module,
+                if pairs { "aligned_pairs" } else { "aligned" },
+            ),
+            pairs,
         }
+    }
+
+    /// Whether widths that are whole vec4s run the 64-bit-load kernel (shaders/gray_int64.wgsl).
+    pub fn loads_pairs(&self) -> bool {
+        self.pairs
     }
 
     /// Binds an RGBA source to a gray destination of the same size.
@@ -71,9 +90,9 @@ impl GrayStage {
             },
             &[
                 entry(0, &uniform),
-                entry(1, &src.buffer),
+                entry(if aligned && self.pairs { 4 } else { 1 }, &src.buffer),
                 if aligned {
-                    entry(3, &dst.buffer)
+                    entry(if self.pairs { 5 } else { 3 }, &dst.buffer)
                 } else {
                     entry(2, &dst.buffer)
                 },

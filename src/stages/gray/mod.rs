@@ -9,4 +9,11 @@ pub mod gpu;
 
 pub const SHADER: &str = include_str!("../../../shaders/gray.wgsl");
 
+/// gray.wgsl with the flat kernel's 64-bit-load variant (shaders/gray_int64.wgsl) appended:
+/// for devices with 64-bit integers only (naga rejects `u64` without them).
+pub const SHADER_INT64: &str = concat!(
+    include_str!("../../../shaders/gray.wgsl"),
+    include_str!("../../../shaders/gray_int64.wgsl")
+);
+
 pub use crate::luma::{B_WEIGHT, G_WEIGHT, R_WEIGHT, SHIFT};
