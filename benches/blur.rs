@@ -1,4 +1,5 @@
-//! blur 5x5 (sigma 0) at 1280x720: CPU twin; GPU upload, kernel and download separately.
+//! blur 5x5 (sigma 0) at 1280x720: CPU twin; GPU upload, kernel and download separately; the
+//! kernel a word a load beside two words a load where the device has 64-bit integers.
 mod common;
 
 use birdseye::frame::Gray8;
@@ -41,6 +42,13 @@ fn bench(c: &mut Criterion) {
     group.bench_function("gpu_kernel", |b| {
         b.iter(|| common::submit_and_wait(&ctx, "blur", |pass| stage.record(pass, &binding)))
     });
+    if ctx.int64() {
+        let words = blur::gpu::BlurStage::new(&ctx.with_int64(false));
+        let binding = words.bind(&ctx, &src, &dst, &kernel).unwrap();
+        group.bench_function("gpu_kernel_32_bit_words", |b| {
+            b.iter(|| common::submit_and_wait(&ctx, "blur", |pass| words.record(pass, &binding)))
+        });
+    }
     group.bench_function("gpu_download", |b| {
         b.iter(|| dst.download_gray(&ctx).unwrap())
     });

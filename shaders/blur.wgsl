@@ -9,7 +9,10 @@
 // `fused` (radius <= 2, the pipeline's 5x5) does both passes in one: an invocation walks down
 // a tile of 64 rows and 16 pixels with the horizontal sums of the last five rows in registers
 // (two 16-bit sums a word), so each source word is loaded 1.5 times (the tile's four words and a
-// word on each side) and the 16-bit sums never go through memory.
+// word on each side) and the 16-bit sums never go through memory. Its tiles inside the row
+// read and write their rows through `interior_row` and `store_interior_row`, which the file
+// appended to this one defines: blur_words.wgsl (a word a load and a store) or, on devices with
+// 64-bit integers, blur_int64.wgsl (two words a load and a store).
 
 struct Params {
     width: u32,
@@ -253,9 +256,7 @@ fn horizontal_sums(tx: u32, y: u32, hx: vec4<i32>, k: vec3<u32>, edge: bool) -> 
             words[i] = v.x | (v.y << 8u) | (v.z << 16u) | (v.w << 24u);
         }
     } else {
-        for (var i = 0u; i < ROW_WORDS; i = i + 1u) {
-            words[i] = src[row + w0 + i - 1u];
-        }
+        words = interior_row(row, w0);
     }
     var sums: array<vec2<u32>, TILE_WORDS>;
     for (var i = 1u; i <= TILE_WORDS; i = i + 1u) {
@@ -314,17 +315,26 @@ fn fused_tile(tx: u32, ty: u32, edge: bool) {
         }
         let s4 = horizontal_sums(tx, source_row(y + 2, h, vy), hx, k, edge);
         let row = u32(y) * params.stride;
+        var out: array<u32, TILE_WORDS>;
         for (var q = 0u; q < TILE_WORDS; q = q + 1u) {
             let v = k.x * (spread(s0[q]) + spread(s4[q])) + k.y * (spread(s1[q]) + spread(s3[q]))
                 + k.z * spread(s2[q]) + vec4<u32>(32768u);
             let o = min(v >> vec4<u32>(16u), vec4<u32>(255u));
-            let wx = tx * TILE_WORDS + q;
             // Pixels past the width in the last word stay 0.
-            let x = vec4<i32>(i32(wx * 4u)) + vec4<i32>(0, 1, 2, 3);
+            let x = vec4<i32>(i32((tx * TILE_WORDS + q) * 4u)) + vec4<i32>(0, 1, 2, 3);
             let b = select(vec4<u32>(0u), o, x < vec4<i32>(width)) << vec4<u32>(0u, 8u, 16u, 24u);
-            if (wx < params.stride) {
-                dst[row + wx] = b.x | b.y | b.z | b.w;
+            out[q] = b.x | b.y | b.z | b.w;
+        }
+        if (edge) {
+            for (var q = 0u; q < TILE_WORDS; q = q + 1u) {
+                let wx = tx * TILE_WORDS + q;
+                if (wx < params.stride) {
+                    dst[row + wx] = out[q];
+                }
             }
+        } else {
+            // Inside the row: every word of the tile is in it.
+            store_interior_row(row + tx * TILE_WORDS, out);
         }
         s0 = s1;
         s1 = s2;

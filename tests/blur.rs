@@ -18,43 +18,53 @@ fn cpu_blur5_equals_opencv_gaussianblur() {
 
 #[test]
 fn gpu_blur_equals_cpu_twin_for_every_kernel_size() {
-    let ctx = common::gpu();
     let gray = reference_gray();
-    for (ksize, sigma) in [(5, 0.0), (3, 0.0), (9, 0.0), (15, 2.5), (7, 1.2)] {
-        let cpu = blur::cpu::gaussian_blur(&gray, ksize, sigma).unwrap();
-        let gpu = blur::gpu::gaussian_blur(&ctx, &gray, ksize, sigma).unwrap();
-        let (over, max) = common::diff_stats(&cpu.data, &gpu.data, 0);
-        assert_eq!(
-            over, 0,
-            "ksize {ksize} sigma {sigma}: {over} pixels differ (max {max})"
-        );
+    // The fused kernel's rows two words a load and a store (shaders/blur_int64.wgsl) and one.
+    for ctx in common::gpu_with_and_without_int64() {
+        assert_eq!(blur::gpu::BlurStage::new(&ctx).loads_pairs(), ctx.int64());
+        for (ksize, sigma) in [(5, 0.0), (3, 0.0), (9, 0.0), (15, 2.5), (7, 1.2)] {
+            let cpu = blur::cpu::gaussian_blur(&gray, ksize, sigma).unwrap();
+            let gpu = blur::gpu::gaussian_blur(&ctx, &gray, ksize, sigma).unwrap();
+            let (over, max) = common::diff_stats(&cpu.data, &gpu.data, 0);
+            assert_eq!(
+                over,
+                0,
+                "ksize {ksize} sigma {sigma}, int64 {}: {over} pixels differ (max {max})",
+                ctx.int64()
+            );
+        }
     }
 }
 
 #[test]
 fn gpu_blur_handles_small_and_odd_sizes() {
-    let ctx = common::gpu();
-    // Also rows of a number of words that is not a multiple of four (the fused kernel's tiles
-    // are four words wide), more than one and two 64-row tiles down, and rows wide enough for
-    // workgroups (eight tiles, 128 pixels) whose taps all lie inside the row: 258 is the
-    // narrowest with one, beside a partial edge group.
-    for (w, h) in [
-        (1, 1),
-        (2, 3),
-        (5, 1),
-        (7, 9),
-        (13, 4),
-        (21, 35),
-        (37, 66),
-        (258, 70),
-        (300, 140),
-        (1283, 7),
-    ] {
-        let data: Vec<u8> = (0..w * h).map(|i| (i * 97 % 253) as u8).collect();
-        let img = Gray8::from_vec(w, h, data).unwrap();
-        let cpu = blur::cpu::gaussian_blur(&img, 5, 0.0).unwrap();
-        let gpu = blur::gpu::gaussian_blur(&ctx, &img, 5, 0.0).unwrap();
-        assert_eq!(cpu, gpu, "{w}x{h}");
+    for ctx in common::gpu_with_and_without_int64() {
+        // Also rows of a number of words that is not a multiple of four (the fused kernel's tiles
+        // are four words wide), more than one and two 64-row tiles down, and rows wide enough for
+        // workgroups (eight tiles, 128 pixels) whose taps all lie inside the row: 258 is the
+        // narrowest with one, beside a partial edge group. Those rows are an odd number of words
+        // (65, 75, 321: blur_int64.wgsl goes word by word there) or an even one (66, 322: by pairs
+        // of words).
+        for (w, h) in [
+            (1, 1),
+            (2, 3),
+            (5, 1),
+            (7, 9),
+            (13, 4),
+            (21, 35),
+            (37, 66),
+            (258, 70),
+            (300, 140),
+            (1283, 7),
+            (264, 70),
+            (1286, 67),
+        ] {
+            let data: Vec<u8> = (0..w * h).map(|i| (i * 97 % 253) as u8).collect();
+            let img = Gray8::from_vec(w, h, data).unwrap();
+            let cpu = blur::cpu::gaussian_blur(&img, 5, 0.0).unwrap();
+            let gpu = blur::gpu::gaussian_blur(&ctx, &img, 5, 0.0).unwrap();
+            assert_eq!(cpu, gpu, "{w}x{h}, int64 {}", ctx.int64());
+        }
     }
 }
 

@@ -36,4 +36,7 @@ pub const SHADERS: &[(&str, &str)] = &[
 
 /// The shaders compiled only on devices with 64-bit integers (wgpu's `SHADER_INT64`), by name:
 /// naga validates them under that capability alone.
-pub const SHADERS_INT64: &[(&str, &str)] = &[("gray_int64", gray::SHADER_INT64)];
+pub const SHADERS_INT64: &[(&str, &str)] = &[
+    ("gray_int64", gray::SHADER_INT64),
+    ("blur_int64", blur::SHADER_INT64),
+];

@@ -21,6 +21,9 @@ struct Params {
 #[derive(Debug)]
 pub struct BlurStage {
     fused: wgpu::ComputePipeline,
+    /// Whether the fused kernel moves two words a load and a store inside the row
+    /// (shaders/blur_int64.wgsl): it binds the source and output again as pairs, 4 and 5.
+    pairs: bool,
     horizontal: wgpu::ComputePipeline,
     vertical: wgpu::ComputePipeline,
 }
@@ -54,12 +57,23 @@ const FUSED_WORDS: u32 = 4;
 
 impl BlurStage {
     pub fn new(ctx: &GpuContext) -> Self {
-        let module = ctx.shader("blur", super::SHADER);
+        let pairs = ctx.int64();
+        let module = if pairs {
+            ctx.shader("blur int64", super::SHADER_INT64)
+        } else {
+            ctx.shader("blur", super::SHADER)
+        };
         Self {
             fused: ctx.compute_pipeline("blur fused", &module, "fused"),
+            pairs,
             horizontal: ctx.compute_pipeline("blur horizontal", &module, "horizontal"),
             vertical: ctx.compute_pipeline("blur vertical", &module, "vertical"),
         }
+    }
+
+    /// Whether the fused kernel moves two words a load and a store (shaders/blur_int64.wgsl).
+    pub fn loads_pairs(&self) -> bool {
+        self.pairs
     }
 
     /// Binds a gray source to a gray destination of the same size with one kernel.
@@ -96,7 +110,9 @@ impl BlurStage {
                         entry(0, &uniform),
                         entry(1, &src.buffer),
                         entry(3, &dst.buffer),
-                    ],
+                        entry(4, &src.buffer),
+                        entry(5, &dst.buffer),
+                    ][..if self.pairs { 5 } else { 3 }],
                 ),
                 // Workgroups of 8 x 4 tiles.
                 workgroups: [

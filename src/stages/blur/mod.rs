@@ -11,7 +11,18 @@ pub mod gpu;
 
 use crate::error::{Error, Result};
 
-pub const SHADER: &str = include_str!("../../../shaders/blur.wgsl");
+/// blur.wgsl with its fused kernel's row access a word at a time (shaders/blur_words.wgsl).
+pub const SHADER: &str = concat!(
+    include_str!("../../../shaders/blur.wgsl"),
+    include_str!("../../../shaders/blur_words.wgsl")
+);
+
+/// blur.wgsl with its fused kernel's row access two words at a time
+/// (shaders/blur_int64.wgsl): for devices with 64-bit integers only.
+pub const SHADER_INT64: &str = concat!(
+    include_str!("../../../shaders/blur.wgsl"),
+    include_str!("../../../shaders/blur_int64.wgsl")
+);
 
 /// Largest kernel size accepted.
 pub const MAX_KSIZE: u32 = 15;
