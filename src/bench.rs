@@ -182,6 +182,9 @@ pub struct BenchReport {
     pub backends: Vec<String>,
     /// A software rasterizer (lavapipe, llvmpipe): its times are a CPU emulation's.
     pub software_gpu: bool,
+    /// Mesa's `LP_NUM_THREADS` where set: the software rasterizer's worker threads (its default
+    /// is one a core), which decide how many cores a lavapipe kernel runs on.
+    pub software_gpu_threads: Option<String>,
     /// The GPU rows' `device` times come from timestamp queries (false: the adapter has none,
     /// and only the host-side kernel times are shown).
     pub device_timestamps: bool,
@@ -435,6 +438,7 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         software_gpu: backends
             .iter()
             .any(|b| b.gpu().is_some_and(|c| c.adapter.software)),
+        software_gpu_threads: std::env::var("LP_NUM_THREADS").ok(),
         device_timestamps: backends
             .iter()
             .any(|b| b.gpu().is_some_and(|c| c.timestamps)),

@@ -523,6 +523,17 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
         "subgroup vote: off"
     };
     assert!(String::from_utf8_lossy(&o.stdout).contains(shown));
+    // On a software rasterizer, how many worker threads it ran (Mesa's LP_NUM_THREADS).
+    if report["software_gpu"] == true {
+        let shown = match report["software_gpu_threads"].as_str() {
+            Some(n) => format!("its worker threads: LP_NUM_THREADS={n}"),
+            None => "its worker threads: Mesa's default".to_string(),
+        };
+        assert!(
+            String::from_utf8_lossy(&o.stdout).contains(&shown),
+            "{shown}"
+        );
+    }
     // Whether the stages ran their 64-bit-integer kernels, likewise.
     let shown = match report["shader_int64"].as_bool() {
         Some(true) => "64-bit integers: on",

@@ -279,6 +279,12 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
     }
     if r.software_gpu {
         println!("note: the GPU adapter is a software rasterizer (a CPU emulation, e.g. lavapipe): its times say nothing of a real GPU's speed");
+        match &r.software_gpu_threads {
+            Some(n) => println!("  its worker threads: LP_NUM_THREADS={n}"),
+            None => println!(
+                "  its worker threads: Mesa's default, one a core (LP_NUM_THREADS sets them)"
+            ),
+        }
     }
     if r.backends.iter().any(|b| b.starts_with("gpu")) {
         if r.device_timestamps {
