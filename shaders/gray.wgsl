@@ -78,7 +78,7 @@ fn flat_vectors() -> u32 {
     return (params.out_stride * params.height + 3u) >> 2u;
 }
 
-// The output words of vector v, each clamped to the frame's last word for its load.
+// The numbers of output vector v's four words.
 fn flat_words(v: u32) -> vec4<u32> {
     return vec4<u32>(4u * v) + vec4<u32>(0u, 1u, 2u, 3u);
 }
