@@ -13,9 +13,10 @@
 // row arithmetic; its output vector v is words 4v ..= 4v + 3. `main` (any width): rows whose
 // first pixel is not on a vec4 boundary take their four pixels from two vec4s. The driver
 // picks by the width, a test every lane agrees on (a test on the pixel index would be
-// divergent, and lavapipe runs both sides of it). On devices with 64-bit integers the driver
-// runs `aligned_pairs` (gray_int64.wgsl, appended to this file) in place of `aligned`: the same
-// flat kernel, reading a word's four pixels as two u64.
+// divergent, and lavapipe runs both sides of it). `aligned` converts each output vector with
+// `convert_vector`, which the file appended to this one defines: gray_words.wgsl (a vec4<u32>
+// load a word, a vec4<u32> store) or, on devices with 64-bit integers, gray_int64.wgsl (a
+// vec2<u64> load a word, a vec2<u64> store).
 
 struct Params {
     width: u32,
@@ -27,8 +28,6 @@ struct Params {
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> src: array<vec4<u32>>;
 @group(0) @binding(2) var<storage, read_write> dst: array<u32>;
-
-@group(0) @binding(3) var<storage, read_write> dst_vectors: array<vec4<u32>>;
 
 // Output vec4s (`aligned`) and words (`main`) per invocation: the driver's dispatch divides by
 // them.
@@ -63,10 +62,10 @@ fn four_pixels(i: u32) -> vec4<u32> {
     return select(select(s1, s2, shift == 2u), s3, shift == 3u);
 }
 
-// The flat kernels' (`aligned` here, `aligned_pairs` in gray_int64.wgsl) layout: a workgroup
-// converts a block of 64 * ALIGNED_VECS output vec4s (four words, 16 pixels each), its
-// invocations side by side at every step (adjacent lanes, adjacent vectors: coalesced on a
-// GPU). Big frames spread the blocks over a 2D grid of workgroups (65535 a dimension at most).
+// The flat kernel's (`aligned`) layout: a workgroup converts a block of 64 * ALIGNED_VECS
+// output vec4s (four words, 16 pixels each), its invocations side by side at every step
+// (adjacent lanes, adjacent vectors: coalesced on a GPU). Big frames spread the blocks over a
+// 2D grid of workgroups (65535 a dimension at most).
 // Output vector v is words 4v ..= 4v + 3, from source vectors of the same numbers.
 fn flat_first_vector(lid: vec3<u32>, wid: vec3<u32>, groups: vec3<u32>) -> u32 {
     let block = wid.y * groups.x + wid.x;
@@ -106,13 +105,7 @@ fn aligned(
     for (var k = 0u; k < ALIGNED_VECS; k = k + 1u) {
         let v = first + k * 64u;
         if (v < vectors) {
-            let q = flat_loads(v);
-            dst_vectors[v] = flat_padded(v, vec4<u32>(
-                pack_luma(src[q.x]),
-                pack_luma(src[q.y]),
-                pack_luma(src[q.z]),
-                pack_luma(src[q.w]),
-            ));
+            convert_vector(v);
         }
     }
 }

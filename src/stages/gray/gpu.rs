@@ -21,11 +21,10 @@ const WORDS: u32 = 4;
 pub struct GrayStage {
     /// Any width.
     pipeline: wgpu::ComputePipeline,
-    /// Widths that are whole vec4s: the frame as one flat run (`aligned`, or `aligned_pairs`
-    /// with its 64-bit loads on a device with 64-bit integers).
+    /// Widths that are whole vec4s: the frame as one flat run.
     aligned: wgpu::ComputePipeline,
-    /// Whether `aligned` is `aligned_pairs`: its source and output are bindings 4 and 5, not 1
-    /// and 3.
+    /// Whether `aligned` moves its words as `u64` (shaders/gray_int64.wgsl, on a device with
+    /// 64-bit integers): its source and output are bindings 4 and 5, not 1 and 3.
     pairs: bool,
 }
 
@@ -46,11 +45,7 @@ impl GrayStage {
         };
         Self {
             pipeline: ctx.compute_pipeline("gray", &module, "main"),
-            aligned: ctx.compute_pipeline(
-                "gray",
-                &module,
-                if pairs { "aligned_pairs" } else { "aligned" },
-            ),
+            aligned: ctx.compute_pipeline("gray", &module, "aligned"),
             pairs,
         }
     }

@@ -7,10 +7,14 @@
 pub mod cpu;
 pub mod gpu;
 
-pub const SHADER: &str = include_str!("../../../shaders/gray.wgsl");
+/// gray.wgsl with the flat kernel's words moved as `u32` (shaders/gray_words.wgsl).
+pub const SHADER: &str = concat!(
+    include_str!("../../../shaders/gray.wgsl"),
+    include_str!("../../../shaders/gray_words.wgsl")
+);
 
-/// gray.wgsl with the flat kernel's 64-bit-load variant (shaders/gray_int64.wgsl) appended:
-/// for devices with 64-bit integers only (naga rejects `u64` without them).
+/// gray.wgsl with the flat kernel's words moved as `u64` (shaders/gray_int64.wgsl): for
+/// devices with 64-bit integers only (naga rejects `u64` without them).
 pub const SHADER_INT64: &str = concat!(
     include_str!("../../../shaders/gray.wgsl"),
     include_str!("../../../shaders/gray_int64.wgsl")
