@@ -1,12 +1,13 @@
 //! blur 5x5 (sigma 0) at 1280x720: CPU twin; GPU upload, kernel and download separately; the
 //! kernel a word a load beside two words a load where the device has 64-bit integers.
+#[macro_use]
 mod common;
 
 use birdseye::frame::Gray8;
 use birdseye::gpu::{GpuImage, PixelFormat};
 use birdseye::stages::bands::Threads;
 use birdseye::stages::{blur, gray};
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, Criterion};
 
 fn bench(c: &mut Criterion) {
     let frame = gray::cpu::gray(&common::road_frame());
@@ -56,4 +57,4 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group! { name = benches; config = common::config(); targets = bench }
-criterion_main!(benches);
+bench_main!(benches);

@@ -1,5 +1,6 @@
 //! Canny(50, 150) at 1280x720 on the blurred road frame: CPU twin (OpenCV 1 thread: 1.8 ms);
 //! GPU upload, kernel (Sobel + NMS + hysteresis rounds + finalize) and download separately.
+#[macro_use]
 mod common;
 mod timing;
 
@@ -7,7 +8,7 @@ use birdseye::frame::Gray8;
 use birdseye::gpu::{GpuImage, PixelFormat};
 use birdseye::stages::bands::Threads;
 use birdseye::stages::canny::{self, CannyConfig};
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, Criterion};
 
 fn bench(c: &mut Criterion) {
     let src = Gray8::load(&common::data_dir().join("opencv_ref/straight_lines1_blur5.png"))
@@ -79,4 +80,4 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group! { name = benches; config = common::config(); targets = bench }
-criterion_main!(benches);
+bench_main!(benches);

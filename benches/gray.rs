@@ -1,12 +1,13 @@
 //! gray at 1280x720: CPU twin; GPU upload, kernel and download separately; the kernel with
 //! 32-bit loads beside the 64-bit one where the device has 64-bit integers.
+#[macro_use]
 mod common;
 
 use birdseye::frame::Gray8;
 use birdseye::gpu::{GpuImage, PixelFormat};
 use birdseye::stages::bands::Threads;
 use birdseye::stages::gray;
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, Criterion};
 
 fn bench(c: &mut Criterion) {
     let frame = common::road_frame();
@@ -52,4 +53,4 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group! { name = benches; config = common::config(); targets = bench }
-criterion_main!(benches);
+bench_main!(benches);

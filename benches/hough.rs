@@ -2,6 +2,7 @@
 //! of the road frame (18,433 edge pixels). CPU twins (OpenCV 1 thread: 5.4 ms and 6.0 ms);
 //! GPU upload, kernel (compaction + voting + peaks + ranking) and peak read-back separately;
 //! and the whole frame-resident chain (blur, Canny, lines, histogram) per frame.
+#[macro_use]
 mod common;
 mod timing;
 
@@ -11,7 +12,7 @@ use birdseye::stages::histogram;
 use birdseye::stages::histogram::HistogramConfig;
 use birdseye::stages::hough::{self, HoughConfig};
 use birdseye::stages::segments::{self, SegmentConfig};
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, Criterion};
 
 fn bench(c: &mut Criterion) {
     let edges =
@@ -69,4 +70,4 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group! { name = benches; config = common::config(); targets = bench }
-criterion_main!(benches);
+bench_main!(benches);

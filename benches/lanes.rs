@@ -1,6 +1,7 @@
 //! Lane features at 1280x720 (CPU twin; GPU upload, kernel and download separately) and the
 //! lane finder on that frame's feature points (a fresh window search, and a search around the
 //! previous fit).
+#[macro_use]
 mod common;
 
 use birdseye::calib::homography::apply;
@@ -9,7 +10,7 @@ use birdseye::lanes::{BevGeometry, LaneFinder, LaneFinderConfig};
 use birdseye::stages::edge_list;
 use birdseye::stages::lane_features::{self, LaneFeatureConfig};
 use birdseye::stages::warp::{self, Border, WarpConfig};
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, Criterion};
 
 fn bench(c: &mut Criterion) {
     // The classic Udacity bird's-eye view of the road frame (already undistorted by OpenCV).
@@ -71,4 +72,4 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group! { name = benches; config = common::config(); targets = bench }
-criterion_main!(benches);
+bench_main!(benches);

@@ -9,13 +9,14 @@
 //! flight the host's decoding and fitting overlap the device's work on the frames before, so
 //! the time per frame falls from 1 to 3 in flight; with one in flight they take turns.
 
+#[macro_use]
 mod common;
 
 use birdseye::camera::{Distortion, Lens};
 use birdseye::lanes::{BevGeometry, LaneFinder, LaneFinderConfig};
 use birdseye::pipeline::{Backend, EdgeConfig, FrameConfig, FramePipeline};
 use birdseye::stages::warp::{Border, WarpConfig};
-use criterion::{criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
+use criterion::{criterion_group, Criterion, SamplingMode, Throughput};
 
 const BATCH: u64 = 8;
 
@@ -132,4 +133,4 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group! { name = benches; config = common::config(); targets = bench, drive_bench }
-criterion_main!(benches);
+bench_main!(benches);

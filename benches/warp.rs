@@ -1,5 +1,6 @@
 //! warp at 1280x720 -> 1280x720: the bird's-eye homography alone, and fused with lens
 //! undistortion (OpenCV pays undistort 3.0 ms + warp 1.2 ms for the two passes).
+#[macro_use]
 mod common;
 
 use birdseye::frame::{Gray8, Rgba8};
@@ -7,7 +8,7 @@ use birdseye::gpu::{GpuImage, PixelFormat};
 use birdseye::stages::bands::Threads;
 use birdseye::stages::gray;
 use birdseye::stages::warp::{self, Border, WarpConfig};
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, Criterion};
 
 fn specs() -> Vec<(&'static str, WarpConfig)> {
     let h = common::udacity_bev_homography();
@@ -132,4 +133,4 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group! { name = benches; config = common::config(); targets = bench }
-criterion_main!(benches);
+bench_main!(benches);

@@ -185,6 +185,9 @@ pub struct BenchReport {
     /// Mesa's `LP_NUM_THREADS` where set: the software rasterizer's worker threads (its default
     /// is one a core), which decide how many cores a lavapipe kernel runs on.
     pub software_gpu_threads: Option<String>,
+    /// Who set `software_gpu_threads`: `environment` (the user), `birdseye` (the program's
+    /// default, two a core: `gpu::software`), or null (Mesa's default).
+    pub software_gpu_threads_set_by: Option<&'static str>,
     /// The GPU rows' `device` times come from timestamp queries (false: the adapter has none,
     /// and only the host-side kernel times are shown).
     pub device_timestamps: bool,
@@ -438,7 +441,12 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         software_gpu: backends
             .iter()
             .any(|b| b.gpu().is_some_and(|c| c.adapter.software)),
-        software_gpu_threads: std::env::var("LP_NUM_THREADS").ok(),
+        software_gpu_threads: std::env::var(crate::gpu::software::WORKERS_VAR).ok(),
+        software_gpu_threads_set_by: match crate::gpu::software::workers() {
+            crate::gpu::software::Workers::Environment(_) => Some("environment"),
+            crate::gpu::software::Workers::Program(_) => Some("birdseye"),
+            crate::gpu::software::Workers::MesaDefault => None,
+        },
         device_timestamps: backends
             .iter()
             .any(|b| b.gpu().is_some_and(|c| c.timestamps)),

@@ -3,6 +3,11 @@ use std::process::ExitCode;
 mod cli;
 
 fn main() -> ExitCode {
+    // SAFETY: the first thing main does: no other thread exists yet, and no GPU device (which
+    // reads the variable) has been created.
+    unsafe {
+        birdseye::gpu::software::choose_workers();
+    }
     let args = cli::parse();
     match cli::run(args) {
         Ok(()) => ExitCode::SUCCESS,

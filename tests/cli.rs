@@ -485,6 +485,44 @@ fn run_streams_a_video_through_ffmpeg() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("fake.mp4"));
 }
 
+/// A worker count the environment names is the user's: birdseye runs lavapipe with it and says
+/// so, where without one it sets its own (the test above).
+#[test]
+fn bench_keeps_the_software_rasterizers_worker_count_the_environment_names() {
+    let dir = scratch("bench-workers");
+    let json = dir.join("bench.json");
+    let o = Command::new(env!("CARGO_BIN_EXE_birdseye"))
+        .args([
+            "bench",
+            "--backend",
+            "gpu",
+            "--adapter",
+            "cpu",
+            "--runs",
+            "1",
+            "--stages",
+            "gray",
+            "--size",
+            "64x36",
+            "--json",
+            path_str(&json),
+        ])
+        .env("LP_NUM_THREADS", "3")
+        .output()
+        .expect("run birdseye");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(report["software_gpu"], true, "{report}");
+    assert_eq!(report["software_gpu_threads"], "3", "{report}");
+    assert_eq!(
+        report["software_gpu_threads_set_by"], "environment",
+        "{report}"
+    );
+    assert!(String::from_utf8_lossy(&o.stdout)
+        .contains("its worker threads: LP_NUM_THREADS=3, from the environment"));
+}
+
 #[test]
 fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
     let dir = scratch("bench");
@@ -523,12 +561,24 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
         "subgroup vote: off"
     };
     assert!(String::from_utf8_lossy(&o.stdout).contains(shown));
-    // On a software rasterizer, how many worker threads it ran (Mesa's LP_NUM_THREADS).
+    // On a software rasterizer, how many worker threads it ran (Mesa's LP_NUM_THREADS) and who
+    // chose them: the environment's count where it names one, else birdseye's two a core.
     if report["software_gpu"] == true {
-        let shown = match report["software_gpu_threads"].as_str() {
-            Some(n) => format!("its worker threads: LP_NUM_THREADS={n}"),
-            None => "its worker threads: Mesa's default".to_string(),
+        let (shown, set_by) = match std::env::var("LP_NUM_THREADS") {
+            Ok(n) => (
+                format!("its worker threads: LP_NUM_THREADS={n}, from the environment"),
+                "environment",
+            ),
+            Err(_) => {
+                let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+                let n = birdseye::gpu::software::default_workers(cores);
+                (
+                    format!("its worker threads: LP_NUM_THREADS={n}, birdseye's default"),
+                    "birdseye",
+                )
+            }
         };
+        assert_eq!(report["software_gpu_threads_set_by"], set_by, "{report}");
         assert!(
             String::from_utf8_lossy(&o.stdout).contains(&shown),
             "{shown}"

@@ -50,3 +50,22 @@ pub fn submit_and_wait(ctx: &GpuContext, label: &str, f: impl FnOnce(&mut wgpu::
     ctx.run_pass(label, f);
     ctx.wait().expect("device wait");
 }
+
+/// `criterion_main!` that first chooses lavapipe's worker threads as the `birdseye` binary does
+/// (`gpu::software::choose_workers`: two a core unless `LP_NUM_THREADS` is set), so that these
+/// GPU rows and `birdseye bench`'s run a software rasterizer alike.
+#[allow(unused_macros)] // benches without GPU rows keep criterion_main!
+macro_rules! bench_main {
+    ($($group:path),+ $(,)?) => {
+        fn main() {
+            // SAFETY: the first thing main does: no other thread and no GPU device exist yet.
+            unsafe {
+                birdseye::gpu::software::choose_workers();
+            }
+            $($group();)+
+            criterion::Criterion::default()
+                .configure_from_args()
+                .final_summary();
+        }
+    };
+}

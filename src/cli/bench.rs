@@ -279,9 +279,12 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
     }
     if r.software_gpu {
         println!("note: the GPU adapter is a software rasterizer (a CPU emulation, e.g. lavapipe): its times say nothing of a real GPU's speed");
-        match &r.software_gpu_threads {
-            Some(n) => println!("  its worker threads: LP_NUM_THREADS={n}"),
-            None => println!(
+        match (&r.software_gpu_threads, r.software_gpu_threads_set_by) {
+            (Some(n), Some("birdseye")) => println!(
+                "  its worker threads: LP_NUM_THREADS={n}, birdseye's default of two a core (Mesa's one a core often runs a lone dispatch on one core; set LP_NUM_THREADS to choose)"
+            ),
+            (Some(n), _) => println!("  its worker threads: LP_NUM_THREADS={n}, from the environment"),
+            (None, _) => println!(
                 "  its worker threads: Mesa's default, one a core (LP_NUM_THREADS sets them)"
             ),
         }

@@ -8,6 +8,7 @@
 pub mod buffers;
 mod context;
 pub mod readback;
+pub mod software;
 pub mod upload;
 pub mod vote;
 
