@@ -473,17 +473,17 @@ fn finalize(@builtin(global_invocation_id) id: vec3<u32>) {
 }
 
 // The eight gray words of plane word (tx, y); returns its bits (bit b: pixel 32 tx + b).
+// `store_edge_words` comes from the file appended to this one: canny_words.wgsl (a word a
+// store) or, on devices with 64-bit integers, canny_int64.wgsl (two words a store).
 fn write_edges(tx: u32, y: u32) -> u32 {
     let bits = atomicLoad(&strong[plane_index(y, tx)]);
-    let row = y * params.stride;
+    var words: array<u32, 8>;
     for (var k = 0u; k < 8u; k = k + 1u) {
-        let wx = tx * 8u + k;
-        if (wx < params.stride) {
-            let n = bits >> (4u * k);
-            dst[row + wx] = ((n & 1u) * 0xffu) | (((n >> 1u) & 1u) * 0xff00u)
-                | (((n >> 2u) & 1u) * 0xff0000u) | (((n >> 3u) & 1u) * 0xff000000u);
-        }
+        let n = bits >> (4u * k);
+        words[k] = ((n & 1u) * 0xffu) | (((n >> 1u) & 1u) * 0xff00u)
+            | (((n >> 2u) & 1u) * 0xff0000u) | (((n >> 3u) & 1u) * 0xff000000u);
     }
+    store_edge_words(y * params.stride, tx * 8u, words);
     return bits;
 }
 

@@ -195,8 +195,8 @@ pub struct BenchReport {
     /// SIMD group at a time (false: the device has no subgroups, and the fallback runs them).
     pub subgroup_vote: bool,
     /// The GPU stages run their 64-bit-integer kernels (`stages::SHADERS_INT64`: gray's flat
-    /// kernel and the blur's inner tiles load and store two words a component), the device
-    /// having 64-bit integers.
+    /// kernel and the blur's inner tiles load and store two words a component, Canny's edge
+    /// map stores two), the device having 64-bit integers.
     pub shader_int64: bool,
     /// The GPU frame pipeline writes each frame into the kernels' own buffer, mapped (the
     /// device shares the host's memory; src/gpu/upload.rs), rather than through the queue's

@@ -46,6 +46,11 @@ fn gpu_canny_equals_cpu_twin_and_opencv() {
         let gpu = canny::gpu::canny(&ctx, &src, &params).unwrap();
         assert!(gpu == cpu, "vote {}: GPU edges differ", ctx.subgroup_vote());
     }
+    // With the edge map stored two words at a time (shaders/canny_int64.wgsl) and one.
+    for ctx in common::gpu_with_and_without_int64() {
+        let gpu = canny::gpu::canny(&ctx, &src, &params).unwrap();
+        assert!(gpu == cpu, "int64 {}: GPU edges differ", ctx.int64());
+    }
 }
 
 #[test]
@@ -95,10 +100,27 @@ fn gpu_canny_equals_cpu_on_odd_sizes_l1_and_l2() {
     for ctx in common::gpu_with_and_without_vote() {
         canny_on_odd_sizes(&ctx);
     }
+    // The edge map stored a word and two words at a time (shaders/canny_int64.wgsl), on rows
+    // of an odd (203, 130 pixels: 51 and 33 words) and an even number of words (150 pixels: 38,
+    // the last tile's six words three pairs; 1288: 322).
+    for ctx in common::gpu_with_and_without_int64() {
+        assert_eq!(
+            canny::gpu::CannyStage::new(&ctx).stores_pairs(),
+            ctx.int64()
+        );
+        canny_on_odd_sizes(&ctx);
+    }
 }
 
 fn canny_on_odd_sizes(ctx: &birdseye::gpu::GpuContext) {
-    for (w, h, seed) in [(1, 1, 1), (3, 2, 2), (203, 150, 3), (130, 67, 4)] {
+    for (w, h, seed) in [
+        (1, 1, 1),
+        (3, 2, 2),
+        (203, 150, 3),
+        (130, 67, 4),
+        (150, 70, 5),
+        (1288, 40, 6),
+    ] {
         let img = texture(w, h, seed);
         for params in [
             CannyConfig {

@@ -301,7 +301,7 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
             println!("subgroup vote: off (the device has no subgroups: kernels run their rare paths in every SIMD group)");
         }
         if r.shader_int64 {
-            println!("64-bit integers: on (gray's flat kernel and the blur's inner tiles move two words a load and a store; shaders/*_int64.wgsl)");
+            println!("64-bit integers: on (gray's flat kernel and the blur's inner tiles move two words a load and a store, Canny's edge map two words a store; shaders/*_int64.wgsl)");
         } else {
             println!("64-bit integers: off (the device has none: gray and the blur move one word a load and a store)");
         }

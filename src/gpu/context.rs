@@ -228,7 +228,8 @@ impl GpuContext {
         // Subgroups where offered: the shaders' vote (shaders/vote.wgsl) needs them.
         required_features |= adapter.features() & wgpu::Features::SUBGROUP;
         // 64-bit integers where offered: gray's flat kernel and the blur's inner tiles move two
-        // words a load and a store with them (shaders/*_int64.wgsl).
+        // words a load and a store with them, Canny's edge map two words a store
+        // (shaders/*_int64.wgsl).
         required_features |= adapter.features() & wgpu::Features::SHADER_INT64;
         // Frames written straight into the kernels' buffer where the device's memory is the
         // host's (src/gpu/upload.rs); on a discrete GPU such a buffer would be slow to read.

@@ -39,4 +39,5 @@ pub const SHADERS: &[(&str, &str)] = &[
 pub const SHADERS_INT64: &[(&str, &str)] = &[
     ("gray_int64", gray::SHADER_INT64),
     ("blur_int64", blur::SHADER_INT64),
+    ("canny_int64", canny::SHADER_INT64),
 ];

@@ -71,6 +71,9 @@ pub struct CannyStage {
     control: wgpu::ComputePipeline,
     finalize: wgpu::ComputePipeline,
     finalize_list: wgpu::ComputePipeline,
+    /// Whether the finalize kernels store the edge map two words at a time
+    /// (shaders/canny_int64.wgsl): they bind it again as pairs, binding 9.
+    pairs: bool,
 }
 
 /// One source/destination pair with its device-resident intermediates.
@@ -98,7 +101,12 @@ pub struct CannyBinding {
 
 impl CannyStage {
     pub fn new(ctx: &GpuContext) -> Self {
-        let module = ctx.shader("canny", super::SHADER);
+        let pairs = ctx.int64();
+        let module = if pairs {
+            ctx.shader("canny int64", super::SHADER_INT64)
+        } else {
+            ctx.shader("canny", super::SHADER)
+        };
         Self {
             detect: ctx.compute_pipeline("canny detect", &module, "detect"),
             hysteresis: ctx.compute_pipeline("canny hysteresis", &module, "hysteresis"),
@@ -111,7 +119,14 @@ impl CannyStage {
             ),
             finalize: ctx.compute_pipeline("canny finalize", &module, "finalize"),
             finalize_list: ctx.compute_pipeline("canny finalize list", &module, "finalize_list"),
+            pairs,
         }
+    }
+
+    /// Whether the finalize kernels store the edge map two words at a time
+    /// (shaders/canny_int64.wgsl).
+    pub fn stores_pairs(&self) -> bool {
+        self.pairs
     }
 
     /// Makes `binding` list its edges into `list` as it writes the edge map (the frame
@@ -133,7 +148,8 @@ impl CannyStage {
                 entry(11, &list.mask),
                 entry(12, &list.list.count),
                 entry(13, &list.list.points),
-            ],
+                entry(9, &binding.dst),
+            ][..if self.pairs { 8 } else { 7 }],
         ));
     }
 
@@ -226,7 +242,12 @@ impl CannyStage {
                 ctx,
                 "canny finalize",
                 &self.finalize,
-                &[entry(0, &uniform), entry(3, &strong), entry(4, &dst.buffer)],
+                &[
+                    entry(0, &uniform),
+                    entry(3, &strong),
+                    entry(4, &dst.buffer),
+                    entry(9, &dst.buffer),
+                ][..if self.pairs { 4 } else { 3 }],
             ),
             tile_groups,
             finalize_groups: [groups(tiles_x, 8), groups(src.height, 8)],

@@ -17,7 +17,18 @@ pub mod gpu;
 
 use crate::error::{Error, Result};
 
-pub const SHADER: &str = include_str!("../../../shaders/canny.wgsl");
+/// canny.wgsl with its edge map stored a word at a time (shaders/canny_words.wgsl).
+pub const SHADER: &str = concat!(
+    include_str!("../../../shaders/canny.wgsl"),
+    include_str!("../../../shaders/canny_words.wgsl")
+);
+
+/// canny.wgsl with its edge map stored two words at a time (shaders/canny_int64.wgsl): for
+/// devices with 64-bit integers only.
+pub const SHADER_INT64: &str = concat!(
+    include_str!("../../../shaders/canny.wgsl"),
+    include_str!("../../../shaders/canny_int64.wgsl")
+);
 
 /// `tan(22.5°)` in 15-bit fixed point, as OpenCV rounds it.
 pub const TG22: i32 = 13573;
