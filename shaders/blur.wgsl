@@ -319,10 +319,15 @@ fn fused_tile(tx: u32, ty: u32, edge: bool) {
         for (var q = 0u; q < TILE_WORDS; q = q + 1u) {
             let v = k.x * (spread(s0[q]) + spread(s4[q])) + k.y * (spread(s1[q]) + spread(s3[q]))
                 + k.z * spread(s2[q]) + vec4<u32>(32768u);
-            let o = min(v >> vec4<u32>(16u), vec4<u32>(255u));
-            // Pixels past the width in the last word stay 0.
-            let x = vec4<i32>(i32((tx * TILE_WORDS + q) * 4u)) + vec4<i32>(0, 1, 2, 3);
-            let b = select(vec4<u32>(0u), o, x < vec4<i32>(width)) << vec4<u32>(0u, 8u, 16u, 24u);
+            // At most 255: the taps are nonnegative and sum to 256, so v <= 255 * 2^16 + 2^15.
+            var o = v >> vec4<u32>(16u);
+            if (edge) {
+                // Pixels past the width in the last word stay 0 (inside the row every pixel
+                // of the tile is in the frame).
+                let x = vec4<i32>(i32((tx * TILE_WORDS + q) * 4u)) + vec4<i32>(0, 1, 2, 3);
+                o = select(vec4<u32>(0u), o, x < vec4<i32>(width));
+            }
+            let b = o << vec4<u32>(0u, 8u, 16u, 24u);
             out[q] = b.x | b.y | b.z | b.w;
         }
         if (edge) {
