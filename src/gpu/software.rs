@@ -6,8 +6,11 @@
 //! timehist` showed both woken onto the same core, the second waiting in its run queue for as
 //! long as the first ran (a scheduling delay of 1.48 ms against the first's 1.47 ms run) while
 //! the other core idled, so the dispatch took what one worker takes alone (gray's kernel: 1.40
-//! ms median with two, 1.50 with one). With two workers a core the runs are half as long and a
-//! core that idles finds a queued worker to take: 0.75 ms, and the whole frame 23.9 -> 15.8 ms.
+//! ms median with two, 1.50 with one, 0.75 with four). With two workers a core the runs are half
+//! as long and a core that idles finds a queued worker to take. In three alternating rounds of
+//! `birdseye bench` (2026-12-23) two workers against four: gray's kernel 0.80-0.91 against
+//! 0.47-0.75 ms, Canny's 3.77-4.02 against 2.89-3.92; the whole frame, many dispatches a
+//! submission, neither way (12.8-19.9 against 14.1-18.9 ms).
 //!
 //! The variable is read when the device is created, so a program chooses before it creates
 //! one: `birdseye`'s `main` calls [`choose_workers`] first of all, which leaves a count the
