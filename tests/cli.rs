@@ -486,7 +486,7 @@ fn run_streams_a_video_through_ffmpeg() {
 }
 
 /// A worker count the environment names is the user's: birdseye runs lavapipe with it and says
-/// so, where without one it sets its own (the test above).
+/// so, where without one it sets its own (the next test).
 #[test]
 fn bench_keeps_the_software_rasterizers_worker_count_the_environment_names() {
     let dir = scratch("bench-workers");

@@ -303,7 +303,7 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
         if r.shader_int64 {
             println!("64-bit integers: on (gray's flat kernel and the blur's inner tiles move two words a load and a store, Canny's edge map two words a store; shaders/*_int64.wgsl)");
         } else {
-            println!("64-bit integers: off (the device has none: gray and the blur move one word a load and a store)");
+            println!("64-bit integers: off (the device has none: gray, the blur and Canny's edge map move one word a load and a store)");
         }
         if r.mapped_frame_upload {
             println!("frame upload: mapped (the whole-frame rows write each frame into the kernels' buffer: the device shares the host's memory)");
