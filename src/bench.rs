@@ -432,6 +432,7 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         }
     }
     check_digests(&stages, &pipeline)?;
+    let workers = crate::gpu::software::workers();
     Ok(BenchReport {
         width: w,
         height: h,
@@ -441,12 +442,8 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         software_gpu: backends
             .iter()
             .any(|b| b.gpu().is_some_and(|c| c.adapter.software)),
-        software_gpu_threads: std::env::var(crate::gpu::software::WORKERS_VAR).ok(),
-        software_gpu_threads_set_by: match crate::gpu::software::workers() {
-            crate::gpu::software::Workers::Environment(_) => Some("environment"),
-            crate::gpu::software::Workers::Program(_) => Some("birdseye"),
-            crate::gpu::software::Workers::MesaDefault => None,
-        },
+        software_gpu_threads: workers.count(),
+        software_gpu_threads_set_by: workers.set_by(),
         device_timestamps: backends
             .iter()
             .any(|b| b.gpu().is_some_and(|c| c.timestamps)),

@@ -354,6 +354,22 @@ impl GpuContext {
         )
     }
 
+    /// A stage's shader in the variant this context runs: `int64` (its `stages::SHADERS_INT64`
+    /// entry) where [`int64`](Self::int64) is on, else `words`; and whether it took `int64`,
+    /// whose kernels bind their buffers again as 64-bit pairs.
+    pub(crate) fn stage_shader(
+        &self,
+        label: &str,
+        words: &str,
+        int64: &str,
+    ) -> (wgpu::ShaderModule, bool) {
+        if self.int64 {
+            (self.shader(&format!("{label} int64"), int64), true)
+        } else {
+            (self.shader(label, words), false)
+        }
+    }
+
     /// Whether the shaders compiled on this context vote across subgroups (shaders/vote.wgsl):
     /// the device has subgroups, and [`with_subgroup_vote`](Self::with_subgroup_vote) did not
     /// turn it off.

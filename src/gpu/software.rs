@@ -40,6 +40,26 @@ pub enum Workers {
     MesaDefault,
 }
 
+impl Workers {
+    /// The count as `LP_NUM_THREADS` holds it (none for Mesa's default).
+    pub fn count(&self) -> Option<String> {
+        match self {
+            Workers::Environment(v) => Some(v.clone()),
+            Workers::Program(n) => Some(n.to_string()),
+            Workers::MesaDefault => None,
+        }
+    }
+
+    /// Who set it: `environment`, `birdseye`, or none (Mesa's default).
+    pub fn set_by(&self) -> Option<&'static str> {
+        match self {
+            Workers::Environment(_) => Some("environment"),
+            Workers::Program(_) => Some("birdseye"),
+            Workers::MesaDefault => None,
+        }
+    }
+}
+
 static CHOSEN: OnceLock<usize> = OnceLock::new();
 
 /// Sets `LP_NUM_THREADS` to [`default_workers`] of the machine's cores unless the environment

@@ -47,35 +47,47 @@ pub fn gpu() -> GpuContext {
 /// The GPU context twice: its kernels with the subgroup vote (shaders/vote.wgsl; on wherever
 /// the device has subgroups, as lavapipe does) and with the fallback, for parity tests of both.
 pub fn gpu_with_and_without_vote() -> [GpuContext; 2] {
-    let ctx = gpu();
-    let has_subgroups = ctx.device.features().contains(wgpu::Features::SUBGROUP);
-    assert_eq!(
-        ctx.subgroup_vote(),
-        has_subgroups,
-        "the vote is on exactly where the device has subgroups"
-    );
-    let off = ctx.with_subgroup_vote(false);
-    assert!(!off.subgroup_vote());
-    [ctx, off]
+    gpu_with_and_without(
+        "the subgroup vote",
+        wgpu::Features::SUBGROUP,
+        GpuContext::subgroup_vote,
+        GpuContext::with_subgroup_vote,
+    )
 }
 
 /// The GPU context twice: its stages with their 64-bit-integer kernels (`stages::SHADERS_INT64`;
 /// on wherever the device has 64-bit integers, as lavapipe does) and without, for parity tests
 /// of both.
 pub fn gpu_with_and_without_int64() -> [GpuContext; 2] {
+    gpu_with_and_without(
+        "the 64-bit kernels",
+        wgpu::Features::SHADER_INT64,
+        GpuContext::int64,
+        GpuContext::with_int64,
+    )
+}
+
+/// The GPU context with a kernel variant on (`on` true exactly where the device has `feature`)
+/// and off (`with(false)`). On a software adapter (lavapipe, as in CI) the feature must be
+/// there, so that both variants are among those tested.
+fn gpu_with_and_without(
+    what: &str,
+    feature: wgpu::Features,
+    on: fn(&GpuContext) -> bool,
+    with: fn(&GpuContext, bool) -> GpuContext,
+) -> [GpuContext; 2] {
     let ctx = gpu();
-    let has_int64 = ctx.device.features().contains(wgpu::Features::SHADER_INT64);
+    let has = ctx.device.features().contains(feature);
     assert_eq!(
-        ctx.int64(),
-        has_int64,
-        "the 64-bit kernels are on exactly where the device has 64-bit integers"
+        on(&ctx),
+        has,
+        "{what}: on exactly where the device has {feature:?}"
     );
     if ctx.adapter.software {
-        // lavapipe, as in CI: the 64-bit kernels must be among those tested.
-        assert!(has_int64, "{} has no 64-bit integers", ctx.adapter.name);
+        assert!(has, "{} has no {feature:?}", ctx.adapter.name);
     }
-    let off = ctx.with_int64(false);
-    assert!(!off.int64());
+    let off = with(&ctx, false);
+    assert!(!on(&off), "{what}: still on after turning it off");
     [ctx, off]
 }
 

@@ -57,12 +57,7 @@ const FUSED_WORDS: u32 = 4;
 
 impl BlurStage {
     pub fn new(ctx: &GpuContext) -> Self {
-        let pairs = ctx.int64();
-        let module = if pairs {
-            ctx.shader("blur int64", super::SHADER_INT64)
-        } else {
-            ctx.shader("blur", super::SHADER)
-        };
+        let (module, pairs) = ctx.stage_shader("blur", super::SHADER, super::SHADER_INT64);
         Self {
             fused: ctx.compute_pipeline("blur fused", &module, "fused"),
             pairs,

@@ -101,12 +101,7 @@ pub struct CannyBinding {
 
 impl CannyStage {
     pub fn new(ctx: &GpuContext) -> Self {
-        let pairs = ctx.int64();
-        let module = if pairs {
-            ctx.shader("canny int64", super::SHADER_INT64)
-        } else {
-            ctx.shader("canny", super::SHADER)
-        };
+        let (module, pairs) = ctx.stage_shader("canny", super::SHADER, super::SHADER_INT64);
         Self {
             detect: ctx.compute_pipeline("canny detect", &module, "detect"),
             hysteresis: ctx.compute_pipeline("canny hysteresis", &module, "hysteresis"),

@@ -37,12 +37,7 @@ pub struct GrayBinding {
 
 impl GrayStage {
     pub fn new(ctx: &GpuContext) -> Self {
-        let pairs = ctx.int64();
-        let module = if pairs {
-            ctx.shader("gray int64", super::SHADER_INT64)
-        } else {
-            ctx.shader("gray", super::SHADER)
-        };
+        let (module, pairs) = ctx.stage_shader("gray", super::SHADER, super::SHADER_INT64);
         Self {
             pipeline: ctx.compute_pipeline("gray", &module, "main"),
             aligned: ctx.compute_pipeline("gray", &module, "aligned"),
