@@ -156,6 +156,14 @@ pub struct PipelineRow {
     /// is upload, readback and waiting rather than kernels.
     pub device_ms_per_frame: Option<f64>,
     pub device_stages: Vec<DeviceStageRow>,
+    /// CPU time of the whole process per frame over the row (every thread's: a software
+    /// adapter's workers are threads of this process), and that time over the wall time: how
+    /// many cores the row kept busy. Where the GPU is a real one, the CPU time is the host's own
+    /// work, which frames in flight overlap with the device's; on a software adapter the
+    /// kernels run on these same cores, so frames in flight can only fill what they leave idle.
+    /// `None` where the platform has no process CPU clock (not Unix).
+    pub process_cpu_ms_per_frame: Option<f64>,
+    pub cores_busy: Option<f64>,
     /// Bytes uploaded and read back per frame.
     pub upload_bytes: u64,
     pub readback_bytes: Option<u64>,
@@ -188,6 +196,8 @@ pub struct BenchReport {
     /// Who set `software_gpu_threads`: `environment` (the user), `birdseye` (the program's
     /// default, two a core: `gpu::software`), or null (Mesa's default).
     pub software_gpu_threads_set_by: Option<&'static str>,
+    /// The cores this process may run on (the most `cores_busy` can be).
+    pub cores: usize,
     /// The GPU rows' `device` times come from timestamp queries (false: the adapter has none,
     /// and only the host-side kernel times are shown).
     pub device_timestamps: bool,
@@ -444,6 +454,7 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
             .any(|b| b.gpu().is_some_and(|c| c.adapter.software)),
         software_gpu_threads: workers.count(),
         software_gpu_threads_set_by: workers.set_by(),
+        cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
         device_timestamps: backends
             .iter()
             .any(|b| b.gpu().is_some_and(|c| c.timestamps)),
@@ -990,6 +1001,7 @@ fn pipeline_row(
         Ok(())
     };
     let mut outputs = Vec::with_capacity(frames);
+    let cpu_before = process_cpu_time();
     let start = Instant::now();
     for n in 0..frames {
         let done = pipeline.submit(n as u64 + 1, &i.frame, None)?;
@@ -1000,6 +1012,9 @@ fn pipeline_row(
     fit(&done)?;
     outputs.extend(done);
     let seconds = start.elapsed().as_secs_f64();
+    let cpu_seconds = process_cpu_time()
+        .zip(cpu_before)
+        .map(|(after, before)| after.saturating_sub(before).as_secs_f64());
     if lanes_found == 0 {
         return Err(Error::param(
             "bench",
@@ -1054,12 +1069,35 @@ fn pipeline_row(
         device_ms_per_frame: (!device_stages.is_empty())
             .then(|| device_stages.iter().map(|s| s.ms).sum()),
         device_stages,
+        process_cpu_ms_per_frame: cpu_seconds.map(|s| s * 1e3 / frames as f64),
+        cores_busy: cpu_seconds.map(|s| s / seconds.max(1e-9)),
         upload_bytes: i.frame.data.len() as u64,
         readback_bytes: readback,
         warped_by_run_map: mapped,
         // Every frame is the same: one output stands for all.
         digest: output_digest(&outputs[..1]),
     })
+}
+
+/// CPU time this process has used so far, all its threads together (a software adapter's
+/// workers among them); `None` where there is no such clock.
+fn process_cpu_time() -> Option<std::time::Duration> {
+    #[cfg(unix)]
+    {
+        let mut t = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `t` is a valid, writable timespec that outlives the call, and the call
+        // writes nothing else; CLOCK_PROCESS_CPUTIME_ID is a POSIX clock (an error, not
+        // undefined behaviour, where a system lacks it).
+        let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
+        (rc == 0).then(|| std::time::Duration::new(t.tv_sec as u64, t.tv_nsec as u32))
+    }
+    #[cfg(not(unix))]
+    {
+        None
+    }
 }
 
 /// One bar series of the chart: a backend at a thread count, or the GPU's kernel alone.

@@ -630,6 +630,28 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
         assert_eq!(row["digest"], pipeline[0]["digest"]);
     }
     assert!(pipeline[0]["warped_by_run_map"].is_null(), "the CPU row");
+    // Each row's CPU time (the whole process's: a software adapter's workers too) and the cores
+    // it kept busy, at most the machine's; the CPU row runs its frame on one thread.
+    let cores = report["cores"].as_f64().unwrap();
+    for row in pipeline {
+        let (cpu, busy) = (
+            row["process_cpu_ms_per_frame"].as_f64().unwrap(),
+            row["cores_busy"].as_f64().unwrap(),
+        );
+        assert!(cpu > 0.0 && busy > 0.0 && busy <= cores + 0.1, "{row}");
+    }
+    assert!(
+        pipeline[0]["cores_busy"].as_f64().unwrap() < 1.5,
+        "{}",
+        pipeline[0]
+    );
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(
+        text.matches("    CPU time of this process: ").count(),
+        3,
+        "{text}"
+    );
+    assert!(text.contains("  gpu, frames in flight 1, 2: "), "{text}");
     for row in &pipeline[1..] {
         // The bench's frames share one homography: after the warm-up frame, every frame's
         // colour warp reads the run map.

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use birdseye::bench::{self, BenchConfig, BenchReport, Stage, Timing};
+use birdseye::bench::{self, BenchConfig, BenchReport, PipelineRow, Stage, Timing};
 use birdseye::camera::CameraFile;
 use birdseye::frame::Rgba8;
 use birdseye::pipeline::{Backend, BackendChoice};
@@ -378,12 +378,44 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
                 p.ms_per_frame
             );
         }
+        if let (Some(cpu), Some(busy)) = (p.process_cpu_ms_per_frame, p.cores_busy) {
+            let gpu = p.backend.starts_with("gpu");
+            let why = match (gpu, r.software_gpu) {
+                (true, true) => {
+                    " (a software adapter: its kernels run on these cores, so frames in flight \
+                     can only fill what they leave idle)"
+                }
+                (true, false) => {
+                    " (the host's work: frames in flight overlap it with the device's)"
+                }
+                (false, _) => "",
+            };
+            println!(
+                "    CPU time of this process: {cpu:.2} ms/frame, {busy:.2} of {} cores busy{why}",
+                r.cores
+            );
+        }
         if let Some(n) = p.warped_by_run_map {
             println!(
                 "    warp by the run map (the homography repeats): {n} of {} frames",
                 p.frames
             );
         }
+    }
+    let gpu_rows: Vec<&PipelineRow> = r
+        .pipeline
+        .iter()
+        .filter(|p| p.backend.starts_with("gpu"))
+        .collect();
+    if gpu_rows.len() > 1 {
+        let list = |f: &dyn Fn(&PipelineRow) -> String| {
+            gpu_rows.iter().map(|p| f(p)).collect::<Vec<_>>().join(", ")
+        };
+        println!(
+            "  gpu, frames in flight {}: {} frames/s",
+            list(&|p| p.in_flight.to_string()),
+            list(&|p| format!("{:.1}", p.frames_per_second)),
+        );
     }
     if let Some(ms) = opencv_ms(timings, WHOLE_FRAME) {
         println!(
