@@ -12,7 +12,9 @@
 // word on each side) and the 16-bit sums never go through memory. Its tiles inside the row
 // read and write their rows through `interior_row` and `store_interior_row`, which the file
 // appended to this one defines: blur_words.wgsl (a word a load and a store) or, on devices with
-// 64-bit integers, blur_int64.wgsl (two words a load and a store).
+// 64-bit integers, blur_int64.wgsl (two words a load and a store). `fused_factored` is `fused`
+// for taps that are all multiples of 16 (OpenCV's sigma-0 3x3 and 5x5), from the taps over 16:
+// its vertical sums fit 16 bits and run two pixels a word, as the horizontal ones do.
 
 struct Params {
     width: u32,
@@ -278,17 +280,48 @@ fn fused(@builtin(global_invocation_id) id: vec3<u32>, @builtin(workgroup_id) wi
     // loads: a test on the workgroup's position is the same in every lane, so lavapipe branches
     // instead of running both sides (callgrind: 391 -> 376 million instructions for the bench's
     // blur row; the rest is the scalarized loads and stores, and spilled sums).
-    let group_words = FUSED_GROUP_X * TILE_WORDS;
-    let inside = wid.x >= 1u && (wid.x + 1u) * group_words * 4u + 2u <= params.width;
-    if (inside) {
-        fused_tile(id.x, id.y, false);
+    if (fused_group_inside(wid)) {
+        fused_tile(id.x, id.y, false, false);
     } else {
-        fused_tile(id.x, id.y, true);
+        fused_tile(id.x, id.y, true, false);
     }
 }
 
-// One fused tile (`edge`: whether a tap may fall outside the row, a constant at each call).
-fn fused_tile(tx: u32, ty: u32, edge: bool) {
+// `fused` for kernels whose taps are all multiples of 16 (3x3 and 5x5 with OpenCV's sigma 0:
+// 64 128 64 and 16 64 96 64 16), the uniform holding the taps over 16 (c_i = k_i / 16, summing
+// to 16). The sums then shrink by 16 a pass: the horizontal ones to at most 255 * 16 and the
+// vertical ones to V' = V / 256 <= 255 * 256 = 65280, so the vertical pass too runs on two
+// pixels a word in 16-bit halves (packed_sums' layout), never carrying from one half into the
+// other (every partial sum is at most the whole, and the taps are nonnegative). Its output is
+// the same byte: (V + 2^15) >> 16 = (256 V' + 2^15) >> 16 = (V' + 128) >> 8. A word's vertical
+// sums are then seven operations on two words instead of some thirty on four lanes (callgrind,
+// the kernel's own code on the bench's 1280x720 frame: 11.2 -> 9.9 million instructions; about
+// half of what is left is lavapipe's lane-by-lane loads and stores).
+@compute @workgroup_size(FUSED_GROUP_X, 4, 1)
+fn fused_factored(@builtin(global_invocation_id) id: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    if (fused_group_inside(wid)) {
+        fused_tile(id.x, id.y, false, true);
+    } else {
+        fused_tile(id.x, id.y, true, true);
+    }
+}
+
+// Whether every tap of the workgroup's tiles lies inside the row.
+fn fused_group_inside(wid: vec3<u32>) -> bool {
+    let group_words = FUSED_GROUP_X * TILE_WORDS;
+    return wid.x >= 1u && (wid.x + 1u) * group_words * 4u + 2u <= params.width;
+}
+
+// The bytes of output word wx that lie in the row (pixels past the width stay 0).
+fn inside_bytes(wx: u32) -> u32 {
+    let x = vec4<u32>(wx * 4u) + vec4<u32>(0u, 1u, 2u, 3u);
+    let b = select(vec4<u32>(0u), vec4<u32>(0xffu) << vec4<u32>(0u, 8u, 16u, 24u), x < vec4<u32>(params.width));
+    return b.x | b.y | b.z | b.w;
+}
+
+// One fused tile (`edge`: whether a tap may fall outside the row; `factored`: the taps are the
+// kernel's over 16, `fused_factored`; both constants at each call).
+fn fused_tile(tx: u32, ty: u32, edge: bool, factored: bool) {
     if (tx * TILE_WORDS >= params.stride || ty * TILE >= params.height) {
         return;
     }
@@ -307,7 +340,6 @@ fn fused_tile(tx: u32, ty: u32, edge: bool) {
     var s1 = horizontal_sums(tx, source_row(y0 - 1, h, vy), hx, k, edge);
     var s2 = horizontal_sums(tx, source_row(y0, h, vy), hx, k, edge);
     var s3 = horizontal_sums(tx, source_row(y0 + 1, h, vy), hx, k, edge);
-    let width = i32(params.width);
     for (var i = 0u; i < TILE; i = i + 1u) {
         let y = y0 + i32(i);
         if (y >= h) {
@@ -317,18 +349,16 @@ fn fused_tile(tx: u32, ty: u32, edge: bool) {
         let row = u32(y) * params.stride;
         var out: array<u32, TILE_WORDS>;
         for (var q = 0u; q < TILE_WORDS; q = q + 1u) {
-            let v = k.x * (spread(s0[q]) + spread(s4[q])) + k.y * (spread(s1[q]) + spread(s3[q]))
-                + k.z * spread(s2[q]) + vec4<u32>(32768u);
-            // At most 255: the taps are nonnegative and sum to 256, so v <= 255 * 2^16 + 2^15.
-            var o = v >> vec4<u32>(16u);
+            if (factored) {
+                out[q] = factored_word(s0[q], s1[q], s2[q], s3[q], s4[q], k);
+            } else {
+                out[q] = exact_word(s0[q], s1[q], s2[q], s3[q], s4[q], k);
+            }
             if (edge) {
                 // Pixels past the width in the last word stay 0 (inside the row every pixel
                 // of the tile is in the frame).
-                let x = vec4<i32>(i32((tx * TILE_WORDS + q) * 4u)) + vec4<i32>(0, 1, 2, 3);
-                o = select(vec4<u32>(0u), o, x < vec4<i32>(width));
+                out[q] = out[q] & inside_bytes(tx * TILE_WORDS + q);
             }
-            let b = o << vec4<u32>(0u, 8u, 16u, 24u);
-            out[q] = b.x | b.y | b.z | b.w;
         }
         if (edge) {
             for (var q = 0u; q < TILE_WORDS; q = q + 1u) {
@@ -346,6 +376,24 @@ fn fused_tile(tx: u32, ty: u32, edge: bool) {
         s2 = s3;
         s3 = s4;
     }
+}
+
+// An output word from the horizontal sums (packed_sums) of its five source rows, top to
+// bottom, and the taps k (outer .. centre).
+fn exact_word(s0: vec2<u32>, s1: vec2<u32>, s2: vec2<u32>, s3: vec2<u32>, s4: vec2<u32>, k: vec3<u32>) -> u32 {
+    let v = k.x * (spread(s0) + spread(s4)) + k.y * (spread(s1) + spread(s3)) + k.z * spread(s2)
+        + vec4<u32>(32768u);
+    // At most 255: the taps are nonnegative and sum to 256, so v <= 255 * 2^16 + 2^15.
+    let b = (v >> vec4<u32>(16u)) << vec4<u32>(0u, 8u, 16u, 24u);
+    return b.x | b.y | b.z | b.w;
+}
+
+// `exact_word` for the taps over 16 (`fused_factored`), in 16-bit halves: each half of v.x
+// (pixels 0 and 2) and v.y (1 and 3) is V' + 128 <= 65408.
+fn factored_word(s0: vec2<u32>, s1: vec2<u32>, s2: vec2<u32>, s3: vec2<u32>, s4: vec2<u32>, k: vec3<u32>) -> u32 {
+    let v = k.x * (s0 + s4) + k.y * (s1 + s3) + k.z * s2 + vec2<u32>(0x00800080u);
+    let b = (v >> vec2<u32>(8u)) & vec2<u32>(0x00ff00ffu);
+    return b.x | (b.y << 8u);
 }
 
 // Source row of output-row offset y: reflected (REFLECT_101) at the frame's top and bottom.

@@ -22,7 +22,27 @@ fn gpu_blur_equals_cpu_twin_for_every_kernel_size() {
     // The fused kernel's rows two words a load and a store (shaders/blur_int64.wgsl) and one.
     for ctx in common::gpu_with_and_without_int64() {
         assert_eq!(blur::gpu::BlurStage::new(&ctx).loads_pairs(), ctx.int64());
-        for (ksize, sigma) in [(5, 0.0), (3, 0.0), (9, 0.0), (15, 2.5), (7, 1.2)] {
+        // 5x5 and 3x3 with sigma 0 run the fused kernel on taps over 16 (`fused_factored`),
+        // 5x5 and 3x3 with these sigmas the fused one on the taps, the others two passes.
+        let kernels = [
+            (5, 0.0),
+            (3, 0.0),
+            (5, 1.4),
+            (3, 0.7),
+            (9, 0.0),
+            (15, 2.5),
+            (7, 1.2),
+        ];
+        let factored: Vec<bool> = kernels
+            .iter()
+            .map(|&(k, s)| blur::gpu::runs_factored(&blur::BlurConfig::gaussian(k, s).unwrap()))
+            .collect();
+        assert_eq!(
+            factored,
+            [true, true, false, false, false, false, false],
+            "{kernels:?}"
+        );
+        for (ksize, sigma) in kernels {
             let cpu = blur::cpu::gaussian_blur(&gray, ksize, sigma).unwrap();
             let gpu = blur::gpu::gaussian_blur(&ctx, &gray, ksize, sigma).unwrap();
             let (over, max) = common::diff_stats(&cpu.data, &gpu.data, 0);
@@ -61,9 +81,50 @@ fn gpu_blur_handles_small_and_odd_sizes() {
         ] {
             let data: Vec<u8> = (0..w * h).map(|i| (i * 97 % 253) as u8).collect();
             let img = Gray8::from_vec(w, h, data).unwrap();
-            let cpu = blur::cpu::gaussian_blur(&img, 5, 0.0).unwrap();
-            let gpu = blur::gpu::gaussian_blur(&ctx, &img, 5, 0.0).unwrap();
-            assert_eq!(cpu, gpu, "{w}x{h}, int64 {}", ctx.int64());
+            // Both fused kernels: on the taps over 16 (sigma 0) and on the taps (sigma 1.4).
+            for sigma in [0.0, 1.4] {
+                let cpu = blur::cpu::gaussian_blur(&img, 5, sigma).unwrap();
+                let gpu = blur::gpu::gaussian_blur(&ctx, &img, 5, sigma).unwrap();
+                assert_eq!(cpu, gpu, "{w}x{h}, sigma {sigma}, int64 {}", ctx.int64());
+            }
+        }
+    }
+}
+
+#[test]
+fn gpu_blur_on_taps_over_16_keeps_its_16_bit_halves_apart_at_the_largest_sums() {
+    // `fused_factored` adds two pixels' sums in the halves of one word: all-255 areas give the
+    // largest sum a half holds (255 * 256 before the rounding), beside 0 in the other half
+    // (stripes a pixel wide and two wide, which put 255 in one parity of pixels) and in the
+    // next row (stripes across). Any carry between halves, or an overflow, shows.
+    let (w, h) = (133, 70);
+    type Pattern = fn(u32, u32) -> u8;
+    let patterns: [(&str, Pattern); 5] = [
+        ("all 255", |_, _| 255),
+        ("columns 255 0", |x, _| if x % 2 == 0 { 255 } else { 0 }),
+        (
+            "columns 255 255 0 0",
+            |x, _| if x % 4 < 2 { 255 } else { 0 },
+        ),
+        ("rows 255 0", |_, y| if y % 2 == 0 { 255 } else { 0 }),
+        ("checker", |x, y| if (x + y) % 2 == 0 { 255 } else { 0 }),
+    ];
+    for ctx in common::gpu_with_and_without_int64() {
+        for (name, pattern) in patterns {
+            let data: Vec<u8> = (0..w * h).map(|i| pattern(i % w, i / w)).collect();
+            let img = Gray8::from_vec(w, h, data).unwrap();
+            for ksize in [3, 5] {
+                let kernel = blur::BlurConfig::gaussian(ksize, 0.0).unwrap();
+                assert!(blur::gpu::runs_factored(&kernel));
+                assert_eq!(
+                    blur::cpu::gaussian_blur(&img, ksize, 0.0).unwrap().data,
+                    naive_blur(&img, kernel.taps()),
+                    "{name}, ksize {ksize}: the CPU twin"
+                );
+                let cpu = blur::cpu::gaussian_blur(&img, ksize, 0.0).unwrap();
+                let gpu = blur::gpu::gaussian_blur(&ctx, &img, ksize, 0.0).unwrap();
+                assert_eq!(cpu, gpu, "{name}, ksize {ksize}, int64 {}", ctx.int64());
+            }
         }
     }
 }

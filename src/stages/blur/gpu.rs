@@ -21,6 +21,10 @@ struct Params {
 #[derive(Debug)]
 pub struct BlurStage {
     fused: wgpu::ComputePipeline,
+    /// `fused` for taps that are all multiples of 16 (the 3x3 and 5x5 of OpenCV's sigma 0),
+    /// its uniform holding them over 16: the vertical sums then fit 16-bit halves and run two
+    /// pixels a word (shaders/blur.wgsl, `fused_factored`). The same output.
+    fused_factored: wgpu::ComputePipeline,
     /// Whether the fused kernel moves two words a load and a store inside the row
     /// (shaders/blur_int64.wgsl): it binds the source and output again as pairs, 4 and 5.
     pairs: bool,
@@ -37,6 +41,7 @@ pub struct BlurBinding {
 #[derive(Debug)]
 enum BlurPasses {
     Fused {
+        factored: bool,
         group: wgpu::BindGroup,
         workgroups: [u32; 2],
     },
@@ -54,12 +59,16 @@ const FUSED_MAX_RADIUS: u32 = 2;
 const FUSED_TILE: u32 = 64;
 /// Words a fused tile is wide (`TILE_WORDS` in the shader).
 const FUSED_WORDS: u32 = 4;
+/// What every tap must be a multiple of for `fused_factored`: the taps sum to 256, so over 16
+/// they sum to 16 and a vertical sum is at most 255 * 16 * 16, which fits 16 bits.
+const FACTOR: u32 = 16;
 
 impl BlurStage {
     pub fn new(ctx: &GpuContext) -> Self {
         let (module, pairs) = ctx.stage_shader("blur", super::SHADER, super::SHADER_INT64);
         Self {
             fused: ctx.compute_pipeline("blur fused", &module, "fused"),
+            fused_factored: ctx.compute_pipeline("blur fused factored", &module, "fused_factored"),
             pairs,
             horizontal: ctx.compute_pipeline("blur horizontal", &module, "horizontal"),
             vertical: ctx.compute_pipeline("blur vertical", &module, "vertical"),
@@ -85,22 +94,32 @@ impl BlurStage {
                 "needs a gray source and destination of the same size",
             ));
         }
+        let radius = kernel.radius() as u32;
+        let fused = radius <= FUSED_MAX_RADIUS;
+        let factored = runs_factored(kernel);
         let mut taps = [0u32; 16];
-        taps[..kernel.taps().len()].copy_from_slice(kernel.taps());
+        for (tap, k) in taps.iter_mut().zip(kernel.taps()) {
+            *tap = if factored { k / FACTOR } else { *k };
+        }
         let params = Params {
             width: src.width,
             height: src.height,
             stride: src.stride_words(),
-            radius: kernel.radius() as u32,
+            radius,
             taps,
         };
         let uniform = uniform_buffer(ctx, "blur params", &params);
-        let passes = if params.radius <= FUSED_MAX_RADIUS {
+        let passes = if fused {
             BlurPasses::Fused {
+                factored,
                 group: bind_group(
                     ctx,
                     "blur fused",
-                    &self.fused,
+                    if factored {
+                        &self.fused_factored
+                    } else {
+                        &self.fused
+                    },
                     &[
                         entry(0, &uniform),
                         entry(1, &src.buffer),
@@ -144,8 +163,16 @@ impl BlurStage {
 
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, binding: &BlurBinding) {
         match &binding.passes {
-            BlurPasses::Fused { group, workgroups } => {
-                pass.set_pipeline(&self.fused);
+            BlurPasses::Fused {
+                factored,
+                group,
+                workgroups,
+            } => {
+                pass.set_pipeline(if *factored {
+                    &self.fused_factored
+                } else {
+                    &self.fused
+                });
                 pass.set_bind_group(0, group, &[]);
                 pass.dispatch_workgroups(workgroups[0], workgroups[1], 1);
             }
@@ -164,6 +191,13 @@ impl BlurStage {
             }
         }
     }
+}
+
+/// Whether [`BlurStage`] runs `kernel` by the fused kernel on taps over 16
+/// (`fused_factored`: a radius of at most 2, every tap a multiple of 16); else by `fused` on
+/// the taps themselves, or in two passes for a larger radius. Each gives the same output.
+pub fn runs_factored(kernel: &BlurConfig) -> bool {
+    kernel.radius() as u32 <= FUSED_MAX_RADIUS && kernel.taps().iter().all(|t| t % FACTOR == 0)
 }
 
 /// One-shot convenience: upload, blur, download.
