@@ -116,7 +116,8 @@ struct LaneSlot {
 pub struct GpuPipelineStats {
     pub frames: u64,
     pub device_waits: u64,
-    /// Frames whose hysteresis needed more than one pass (each adds a wait).
+    /// Frames whose hysteresis needed more than one pass (each further pass adds a wait:
+    /// `device_waits`).
     pub resumed_frames: u64,
     /// Frames warped by the run map (the colour warps, while the homography and lens stay).
     pub mapped_warps: u64,
@@ -495,6 +496,7 @@ impl GpuFramePipeline {
         ];
         let ns_per_tick = self.ctx.queue.get_timestamp_period() as f64;
         let mut first_read = true;
+        let mut resumes = 0u32;
         loop {
             let edges = slot.edges.as_ref();
             let bev_offset = slot.bev_offset as usize;
@@ -551,7 +553,9 @@ impl GpuFramePipeline {
                         }
                         .into());
                     }
-                    self.stats.resumed_frames += 1;
+                    // A frame counts once, however many passes it takes.
+                    self.stats.resumed_frames += u64::from(resumes == 0);
+                    resumes += 1;
                     let mut encoder = self.ctx.encoder("frame resume");
                     stages.reset(&mut encoder, b);
                     {
