@@ -478,7 +478,7 @@ fn frames_written_one_after_another_reach_the_device() {
     }
 }
 
-/// A frame whose only strong edge pixels are at one end of a long faint line: hysteresis
+/// A frame whose only strong edge pixels on a long faint line are at its end: hysteresis
 /// promotes the line a tile further each dispatch, so it needs more dispatches than one
 /// frame's pass holds (`DISPATCHES_PER_FRAME`), across 1280 / 32 = 40 tiles.
 fn faint_line_frame(seed_strong: bool) -> Rgba8 {
@@ -493,6 +493,14 @@ fn faint_line_frame(seed_strong: bool) -> Rgba8 {
             data[i..i + 4].copy_from_slice(&[v, v, v, 255]);
         }
     }
+    // A white stripe well above the line, for the lane features; its edges are strong, and
+    // apart from the line's.
+    for y in 40..300 {
+        for x in 640..646 {
+            let i = ((y * w + x) * 4) as usize;
+            data[i..i + 4].copy_from_slice(&[255, 255, 255, 255]);
+        }
+    }
     Rgba8::from_vec(w, h, data).unwrap()
 }
 
@@ -500,7 +508,7 @@ fn faint_line_frame(seed_strong: bool) -> Rgba8 {
 fn a_frame_whose_hysteresis_outlasts_a_pass_resumes_and_equals_the_cpu_twin_with_frames_in_flight()
 {
     let ctx = common::gpu();
-    let setup = FrameConfig {
+    let gray_only = FrameConfig {
         warp: WarpConfig {
             homography: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
             out_width: 1280,
@@ -512,51 +520,58 @@ fn a_frame_whose_hysteresis_outlasts_a_pass_resumes_and_equals_the_cpu_twin_with
         edges: Some(EdgeConfig::lanes(720)),
         ..config(false)
     };
-    // The line alone, with no strong end, has no edge at all: its edges are all weak.
-    let mut cpu = CpuFramePipeline::new(setup.clone()).unwrap();
-    let unseeded = cpu.process(0, &faint_line_frame(false), None).unwrap();
-    assert_eq!(unseeded.edge_count, 0);
-    let seeded = cpu.process(1, &faint_line_frame(true), None).unwrap();
-    assert!(
-        seeded.edge_count > 2 * 1200,
-        "{} edges: the strong end promotes both sides of the whole line",
-        seeded.edge_count
-    );
-    // Frames in flight: a frame resumes after later frames were queued; every output still
-    // equals the CPU twin's, in order.
-    for in_flight in [1, 3] {
-        let mut gpu = GpuFramePipeline::new(&ctx, setup.clone(), in_flight).unwrap();
-        let frames = [true, false, true, true, false];
-        let mut outputs = Vec::new();
-        for (i, seed) in frames.iter().enumerate() {
-            outputs.extend(
-                gpu.submit(i as u64, &faint_line_frame(*seed), None)
-                    .unwrap(),
-            );
+    // With the colour branch too: its lane points come back with the frame's first run.
+    let with_lanes = FrameConfig {
+        lanes: Some(birdseye::stages::lane_features::LaneFeatureConfig::default()),
+        ..gray_only.clone()
+    };
+    for setup in [gray_only, with_lanes] {
+        // The line with no strong end has no edge at all (its edges are all weak): only the
+        // stripe's are left.
+        let mut cpu = CpuFramePipeline::new(setup.clone()).unwrap();
+        let unseeded = cpu.process(0, &faint_line_frame(false), None).unwrap();
+        assert!(unseeded.edge_count > 0 && unseeded.edge_count < 1200);
+        let seeded = cpu.process(1, &faint_line_frame(true), None).unwrap();
+        assert!(
+            seeded.edge_count > unseeded.edge_count + 2 * 1200,
+            "{} edges: the strong end promotes both sides of the whole line",
+            seeded.edge_count
+        );
+        if setup.lanes.is_some() {
+            assert!(!seeded.lane_points.is_empty());
         }
-        outputs.extend(gpu.finish().unwrap());
-        assert_eq!(outputs.len(), frames.len());
-        for (i, (out, seed)) in outputs.iter().zip(frames).enumerate() {
-            assert_eq!(out.index, i as u64);
-            let expected = if seed { &seeded } else { &unseeded };
-            assert_eq!(out.bev, expected.bev, "frame {i}, in flight {in_flight}");
-            assert_eq!(
-                out.edge_count, expected.edge_count,
-                "frame {i}, in flight {in_flight}"
-            );
-            assert_eq!(
-                out.lines, expected.lines,
-                "frame {i}, in flight {in_flight}"
-            );
-            assert_eq!(
-                out.histogram, expected.histogram,
-                "frame {i}, in flight {in_flight}"
-            );
+        // Frames in flight: a frame runs again after later frames were queued and used the
+        // shared buffers; every output still equals the CPU twin's, in order.
+        for in_flight in [1, 3] {
+            let mut gpu = GpuFramePipeline::new(&ctx, setup.clone(), in_flight).unwrap();
+            let frames = [true, false, true, true, false];
+            let mut outputs = Vec::new();
+            for (i, seed) in frames.iter().enumerate() {
+                outputs.extend(
+                    gpu.submit(i as u64, &faint_line_frame(*seed), None)
+                        .unwrap(),
+                );
+            }
+            outputs.extend(gpu.finish().unwrap());
+            assert_eq!(outputs.len(), frames.len());
+            for (i, (out, seed)) in outputs.iter().zip(frames).enumerate() {
+                let what = format!(
+                    "frame {i}, in flight {in_flight}, lanes {}",
+                    setup.lanes.is_some()
+                );
+                let expected = if seed { &seeded } else { &unseeded };
+                assert_eq!(out.index, i as u64);
+                assert!(out.bev == expected.bev, "{what}: the blurred views differ");
+                assert_eq!(out.edge_count, expected.edge_count, "{what}");
+                assert_eq!(out.lines, expected.lines, "{what}");
+                assert_eq!(out.histogram, expected.histogram, "{what}");
+                assert_eq!(out.lane_points, expected.lane_points, "{what}");
+            }
+            // The seeded frames, each run three times (40 tiles: one pass of 16 dispatches,
+            // then runs of two passes and of four), each run one more wait.
+            let stats = gpu.stats();
+            assert_eq!(stats.resumed_frames, 3, "in flight {in_flight}");
+            assert_eq!(stats.device_waits, 5 + 3 * 2, "in flight {in_flight}");
         }
-        // The seeded frames, each resumed twice (40 tiles: 16 dispatches a pass, three passes),
-        // each pass one more wait.
-        let stats = gpu.stats();
-        assert_eq!(stats.resumed_frames, 3, "in flight {in_flight}");
-        assert_eq!(stats.device_waits, 5 + 3 * 2, "in flight {in_flight}");
     }
 }

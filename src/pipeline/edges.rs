@@ -86,14 +86,13 @@ impl EdgeStages {
     }
 
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, b: &EdgeBindings) {
-        self.canny.record(pass, &b.canny);
-        self.record_after_canny(pass, b);
+        self.record_passes(pass, b, 1);
     }
 
-    /// Continues a frame whose hysteresis did not settle in one pass: more dispatches, then the
-    /// stages after Canny again (after [`Self::reset`]).
-    pub fn record_resume(&self, pass: &mut wgpu::ComputePass<'_>, b: &EdgeBindings) {
-        self.canny.record_resume(pass, &b.canny);
+    /// [`Self::record`] with `passes` passes' worth of hysteresis dispatches
+    /// (`CannyStage::record_passes`): a frame run again from its start.
+    pub fn record_passes(&self, pass: &mut wgpu::ComputePass<'_>, b: &EdgeBindings, passes: u32) {
+        self.canny.record_passes(pass, &b.canny, passes);
         self.record_after_canny(pass, b);
     }
 

@@ -1,8 +1,13 @@
 //! The GPU frame pipeline. Every pipeline (compute pipeline object) is built once per
-//! [`GpuFramePipeline`]; each of the `in_flight` slots owns its buffers, bindings and one
-//! persistent readback. A frame is one submission (upload, every stage, the copies of its
-//! small results) and one wait, for that submission only, when its slot comes round again or at
-//! [`GpuFramePipeline::finish`]: frames n+1.. are encoded and queued while frame n runs.
+//! [`GpuFramePipeline`]; each of the `in_flight` slots owns what is a frame's own: its input
+//! buffer, the warp's uniform and one persistent readback. The views and the edge stages'
+//! buffers in between are one set for every slot ([`Intermediates`]): a queue runs its
+//! submissions in order, so frame n+1's kernels write them after frame n's have read them and
+//! copied its results into its readback, and frames in flight cost an input and a readback
+//! each, not a frame's whole working set. A frame is one submission (upload, every stage, the
+//! copies of its small results) and one wait, for that submission only, when its slot comes
+//! round again or at [`GpuFramePipeline::finish`]: frames n+1.. are encoded and queued while
+//! frame n runs.
 
 use super::cpu::check_frame;
 use super::edges::{EdgeBindings, EdgeStages};
@@ -18,34 +23,51 @@ use crate::stages::lane_features::gpu::{LaneFeatureBinding, LaneFeatureStage};
 use crate::stages::warp::gpu::{paint_bytes, run_map_bytes, WarpBinding, WarpStage};
 use crate::stages::warp::{MapPolicy, WarpConfig};
 
-/// One frame's worth of device buffers, bindings and readback.
+/// What a frame in flight holds for its own: its input, the bindings that read it (and the
+/// warp's uniform: the homography it was submitted with), and the readback of its results.
 struct Slot {
     /// The frame, written by the host each time the slot is used.
     input: UploadImage,
-    /// The frame's gray image and the gray stage's binding to it, where the gray view is warped
-    /// from it; with a colour branch both views are warped from the frame in one dispatch.
-    gray: Option<(GpuImage, GrayBinding)>,
-    _bev: GpuImage,
-    blurred: GpuImage,
-    /// The gray bird's-eye warp, and the colour one with it where the slot has a colour branch.
+    /// The gray stage's binding from this slot's frame, where the gray view is warped from the
+    /// gray image; with a colour branch both views are warped from the frame in one dispatch.
+    gray_binding: Option<GrayBinding>,
+    /// The gray bird's-eye warp (and the colour one with it, with a colour branch) into the
+    /// shared views, with the slot's own uniform.
     warp_binding: WarpBinding,
-    blur_binding: BlurBinding,
-    edges: Option<EdgeBindings>,
-    lanes: Option<LaneSlot>,
     readback: Readback,
-    /// Where the bird's-eye image starts in the readback (with `read_back_bev`).
-    bev_offset: u64,
     /// The frame index this slot is working on.
     pending: Option<u64>,
     /// Timestamps around each stage pass (adapters with TIMESTAMP_QUERY).
     timer: Option<SlotTimer>,
 }
 
-impl Slot {
-    /// The lane-feature points of the frame's colour branch, if it lists them.
+/// The buffers every frame's stages work in, one set for all the slots (see the module's
+/// note), and where a frame's results lie in its slot's readback.
+struct Intermediates {
+    /// The frame's gray image, where the gray view is warped from it (no colour branch).
+    _gray: Option<GpuImage>,
+    _bev: GpuImage,
+    blurred: GpuImage,
+    blur_binding: BlurBinding,
+    edges: Option<EdgeBindings>,
+    lanes: Option<LaneSlot>,
+    /// Where the bird's-eye image starts in a readback (with `read_back_bev`).
+    bev_offset: u64,
+}
+
+impl Intermediates {
+    /// The lane-feature points of the colour branch, if it lists them.
     fn lane_points(&self) -> Option<&PointList> {
         self.lanes.as_ref()?.features.as_ref()?.points()
     }
+}
+
+/// How a frame's warp pass runs: from the run map, building it first, or computing its
+/// positions.
+#[derive(Clone, Copy, Debug)]
+struct WarpPlan {
+    build_map: bool,
+    by_map: bool,
 }
 
 /// The stage passes of a frame, in order; each is one compute pass, bracketed by two
@@ -99,7 +121,7 @@ enum ColourView {
     Paint(wgpu::Buffer),
 }
 
-/// The colour branch of a slot: the colour bird's-eye view (warped with the gray one) and the
+/// The colour branch: the colour bird's-eye view (warped with the gray one) and the
 /// lane-feature pixels its dispatch lists (no mask: the frame reads only the list).
 #[derive(Debug)]
 struct LaneSlot {
@@ -143,6 +165,7 @@ pub struct GpuFramePipeline {
     blur: BlurStage,
     edges: Option<EdgeStages>,
     lane_stages: Option<LaneFeatureStage>,
+    shared: Intermediates,
     slots: Vec<Slot>,
     /// With a colour branch.
     run_map: Option<RunMap>,
@@ -168,9 +191,9 @@ impl GpuFramePipeline {
         if in_flight == 0 {
             return Err(crate::Error::param("in-flight", "must be at least 1"));
         }
-        // Built for the first slot that has a gray pass: with a colour branch the warp takes
-        // the gray view from the RGBA frame, and there is no gray pipeline to build.
-        let mut gray: Option<GrayStage> = None;
+        // Only without a colour branch: with one, the warp takes the gray view from the RGBA
+        // frame, and there is no gray pipeline to build.
+        let gray = (!config.warps_rgba()).then(|| GrayStage::new(ctx));
         let warp = WarpStage::new(ctx);
         let blur = BlurStage::new(ctx);
         let edges = config.edges.as_ref().map(|_| EdgeStages::new(ctx));
@@ -187,119 +210,132 @@ impl GpuFramePipeline {
         } else {
             None
         };
+        // The views and the edge stages' buffers, one set for every slot.
+        let bev = GpuImage::new(ctx, "bev", PixelFormat::Gray8, bw, bh)?;
+        let blurred = GpuImage::new(ctx, "bev blurred", PixelFormat::Gray8, bw, bh)?;
+        let colour = if !config.warps_rgba() {
+            None
+        } else if config.read_back_bev_rgba || config.lanes.is_none() {
+            let rgba = GpuImage::new(ctx, "bev rgba", PixelFormat::Rgba8, bw, bh)?;
+            Some(ColourView::Rgba(rgba))
+        } else {
+            let bytes = paint_bytes(bw, bh);
+            ctx.check_buffer_size("bird's-eye paint", bytes)?;
+            Some(ColourView::Paint(storage_buffer(ctx, "bev paint", bytes)))
+        };
+        // With a colour branch one dispatch warps both views from the frame (one set of source
+        // positions and loads, the gray taps their luma); else gray, then its warp.
+        let gray_image = match gray {
+            Some(_) => Some(GpuImage::new(ctx, "gray", PixelFormat::Gray8, w, h)?),
+            None => None,
+        };
+        let blur_binding = blur.bind(ctx, &bev, &blurred, &kernel)?;
+        let edge_bindings = match (&edges, &config.edges) {
+            (Some(stages), Some(e)) => Some(stages.bind(ctx, &blurred, e, 0)?),
+            _ => None,
+        };
+        // The readback's layout, the same for every slot: the edge results, the blurred view
+        // (with `read_back_bev`), the lane points, the colour view (with `read_back_bev_rgba`),
+        // the timestamps.
+        let edge_bytes = edge_bindings.as_ref().map_or(0, |e| e.readback_bytes());
+        let bev_offset = edge_bytes.next_multiple_of(4);
+        let mut end = bev_offset
+            + if config.read_back_bev {
+                blurred.byte_size()
+            } else {
+                0
+            };
+        let lanes = if let Some(colour) = colour {
+            let capacity = MAX_FEATURE_POINTS as u32;
+            let features = match (&lane_stages, &config.lanes, &colour) {
+                (Some(stage), Some(features), ColourView::Rgba(bev_rgba)) => {
+                    Some(stage.bind_list_only(ctx, bev_rgba, features, capacity)?)
+                }
+                (Some(stage), Some(features), ColourView::Paint(paint)) => {
+                    Some(stage.bind_paint_list(ctx, paint, (bw, bh), features, capacity)?)
+                }
+                _ => None,
+            };
+            let points_offset = end;
+            end += features
+                .as_ref()
+                .and_then(|f| f.points())
+                .map_or(0, |list| list.points_bytes());
+            let rgba_offset = end;
+            if config.read_back_bev_rgba {
+                end += GpuImage::byte_len(PixelFormat::Rgba8, bw, bh);
+            }
+            Some(LaneSlot {
+                colour,
+                features,
+                points_offset,
+                rgba_offset,
+            })
+        } else {
+            None
+        };
+        let timer_offset = end.next_multiple_of(8);
+        if ctx.timestamps {
+            end = timer_offset + TIMESTAMP_BYTES;
+        }
         let mut slots = Vec::with_capacity(in_flight);
         for _ in 0..in_flight {
             let upload = UploadImage::new(ctx, "frame", PixelFormat::Rgba8, w, h)?;
             let input = upload.image();
-            let bev = GpuImage::new(ctx, "bev", PixelFormat::Gray8, bw, bh)?;
-            let blurred = GpuImage::new(ctx, "bev blurred", PixelFormat::Gray8, bw, bh)?;
-            let colour = if !config.warps_rgba() {
-                None
-            } else if config.read_back_bev_rgba || config.lanes.is_none() {
-                let rgba = GpuImage::new(ctx, "bev rgba", PixelFormat::Rgba8, bw, bh)?;
-                Some(ColourView::Rgba(rgba))
-            } else {
-                let bytes = paint_bytes(bw, bh);
-                ctx.check_buffer_size("bird's-eye paint", bytes)?;
-                Some(ColourView::Paint(storage_buffer(ctx, "bev paint", bytes)))
-            };
-            // With a colour branch one dispatch warps both views from the frame (one set of
-            // source positions and loads, the gray taps their luma); else gray, then its warp.
-            let (gray_slot, mut warp_binding) = match &colour {
-                Some(ColourView::Rgba(bev_rgba)) => (
-                    None,
-                    warp.bind_both(ctx, input, (&bev, bev_rgba), &config.warp)?,
+            let (gray_binding, mut warp_binding) = match (&lanes, &gray_image, &gray) {
+                (Some(l), _, _) => match &l.colour {
+                    ColourView::Rgba(bev_rgba) => (
+                        None,
+                        warp.bind_both(ctx, input, (&bev, bev_rgba), &config.warp)?,
+                    ),
+                    ColourView::Paint(paint) => (
+                        None,
+                        warp.bind_paint(ctx, input, &bev, paint, &config.warp)?,
+                    ),
+                },
+                (None, Some(gray_img), Some(gray)) => (
+                    Some(gray.bind(ctx, input, gray_img)?),
+                    warp.bind(ctx, gray_img, &bev, &config.warp)?,
                 ),
-                Some(ColourView::Paint(paint)) => (
-                    None,
-                    warp.bind_paint(ctx, input, &bev, paint, &config.warp)?,
-                ),
-                None => {
-                    let gray = gray.get_or_insert_with(|| GrayStage::new(ctx));
-                    let gray_img = GpuImage::new(ctx, "gray", PixelFormat::Gray8, w, h)?;
-                    let gray_binding = gray.bind(ctx, input, &gray_img)?;
-                    let warp_binding = warp.bind(ctx, &gray_img, &bev, &config.warp)?;
-                    (Some((gray_img, gray_binding)), warp_binding)
+                (None, _, _) => {
+                    unreachable!("a gray image and stage are made without a colour branch")
                 }
             };
             if let Some(map) = &run_map {
                 warp.attach_run_map(ctx, &mut warp_binding, &map.buffer)?;
             }
-            let blur_binding = blur.bind(ctx, &bev, &blurred, &kernel)?;
-            let edge_bindings = match (&edges, &config.edges) {
-                (Some(stages), Some(e)) => Some(stages.bind(ctx, &blurred, e, 0)?),
-                _ => None,
-            };
-            let edge_bytes = edge_bindings.as_ref().map_or(0, |e| e.readback_bytes());
-            let bev_offset = edge_bytes.next_multiple_of(4);
-            let mut end = bev_offset
-                + if config.read_back_bev {
-                    blurred.byte_size()
-                } else {
-                    0
-                };
-            let lane_slot = if let Some(colour) = colour {
-                let capacity = MAX_FEATURE_POINTS as u32;
-                let features = match (&lane_stages, &config.lanes, &colour) {
-                    (Some(stage), Some(features), ColourView::Rgba(bev_rgba)) => {
-                        Some(stage.bind_list_only(ctx, bev_rgba, features, capacity)?)
-                    }
-                    (Some(stage), Some(features), ColourView::Paint(paint)) => {
-                        Some(stage.bind_paint_list(ctx, paint, (bw, bh), features, capacity)?)
-                    }
-                    _ => None,
-                };
-                let points_offset = end;
-                end += features
-                    .as_ref()
-                    .and_then(|f| f.points())
-                    .map_or(0, |list| list.points_bytes());
-                let rgba_offset = end;
-                if config.read_back_bev_rgba {
-                    end += GpuImage::byte_len(PixelFormat::Rgba8, bw, bh);
-                }
-                Some(LaneSlot {
-                    colour,
-                    features,
-                    points_offset,
-                    rgba_offset,
-                })
-            } else {
-                None
-            };
-            let timer = ctx.timestamps.then(|| {
-                let offset = end.next_multiple_of(8);
-                end = offset + TIMESTAMP_BYTES;
-                SlotTimer {
-                    queries: ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
-                        label: Some("frame stage timestamps"),
-                        ty: wgpu::QueryType::Timestamp,
-                        count: 2 * DEVICE_STAGES.len() as u32,
-                    }),
-                    resolved: ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                        label: Some("frame stage timestamps resolved"),
-                        size: TIMESTAMP_BYTES,
-                        usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-                        mapped_at_creation: false,
-                    }),
-                    offset,
-                }
+            let timer = ctx.timestamps.then(|| SlotTimer {
+                queries: ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+                    label: Some("frame stage timestamps"),
+                    ty: wgpu::QueryType::Timestamp,
+                    count: 2 * DEVICE_STAGES.len() as u32,
+                }),
+                resolved: ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("frame stage timestamps resolved"),
+                    size: TIMESTAMP_BYTES,
+                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                    mapped_at_creation: false,
+                }),
+                offset: timer_offset,
             });
             slots.push(Slot {
-                timer,
-                readback: Readback::new(ctx, "frame results", end),
-                lanes: lane_slot,
-                bev_offset,
                 input: upload,
-                gray: gray_slot,
-                _bev: bev,
-                blurred,
+                gray_binding,
                 warp_binding,
-                blur_binding,
-                edges: edge_bindings,
+                readback: Readback::new(ctx, "frame results", end),
                 pending: None,
+                timer,
             });
         }
+        let shared = Intermediates {
+            _gray: gray_image,
+            _bev: bev,
+            blurred,
+            blur_binding,
+            edges: edge_bindings,
+            lanes,
+            bev_offset,
+        };
         Ok(Self {
             ctx: ctx.clone(),
             config,
@@ -308,6 +344,7 @@ impl GpuFramePipeline {
             blur,
             edges,
             lane_stages,
+            shared,
             slots,
             run_map,
             next: 0,
@@ -356,68 +393,104 @@ impl GpuFramePipeline {
         self.next = (self.next + 1) % self.slots.len();
         let previous = self.collect(slot_index)?;
 
-        let slot = &mut self.slots[slot_index];
+        let slot = &self.slots[slot_index];
         slot.input.write(&self.ctx, &frame.data)?;
         // Every slot holds its own uniform; one 128-byte write when the homography moves.
         let uniform = slot.warp_binding.update(&self.ctx, &self.config.warp)?;
-        let (build_map, by_map) = self.run_map.as_mut().map_or((false, false), |m| {
-            let plan = m.policy.plan(uniform);
-            (plan.build, plan.by_map)
-        });
-        self.stats.run_map_builds += build_map as u64;
-        self.stats.mapped_warps += by_map as u64;
-        let mut encoder = self.ctx.encoder("frame");
-        if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
+        let plan = self.run_map.as_mut().map_or(
+            WarpPlan {
+                build_map: false,
+                by_map: false,
+            },
+            |m| {
+                let plan = m.policy.plan(uniform);
+                WarpPlan {
+                    build_map: plan.build,
+                    by_map: plan.by_map,
+                }
+            },
+        );
+        self.stats.run_map_builds += plan.build_map as u64;
+        self.stats.mapped_warps += plan.by_map as u64;
+        let encoder = self.record_frame(slot_index, plan, 1);
+        let submission = self.ctx.queue.submit([encoder.finish()]);
+        let slot = &mut self.slots[slot_index];
+        slot.readback.request(submission);
+        slot.pending = Some(index);
+        self.stats.frames += 1;
+        Ok(previous)
+    }
+
+    /// Records the stages of the frame in slot `slot_index` on the shared buffers and the
+    /// copies of its results into the slot's readback. `passes`: hysteresis passes of
+    /// `DISPATCHES_PER_FRAME` dispatches; more than one for a frame run again because its first
+    /// pass did not settle (see `collect`), which leaves out the lane features and the
+    /// timestamps: their results came back with the first.
+    fn record_frame(&self, slot_index: usize, plan: WarpPlan, passes: u32) -> wgpu::CommandEncoder {
+        let (slot, shared) = (&self.slots[slot_index], &self.shared);
+        let first = passes == 1;
+        let mut encoder = self
+            .ctx
+            .encoder(if first { "frame" } else { "frame re-run" });
+        if let (Some(stages), Some(b)) = (&self.edges, &shared.edges) {
             stages.reset(&mut encoder, b);
         }
-        if let Some(list) = slot.lane_points() {
+        let lane_list = shared.lane_points().filter(|_| first);
+        if let Some(list) = lane_list {
             list.reset(&mut encoder);
         }
         // One compute pass a stage, so that each can carry its own timestamps; passes run in
         // order, as dispatches within one pass would.
-        let timer = slot.timer.as_ref();
-        let mut passes = 0u32;
-        let mut stage_pass = |stage: usize, record: &mut dyn FnMut(&mut wgpu::ComputePass<'_>)| {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some(DEVICE_STAGES[stage]),
-                timestamp_writes: timer.map(|t| wgpu::ComputePassTimestampWrites {
-                    query_set: &t.queries,
-                    beginning_of_pass_write_index: Some(2 * passes),
-                    end_of_pass_write_index: Some(2 * passes + 1),
-                }),
-            });
-            passes += 1;
-            record(&mut pass);
-        };
-        if let (Some((_, binding)), Some(gray)) = (&slot.gray, &self.gray) {
-            stage_pass(0, &mut |pass| gray.record(pass, binding));
+        let timer = slot.timer.as_ref().filter(|_| first);
+        let mut recorded = 0u32;
+        let mut stage_pass =
+            |encoder: &mut wgpu::CommandEncoder,
+             stage: usize,
+             record: &mut dyn FnMut(&mut wgpu::ComputePass<'_>)| {
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some(DEVICE_STAGES[stage]),
+                    timestamp_writes: timer.map(|t| wgpu::ComputePassTimestampWrites {
+                        query_set: &t.queries,
+                        beginning_of_pass_write_index: Some(2 * recorded),
+                        end_of_pass_write_index: Some(2 * recorded + 1),
+                    }),
+                });
+                recorded += 1;
+                record(&mut pass);
+            };
+        if let (Some(binding), Some(gray)) = (&slot.gray_binding, &self.gray) {
+            stage_pass(&mut encoder, 0, &mut |pass| gray.record(pass, binding));
         }
-        stage_pass(1, &mut |pass| {
-            if build_map {
+        stage_pass(&mut encoder, 1, &mut |pass| {
+            if plan.build_map {
                 self.warp.record_run_map(pass, &slot.warp_binding);
             }
-            if by_map {
+            if plan.by_map {
                 self.warp.record_mapped(pass, &slot.warp_binding);
             } else {
                 self.warp.record(pass, &slot.warp_binding);
             }
         });
-        stage_pass(2, &mut |pass| self.blur.record(pass, &slot.blur_binding));
-        if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
-            stage_pass(3, &mut |pass| stages.record(pass, b));
+        stage_pass(&mut encoder, 2, &mut |pass| {
+            self.blur.record(pass, &shared.blur_binding)
+        });
+        if let (Some(stages), Some(b)) = (&self.edges, &shared.edges) {
+            stage_pass(&mut encoder, 3, &mut |pass| {
+                stages.record_passes(pass, b, passes)
+            });
         }
-        if let (Some(feature_stage), Some(l)) = (&self.lane_stages, &slot.lanes) {
-            if let Some(f) = &l.features {
-                stage_pass(4, &mut |pass| feature_stage.record(pass, f));
+        if let (Some(feature_stage), Some(l)) = (&self.lane_stages, &shared.lanes) {
+            if let Some(f) = l.features.as_ref().filter(|_| first) {
+                stage_pass(&mut encoder, 4, &mut |pass| feature_stage.record(pass, f));
             }
         }
         if let Some(t) = timer {
-            encoder.resolve_query_set(&t.queries, 0..2 * passes, &t.resolved, 0);
+            encoder.resolve_query_set(&t.queries, 0..2 * recorded, &t.resolved, 0);
             slot.readback
                 .copy(&mut encoder, &t.resolved, 0, t.offset, TIMESTAMP_BYTES);
         }
-        if let Some(l) = &slot.lanes {
-            if let Some(list) = l.features.as_ref().and_then(|f| f.points()) {
+        if let (Some(l), true) = (&shared.lanes, first) {
+            if let Some(list) = lane_list {
                 list.copy_points(&mut encoder, &slot.readback, l.points_offset);
             }
             if let (true, ColourView::Rgba(bev_rgba)) = (self.config.read_back_bev_rgba, &l.colour)
@@ -431,23 +504,19 @@ impl GpuFramePipeline {
                 );
             }
         }
-        if let (Some(stages), Some(b)) = (&self.edges, &slot.edges) {
+        if let (Some(stages), Some(b)) = (&self.edges, &shared.edges) {
             stages.copy_results(&mut encoder, b, &slot.readback);
         }
         if self.config.read_back_bev {
             slot.readback.copy(
                 &mut encoder,
-                &slot.blurred.buffer,
+                &shared.blurred.buffer,
                 0,
-                slot.bev_offset,
-                slot.blurred.byte_size(),
+                shared.bev_offset,
+                shared.blurred.byte_size(),
             );
         }
-        slot.readback
-            .request(self.ctx.queue.submit([encoder.finish()]));
-        slot.pending = Some(index);
-        self.stats.frames += 1;
-        Ok(previous)
+        encoder
     }
 
     /// Waits for every frame still in flight and returns their outputs in submission order.
@@ -482,26 +551,29 @@ impl GpuFramePipeline {
         let (width, height) = (self.config.warp.out_width, self.config.warp.out_height);
         let read_bev = self.config.read_back_bev;
         let read_rgba = self.config.read_back_bev_rgba;
-        let slot = &mut self.slots[slot_index];
-        let Some(index) = slot.pending.take() else {
+        let Some(index) = self.slots[slot_index].pending.take() else {
             return Ok(None);
         };
-        // The stage passes this slot records, in order (as `submit` records them).
+        let shared = &self.shared;
+        // The stage passes a frame records, in order (as `record_frame` records them).
         let ran = [
-            slot.gray.is_some(),
+            self.slots[slot_index].gray_binding.is_some(),
             true,
             true,
-            slot.edges.is_some() && self.edges.is_some(),
-            slot.lanes.as_ref().is_some_and(|l| l.features.is_some()) && self.lane_stages.is_some(),
+            shared.edges.is_some() && self.edges.is_some(),
+            shared.lanes.as_ref().is_some_and(|l| l.features.is_some())
+                && self.lane_stages.is_some(),
         ];
         let ns_per_tick = self.ctx.queue.get_timestamp_period() as f64;
         let mut first_read = true;
-        let mut resumes = 0u32;
+        let mut passes = 1u32;
         loop {
-            let edges = slot.edges.as_ref();
-            let bev_offset = slot.bev_offset as usize;
+            let slot = &mut self.slots[slot_index];
+            let shared = &self.shared;
+            let edges = shared.edges.as_ref();
+            let bev_offset = shared.bev_offset as usize;
             self.stats.device_waits += 1;
-            let lanes = slot.lanes.as_ref();
+            let lanes = shared.lanes.as_ref();
             let timer_offset = slot.timer.as_ref().map(|t| t.offset as usize);
             let (edge_results, bev, lane_points, bev_rgba) =
                 slot.readback.read(&self.ctx, |bytes| {
@@ -524,6 +596,7 @@ impl GpuFramePipeline {
                     first_read = false;
                     let edges = edges.map(|e| e.parse(bytes)).transpose();
                     let bev = read_bev.then(|| unpack_gray(&bytes[bev_offset..], width, height));
+                    // A re-run copies neither: these bytes are the first submission's.
                     let points = lanes.and_then(|l| {
                         let list = l.features.as_ref()?.points()?;
                         let start = l.points_offset as usize;
@@ -543,39 +616,32 @@ impl GpuFramePipeline {
                     });
                     (edges, bev, points, rgba)
                 })?;
-            let edge_results = edge_results?;
-            match (&edge_results, &self.edges, &slot.edges) {
+            match edge_results? {
                 // The rare frame whose hysteresis needs more dispatches than one pass holds.
-                (Some(r), Some(stages), Some(b)) if !r.hysteresis.settled => {
+                // Later frames in flight have since used the shared buffers, so the frame runs
+                // again from its own input (kept in its slot until it is collected), with twice
+                // the hysteresis passes of the last run: a frame that needs n passes runs at
+                // most about 4n in all. Its warp computes its positions (the run map may hold a
+                // later homography's).
+                Some(r) if !r.hysteresis.settled => {
                     if r.hysteresis.dispatches >= crate::stages::canny::gpu::MAX_DISPATCHES {
                         return Err(crate::gpu::GpuError::HysteresisDiverged {
                             rounds: r.hysteresis.dispatches,
                         }
                         .into());
                     }
-                    // A frame counts once, however many passes it takes.
-                    self.stats.resumed_frames += u64::from(resumes == 0);
-                    resumes += 1;
-                    let mut encoder = self.ctx.encoder("frame resume");
-                    stages.reset(&mut encoder, b);
-                    {
-                        let mut pass = encoder.begin_compute_pass(&Default::default());
-                        stages.record_resume(&mut pass, b);
-                    }
-                    stages.copy_results(&mut encoder, b, &slot.readback);
-                    if read_bev {
-                        slot.readback.copy(
-                            &mut encoder,
-                            &slot.blurred.buffer,
-                            0,
-                            slot.bev_offset,
-                            slot.blurred.byte_size(),
-                        );
-                    }
-                    slot.readback
-                        .request(self.ctx.queue.submit([encoder.finish()]));
+                    // A frame counts once, however many runs it takes.
+                    self.stats.resumed_frames += u64::from(passes == 1);
+                    passes *= 2;
+                    let computing = WarpPlan {
+                        build_map: false,
+                        by_map: false,
+                    };
+                    let encoder = self.record_frame(slot_index, computing, passes);
+                    let submission = self.ctx.queue.submit([encoder.finish()]);
+                    self.slots[slot_index].readback.request(submission);
                 }
-                _ => {
+                edge_results => {
                     let mut out = FrameOutput::empty(index);
                     out.bev = bev;
                     out.bev_rgba = bev_rgba;

@@ -259,16 +259,23 @@ impl CannyStage {
     /// The whole stage for one frame: Sobel, NMS and thresholds, [`DISPATCHES_PER_FRAME`]
     /// hysteresis dispatches (empty after the fixed point), the edge map.
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, b: &CannyBinding) {
+        self.record_passes(pass, b, 1);
+    }
+
+    /// [`Self::record`] with `passes` times [`DISPATCHES_PER_FRAME`] hysteresis dispatches, for
+    /// a frame run again because one pass did not settle: each control dispatch sizes the next
+    /// from the tiles the last one listed, so the rounds chain as a pass and its resumes do.
+    pub fn record_passes(&self, pass: &mut wgpu::ComputePass<'_>, b: &CannyBinding, passes: u32) {
         pass.set_pipeline(&self.detect);
         pass.set_bind_group(0, &b.detect, &[]);
         pass.dispatch_workgroups(b.tile_groups[0], b.tile_groups[1], 1);
-        self.record_hysteresis(pass, b, &self.start, &b.start);
+        self.record_hysteresis(pass, b, &self.start, &b.start, passes);
     }
 
     /// More hysteresis dispatches after a frame whose status did not settle, then the edge map
     /// again (the stages after Canny must be recorded again too).
     pub fn record_resume(&self, pass: &mut wgpu::ComputePass<'_>, b: &CannyBinding) {
-        self.record_hysteresis(pass, b, &self.resume, &b.resume);
+        self.record_hysteresis(pass, b, &self.resume, &b.resume, 1);
     }
 
     fn record_hysteresis(
@@ -277,11 +284,12 @@ impl CannyStage {
         b: &CannyBinding,
         arm: &wgpu::ComputePipeline,
         arm_group: &wgpu::BindGroup,
+        passes: u32,
     ) {
         pass.set_pipeline(arm);
         pass.set_bind_group(0, arm_group, &[]);
         pass.dispatch_workgroups(1, 1, 1);
-        for _ in 0..DISPATCHES_PER_FRAME {
+        for _ in 0..passes * DISPATCHES_PER_FRAME {
             pass.set_pipeline(&self.hysteresis);
             pass.set_bind_group(0, &b.hysteresis, &[]);
             pass.dispatch_workgroups_indirect(&b.args, 0);
