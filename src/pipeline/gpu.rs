@@ -21,7 +21,13 @@ use crate::stages::edge_list::gpu::{parse_points, PointList};
 use crate::stages::gray::gpu::{GrayBinding, GrayStage};
 use crate::stages::lane_features::gpu::{LaneFeatureBinding, LaneFeatureStage};
 use crate::stages::warp::gpu::{paint_bytes, run_map_bytes, WarpBinding, WarpStage};
-use crate::stages::warp::{MapPolicy, WarpConfig};
+use crate::stages::warp::{MapPlan, MapPolicy, WarpConfig};
+
+/// The warp pass of a frame that does not use the run map: its positions computed.
+const COMPUTE_POSITIONS: MapPlan = MapPlan {
+    build: false,
+    by_map: false,
+};
 
 /// What a frame in flight holds for its own: its input, the bindings that read it (and the
 /// warp's uniform: the homography it was submitted with), and the readback of its results.
@@ -60,14 +66,6 @@ impl Intermediates {
     fn lane_points(&self) -> Option<&PointList> {
         self.lanes.as_ref()?.features.as_ref()?.points()
     }
-}
-
-/// How a frame's warp pass runs: from the run map, building it first, or computing its
-/// positions.
-#[derive(Clone, Copy, Debug)]
-struct WarpPlan {
-    build_map: bool,
-    by_map: bool,
 }
 
 /// The stage passes of a frame, in order; each is one compute pass, bracketed by two
@@ -397,20 +395,11 @@ impl GpuFramePipeline {
         slot.input.write(&self.ctx, &frame.data)?;
         // Every slot holds its own uniform; one 128-byte write when the homography moves.
         let uniform = slot.warp_binding.update(&self.ctx, &self.config.warp)?;
-        let plan = self.run_map.as_mut().map_or(
-            WarpPlan {
-                build_map: false,
-                by_map: false,
-            },
-            |m| {
-                let plan = m.policy.plan(uniform);
-                WarpPlan {
-                    build_map: plan.build,
-                    by_map: plan.by_map,
-                }
-            },
-        );
-        self.stats.run_map_builds += plan.build_map as u64;
+        let plan = self
+            .run_map
+            .as_mut()
+            .map_or(COMPUTE_POSITIONS, |m| m.policy.plan(uniform));
+        self.stats.run_map_builds += plan.build as u64;
         self.stats.mapped_warps += plan.by_map as u64;
         let encoder = self.record_frame(slot_index, plan, 1);
         let submission = self.ctx.queue.submit([encoder.finish()]);
@@ -426,7 +415,7 @@ impl GpuFramePipeline {
     /// `DISPATCHES_PER_FRAME` dispatches; more than one for a frame run again because its first
     /// pass did not settle (see `collect`), which leaves out the lane features and the
     /// timestamps: their results came back with the first.
-    fn record_frame(&self, slot_index: usize, plan: WarpPlan, passes: u32) -> wgpu::CommandEncoder {
+    fn record_frame(&self, slot_index: usize, plan: MapPlan, passes: u32) -> wgpu::CommandEncoder {
         let (slot, shared) = (&self.slots[slot_index], &self.shared);
         let first = passes == 1;
         let mut encoder = self
@@ -462,7 +451,7 @@ impl GpuFramePipeline {
             stage_pass(&mut encoder, 0, &mut |pass| gray.record(pass, binding));
         }
         stage_pass(&mut encoder, 1, &mut |pass| {
-            if plan.build_map {
+            if plan.build {
                 self.warp.record_run_map(pass, &slot.warp_binding);
             }
             if plan.by_map {
@@ -633,11 +622,7 @@ impl GpuFramePipeline {
                     // A frame counts once, however many runs it takes.
                     self.stats.resumed_frames += u64::from(passes == 1);
                     passes *= 2;
-                    let computing = WarpPlan {
-                        build_map: false,
-                        by_map: false,
-                    };
-                    let encoder = self.record_frame(slot_index, computing, passes);
+                    let encoder = self.record_frame(slot_index, COMPUTE_POSITIONS, passes);
                     let submission = self.ctx.queue.submit([encoder.finish()]);
                     self.slots[slot_index].readback.request(submission);
                 }
