@@ -146,9 +146,14 @@ pub struct StageRow {
 pub struct PipelineRow {
     pub backend: String,
     pub in_flight: usize,
+    /// Frames a round.
     pub frames: usize,
+    /// The median round's ([`WHOLE_FRAME_ROUNDS`] rounds, the rows in turn), as every field
+    /// but `rounds_ms_per_frame`.
     pub ms_per_frame: f64,
     pub frames_per_second: f64,
+    /// Every round's ms per frame, in round order.
+    pub rounds_ms_per_frame: Vec<f64>,
     /// Host waits for the device per frame (GPU).
     pub device_waits_per_frame: Option<f64>,
     /// The device's time for one frame's stage passes (timestamp queries; the mean over the
@@ -424,22 +429,33 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
             continue;
         }
         let frames = |in_flight: usize| config.frames.unwrap_or(config.runs.max(3 * in_flight));
+        // The backend's rows: (frames in flight, whole frames across cores).
+        let mut rows: Vec<(usize, bool)> = Vec::new();
         for &in_flight in &config.in_flight {
             if matches!(backend, Backend::Cpu) && in_flight != config.in_flight[0] {
                 continue; // the CPU path has no frames in flight
             }
-            pipeline.push(pipeline_row(
-                backend,
-                &inputs,
-                frames(in_flight),
-                in_flight,
-                false,
-            )?);
+            rows.push((in_flight, false));
         }
         if matches!(backend, Backend::Cpu) && config.threads.contains(&Threads::Pool) {
             // The CPU path on every core: whole frames side by side (`run --threads 0`).
-            pipeline.push(pipeline_row(backend, &inputs, frames(1), 1, true)?);
+            rows.push((1, true));
         }
+        // Rounds that take every row in turn, so that the machine's drift over the seconds
+        // they take falls on all of them alike; each row reports its median round.
+        let mut rounds: Vec<Vec<PipelineRow>> = vec![Vec::new(); rows.len()];
+        for _ in 0..WHOLE_FRAME_ROUNDS {
+            for (row, &(in_flight, across)) in rounds.iter_mut().zip(&rows) {
+                row.push(pipeline_row(
+                    backend,
+                    &inputs,
+                    frames(in_flight),
+                    in_flight,
+                    across,
+                )?);
+            }
+        }
+        pipeline.extend(rounds.into_iter().map(median_round));
     }
     check_digests(&stages, &pipeline)?;
     let workers = crate::gpu::software::workers();
@@ -1065,6 +1081,7 @@ fn pipeline_row(
         frames,
         ms_per_frame: seconds * 1e3 / frames as f64,
         frames_per_second: frames as f64 / seconds.max(1e-9),
+        rounds_ms_per_frame: Vec::new(),
         device_waits_per_frame: waits,
         device_ms_per_frame: (!device_stages.is_empty())
             .then(|| device_stages.iter().map(|s| s.ms).sum()),
@@ -1077,6 +1094,18 @@ fn pipeline_row(
         // Every frame is the same: one output stands for all.
         digest: output_digest(&outputs[..1]),
     })
+}
+
+/// Rounds of the whole-frame rows (each row once a round, the rows in turn).
+pub const WHOLE_FRAME_ROUNDS: usize = 3;
+
+/// A row's median round (by ms per frame), with every round's ms per frame in round order.
+fn median_round(mut rounds: Vec<PipelineRow>) -> PipelineRow {
+    let ms: Vec<f64> = rounds.iter().map(|r| r.ms_per_frame).collect();
+    rounds.sort_by(|a, b| a.ms_per_frame.total_cmp(&b.ms_per_frame));
+    let mut row = rounds.swap_remove(rounds.len() / 2);
+    row.rounds_ms_per_frame = ms;
+    row
 }
 
 /// CPU time this process has used so far, all its threads together (a software adapter's

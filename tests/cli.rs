@@ -628,6 +628,20 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
     for row in pipeline {
         assert_eq!(row["frames"].as_u64(), Some(4));
         assert_eq!(row["digest"], pipeline[0]["digest"]);
+        // Every row ran once a round, the rows in turn, and reports its median round.
+        let mut rounds: Vec<f64> = row["rounds_ms_per_frame"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(rounds.len(), birdseye::bench::WHOLE_FRAME_ROUNDS, "{row}");
+        rounds.sort_by(f64::total_cmp);
+        assert_eq!(
+            row["ms_per_frame"].as_f64(),
+            Some(rounds[rounds.len() / 2]),
+            "{row}"
+        );
     }
     assert!(pipeline[0]["warped_by_run_map"].is_null(), "the CPU row");
     // Each row's CPU time (the whole process's: a software adapter's workers too) and the cores

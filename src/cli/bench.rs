@@ -349,14 +349,22 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
     }
     println!(
         "whole frame (gray, undistort + bird's-eye warp, blur 5x5, Canny, Hough, histogram, lane \
-         features; lane fit and measures on the host):"
+         features; lane fit and measures on the host), {} rounds of every row in turn, each row \
+         its median round:",
+        bench::WHOLE_FRAME_ROUNDS
     );
     for p in &r.pipeline {
+        let rounds: Vec<String> = p
+            .rounds_ms_per_frame
+            .iter()
+            .map(|ms| format!("{ms:.1}"))
+            .collect();
         println!(
-            "  {:<40} in flight {:>2}: {:>8.3} ms/frame, {:>7.1} frames/s, waits/frame {}, read back {} B/frame",
+            "  {:<40} in flight {:>2}: {:>8.3} ms/frame (rounds {}), {:>7.1} frames/s, waits/frame {}, read back {} B/frame",
             p.backend,
             p.in_flight,
             p.ms_per_frame,
+            rounds.join("/"),
             p.frames_per_second,
             p.device_waits_per_frame
                 .map(|w| format!("{w:.2}"))
