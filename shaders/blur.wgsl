@@ -276,15 +276,7 @@ const FUSED_GROUP_X: u32 = 8u; // tiles a workgroup is wide
 
 @compute @workgroup_size(FUSED_GROUP_X, 4, 1)
 fn fused(@builtin(global_invocation_id) id: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    // A workgroup whose tiles' taps all lie inside the row skips the reflection and the clamped
-    // loads: a test on the workgroup's position is the same in every lane, so lavapipe branches
-    // instead of running both sides (callgrind: 391 -> 376 million instructions for the bench's
-    // blur row; the rest is the scalarized loads and stores, and spilled sums).
-    if (fused_group_inside(wid)) {
-        fused_tile(id.x, id.y, false, false);
-    } else {
-        fused_tile(id.x, id.y, true, false);
-    }
+    fused_group(id, wid, false);
 }
 
 // `fused` for kernels whose taps are all multiples of 16 (3x3 and 5x5 with OpenCV's sigma 0:
@@ -299,17 +291,22 @@ fn fused(@builtin(global_invocation_id) id: vec3<u32>, @builtin(workgroup_id) wi
 // half of what is left is lavapipe's lane-by-lane loads and stores).
 @compute @workgroup_size(FUSED_GROUP_X, 4, 1)
 fn fused_factored(@builtin(global_invocation_id) id: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    if (fused_group_inside(wid)) {
-        fused_tile(id.x, id.y, false, true);
-    } else {
-        fused_tile(id.x, id.y, true, true);
-    }
+    fused_group(id, wid, true);
 }
 
-// Whether every tap of the workgroup's tiles lies inside the row.
-fn fused_group_inside(wid: vec3<u32>) -> bool {
+// A fused kernel's invocation (`factored`, a constant at each call: `fused_factored`). A
+// workgroup whose tiles' taps all lie inside the row skips the reflection and the clamped
+// loads: a test on the workgroup's position is the same in every lane, so lavapipe branches
+// instead of running both sides (callgrind: 391 -> 376 million instructions for the bench's
+// blur row; the rest is the scalarized loads and stores, and spilled sums).
+fn fused_group(id: vec3<u32>, wid: vec3<u32>, factored: bool) {
     let group_words = FUSED_GROUP_X * TILE_WORDS;
-    return wid.x >= 1u && (wid.x + 1u) * group_words * 4u + 2u <= params.width;
+    let inside = wid.x >= 1u && (wid.x + 1u) * group_words * 4u + 2u <= params.width;
+    if (inside) {
+        fused_tile(id.x, id.y, false, factored);
+    } else {
+        fused_tile(id.x, id.y, true, factored);
+    }
 }
 
 // The bytes of output word wx that lie in the row (pixels past the width stay 0).
