@@ -4,7 +4,7 @@
 //! output on every backend, checked equal during the run (a fast wrong answer is caught, not
 //! timed). Every error inside a timed closure is propagated.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use image::ImageEncoder;
 
@@ -31,6 +31,10 @@ pub const MAPPED: &str = "undistort + warp, map";
 
 /// Most repetitions one measurement may take (bounded: `--runs` is user input).
 pub const MAX_RUNS: usize = 10_000;
+/// The default warm-up of each measurement, in milliseconds (`--warm-up`).
+pub const DEFAULT_WARM_UP_MS: u64 = 200;
+/// The longest warm-up `--warm-up` may ask for, in milliseconds.
+pub const MAX_WARM_UP_MS: u64 = 10_000;
 
 /// The rows `birdseye bench` can time (`--stages`), by their command-line names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -104,6 +108,12 @@ pub struct BenchConfig {
     pub homography: [[f64; 3]; 3],
     /// Repetitions per measurement (the median is reported).
     pub runs: usize,
+    /// How long each measurement repeats its work, untimed, before its timed runs: a machine
+    /// that was idle needs a while to give a burst of work all its cores at full speed. On a
+    /// virtual machine here, the first few hundred milliseconds of lavapipe dispatches after
+    /// one-thread CPU rows ran at 0.6-0.9 ms for gray where the same kernel took 0.38-0.45
+    /// once the load had lasted (README, speed tables). criterion warms up for 3 s.
+    pub warm_up: Duration,
     /// Frames in flight for the whole-pipeline rows (the CPU path runs one at a time).
     pub in_flight: Vec<usize>,
     /// CPU stage rows on one thread and/or in row bands on all of rayon's threads.
@@ -191,6 +201,8 @@ pub struct BenchReport {
     pub width: u32,
     pub height: u32,
     pub runs: usize,
+    /// Each measurement's untimed warm-up (`BenchConfig::warm_up`).
+    pub warm_up_ms: u64,
     pub cpu: String,
     pub backends: Vec<String>,
     /// A software rasterizer (lavapipe, llvmpipe): its times are a CPU emulation's.
@@ -269,6 +281,15 @@ impl BenchConfig {
                 format!("{} (allowed 1..={MAX_RUNS})", self.runs),
             ));
         }
+        if self.warm_up > Duration::from_millis(MAX_WARM_UP_MS) {
+            return Err(Error::param(
+                "warm-up",
+                format!(
+                    "{} ms (allowed 0..={MAX_WARM_UP_MS})",
+                    self.warm_up.as_millis()
+                ),
+            ));
+        }
         if self.threads.is_empty() {
             return Err(Error::param("threads", "name at least one of 1, all"));
         }
@@ -305,11 +326,38 @@ fn timing(mut ms: Vec<f64>) -> Timing {
     }
 }
 
-/// Runs `f` once to warm up, then `runs` times; the first error stops the measurement.
-fn measure(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<Timing> {
-    f()?;
-    let mut ms = Vec::with_capacity(runs);
-    for _ in 0..runs {
+/// How one measurement samples: its untimed warm-up, then its timed runs.
+#[derive(Clone, Copy, Debug)]
+struct Sampling {
+    runs: usize,
+    warm_up: Duration,
+}
+
+impl Sampling {
+    fn of(config: &BenchConfig) -> Self {
+        Self {
+            runs: config.runs,
+            warm_up: config.warm_up,
+        }
+    }
+
+    /// Runs `f` at least once, and until the warm-up has passed, untimed.
+    fn warm(self, mut f: impl FnMut() -> Result<()>) -> Result<()> {
+        let start = Instant::now();
+        f()?;
+        while start.elapsed() < self.warm_up {
+            f()?;
+        }
+        Ok(())
+    }
+}
+
+/// Warms up (`Sampling::warm`), then runs `f` `runs` times; the first error stops the
+/// measurement.
+fn measure(sampling: Sampling, mut f: impl FnMut() -> Result<()>) -> Result<Timing> {
+    sampling.warm(&mut f)?;
+    let mut ms = Vec::with_capacity(sampling.runs);
+    for _ in 0..sampling.runs {
         let start = Instant::now();
         f()?;
         ms.push(start.elapsed().as_secs_f64() * 1e3);
@@ -463,6 +511,7 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         width: w,
         height: h,
         runs: config.runs,
+        warm_up_ms: config.warm_up.as_millis() as u64,
         cpu: cpu_name(),
         backends: backends.iter().map(Backend::describe).collect(),
         software_gpu: backends
@@ -534,7 +583,7 @@ fn cpu_row(stage: &str, threads: usize, total: Timing, digest: String) -> StageR
 /// (as in the frame pipeline), so the times hold no allocation. HoughLinesP has no bands: it
 /// runs on the calling thread either way.
 fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<StageRow>> {
-    let (runs, want) = (config.runs, |s: Stage| config.stages.contains(&s));
+    let (runs, want) = (Sampling::of(config), |s: Stage| config.stages.contains(&s));
     let n = match threads {
         Threads::One => 1,
         Threads::Pool => rayon::current_num_threads(),
@@ -725,12 +774,12 @@ impl DeviceTimer {
     fn measure(
         &mut self,
         ctx: &GpuContext,
-        runs: usize,
+        sampling: Sampling,
         record: &dyn Fn(&mut wgpu::ComputePass<'_>),
     ) -> Result<Timing> {
-        self.time(ctx, record)?;
-        let mut ms = Vec::with_capacity(runs);
-        for _ in 0..runs {
+        sampling.warm(|| self.time(ctx, record).map(drop))?;
+        let mut ms = Vec::with_capacity(sampling.runs);
+        for _ in 0..sampling.runs {
             ms.push(self.time(ctx, record)?);
         }
         Ok(timing(ms))
@@ -740,7 +789,7 @@ impl DeviceTimer {
 /// GPU rows: the one-shot total, and apart the upload, the kernel (recorded on resident
 /// buffers, submitted and waited for) and the download.
 fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<StageRow>> {
-    let (runs, want) = (config.runs, |s: Stage| config.stages.contains(&s));
+    let (runs, want) = (Sampling::of(config), |s: Stage| config.stages.contains(&s));
     let backend = format!("gpu: {}", ctx.adapter.name);
     let (w, h) = (i.frame.width, i.frame.height);
     let rgba = GpuImage::upload_rgba(ctx, "bench rgba", &i.frame)?;
@@ -1280,4 +1329,58 @@ pub fn plot(report: &BenchReport, path: &std::path::Path) -> Result<()> {
         .write_image(&pixels, width, height, image::ExtendedColorType::Rgb8)
         .map_err(|e| fail(Box::new(e)))?;
     crate::json::write_atomic(path, &png)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_warm_up_repeats_the_work_until_its_time_has_passed_and_none_runs_it_once() {
+        let mut calls = 0;
+        let none = Sampling {
+            runs: 1,
+            warm_up: Duration::ZERO,
+        };
+        none.warm(|| {
+            calls += 1;
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(calls, 1);
+
+        let (mut calls, start) = (0, Instant::now());
+        let some = Sampling {
+            runs: 1,
+            warm_up: Duration::from_millis(30),
+        };
+        some.warm(|| {
+            calls += 1;
+            std::thread::sleep(Duration::from_millis(4));
+            Ok(())
+        })
+        .unwrap();
+        assert!(start.elapsed() >= Duration::from_millis(30));
+        // Each call takes at least 4 ms, so the eighth ends past 30 ms at the latest.
+        assert!((2..=8).contains(&calls), "{calls}");
+    }
+
+    #[test]
+    fn a_warm_up_stops_at_the_first_error() {
+        let mut calls = 0;
+        let sampling = Sampling {
+            runs: 1,
+            warm_up: Duration::from_secs(5),
+        };
+        let r = sampling.warm(|| {
+            calls += 1;
+            if calls == 3 {
+                Err(Error::param("stage", "failed"))
+            } else {
+                Ok(())
+            }
+        });
+        assert!(r.is_err());
+        assert_eq!(calls, 3);
+    }
 }

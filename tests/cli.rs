@@ -533,6 +533,8 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
         "cpu,gpu",
         "--runs",
         "2",
+        "--warm-up",
+        "50",
         "--stages",
         "gray,warp-rgba,canny,frame",
         "--size",
@@ -552,6 +554,11 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
     assert_eq!(
         (report["width"].as_u64(), report["height"].as_u64()),
         (Some(320), Some(180))
+    );
+    // Each measurement's warm-up, as asked, in the JSON and on the screen.
+    assert_eq!(report["warm_up_ms"].as_u64(), Some(50), "{report}");
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("median of 2 runs after 50 ms of warm-up each")
     );
     // Whether the kernels voted across subgroups, in the JSON and on the screen.
     assert!(report["subgroup_vote"].is_boolean(), "{report}");

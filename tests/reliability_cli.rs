@@ -307,6 +307,11 @@ fn count_size_and_rate_flags_are_bounded_with_the_flag_named() {
         (&["bench", "--size", "20000x10"], &["--size", "16384"]),
         (&["bench", "--size", "1280"], &["--size", "WxH"]),
         (&["bench", "--frames", "0"], &["--frames"]),
+        (
+            &["bench", "--warm-up", "10001"],
+            &["--warm-up", "0..=10000"],
+        ),
+        (&["bench", "--warm-up", "-1"], &["--warm-up"]),
         (&["run", "--in-flight", "0"], &["--in-flight"]),
         (&["run", "--in-flight", "65"], &["--in-flight"]),
         (&["run", "--every", "0"], &["--every"]),

@@ -41,6 +41,10 @@ pub struct BenchArgs {
     /// Repetitions per measurement (the median is reported; at most 10000).
     #[arg(long, default_value_t = 30, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=bench::MAX_RUNS as u64))]
     pub runs: usize,
+    /// Milliseconds each measurement repeats its work untimed before its timed runs, so that
+    /// an idle machine has brought up its cores and clocks (0 to 10000).
+    #[arg(long, value_name = "MS", default_value_t = bench::DEFAULT_WARM_UP_MS, value_parser = clap::builder::RangedU64ValueParser::<u64>::new().range(0..=bench::MAX_WARM_UP_MS))]
+    pub warm_up: u64,
     /// Frames in flight for the whole-pipeline rows, comma-separated (each 1 to 64, at most 8
     /// entries).
     #[arg(long, value_delimiter = ',', default_value = "1,3,8", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=64))]
@@ -194,6 +198,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         lens,
         homography,
         runs: args.runs,
+        warm_up: std::time::Duration::from_millis(args.warm_up),
         in_flight: args.in_flight.clone(),
         threads: args
             .threads
@@ -271,8 +276,8 @@ fn with_opencv(r: &BenchReport, timings: &serde_json::Value) -> Result<serde_jso
 
 fn print_report(r: &BenchReport, timings: &serde_json::Value) {
     println!(
-        "birdseye bench: {}x{}, median of {} runs (p10-p90 in brackets); CPU: {}",
-        r.width, r.height, r.runs, r.cpu
+        "birdseye bench: {}x{}, median of {} runs after {} ms of warm-up each (p10-p90 in brackets); CPU: {}",
+        r.width, r.height, r.runs, r.warm_up_ms, r.cpu
     );
     for b in &r.backends {
         println!("  backend {b}");
