@@ -6,7 +6,8 @@
 //              edge columns and whether it has weak pixels
 //   hysteresis one invocation a listed tile: the tile's hysteresis with the strong pixels of
 //              the eight tiles around it; a tile that promotes something lists those of its
-//              neighbours that still have weak pixels for the next dispatch. Dispatched
+//              neighbours whose halo it grew and that still have weak pixels for the next
+//              dispatch. Dispatched
 //              indirectly, again and again, until a dispatch lists no tile (a fixed point
 //              equals OpenCV's stack-based result: every candidate 8-connected to a strong one)
 //   hysteresis_start, hysteresis_resume, hysteresis_control  one invocation each, around
@@ -291,8 +292,8 @@ fn plane_index(y: u32, tx: u32) -> u32 {
     return y * params.tiles_x + tx;
 }
 
-// The tile's strong words and its two edge columns.
-fn publish(tx: u32, ty: u32, s: ptr<function, array<u32, 32>>) {
+// The tile's strong words and its two edge columns; returns the columns (column 0, column 31).
+fn publish(tx: u32, ty: u32, s: ptr<function, array<u32, 32>>) -> vec2<u32> {
     var col0 = 0u;
     var col31 = 0u;
     for (var r = 0u; r < 32u; r = r + 1u) {
@@ -304,6 +305,7 @@ fn publish(tx: u32, ty: u32, s: ptr<function, array<u32, 32>>) {
     let t = ty * params.tiles_x + tx;
     atomicStore(&edge_cols[2u * t], col0);
     atomicStore(&edge_cols[2u * t + 1u], col31);
+    return vec2<u32>(col0, col31);
 }
 
 @compute @workgroup_size(8, 4, 1)
@@ -437,8 +439,13 @@ fn hysteresis(@builtin(global_invocation_id) id: vec3<u32>) {
         c[r] = cand[plane_index(ty * TILE + r, tx)];
         s[r] = atomicLoad(&strong[plane_index(ty * TILE + r, tx)]);
     }
+    // What the neighbours read of this tile (`read_halo`): its first and last rows and its
+    // two edge columns, before the tile settles.
+    let top = s[0];
+    let bottom = s[31];
+    let cols = vec2<u32>(atomicLoad(&edge_cols[2u * t]), atomicLoad(&edge_cols[2u * t + 1u]));
     if (settle(&c, &s, read_halo(tx, ty))) {
-        publish(tx, ty, &s);
+        let grown_cols = publish(tx, ty, &s) ^ cols;
         var open = 0u;
         for (var r = 0u; r < 32u; r = r + 1u) {
             open = open | (c[r] & ~s[r]);
@@ -446,17 +453,39 @@ fn hysteresis(@builtin(global_invocation_id) id: vec3<u32>) {
         if (open == 0u) {
             atomicStore(&work[open_base() + t], 0u);
         }
+        // Lists only the neighbours whose halo grew: the one above reads the first row, the
+        // diagonal ones above its end bits, and so on (promotions inside the tile change no
+        // neighbour's halo, so they list none). On a road frame this cuts the tiles the
+        // hysteresis dispatches run, each a full settle, without changing the fixed point.
         let q = 1u - p;
         let x = i32(tx);
         let y = i32(ty);
-        list_tile(q, x - 1, y - 1);
-        list_tile(q, x, y - 1);
-        list_tile(q, x + 1, y - 1);
-        list_tile(q, x - 1, y);
-        list_tile(q, x + 1, y);
-        list_tile(q, x - 1, y + 1);
-        list_tile(q, x, y + 1);
-        list_tile(q, x + 1, y + 1);
+        let grown_top = s[0] ^ top;
+        let grown_bottom = s[31] ^ bottom;
+        if ((grown_top & 1u) != 0u) {
+            list_tile(q, x - 1, y - 1);
+        }
+        if (grown_top != 0u) {
+            list_tile(q, x, y - 1);
+        }
+        if ((grown_top >> 31u) != 0u) {
+            list_tile(q, x + 1, y - 1);
+        }
+        if (grown_cols.x != 0u) {
+            list_tile(q, x - 1, y);
+        }
+        if (grown_cols.y != 0u) {
+            list_tile(q, x + 1, y);
+        }
+        if ((grown_bottom & 1u) != 0u) {
+            list_tile(q, x - 1, y + 1);
+        }
+        if (grown_bottom != 0u) {
+            list_tile(q, x, y + 1);
+        }
+        if ((grown_bottom >> 31u) != 0u) {
+            list_tile(q, x + 1, y + 1);
+        }
         atomicAdd(&control[0], 1u);
     }
 }

@@ -245,6 +245,58 @@ fn hysteresis_keeps_weak_pixels_connected_to_strong_ones() {
     assert_eq!(canny::gpu::canny(&ctx, &img, &params).unwrap(), edges);
 }
 
+/// A weak diagonal chain from one corner of the frame to the other, strong only near its start,
+/// whose edge pixels pass from each tile to its diagonal neighbour through the tiles' common
+/// corner alone ((31, 31) then (32, 32), neither (32, 31) nor (31, 32)): the neighbour reads
+/// one bit of the tile before it. In the four orientations (the seed at each corner), so that
+/// the promotions run against every order in which the tiles are listed and run.
+#[test]
+fn hysteresis_follows_a_weak_chain_through_the_corners_of_the_tiles() {
+    let n = 256u32;
+    let params = CannyConfig {
+        low: 50.0,
+        high: 150.0,
+        l2: false,
+    };
+    let ctx = common::gpu();
+    for (flip_x, flip_y) in [(false, false), (true, false), (false, true), (true, true)] {
+        let at = |x: u32, y: u32| {
+            (
+                if flip_x { n - 1 - x } else { x },
+                if flip_y { n - 1 - y } else { y },
+            )
+        };
+        // A two-pixel ridge beside the diagonal, brighter on its near side (pixels (k + 1, k)
+        // +20 and (k + 2, k) +10, three times that for k < 6): its far edge is the diagonal
+        // itself, an 8-connected chain of single pixels.
+        let mut img = Gray8::new(n, n).unwrap();
+        img.data.fill(100);
+        for k in 0..n {
+            let seed = if k < 6 { 3 } else { 1 };
+            for (j, rise) in [(1, 20), (2, 10)] {
+                if k + j < n {
+                    let (x, y) = at(k + j, k);
+                    img.data[(y * n + x) as usize] += (rise * seed) as u8;
+                }
+            }
+        }
+        let cpu = canny::cpu::canny(&img, &params).unwrap();
+        let edge = |x: u32, y: u32| {
+            let (x, y) = at(x, y);
+            cpu.get(x, y) != 0
+        };
+        for corner in [32, 64, 96, 128, 160, 192, 224] {
+            let (a, b) = (corner - 1, corner);
+            assert!(
+                edge(a, a) && edge(b, b) && !edge(b, a) && !edge(a, b),
+                "flip {flip_x} {flip_y}: the CPU twin's chain does not cross the corner at {corner}"
+            );
+        }
+        let gpu = canny::gpu::canny(&ctx, &img, &params).unwrap();
+        assert!(gpu == cpu, "flip {flip_x} {flip_y}: GPU edges differ");
+    }
+}
+
 #[test]
 fn bad_thresholds_are_errors_not_panics() {
     let img = Gray8::new(16, 16).unwrap();
