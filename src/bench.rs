@@ -583,7 +583,7 @@ fn cpu_row(stage: &str, threads: usize, total: Timing, digest: String) -> StageR
 /// (as in the frame pipeline), so the times hold no allocation. HoughLinesP has no bands: it
 /// runs on the calling thread either way.
 fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<StageRow>> {
-    let (runs, want) = (Sampling::of(config), |s: Stage| config.stages.contains(&s));
+    let (sampling, want) = (Sampling::of(config), |s: Stage| config.stages.contains(&s));
     let n = match threads {
         Threads::One => 1,
         Threads::Pool => rayon::current_num_threads(),
@@ -592,18 +592,20 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
     let mut rows = Vec::new();
     let mut out = Gray8::new(w, h)?;
     if want(Stage::Gray) {
-        let t = measure(runs, || gray::cpu::gray_into(&i.frame, &mut out, threads))?;
+        let t = measure(sampling, || {
+            gray::cpu::gray_into(&i.frame, &mut out, threads)
+        })?;
         rows.push(cpu_row("gray", n, t, digest(&out.data)));
     }
     if want(Stage::Blur) {
-        let t = measure(runs, || {
+        let t = measure(sampling, || {
             blur::cpu::blur_into(&i.gray, &i.kernel, &mut out, threads)
         })?;
         rows.push(cpu_row("blur 5x5", n, t, digest(&out.data)));
     }
     if want(Stage::WarpGray) {
         let bev = i.bev.uniform(w, h, false)?;
-        let t = measure(runs, || {
+        let t = measure(sampling, || {
             warp::cpu::warp_gray_into(&i.gray, &bev, &mut out, threads)
         })?;
         rows.push(cpu_row("warp gray", n, t, digest(&out.data)));
@@ -611,7 +613,7 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
     if want(Stage::WarpRgba) {
         let bev_rgba = i.bev.uniform(w, h, true)?;
         let mut rgba = i.frame.clone();
-        let t = measure(runs, || {
+        let t = measure(sampling, || {
             warp::cpu::warp_rgba_into(&i.frame, &bev_rgba, &mut rgba, threads)
         })?;
         rows.push(cpu_row("warp rgba", n, t, digest(&rgba.data)));
@@ -619,7 +621,7 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
     let fused = i.fused.uniform(w, h, false)?;
     let mut computed = None;
     if want(Stage::Undistort) {
-        let t = measure(runs, || {
+        let t = measure(sampling, || {
             warp::cpu::warp_gray_into(&i.gray, &fused, &mut out, threads)
         })?;
         computed = Some(digest(&out.data));
@@ -628,7 +630,7 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
     // A fixed camera: the positions computed once (as OpenCV's remap maps are), the same bytes.
     let map = warp::cpu::WarpMap::new(&fused);
     if want(Stage::UndistortMap) {
-        let t = measure(runs, || {
+        let t = measure(sampling, || {
             warp::cpu::warp_gray_mapped_into(&i.gray, &map, &mut out, threads)
         })?;
         let mapped = digest(&out.data);
@@ -642,7 +644,7 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
     }
     let mut scratch = canny::cpu::CannyScratch::default();
     if want(Stage::Canny) {
-        let t = measure(runs, || {
+        let t = measure(sampling, || {
             canny::cpu::canny_into(&i.blurred, &i.canny, &mut out, &mut scratch, threads)
         })?;
         rows.push(cpu_row("canny 50/150", n, t, digest(&out.data)));
@@ -650,7 +652,7 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
     let mut lines = Vec::new();
     let mut hough_scratch = hough::cpu::HoughScratch::default();
     if want(Stage::Hough) {
-        let t = measure(runs, || {
+        let t = measure(sampling, || {
             lines = hough::cpu::hough_lines_with(&i.edges, &i.hough, &mut hough_scratch, threads)?;
             Ok(())
         })?;
@@ -658,7 +660,7 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
     }
     if want(Stage::HoughSegments) {
         let mut segs = Vec::new();
-        let t = measure(runs, || {
+        let t = measure(sampling, || {
             segs = segments::cpu::segments(&i.edges, &i.segments)?;
             Ok(())
         })?;
@@ -669,7 +671,7 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
         let (mut gray_buf, mut bev_buf, mut blur_buf) =
             (Gray8::new(w, h)?, Gray8::new(w, h)?, Gray8::new(w, h)?);
         let chain_hough = HoughConfig::default();
-        let t = measure(runs, || {
+        let t = measure(sampling, || {
             gray::cpu::gray_into(&i.frame, &mut gray_buf, threads)?;
             warp::cpu::warp_gray_mapped_into(&gray_buf, &map, &mut bev_buf, threads)?;
             blur::cpu::blur_into(&bev_buf, &i.kernel, &mut blur_buf, threads)?;
@@ -789,34 +791,34 @@ impl DeviceTimer {
 /// GPU rows: the one-shot total, and apart the upload, the kernel (recorded on resident
 /// buffers, submitted and waited for) and the download.
 fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<StageRow>> {
-    let (runs, want) = (Sampling::of(config), |s: Stage| config.stages.contains(&s));
+    let (sampling, want) = (Sampling::of(config), |s: Stage| config.stages.contains(&s));
     let backend = format!("gpu: {}", ctx.adapter.name);
     let (w, h) = (i.frame.width, i.frame.height);
     let rgba = GpuImage::upload_rgba(ctx, "bench rgba", &i.frame)?;
     let g = GpuImage::upload_gray(ctx, "bench gray", &i.gray)?;
     let out = GpuImage::new(ctx, "bench out", PixelFormat::Gray8, w, h)?;
     let rgba_out = GpuImage::new(ctx, "bench rgba out", PixelFormat::Rgba8, w, h)?;
-    let upload_rgba = measure(runs, || {
+    let upload_rgba = measure(sampling, || {
         rgba.write_rgba(ctx, &i.frame)?;
         ctx.queue.submit([]);
         Ok(ctx.wait()?)
     })?;
-    let upload_gray = measure(runs, || {
+    let upload_gray = measure(sampling, || {
         g.write_gray(ctx, &i.gray)?;
         ctx.queue.submit([]);
         Ok(ctx.wait()?)
     })?;
-    let download_gray = measure(runs, || out.download_gray(ctx).map(drop))?;
-    let download_rgba = measure(runs, || rgba_out.download_rgba(ctx).map(drop))?;
+    let download_gray = measure(sampling, || out.download_gray(ctx).map(drop))?;
+    let download_rgba = measure(sampling, || rgba_out.download_rgba(ctx).map(drop))?;
     let mut timer = DeviceTimer::new(ctx);
     let mut device_time = |record: &dyn Fn(&mut wgpu::ComputePass<'_>)| -> Result<Option<Timing>> {
         timer
             .as_mut()
-            .map(|t| t.measure(ctx, runs, record))
+            .map(|t| t.measure(ctx, sampling, record))
             .transpose()
     };
     let kernel = |record: &dyn Fn(&mut wgpu::ComputePass<'_>)| {
-        measure(runs, || {
+        measure(sampling, || {
             let s = ctx.run_pass("bench", record);
             Ok(ctx.wait_for(Some(s))?)
         })
@@ -840,7 +842,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<St
         let b = stage.bind(ctx, &rgba, &out)?;
         let k = kernel(&|p| stage.record(p, &b))?;
         let d = device_time(&|p| stage.record(p, &b))?;
-        let total = measure(runs, || {
+        let total = measure(sampling, || {
             res = gray::gpu::gray(ctx, &i.frame)?;
             Ok(())
         })?;
@@ -860,7 +862,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<St
         let b = stage.bind(ctx, &g, &out, &i.kernel)?;
         let k = kernel(&|p| stage.record(p, &b))?;
         let d = device_time(&|p| stage.record(p, &b))?;
-        let total = measure(runs, || {
+        let total = measure(sampling, || {
             res = blur::gpu::gaussian_blur(ctx, &i.gray, 5, 0.0)?;
             Ok(())
         })?;
@@ -886,7 +888,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<St
         let b = stage.bind(ctx, &g, &out, spec)?;
         let k = kernel(&|p| stage.record(p, &b))?;
         let d = device_time(&|p| stage.record(p, &b))?;
-        let total = measure(runs, || {
+        let total = measure(sampling, || {
             res = warp::gpu::warp_gray(ctx, &i.gray, spec)?;
             Ok(())
         })?;
@@ -905,7 +907,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<St
         let k = kernel(&|p| stage.record(p, &b))?;
         let d = device_time(&|p| stage.record(p, &b))?;
         let mut res_rgba = i.frame.clone();
-        let total = measure(runs, || {
+        let total = measure(sampling, || {
             res_rgba = warp::gpu::warp_rgba(ctx, &i.frame, &i.bev)?;
             Ok(())
         })?;
@@ -924,10 +926,10 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<St
         let blurred = GpuImage::upload_gray(ctx, "bench blurred", &i.blurred)?;
         let stage = canny::gpu::CannyStage::new(ctx);
         let b = stage.bind(ctx, &blurred, &out, &i.canny)?;
-        let k = measure(runs, || stage.run(ctx, &b).map(drop))?;
+        let k = measure(sampling, || stage.run(ctx, &b).map(drop))?;
         // One pass of the whole stage: Sobel, NMS, the recorded hysteresis dispatches, the map.
         let d = device_time(&|p| stage.record(p, &b))?;
-        let total = measure(runs, || {
+        let total = measure(sampling, || {
             res = canny::gpu::canny(ctx, &i.blurred, &i.canny)?;
             Ok(())
         })?;
@@ -948,17 +950,17 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<St
         let list = list_stage.bind(ctx, &edges, None)?;
         let stage = hough::gpu::HoughStage::new(ctx);
         let b = stage.bind(ctx, &list, w, h, &i.hough)?;
-        let k = measure(runs, || {
+        let k = measure(sampling, || {
             list_stage.run(ctx, &list);
             let s = ctx.run_pass("bench hough", |p| stage.record(p, &b));
             Ok(ctx.wait_for(Some(s))?)
         })?;
-        let peaks = measure(runs, || b.read_lines(ctx).map(drop))?;
+        let peaks = measure(sampling, || b.read_lines(ctx).map(drop))?;
         // The edge list's counter is cleared outside a pass, so the timed pass holds the voting
         // and peak kernels on the list left by the runs above.
         let d = device_time(&|p| stage.record(p, &b))?;
         let mut lines = Vec::new();
-        let total = measure(runs, || {
+        let total = measure(sampling, || {
             lines = hough::gpu::hough_lines(ctx, &i.edges, &i.hough)?;
             Ok(())
         })?;
@@ -975,7 +977,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<St
 
     if want(Stage::HoughSegments) {
         let mut segs = Vec::new();
-        let total = measure(runs, || {
+        let total = measure(sampling, || {
             segs = segments::gpu::segments(ctx, &i.edges, &i.segments)?;
             Ok(())
         })?;
