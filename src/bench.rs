@@ -342,7 +342,7 @@ impl Sampling {
     }
 
     /// Runs `f` at least once, and until the warm-up has passed, untimed.
-    fn warm(self, mut f: impl FnMut() -> Result<()>) -> Result<()> {
+    fn warm<T>(self, mut f: impl FnMut() -> Result<T>) -> Result<()> {
         let start = Instant::now();
         f()?;
         while start.elapsed() < self.warm_up {
@@ -350,19 +350,25 @@ impl Sampling {
         }
         Ok(())
     }
+
+    /// Warms up on `sample`, then takes `runs` of its milliseconds; the first error stops the
+    /// measurement.
+    fn collect(self, mut sample: impl FnMut() -> Result<f64>) -> Result<Timing> {
+        self.warm(&mut sample)?;
+        let ms = (0..self.runs)
+            .map(|_| sample())
+            .collect::<Result<Vec<_>>>()?;
+        Ok(timing(ms))
+    }
 }
 
-/// Warms up (`Sampling::warm`), then runs `f` `runs` times; the first error stops the
-/// measurement.
+/// `f`'s wall time, sampled as `sampling` says.
 fn measure(sampling: Sampling, mut f: impl FnMut() -> Result<()>) -> Result<Timing> {
-    sampling.warm(&mut f)?;
-    let mut ms = Vec::with_capacity(sampling.runs);
-    for _ in 0..sampling.runs {
+    sampling.collect(|| {
         let start = Instant::now();
         f()?;
-        ms.push(start.elapsed().as_secs_f64() * 1e3);
-    }
-    Ok(timing(ms))
+        Ok(start.elapsed().as_secs_f64() * 1e3)
+    })
 }
 
 /// FNV-1a, 64 bits, as hex: a cheap fingerprint of a stage's output.
@@ -779,12 +785,7 @@ impl DeviceTimer {
         sampling: Sampling,
         record: &dyn Fn(&mut wgpu::ComputePass<'_>),
     ) -> Result<Timing> {
-        sampling.warm(|| self.time(ctx, record).map(drop))?;
-        let mut ms = Vec::with_capacity(sampling.runs);
-        for _ in 0..sampling.runs {
-            ms.push(self.time(ctx, record)?);
-        }
-        Ok(timing(ms))
+        sampling.collect(|| self.time(ctx, record))
     }
 }
 
@@ -1161,7 +1162,7 @@ fn median_round(mut rounds: Vec<PipelineRow>) -> PipelineRow {
 
 /// CPU time this process has used so far, all its threads together (a software adapter's
 /// workers among them); `None` where there is no such clock.
-fn process_cpu_time() -> Option<std::time::Duration> {
+fn process_cpu_time() -> Option<Duration> {
     #[cfg(unix)]
     {
         let mut t = libc::timespec {
@@ -1172,7 +1173,7 @@ fn process_cpu_time() -> Option<std::time::Duration> {
         // writes nothing else; CLOCK_PROCESS_CPUTIME_ID is a POSIX clock (an error, not
         // undefined behaviour, where a system lacks it).
         let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
-        (rc == 0).then(|| std::time::Duration::new(t.tv_sec as u64, t.tv_nsec as u32))
+        (rc == 0).then(|| Duration::new(t.tv_sec as u64, t.tv_nsec as u32))
     }
     #[cfg(not(unix))]
     {

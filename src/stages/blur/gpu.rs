@@ -115,11 +115,7 @@ impl BlurStage {
                 group: bind_group(
                     ctx,
                     "blur fused",
-                    if factored {
-                        &self.fused_factored
-                    } else {
-                        &self.fused
-                    },
+                    self.fused_pipeline(factored),
                     &[
                         entry(0, &uniform),
                         entry(1, &src.buffer),
@@ -161,6 +157,15 @@ impl BlurStage {
         })
     }
 
+    /// The fused kernel on the taps over 16 (`factored`) or on the taps themselves.
+    fn fused_pipeline(&self, factored: bool) -> &wgpu::ComputePipeline {
+        if factored {
+            &self.fused_factored
+        } else {
+            &self.fused
+        }
+    }
+
     pub fn record(&self, pass: &mut wgpu::ComputePass<'_>, binding: &BlurBinding) {
         match &binding.passes {
             BlurPasses::Fused {
@@ -168,11 +173,7 @@ impl BlurStage {
                 group,
                 workgroups,
             } => {
-                pass.set_pipeline(if *factored {
-                    &self.fused_factored
-                } else {
-                    &self.fused
-                });
+                pass.set_pipeline(self.fused_pipeline(*factored));
                 pass.set_bind_group(0, group, &[]);
                 pass.dispatch_workgroups(workgroups[0], workgroups[1], 1);
             }
