@@ -104,6 +104,11 @@ fn drive_bench(c: &mut Criterion) {
             b.iter(|| run_drive_batch(&mut p, &png, &mut finder))
         });
     }
+    let mut p = FramePipeline::with_queues(&gpu, config(), 2, 3).expect("gpu queues");
+    assert_eq!(run_drive_batch(&mut p, &png, &mut finder), BATCH as usize);
+    group.bench_function("gpu_2_queues_in_flight_3", |b| {
+        b.iter(|| run_drive_batch(&mut p, &png, &mut finder))
+    });
     group.finish();
 }
 
@@ -129,6 +134,12 @@ fn bench(c: &mut Criterion) {
             );
         }
     }
+    // Frames across two device queues (`pipeline::gpu_queues`), three in flight on each.
+    let mut p = FramePipeline::with_queues(&gpu, config(), 2, 3).expect("gpu queues");
+    assert_eq!(run_batch(&mut p, &frame), BATCH as usize);
+    group.bench_function("gpu_2_queues_in_flight_3", |b| {
+        b.iter(|| run_batch(&mut p, &frame))
+    });
     group.finish();
 }
 

@@ -31,6 +31,19 @@ pub const MAPPED: &str = "undistort + warp, map";
 
 /// Most repetitions one measurement may take (bounded: `--runs` is user input).
 pub const MAX_RUNS: usize = 10_000;
+
+/// Most frames on the device at once in a whole-pipeline row (queues times frames in flight
+/// each): every one holds a frame's input and readback.
+pub const MAX_FRAMES_ON_DEVICE: usize = 64;
+
+/// One whole-pipeline row: how its frames are spread.
+struct FrameRow {
+    /// Frames in flight on each device queue.
+    in_flight: usize,
+    queues: usize,
+    /// The CPU path with whole frames side by side on every core.
+    frames_across_cores: bool,
+}
 /// The default warm-up of each measurement, in milliseconds (`--warm-up`).
 pub const DEFAULT_WARM_UP_MS: u64 = 200;
 /// The longest warm-up `--warm-up` may ask for, in milliseconds.
@@ -114,8 +127,12 @@ pub struct BenchConfig {
     /// one-thread CPU rows ran at 0.6-0.9 ms for gray where the same kernel took 0.38-0.45
     /// once the load had lasted (README, speed tables). criterion warms up for 3 s.
     pub warm_up: Duration,
-    /// Frames in flight for the whole-pipeline rows (the CPU path runs one at a time).
+    /// Frames in flight for the whole-pipeline rows (the CPU path runs one at a time), on
+    /// each device queue.
     pub in_flight: Vec<usize>,
+    /// Device queues for the GPU's whole-pipeline rows: one row per queue count and frames in
+    /// flight (`pipeline::gpu_queues`).
+    pub queues: Vec<usize>,
     /// CPU stage rows on one thread and/or in row bands on all of rayon's threads.
     pub threads: Vec<Threads>,
     /// The rows to time (at least one).
@@ -155,7 +172,10 @@ pub struct StageRow {
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct PipelineRow {
     pub backend: String,
+    /// Frames in flight on each device queue (1 on the CPU).
     pub in_flight: usize,
+    /// Device queues the frames went to in turn (1 on the CPU).
+    pub queues: usize,
     /// Frames a round.
     pub frames: usize,
     /// The median round's ([`WHOLE_FRAME_ROUNDS`] rounds, the rows in turn), as every field
@@ -297,6 +317,32 @@ impl BenchConfig {
             return Err(Error::param(
                 "in-flight",
                 format!("{:?} (each 1..=64)", self.in_flight),
+            ));
+        }
+        if self.queues.is_empty()
+            || self
+                .queues
+                .iter()
+                .any(|&q| q == 0 || q > crate::pipeline::gpu_queues::MAX_QUEUES)
+        {
+            return Err(Error::param(
+                "queues",
+                format!(
+                    "{:?} (each 1..={})",
+                    self.queues,
+                    crate::pipeline::gpu_queues::MAX_QUEUES
+                ),
+            ));
+        }
+        let most = |v: &[usize]| v.iter().copied().max().unwrap_or(1);
+        if most(&self.queues) * most(&self.in_flight) > MAX_FRAMES_ON_DEVICE {
+            return Err(Error::param(
+                "queues",
+                format!(
+                    "{} queues with {} frames in flight each: at most {MAX_FRAMES_ON_DEVICE} frames on the device at once",
+                    most(&self.queues),
+                    most(&self.in_flight)
+                ),
             ));
         }
         if self.stages.is_empty() {
@@ -482,31 +528,47 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         if !config.stages.contains(&Stage::Frame) {
             continue;
         }
-        let frames = |in_flight: usize| config.frames.unwrap_or(config.runs.max(3 * in_flight));
-        // The backend's rows: (frames in flight, whole frames across cores).
-        let mut rows: Vec<(usize, bool)> = Vec::new();
-        for &in_flight in &config.in_flight {
-            if matches!(backend, Backend::Cpu) && in_flight != config.in_flight[0] {
-                continue; // the CPU path has no frames in flight
+        let frames = |row: &FrameRow| {
+            config
+                .frames
+                .unwrap_or(config.runs.max(3 * row.in_flight * row.queues))
+        };
+        let mut rows: Vec<FrameRow> = Vec::new();
+        match backend {
+            Backend::Cpu => {
+                // The CPU path has no frames in flight and no queues.
+                rows.push(FrameRow {
+                    in_flight: 1,
+                    queues: 1,
+                    frames_across_cores: false,
+                });
+                if config.threads.contains(&Threads::Pool) {
+                    // The CPU path on every core: whole frames side by side (`run --threads 0`).
+                    rows.push(FrameRow {
+                        in_flight: 1,
+                        queues: 1,
+                        frames_across_cores: true,
+                    });
+                }
             }
-            rows.push((in_flight, false));
-        }
-        if matches!(backend, Backend::Cpu) && config.threads.contains(&Threads::Pool) {
-            // The CPU path on every core: whole frames side by side (`run --threads 0`).
-            rows.push((1, true));
+            Backend::Gpu(_) => {
+                for &queues in &config.queues {
+                    for &in_flight in &config.in_flight {
+                        rows.push(FrameRow {
+                            in_flight,
+                            queues,
+                            frames_across_cores: false,
+                        });
+                    }
+                }
+            }
         }
         // Rounds that take every row in turn, so that the machine's drift over the seconds
         // they take falls on all of them alike; each row reports its median round.
         let mut rounds: Vec<Vec<PipelineRow>> = vec![Vec::new(); rows.len()];
         for _ in 0..WHOLE_FRAME_ROUNDS {
-            for (row, &(in_flight, across)) in rounds.iter_mut().zip(&rows) {
-                row.push(pipeline_row(
-                    backend,
-                    &inputs,
-                    frames(in_flight),
-                    in_flight,
-                    across,
-                )?);
+            for (round, row) in rounds.iter_mut().zip(&rows) {
+                round.push(pipeline_row(backend, &inputs, frames(row), row)?);
             }
         }
         pipeline.extend(rounds.into_iter().map(median_round));
@@ -1023,8 +1085,7 @@ fn pipeline_row(
     backend: &Backend,
     i: &Inputs,
     frames: usize,
-    in_flight: usize,
-    frames_across_cores: bool,
+    row: &FrameRow,
 ) -> Result<PipelineRow> {
     let (w, h) = (i.frame.width, i.frame.height);
     let config = FrameConfig {
@@ -1038,27 +1099,24 @@ fn pipeline_row(
         lanes: Some(crate::stages::lane_features::LaneFeatureConfig::default()),
         read_back_bev_rgba: false,
     };
-    let mut pipeline = if frames_across_cores {
+    let mut pipeline = if row.frames_across_cores {
         FramePipeline::CpuFrames(crate::pipeline::drive_threads::CpuFrameWindow::new(
             config, 0,
         )?)
     } else {
-        FramePipeline::new(backend, config, in_flight)?
+        FramePipeline::with_queues(backend, config, row.queues, row.in_flight)?
     };
     let label = match &pipeline {
         FramePipeline::CpuFrames(w) => format!("cpu, frames across {} cores", w.threads()),
         _ => backend.describe(),
     };
-    // Warm-up: shaders compiled, buffers touched.
-    pipeline.process(0, &i.frame, None)?;
-    let (waits_before, mapped_before) = match &pipeline {
-        FramePipeline::Gpu(g) => (g.stats().device_waits, g.stats().mapped_warps),
-        FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => (0, 0),
-    };
-    let device_before = match &pipeline {
-        FramePipeline::Gpu(g) => g.device_times().cloned(),
-        FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => None,
-    };
+    // Warm-up: shaders compiled, buffers touched (a frame on every queue).
+    for n in 0..row.queues {
+        pipeline.submit(n as u64, &i.frame, None)?;
+    }
+    pipeline.finish()?;
+    let stats_before = pipeline.gpu_stats();
+    let device_before = pipeline.device_times();
     let mut finder = lane_finder(i)?;
     let mut lanes_found = 0usize;
     let mut fit = |outputs: &[FrameOutput]| -> Result<()> {
@@ -1095,41 +1153,31 @@ fn pipeline_row(
             format!("{} of {frames} frames came back", outputs.len()),
         ));
     }
-    let (waits, readback, mapped) = match &pipeline {
-        FramePipeline::Gpu(g) => (
-            Some((g.stats().device_waits - waits_before) as f64 / frames as f64),
-            Some(g.readback_bytes()),
-            Some(g.stats().mapped_warps - mapped_before),
-        ),
-        FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => (None, None, None),
-    };
-    // The warm-up frame's times are left out: the difference of the totals after and before.
-    let device_stages: Vec<DeviceStageRow> = match (&pipeline, &device_before) {
-        (FramePipeline::Gpu(g), Some(before)) => match g.device_times() {
-            Some(after) => after
-                .total_ms
-                .iter()
-                .zip(before.total_ms)
-                .zip(crate::pipeline::DEVICE_STAGES)
-                .filter_map(|((a, b), stage)| {
-                    Some(DeviceStageRow {
-                        stage: stage.to_string(),
-                        ms: (a.as_ref()? - b.unwrap_or(0.0))
-                            / (after.frames - before.frames).max(1) as f64,
-                    })
+    let stats = pipeline.gpu_stats().zip(stats_before);
+    let waits = stats
+        .map(|(after, before)| (after.device_waits - before.device_waits) as f64 / frames as f64);
+    let mapped = stats.map(|(after, before)| after.mapped_warps - before.mapped_warps);
+    // The warm-up frames' times are left out: the difference of the totals after and before.
+    let device_stages: Vec<DeviceStageRow> = match (pipeline.device_times(), &device_before) {
+        (Some(after), Some(before)) => after
+            .total_ms
+            .iter()
+            .zip(before.total_ms)
+            .zip(crate::pipeline::DEVICE_STAGES)
+            .filter_map(|((a, b), stage)| {
+                Some(DeviceStageRow {
+                    stage: stage.to_string(),
+                    ms: (a.as_ref()? - b.unwrap_or(0.0))
+                        / (after.frames - before.frames).max(1) as f64,
                 })
-                .collect(),
-            None => Vec::new(),
-        },
+            })
+            .collect(),
         _ => Vec::new(),
     };
     Ok(PipelineRow {
         backend: label,
-        in_flight: if matches!(backend, Backend::Cpu) {
-            1
-        } else {
-            in_flight
-        },
+        in_flight: row.in_flight,
+        queues: row.queues,
         frames,
         ms_per_frame: seconds * 1e3 / frames as f64,
         frames_per_second: frames as f64 / seconds.max(1e-9),
@@ -1141,7 +1189,7 @@ fn pipeline_row(
         process_cpu_ms_per_frame: cpu_seconds.map(|s| s * 1e3 / frames as f64),
         cores_busy: cpu_seconds.map(|s| s / seconds.max(1e-9)),
         upload_bytes: i.frame.data.len() as u64,
-        readback_bytes: readback,
+        readback_bytes: pipeline.readback_bytes(),
         warped_by_run_map: mapped,
         // Every frame is the same: one output stands for all.
         digest: output_digest(&outputs[..1]),

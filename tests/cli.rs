@@ -541,6 +541,8 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
         "320x180",
         "--in-flight",
         "1,2",
+        "--queues",
+        "1,2",
         "--frames",
         "4",
         "--json",
@@ -631,7 +633,21 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
         assert_eq!(digests[0], digests[1], "{s}");
     }
     let pipeline = report["pipeline"].as_array().unwrap();
-    assert_eq!(pipeline.len(), 3, "cpu, then gpu at 1 and 2 in flight");
+    assert_eq!(
+        pipeline.len(),
+        5,
+        "cpu, then gpu at 1 and 2 in flight on one queue and on two"
+    );
+    let spread: Vec<(u64, u64)> = pipeline
+        .iter()
+        .map(|r| {
+            (
+                r["queues"].as_u64().unwrap(),
+                r["in_flight"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(spread, [(1, 1), (1, 1), (1, 2), (2, 1), (2, 2)]);
     for row in pipeline {
         assert_eq!(row["frames"].as_u64(), Some(4));
         assert_eq!(row["digest"], pipeline[0]["digest"]);
@@ -669,10 +685,18 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(
         text.matches("    CPU time of this process: ").count(),
-        3,
+        5,
         "{text}"
     );
-    assert!(text.contains("  gpu, frames in flight 1, 2: "), "{text}");
+    assert!(
+        text.contains("  gpu, frames in flight 1, 2 on one queue: "),
+        "{text}"
+    );
+    assert!(
+        text.contains("  gpu, frames in flight 1, 2 on 2 queues (each): "),
+        "{text}"
+    );
+    assert!(text.contains(" 2 queues, in flight  2 each: "), "{text}");
     for row in &pipeline[1..] {
         // The bench's frames share one homography: after the warm-up frame, every frame's
         // colour warp reads the run map.

@@ -293,6 +293,16 @@ fn count_size_and_rate_flags_are_bounded_with_the_flag_named() {
         (&["bench", "--runs", "100000000000"], &["--runs"]),
         (&["bench", "--runs", "0"], &["--runs"]),
         (&["bench", "--in-flight", "0"], &["--in-flight"]),
+        (&["bench", "--queues", "0"], &["--queues", "1..=8"]),
+        (&["bench", "--queues", "9"], &["--queues", "1..=8"]),
+        (
+            &["bench", "--queues", "1,2,3,4,5,6,7,8,1"],
+            &["--queues", "at most 8"],
+        ),
+        (
+            &["bench", "--queues", "8", "--in-flight", "9"],
+            &["queues", "at most 64 frames on the device"],
+        ),
         (&["bench", "--in-flight", "1,65"], &["--in-flight"]),
         (
             &["bench", "--in-flight", "1,2,3,4,5,6,7,8,9"],
@@ -314,6 +324,8 @@ fn count_size_and_rate_flags_are_bounded_with_the_flag_named() {
         (&["bench", "--warm-up", "-1"], &["--warm-up"]),
         (&["run", "--in-flight", "0"], &["--in-flight"]),
         (&["run", "--in-flight", "65"], &["--in-flight"]),
+        (&["run", "--queues", "0"], &["--queues", "1..=8"]),
+        (&["batch", "--queues", "9"], &["--queues", "1..=8"]),
         (&["run", "--every", "0"], &["--every"]),
         (&["run", "--frames", "0"], &["--frames"]),
         (&["run", "--fps", "-30"], &["--fps"]),

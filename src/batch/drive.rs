@@ -57,6 +57,7 @@ pub fn options_text(shared: &DriveOptions, overlays: bool) -> String {
         summary: None,
         overlays: None,
         in_flight: 0,
+        queues: 0,
         threads: 0,
         ..shared.clone()
     };

@@ -40,9 +40,14 @@ pub struct BatchArgs {
     /// Where the pixel stages run (not part of a drive's options: both give the same results).
     #[command(flatten)]
     pub backend: BackendArg,
-    /// Frames on the GPU at once (1 to 64).
+    /// Frames on the GPU at once, on each device queue (1 to 64).
     #[arg(long, default_value_t = 3, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=64))]
     pub in_flight: usize,
+    /// GPU device queues (1 to 8): each a device of its own on the adapter, the frames going
+    /// to them in turn, so that one frame's kernels can run beside another's (a queue runs
+    /// its frames one after another). The results are the same bytes whatever the count.
+    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=birdseye::pipeline::gpu_queues::MAX_QUEUES as u64))]
+    pub queues: usize,
 }
 
 #[derive(clap::Args, Debug)]
@@ -88,6 +93,7 @@ pub fn batch(args: BatchArgs) -> Result<()> {
     let manifest = Manifest::load(&args.manifest)?;
     let shared = DriveOptions {
         in_flight: args.in_flight,
+        queues: args.queues,
         ..args.drive.options()
     };
     // The shared options' bounds before any drive runs (each drive's input is the manifest's).

@@ -49,6 +49,11 @@ pub struct BenchArgs {
     /// entries).
     #[arg(long, value_delimiter = ',', default_value = "1,3,8", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=64))]
     pub in_flight: Vec<usize>,
+    /// Device queues for the GPU's whole-pipeline rows, comma-separated (each 1 to 8, at most
+    /// 8 entries): each queue is a device of its own on the adapter, and frames go to the
+    /// queues in turn, `--in-flight` on each; one queue runs its frames one after another.
+    #[arg(long, value_delimiter = ',', default_value = "1,2", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=birdseye::pipeline::gpu_queues::MAX_QUEUES as u64))]
+    pub queues: Vec<usize>,
     /// CPU threads for the stage rows, comma-separated: 1 (the calling thread), all (row
     /// bands on every core).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "1")]
@@ -169,6 +174,12 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             format!("{} entries (at most 8)", args.in_flight.len()),
         ));
     }
+    if args.queues.len() > 8 {
+        return Err(Error::param(
+            "--queues",
+            format!("{} entries (at most 8)", args.queues.len()),
+        ));
+    }
     let frame = match &args.input {
         Some(p) => Rgba8::load(p)?,
         None => builtin::frame()?,
@@ -200,6 +211,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         runs: args.runs,
         warm_up: std::time::Duration::from_millis(args.warm_up),
         in_flight: args.in_flight.clone(),
+        queues: args.queues.clone(),
         threads: args
             .threads
             .iter()
@@ -364,10 +376,14 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
             .iter()
             .map(|ms| format!("{ms:.1}"))
             .collect();
+        let spread = if p.queues > 1 {
+            format!("{} queues, in flight {:>2} each", p.queues, p.in_flight)
+        } else {
+            format!("in flight {:>2}", p.in_flight)
+        };
         println!(
-            "  {:<40} in flight {:>2}: {:>8.3} ms/frame (rounds {}), {:>7.1} frames/s, waits/frame {}, read back {} B/frame",
+            "  {:<40} {spread}: {:>8.3} ms/frame (rounds {}), {:>7.1} frames/s, waits/frame {}, read back {} B/frame",
             p.backend,
-            p.in_flight,
             p.ms_per_frame,
             rounds.join("/"),
             p.frames_per_second,
@@ -384,12 +400,22 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
                 .iter()
                 .map(|s| format!("{} {:.2}", s.stage, s.ms))
                 .collect();
-            println!(
-                "    on the device (timestamps, ms/frame): {}; kernels {total:.2} of the {:.2} \
-                 (the rest: upload, readback, waits, host)",
-                stages.join(", "),
-                p.ms_per_frame
-            );
+            if p.queues > 1 {
+                println!(
+                    "    on the device (timestamps, ms/frame, each frame on its own queue): {}; \
+                     kernels {total:.2}, {} queues side by side: {:.2} ms of wall time a frame",
+                    stages.join(", "),
+                    p.queues,
+                    p.ms_per_frame
+                );
+            } else {
+                println!(
+                    "    on the device (timestamps, ms/frame): {}; kernels {total:.2} of the {:.2} \
+                     (the rest: upload, readback, waits, host)",
+                    stages.join(", "),
+                    p.ms_per_frame
+                );
+            }
         }
         if let (Some(cpu), Some(busy)) = (p.process_cpu_ms_per_frame, p.cores_busy) {
             let gpu = p.backend.starts_with("gpu");
@@ -421,14 +447,24 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
         .filter(|p| p.backend.starts_with("gpu"))
         .collect();
     if gpu_rows.len() > 1 {
-        let list = |f: &dyn Fn(&PipelineRow) -> String| {
-            gpu_rows.iter().map(|p| f(p)).collect::<Vec<_>>().join(", ")
-        };
-        println!(
-            "  gpu, frames in flight {}: {} frames/s",
-            list(&|p| p.in_flight.to_string()),
-            list(&|p| format!("{:.1}", p.frames_per_second)),
-        );
+        let mut queue_counts: Vec<usize> = gpu_rows.iter().map(|p| p.queues).collect();
+        queue_counts.dedup();
+        for queues in queue_counts {
+            let on: Vec<&&PipelineRow> = gpu_rows.iter().filter(|p| p.queues == queues).collect();
+            let list = |f: &dyn Fn(&PipelineRow) -> String| {
+                on.iter().map(|p| f(p)).collect::<Vec<_>>().join(", ")
+            };
+            let queue_words = if queues == 1 {
+                "one queue".to_string()
+            } else {
+                format!("{queues} queues (each)")
+            };
+            println!(
+                "  gpu, frames in flight {} on {queue_words}: {} frames/s",
+                list(&|p| p.in_flight.to_string()),
+                list(&|p| format!("{:.1}", p.frames_per_second)),
+            );
+        }
     }
     if let Some(ms) = opencv_ms(timings, WHOLE_FRAME) {
         println!(

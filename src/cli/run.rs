@@ -59,9 +59,14 @@ pub struct RunArgs {
     /// One JSON line per frame.
     #[arg(long)]
     pub results: Option<PathBuf>,
-    /// Frames on the GPU at once (1 to 64).
+    /// Frames on the GPU at once, on each device queue (1 to 64).
     #[arg(long, default_value_t = 3, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=64))]
     pub in_flight: usize,
+    /// GPU device queues (1 to 8): each a device of its own on the adapter, the frames going
+    /// to them in turn, so that one frame's kernels can run beside another's (a queue runs
+    /// its frames one after another). The results are the same bytes whatever the count.
+    #[arg(long, default_value_t = 1, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=birdseye::pipeline::gpu_queues::MAX_QUEUES as u64))]
+    pub queues: usize,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -94,6 +99,7 @@ impl RunArgs {
             results: self.results.clone(),
             summary: self.summary.clone(),
             in_flight: self.in_flight,
+            queues: self.queues,
             timings: self.timings,
             ..self.drive.options()
         })

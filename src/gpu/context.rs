@@ -139,6 +139,8 @@ pub struct GpuContext {
     int64: bool,
     health: Arc<Health>,
     _instance: Option<Arc<wgpu::Instance>>,
+    /// The adapter this context's device was opened on, for [`another_device`](Self::another_device).
+    source_adapter: Option<wgpu::Adapter>,
 }
 
 /// What the device's callbacks reported, and the shader modules and compute pipelines built on
@@ -218,6 +220,30 @@ impl GpuContext {
             }
         };
         let adapter = chosen.ok_or(GpuError::NoAdapter)?;
+        Self::open(Arc::new(instance), adapter)
+    }
+
+    /// A second device on this context's adapter, with the same features and limits: wgpu
+    /// gives a device one queue, and a queue runs its submissions one after another, so frames
+    /// that are to run beside each other need a device each (`pipeline::GpuQueues`). Its
+    /// shader modules and pipelines are its own, built anew. A context made by
+    /// [`from_device`](Self::from_device) has no adapter to open one on.
+    pub fn another_device(&self) -> Result<Self, GpuError> {
+        match (&self._instance, &self.source_adapter) {
+            (Some(instance), Some(adapter)) => {
+                let mut other = Self::open(Arc::clone(instance), adapter.clone())?;
+                // The same kernels as this context's (a test's choice of the fallbacks kept).
+                other.subgroup_vote &= self.subgroup_vote;
+                other.int64 &= self.int64;
+                Ok(other)
+            }
+            _ => Err(GpuError::NoSecondDevice {
+                adapter: self.adapter.name.clone(),
+            }),
+        }
+    }
+
+    fn open(instance: Arc<wgpu::Instance>, adapter: wgpu::Adapter) -> Result<Self, GpuError> {
         let summary = summarize(&adapter.get_info());
         let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let mut required_features = if timestamps {
@@ -255,7 +281,8 @@ impl GpuContext {
             source,
         })?;
         let mut ctx = Self::from_device(device, queue, &adapter.get_info());
-        ctx._instance = Some(Arc::new(instance));
+        ctx._instance = Some(instance);
+        ctx.source_adapter = Some(adapter);
         Ok(ctx)
     }
 
@@ -289,6 +316,7 @@ impl GpuContext {
             adapter: summarize(info),
             health,
             _instance: None,
+            source_adapter: None,
         }
     }
 

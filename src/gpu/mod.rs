@@ -31,6 +31,8 @@ pub enum GpuError {
         #[source]
         source: wgpu::RequestDeviceError,
     },
+    #[error("a second device on {adapter} needs a context that birdseye opened (GpuContext::new), not one made from the application's device")]
+    NoSecondDevice { adapter: String },
     #[error("GPU buffer read-back failed")]
     Map(#[from] wgpu::BufferAsyncError),
     #[error("GPU buffer read-back could not see the mapped bytes")]

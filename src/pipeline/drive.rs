@@ -109,8 +109,11 @@ pub struct DriveOptions {
     pub results: Option<PathBuf>,
     /// The drive's summary as JSON.
     pub summary: Option<PathBuf>,
-    /// Frames on the GPU at once.
+    /// Frames on the GPU at once, on each device queue.
     pub in_flight: usize,
+    /// GPU device queues the frames go to in turn (`pipeline::gpu_queues`); the results are
+    /// the same bytes whatever the count.
+    pub queues: usize,
     /// Canny and Hough of the gray bird's-eye frame (the lanes use the colour features).
     pub edges: bool,
     /// IMU gaps are errors instead of held attitudes.
@@ -147,6 +150,7 @@ impl Default for DriveOptions {
             results: None,
             summary: None,
             in_flight: 3,
+            queues: 1,
             edges: true,
             strict: false,
             timings: false,
@@ -164,6 +168,16 @@ impl DriveOptions {
             return Err(Error::param(
                 "in-flight",
                 format!("{} (must be 1..={MAX_IN_FLIGHT})", self.in_flight),
+            ));
+        }
+        if self.queues == 0 || self.queues > super::gpu_queues::MAX_QUEUES {
+            return Err(Error::param(
+                "queues",
+                format!(
+                    "{} (must be 1..={})",
+                    self.queues,
+                    super::gpu_queues::MAX_QUEUES
+                ),
             ));
         }
         if self.threads > super::drive_threads::MAX_THREADS {
@@ -429,7 +443,7 @@ pub fn run_drive(
                     )?),
                     config,
                 ),
-                _ => FallbackPipeline::new(backend, config, options.in_flight)?,
+                _ => FallbackPipeline::new(backend, config, options.queues, options.in_flight)?,
             };
             state = Some((pipeline, job, view));
         }

@@ -70,9 +70,16 @@ pub fn is_device_lost(error: &Error, ctx: &GpuContext) -> bool {
 }
 
 impl FallbackPipeline {
-    pub fn new(backend: &Backend, config: FrameConfig, in_flight: usize) -> Result<Self> {
+    /// `queues` device queues with `in_flight` frames each on the GPU (see
+    /// [`FramePipeline::with_queues`]).
+    pub fn new(
+        backend: &Backend,
+        config: FrameConfig,
+        queues: usize,
+        in_flight: usize,
+    ) -> Result<Self> {
         Ok(Self {
-            pipeline: FramePipeline::new(backend, config.clone(), in_flight)?,
+            pipeline: FramePipeline::with_queues(backend, config.clone(), queues, in_flight)?,
             config,
             gpu: match backend {
                 Backend::Gpu(ctx) => Some(ctx.clone()),

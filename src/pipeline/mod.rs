@@ -16,6 +16,7 @@ pub mod drive_video;
 pub mod edges;
 pub mod fallback;
 pub mod gpu;
+pub mod gpu_queues;
 pub mod job;
 mod ops;
 pub mod view;
@@ -189,6 +190,8 @@ pub enum FramePipeline {
     /// The CPU twins with frames across cores (outputs in order, the same bytes).
     CpuFrames(drive_threads::CpuFrameWindow),
     Gpu(Box<GpuFramePipeline>),
+    /// Frames across several device queues on one adapter (outputs in order, the same bytes).
+    GpuQueues(Box<gpu_queues::GpuQueues>),
 }
 
 impl FramePipeline {
@@ -200,6 +203,22 @@ impl FramePipeline {
                 FramePipeline::Gpu(Box::new(GpuFramePipeline::new(ctx, config, in_flight)?))
             }
         })
+    }
+
+    /// `queues` device queues on the GPU, each with `in_flight` frames in flight (one queue is
+    /// [`new`](Self::new)'s pipeline; the CPU path takes no queues and runs one frame at a time).
+    pub fn with_queues(
+        backend: &Backend,
+        config: FrameConfig,
+        queues: usize,
+        in_flight: usize,
+    ) -> Result<Self> {
+        match backend {
+            Backend::Gpu(ctx) if queues != 1 => Ok(FramePipeline::GpuQueues(Box::new(
+                gpu_queues::GpuQueues::new(ctx, config, queues, in_flight)?,
+            ))),
+            _ => Self::new(backend, config, in_flight),
+        }
     }
 
     /// Queues frame `index` (with a new homography from this frame on, if given) and returns
@@ -214,6 +233,7 @@ impl FramePipeline {
             FramePipeline::Cpu(cpu) => Ok(vec![cpu.process(index, frame, warp)?]),
             FramePipeline::CpuFrames(cpu) => cpu.submit(index, frame, warp),
             FramePipeline::Gpu(gpu) => Ok(gpu.submit(index, frame, warp)?.into_iter().collect()),
+            FramePipeline::GpuQueues(gpu) => gpu.submit(index, frame, warp),
         }
     }
 
@@ -223,6 +243,37 @@ impl FramePipeline {
             FramePipeline::Cpu(_) => Ok(Vec::new()),
             FramePipeline::CpuFrames(cpu) => cpu.finish(),
             FramePipeline::Gpu(gpu) => gpu.finish(),
+            FramePipeline::GpuQueues(gpu) => gpu.finish(),
+        }
+    }
+
+    /// The GPU's counters (every queue's together), as of the last [`finish`](Self::finish)
+    /// where there are several queues; `None` on the CPU.
+    pub fn gpu_stats(&self) -> Option<gpu::GpuPipelineStats> {
+        match self {
+            FramePipeline::Gpu(g) => Some(g.stats()),
+            FramePipeline::GpuQueues(g) => Some(g.stats()),
+            FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => None,
+        }
+    }
+
+    /// The device's time of each stage pass summed over the frames (each frame's on its own
+    /// queue), where the adapter has timestamps; as [`gpu_stats`](Self::gpu_stats), of the last
+    /// `finish` with several queues.
+    pub fn device_times(&self) -> Option<gpu::DeviceTimes> {
+        match self {
+            FramePipeline::Gpu(g) => g.device_times().cloned(),
+            FramePipeline::GpuQueues(g) => g.device_times(),
+            FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => None,
+        }
+    }
+
+    /// Bytes the GPU reads back per frame; `None` on the CPU.
+    pub fn readback_bytes(&self) -> Option<u64> {
+        match self {
+            FramePipeline::Gpu(g) => Some(g.readback_bytes()),
+            FramePipeline::GpuQueues(g) => Some(g.readback_bytes()),
+            FramePipeline::Cpu(_) | FramePipeline::CpuFrames(_) => None,
         }
     }
 
@@ -237,6 +288,7 @@ impl FramePipeline {
             FramePipeline::Cpu(cpu) => cpu.process(index, frame, warp),
             FramePipeline::CpuFrames(cpu) => cpu.process(index, frame, warp),
             FramePipeline::Gpu(gpu) => gpu.process(index, frame, warp),
+            FramePipeline::GpuQueues(gpu) => gpu.process(index, frame, warp),
         }
     }
 }
