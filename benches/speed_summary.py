@@ -66,7 +66,11 @@ def gpu_table(reports):
             if s["backend"] == "cpu" or not s.get("device") or not cpu.get(s["stage"]):
                 continue
             per_stage.setdefault(s["stage"], []).append((s["device"]["median_ms"], cpu[s["stage"]]))
-        whole = {p["backend"] == "cpu": p["ms_per_frame"] for p in report["pipeline"] if p["in_flight"] == 1}
+        whole = {
+            p["backend"] == "cpu": p["ms_per_frame"]
+            for p in report["pipeline"]
+            if p["in_flight"] == 1 and p.get("queues", 1) == 1
+        }
         if True in whole and False in whole:
             frames.append((whole[False], whole[True]))
     n = len(reports)
@@ -90,14 +94,21 @@ def gpu_table(reports):
 
 
 def frames_table(report):
-    print("\n| whole frame | in flight | ms/frame | frames/s | waits/frame |")
-    print("|---|---:|---:|---:|---:|")
+    print(
+        "\n| whole frame | queues | in flight (each) | ms/frame | frames/s | rounds ms/frame "
+        "| CPU ms/frame | cores busy | waits/frame |"
+    )
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for p in report["pipeline"]:
-        waits = p.get("device_waits_per_frame")
-        waits = f"{waits:.2f}" if waits is not None else "-"
+        def opt(key, fmt):
+            v = p.get(key)
+            return fmt.format(v) if v is not None else "-"
+        rounds = "/".join(f"{r:.1f}" for r in p.get("rounds_ms_per_frame", []))
         print(
-            f"| {p['backend'].split(' (')[0]} | {p['in_flight']} | {p['ms_per_frame']:.1f} | "
-            f"{p['frames_per_second']:.1f} | {waits} |"
+            f"| {p['backend'].split(' (')[0]} | {p.get('queues', 1)} | {p['in_flight']} | "
+            f"{p['ms_per_frame']:.1f} | {p['frames_per_second']:.1f} | {rounds} | "
+            f"{opt('process_cpu_ms_per_frame', '{:.2f}')} | {opt('cores_busy', '{:.2f}')} | "
+            f"{opt('device_waits_per_frame', '{:.2f}')} |"
         )
 
 

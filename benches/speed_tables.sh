@@ -51,11 +51,14 @@ cp "$out/opencv_$rounds.json" "$out/opencv_timings.json"
 # ratio of each round is taken within it, minutes apart at most).
 g=1
 while [ "$g" -le "${GPU_ROUNDS:-3}" ]; do
-    bench --backend cpu,gpu --threads 1 --in-flight 1 --json "$out/gpu_$g.json" > "$out/gpu_$g.txt"
+    bench --backend cpu,gpu --threads 1 --in-flight 1 --queues 1 --json "$out/gpu_$g.json" \
+        > "$out/gpu_$g.txt"
     echo "GPU round $g of ${GPU_ROUNDS:-3} done"
     g=$((g + 1))
 done
-bench --backend cpu,gpu --threads 1 --in-flight 1,3,8 --opencv-timings "$out/opencv_timings.json" \
+# The whole frame at 1, 3 and 8 in flight, on one device queue and on two.
+bench --backend cpu,gpu --threads 1 --in-flight 1,3,8 --queues 1,2 \
+    --opencv-timings "$out/opencv_timings.json" \
     --json "$out/bench.json" --plot "$out/bench.png" | tee "$out/bench.txt"
 echo "load average after: $(cat /proc/loadavg)"
 python3 benches/speed_summary.py "$out" "$rounds" "${GPU_ROUNDS:-3}" | tee "$out/tables.md"
