@@ -36,14 +36,6 @@ pub const MAX_RUNS: usize = 10_000;
 /// each): every one holds a frame's input and readback.
 pub const MAX_FRAMES_ON_DEVICE: usize = 64;
 
-/// One whole-pipeline row: how its frames are spread.
-struct FrameRow {
-    /// Frames in flight on each device queue.
-    in_flight: usize,
-    queues: usize,
-    /// The CPU path with whole frames side by side on every core.
-    frames_across_cores: bool,
-}
 /// The default warm-up of each measurement, in milliseconds (`--warm-up`).
 pub const DEFAULT_WARM_UP_MS: u64 = 200;
 /// The longest warm-up `--warm-up` may ask for, in milliseconds.
@@ -1081,6 +1073,15 @@ fn lane_finder(i: &Inputs) -> Result<crate::lanes::LaneFinder> {
 /// features) and, on the host as each frame comes back, the lane fit and its measures (the
 /// sliding windows or the search around the previous fit, sanity checks, width, curvature,
 /// offset), over `frames` frames, wall time from the first submit to the last lane result. With frames in flight, a frame's lane fit overlaps the device's work on the next.
+/// One whole-pipeline row: how its frames are spread.
+struct FrameRow {
+    /// Frames in flight on each device queue.
+    in_flight: usize,
+    queues: usize,
+    /// The CPU path with whole frames side by side on every core.
+    frames_across_cores: bool,
+}
+
 fn pipeline_row(
     backend: &Backend,
     i: &Inputs,

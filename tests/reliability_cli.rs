@@ -325,6 +325,10 @@ fn count_size_and_rate_flags_are_bounded_with_the_flag_named() {
         (&["run", "--in-flight", "0"], &["--in-flight"]),
         (&["run", "--in-flight", "65"], &["--in-flight"]),
         (&["run", "--queues", "0"], &["--queues", "1..=8"]),
+        (
+            &["run", "--queues", "8", "--in-flight", "9"],
+            &["queues", "at most 64 frames on the GPU"],
+        ),
         (&["batch", "--queues", "9"], &["--queues", "1..=8"]),
         (&["run", "--every", "0"], &["--every"]),
         (&["run", "--frames", "0"], &["--frames"]),

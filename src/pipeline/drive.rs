@@ -180,6 +180,16 @@ impl DriveOptions {
                 ),
             ));
         }
+        if self.queues * self.in_flight > MAX_IN_FLIGHT {
+            // Each frame on the device holds its input and readback, and the fallback a copy.
+            return Err(Error::param(
+                "queues",
+                format!(
+                    "{} queues with {} frames in flight each: at most {MAX_IN_FLIGHT} frames on the GPU at once",
+                    self.queues, self.in_flight
+                ),
+            ));
+        }
         if self.threads > super::drive_threads::MAX_THREADS {
             return Err(Error::param(
                 "threads",
