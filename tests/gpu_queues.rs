@@ -254,3 +254,22 @@ fn a_drive_on_two_queues_writes_the_one_queue_results_and_survives_a_lost_device
     assert_eq!(strip(read("lost")), strip(read("one")));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn queues_on_an_applications_own_device_are_a_clear_error() {
+    // A context made from the application's device has no adapter to open a second one on.
+    let ctx = common::gpu();
+    let info = ctx.device.adapter_info();
+    let theirs =
+        birdseye::gpu::GpuContext::from_device(ctx.device.clone(), ctx.queue.clone(), &info);
+    let err = GpuQueues::new(&theirs, config(), 2, 1)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("a second device") && err.contains(&info.name),
+        "{err}"
+    );
+    // One queue needs no second device.
+    let mut one = GpuQueues::new(&theirs, config(), 1, 1).unwrap();
+    assert_eq!(one.process(7, &frame(), None).unwrap().index, 7);
+}
