@@ -526,6 +526,7 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
                 .unwrap_or(config.runs.max(3 * row.in_flight * row.queues))
         };
         let mut rows: Vec<FrameRow> = Vec::new();
+        let mut devices: Vec<crate::gpu::GpuContext> = Vec::new();
         match backend {
             Backend::Cpu => {
                 // The CPU path has no frames in flight and no queues.
@@ -543,7 +544,14 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
                     });
                 }
             }
-            Backend::Gpu(_) => {
+            Backend::Gpu(ctx) => {
+                // The further queues' devices, opened once for every row: a device builds its
+                // pipelines once, so a row's start is not a shader compile.
+                let most = config.queues.iter().copied().max().unwrap_or(1);
+                devices = vec![ctx.clone()];
+                for _ in 1..most {
+                    devices.push(ctx.another_device()?);
+                }
                 for &queues in &config.queues {
                     for &in_flight in &config.in_flight {
                         rows.push(FrameRow {
@@ -560,7 +568,7 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
         let mut rounds: Vec<Vec<PipelineRow>> = vec![Vec::new(); rows.len()];
         for _ in 0..WHOLE_FRAME_ROUNDS {
             for (round, row) in rounds.iter_mut().zip(&rows) {
-                round.push(pipeline_row(backend, &inputs, frames(row), row)?);
+                round.push(pipeline_row(backend, &devices, &inputs, frames(row), row)?);
             }
         }
         pipeline.extend(rounds.into_iter().map(median_round));
@@ -1082,8 +1090,11 @@ struct FrameRow {
     frames_across_cores: bool,
 }
 
+/// `devices`: the GPU's contexts, the backend's first (a row on `row.queues` queues takes the
+/// first that many).
 fn pipeline_row(
     backend: &Backend,
+    devices: &[crate::gpu::GpuContext],
     i: &Inputs,
     frames: usize,
     row: &FrameRow,
@@ -1104,8 +1115,16 @@ fn pipeline_row(
         FramePipeline::CpuFrames(crate::pipeline::drive_threads::CpuFrameWindow::new(
             config, 0,
         )?)
+    } else if row.queues > 1 {
+        FramePipeline::GpuQueues(Box::new(
+            crate::pipeline::gpu_queues::GpuQueues::on_devices(
+                &devices[..row.queues.min(devices.len())],
+                config,
+                row.in_flight,
+            )?,
+        ))
     } else {
-        FramePipeline::with_queues(backend, config, row.queues, row.in_flight)?
+        FramePipeline::new(backend, config, row.in_flight)?
     };
     let label = match &pipeline {
         FramePipeline::CpuFrames(w) => format!("cpu, frames across {} cores", w.threads()),

@@ -113,11 +113,31 @@ impl GpuQueues {
                 format!("{queues} (must be 1..={MAX_QUEUES})"),
             ));
         }
-        let mut pipelines = vec![GpuFramePipeline::new(ctx, config.clone(), in_flight)?];
+        let mut devices = vec![ctx.clone()];
         for _ in 1..queues {
-            let device = ctx.another_device()?;
-            pipelines.push(GpuFramePipeline::new(&device, config.clone(), in_flight)?);
+            devices.push(ctx.another_device()?);
         }
+        Self::on_devices(&devices, config, in_flight)
+    }
+
+    /// A queue on each of `devices` (contexts the caller keeps: a context builds its pipelines
+    /// once, so a second `GpuQueues` on the same devices starts without compiling anything).
+    pub fn on_devices(
+        devices: &[GpuContext],
+        config: FrameConfig,
+        in_flight: usize,
+    ) -> Result<Self> {
+        let queues = devices.len();
+        if queues == 0 || queues > MAX_QUEUES {
+            return Err(Error::param(
+                "queues",
+                format!("{queues} (must be 1..={MAX_QUEUES})"),
+            ));
+        }
+        let pipelines = devices
+            .iter()
+            .map(|device| GpuFramePipeline::new(device, config.clone(), in_flight))
+            .collect::<Result<Vec<_>>>()?;
         let readback_bytes = pipelines[0].readback_bytes();
         let (done_tx, done) = mpsc::channel();
         let mut started = Vec::with_capacity(queues);
