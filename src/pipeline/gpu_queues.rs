@@ -5,16 +5,18 @@
 //! [`GpuFramePipeline`] on it, driven by a host thread of its own; frames go to the queues in
 //! turn and come back in submission order.
 //!
-//! Where that pays: a device whose single frame leaves part of it idle. On lavapipe a frame's
-//! dispatches keep about 1.7 of 2 cores busy (a dispatch's last workgroups, the small
-//! dispatches of the hysteresis and the lists, the queue thread's own work between dispatches);
-//! a second queue's dispatches fill those gaps. A real GPU at 1280x720 runs many small
-//! dispatches, each far from filling it. The cost: every queue builds its own pipelines and
-//! keeps its own working set.
+//! Where that pays: a device whose single frame leaves part of it idle. On lavapipe one queue
+//! keeps about 1.6-1.7 of 2 cores busy (a dispatch's last workgroups, the small dispatches of
+//! the hysteresis and the lists, the queue thread's own work between dispatches); two queues,
+//! whose devices have their own workers, 1.8-1.85, for 1.04-1.16x the frames per second in the
+//! README's runs (each frame's kernels take longer, sharing the cores). A real GPU at 1280x720
+//! runs many small dispatches, each far from filling it; no real GPU has measured this here.
+//! The cost: every queue builds its own pipelines and keeps its own working set, and the caller
+//! copies each frame once for the queue's thread.
 //!
 //! Every frame is processed from its own pixels with the warp in force for it (resolved in
-//! submission order on the caller's thread and sent to a queue with the first frame it has
-//! not seen), so the outputs are the same bytes on any number of queues, one included.
+//! submission order on the caller's thread, and sent to each queue with the first frame it gets
+//! after a change), so the outputs are the same bytes on any number of queues, one included.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::mpsc;
