@@ -548,10 +548,7 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
                 // The further queues' devices, opened once for every row: a device builds its
                 // pipelines once, so a row's start is not a shader compile.
                 let most = config.queues.iter().copied().max().unwrap_or(1);
-                devices = vec![ctx.clone()];
-                for _ in 1..most {
-                    devices.push(ctx.another_device()?);
-                }
+                devices = crate::pipeline::gpu_queues::GpuQueues::open_devices(ctx, most)?;
                 for &queues in &config.queues {
                     for &in_flight in &config.in_flight {
                         rows.push(FrameRow {
@@ -1118,7 +1115,7 @@ fn pipeline_row(
     } else if row.queues > 1 {
         FramePipeline::GpuQueues(Box::new(
             crate::pipeline::gpu_queues::GpuQueues::on_devices(
-                &devices[..row.queues.min(devices.len())],
+                &devices[..row.queues],
                 config,
                 row.in_flight,
             )?,

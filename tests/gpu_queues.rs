@@ -6,34 +6,16 @@ mod common;
 
 use std::sync::atomic::AtomicBool;
 
-use birdseye::calib::homography::four_point as four_point_homography;
 use birdseye::frame::Rgba8;
 use birdseye::pipeline::drive::{run_drive, DriveEvent, DriveInput, DriveOptions};
 use birdseye::pipeline::gpu_queues::{GpuQueues, MAX_QUEUES};
 use birdseye::pipeline::{Backend, EdgeConfig, FrameConfig, FrameOutput, GpuFramePipeline};
-use birdseye::stages::warp::{Border, WarpConfig};
+use birdseye::stages::warp::WarpConfig;
 use birdseye::Error;
+use common::straight_lines1_warp as warp;
 
 fn frame() -> Rgba8 {
     Rgba8::load(&common::opencv_ref("straight_lines1_decoded_bgr.png")).unwrap()
-}
-
-/// The lane trapezoid of straight_lines1 with its far edge lifted by `lift` pixels.
-fn warp(lift: f64) -> WarpConfig {
-    let src = [
-        [585.0, 455.0 - lift],
-        [705.0, 455.0 - lift],
-        [1130.0, 720.0],
-        [190.0, 720.0],
-    ];
-    let dst = [[160.0, 0.0], [480.0, 0.0], [480.0, 360.0], [160.0, 360.0]];
-    WarpConfig {
-        homography: four_point_homography(&src, &dst).unwrap(),
-        out_width: 640,
-        out_height: 360,
-        border: Border::Constant([0, 0, 0, 255]),
-        lens: None,
-    }
 }
 
 fn config() -> FrameConfig {

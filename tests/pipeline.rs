@@ -16,21 +16,7 @@ fn frame() -> Rgba8 {
 /// The lane trapezoid of straight_lines1, tilted a little more each frame (as an IMU pitch
 /// update would), so every frame has its own homography.
 fn spec_for(frame: u64) -> WarpConfig {
-    let lift = frame as f64 * 3.0;
-    let src = [
-        [585.0, 455.0 - lift],
-        [705.0, 455.0 - lift],
-        [1130.0, 720.0],
-        [190.0, 720.0],
-    ];
-    let dst = [[160.0, 0.0], [480.0, 0.0], [480.0, 360.0], [160.0, 360.0]];
-    WarpConfig {
-        homography: four_point_homography(&src, &dst).unwrap(),
-        out_width: 640,
-        out_height: 360,
-        border: Border::Constant([0, 0, 0, 255]),
-        lens: None,
-    }
+    common::straight_lines1_warp(frame as f64 * 3.0)
 }
 
 fn config(read_back: bool) -> FrameConfig {

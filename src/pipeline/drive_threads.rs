@@ -21,6 +21,19 @@ const FRAMES_PER_THREAD: usize = 2;
 /// Most worker threads (a bound on the window's memory too).
 pub const MAX_THREADS: usize = 256;
 
+/// A copy of `frame` in one of `spare`'s buffers where one has its size (a frame copied, not
+/// allocated and page-faulted anew), else a new one.
+pub(super) fn copy_into_spare(spare: &mut Vec<Rgba8>, frame: &Rgba8) -> Rgba8 {
+    match spare.pop() {
+        Some(mut buffer) if buffer.data.len() == frame.data.len() => {
+            buffer.data.copy_from_slice(&frame.data);
+            (buffer.width, buffer.height) = (frame.width, frame.height);
+            buffer
+        }
+        _ => frame.clone(),
+    }
+}
+
 /// Frames across cores (see the module docs).
 #[derive(Debug)]
 pub struct CpuFrameWindow {
@@ -86,14 +99,7 @@ impl CpuFrameWindow {
         if let Some(w) = warp {
             self.config.update_warp(w)?;
         }
-        let copy = match self.spare.pop() {
-            Some(mut buffer) if buffer.data.len() == frame.data.len() => {
-                buffer.data.copy_from_slice(&frame.data);
-                (buffer.width, buffer.height) = (frame.width, frame.height);
-                buffer
-            }
-            _ => frame.clone(),
-        };
+        let copy = copy_into_spare(&mut self.spare, frame);
         self.queued.push((index, copy, self.config.warp.clone()));
         if self.queued.len() >= self.window {
             self.run()

@@ -23,6 +23,7 @@ use std::sync::mpsc;
 use std::thread::JoinHandle;
 
 use super::cpu::check_frame;
+use super::drive_threads::copy_into_spare;
 use super::gpu::{DeviceTimes, GpuFramePipeline, GpuPipelineStats};
 use super::{FrameConfig, FrameOutput};
 use crate::error::{Error, Result};
@@ -109,17 +110,18 @@ impl GpuQueues {
         queues: usize,
         in_flight: usize,
     ) -> Result<Self> {
-        if queues == 0 || queues > MAX_QUEUES {
-            return Err(Error::param(
-                "queues",
-                format!("{queues} (must be 1..={MAX_QUEUES})"),
-            ));
-        }
+        Self::on_devices(&Self::open_devices(ctx, queues)?, config, in_flight)
+    }
+
+    /// `queues` devices on `ctx`'s adapter, `ctx`'s own first: what [`on_devices`](Self::on_devices)
+    /// takes, for a caller that keeps them across several `GpuQueues`.
+    pub fn open_devices(ctx: &GpuContext, queues: usize) -> Result<Vec<GpuContext>> {
+        check_queue_count(queues)?;
         let mut devices = vec![ctx.clone()];
         for _ in 1..queues {
             devices.push(ctx.another_device()?);
         }
-        Self::on_devices(&devices, config, in_flight)
+        Ok(devices)
     }
 
     /// A queue on each of `devices` (contexts the caller keeps: a context builds its pipelines
@@ -130,12 +132,7 @@ impl GpuQueues {
         in_flight: usize,
     ) -> Result<Self> {
         let queues = devices.len();
-        if queues == 0 || queues > MAX_QUEUES {
-            return Err(Error::param(
-                "queues",
-                format!("{queues} (must be 1..={MAX_QUEUES})"),
-            ));
-        }
+        check_queue_count(queues)?;
         let pipelines = devices
             .iter()
             .map(|device| GpuFramePipeline::new(device, config.clone(), in_flight))
@@ -236,14 +233,7 @@ impl GpuQueues {
             self.config.update_warp(w)?;
             self.warp_generation += 1;
         }
-        let copy = match self.spare.pop() {
-            Some(mut buffer) if buffer.data.len() == frame.data.len() => {
-                buffer.data.copy_from_slice(&frame.data);
-                (buffer.width, buffer.height) = (frame.width, frame.height);
-                buffer
-            }
-            _ => frame.clone(),
-        };
+        let copy = copy_into_spare(&mut self.spare, frame);
         let seq = self.next_seq;
         self.next_seq += 1;
         let q = (seq % self.queues.len() as u64) as usize;
@@ -432,6 +422,16 @@ fn send(queue: &Queue, q: usize, job: Job) -> Result<()> {
         .ok_or_else(|| gone(Some(q)))?
         .send(job)
         .map_err(|_| gone(Some(q)))
+}
+
+fn check_queue_count(queues: usize) -> Result<()> {
+    if queues == 0 || queues > MAX_QUEUES {
+        return Err(Error::param(
+            "queues",
+            format!("{queues} (must be 1..={MAX_QUEUES})"),
+        ));
+    }
+    Ok(())
 }
 
 /// A queue's thread ended (a panic in its pipeline).

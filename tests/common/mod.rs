@@ -24,6 +24,27 @@ pub fn opencv_ref(name: &str) -> PathBuf {
     data_dir().join("opencv_ref").join(name)
 }
 
+/// The lane trapezoid of straight_lines1 with its far edge lifted by `lift` pixels (as an IMU
+/// pitch update would), warped to a 640x360 bird's-eye view.
+pub fn straight_lines1_warp(lift: f64) -> birdseye::stages::warp::WarpConfig {
+    use birdseye::calib::homography::four_point as four_point_homography;
+    use birdseye::stages::warp::{Border, WarpConfig};
+    let src = [
+        [585.0, 455.0 - lift],
+        [705.0, 455.0 - lift],
+        [1130.0, 720.0],
+        [190.0, 720.0],
+    ];
+    let dst = [[160.0, 0.0], [480.0, 0.0], [480.0, 360.0], [160.0, 360.0]];
+    WarpConfig {
+        homography: four_point_homography(&src, &dst).unwrap(),
+        out_width: 640,
+        out_height: 360,
+        border: Border::Constant([0, 0, 0, 255]),
+        lens: None,
+    }
+}
+
 /// The classic Udacity bird's-eye homography of the 1280x720 road frames: the straight lane's
 /// trapezoid to a lane 640 columns wide in a 1280x720 view.
 pub fn udacity_bev_homography() -> [[f64; 3]; 3] {
