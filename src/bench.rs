@@ -117,7 +117,7 @@ pub struct BenchConfig {
     /// that was idle needs a while to give a burst of work all its cores at full speed. On a
     /// virtual machine here, the first few hundred milliseconds of lavapipe dispatches after
     /// one-thread CPU rows ran at 0.6-0.9 ms for gray where the same kernel took 0.38-0.45
-    /// once the load had lasted (README, speed tables). criterion warms up for 3 s.
+    /// once the load had lasted (`docs/speed-log.md`, 2026-12-24 03:18). criterion warms up for 3 s.
     pub warm_up: Duration,
     /// Frames in flight for the whole-pipeline rows (the CPU path runs one at a time), on
     /// each device queue.

@@ -9,7 +9,8 @@
 //! keeps about 1.6-1.7 of 2 cores busy (a dispatch's last workgroups, the small dispatches of
 //! the hysteresis and the lists, the queue thread's own work between dispatches); two queues,
 //! whose devices have their own workers, 1.8-1.85, for 1.04-1.16x the frames per second in the
-//! README's runs (each frame's kernels take longer, sharing the cores). A real GPU at 1280x720
+//! runs of the host's slow state for lavapipe and none in its fast state (each frame's kernels
+//! take longer, sharing the cores; `docs/speed-log.md`). A real GPU at 1280x720
 //! runs many small dispatches, each far from filling it; no real GPU has measured this here.
 //! The cost: every queue builds its own pipelines and keeps its own working set, and the caller
 //! copies each frame once for the queue's thread.
