@@ -14,12 +14,13 @@
 
 use std::io::Write;
 use std::path::Path;
+use std::sync::{Arc, OnceLock};
 
 use serde::{Deserialize, Serialize};
 
 use super::imu_csv::{self, ImuSample};
 use super::pose::{Pose, RoadCamera};
-use super::synth::{self, Marking, Pole, RenderConfig, Scene, Vehicle};
+use super::synth::{self, Marking, PixelCorners, Pole, RenderConfig, Scene, Vehicle};
 use crate::camera::{Distortion, Lens};
 use crate::departure::{DepartureRecord, Warning, DEFAULT_HALF_WIDTH_M};
 use crate::error::{Error, Result};
@@ -132,6 +133,9 @@ pub struct Drive {
     /// The IMU log (`t,roll,pitch,yaw`, the camera's own angles: an IMU aligned with it).
     pub imu: Vec<ImuSample>,
     pub truth: Vec<DriveTruth>,
+    /// The lens's pixel corners, computed at the first render and shared by every frame (and
+    /// clone): the camera pitches and rolls, its lens stays.
+    corners: Arc<OnceLock<PixelCorners>>,
 }
 
 impl Drive {
@@ -187,6 +191,7 @@ impl Drive {
             camera,
             imu: Vec::new(),
             truth: Vec::with_capacity(spec.frames),
+            corners: Arc::default(),
         };
         let last = drive.time(spec.frames - 1);
         let n = (last * spec.imu_hz).ceil() as usize + 1;
@@ -360,11 +365,20 @@ impl Drive {
                 format!("{k} is past the last frame {}", self.spec.frames - 1),
             ));
         }
-        synth::render(
-            &self.true_camera(k)?,
-            &self.scene(k),
-            &self.render_params(k),
-        )
+        let cam = self.true_camera(k)?;
+        let params = self.render_params(k);
+        let corners = match self.corners.get() {
+            Some(c) => c,
+            None => {
+                let c = PixelCorners::new(&cam.lens, params.width, params.height)?;
+                self.corners.get_or_init(|| c)
+            }
+        };
+        if !corners.fits(&cam.lens, params.width, params.height) {
+            // `camera` (a public field) was given another lens after the first render.
+            return synth::render(&cam, &self.scene(k), &params);
+        }
+        synth::render_with_corners(&cam, &self.scene(k), &params, corners)
     }
 
     /// Every frame with its time, rendered one at a time.
@@ -549,5 +563,43 @@ impl Drive {
             warning_errors,
             pass,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small_drive() -> Drive {
+        Drive::new(DriveConfig {
+            frames: 3,
+            width: 320,
+            height: 180,
+            supersample: 1,
+            ..DriveConfig::default()
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn frames_from_the_shared_pixel_corners_equal_a_fresh_render() {
+        let drive = small_drive();
+        for k in [2, 0, 1] {
+            let fresh = synth::render(
+                &drive.true_camera(k).unwrap(),
+                &drive.scene(k),
+                &drive.render_params(k),
+            )
+            .unwrap();
+            assert!(drive.render_frame(k).unwrap() == fresh, "frame {k}");
+        }
+        // A lens given after the first render is rendered with its own corners.
+        let mut other = drive.clone();
+        other.camera.lens.dist.k1 -= 0.05;
+        let cam = other.true_camera(1).unwrap();
+        let fresh = synth::render(&cam, &other.scene(1), &other.render_params(1)).unwrap();
+        let frame = other.render_frame(1).unwrap();
+        assert!(frame == fresh);
+        assert!(frame != drive.render_frame(1).unwrap());
     }
 }

@@ -209,17 +209,89 @@ const ASPHALT: f64 = 88.0;
 const PAINT: [f64; 3] = [225.0, 225.0, 218.0];
 const POLE: [f64; 3] = [120.0, 124.0, 130.0];
 
-/// Renders the scene as the camera records it (distorted, noisy), RGBA.
-pub fn render(cam: &RoadCamera, scene: &Scene, params: &RenderConfig) -> Result<Rgba8> {
-    render_impl(cam, scene, params, true)
+/// The undistorted normalized coordinates of every pixel corner (u - 0.5 .. u + 0.5) of a
+/// lens's image: where every ray of a render starts. They depend on the lens and the image size
+/// alone, so a camera that only moves (the built-in drive pitching and rolling on its mount)
+/// computes them once: done per frame, inverting the distortion at the 923,521 corners of a
+/// 1280x720 frame was a quarter of the built-in `run`'s CPU time (`perf record`, 20 frames).
+#[derive(Clone)]
+pub struct PixelCorners {
+    lens: crate::camera::Lens,
+    width: u32,
+    height: u32,
+    /// Row-major, (width + 1) x (height + 1).
+    corners: Vec<(f64, f64)>,
 }
 
-fn render_impl(
+impl std::fmt::Debug for PixelCorners {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PixelCorners")
+            .field("lens", &self.lens)
+            .field("width", &self.width)
+            .field("height", &self.height)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PixelCorners {
+    pub fn new(lens: &crate::camera::Lens, width: u32, height: u32) -> Result<Self> {
+        check_size(width, height)?;
+        let (w, h) = (width as usize, height as usize);
+        let l = *lens;
+        let corners = (0..=h)
+            .into_par_iter()
+            .flat_map_iter(|j| {
+                let mut prev: Option<(f64, f64)> = None;
+                (0..=w).map(move |i| {
+                    let (u, v) = (i as f64 - 0.5, j as f64 - 0.5);
+                    let yd = (v - l.cy()) / l.fy();
+                    let xd = (u - l.cx() - l.skew() * yd) / l.fx();
+                    let p = undistort_from(&l.dist, xd, yd, prev);
+                    prev = Some(p);
+                    p
+                })
+            })
+            .collect();
+        Ok(Self {
+            lens: l,
+            width,
+            height,
+            corners,
+        })
+    }
+
+    /// Whether these are the corners of `lens` at `width` x `height`.
+    pub fn fits(&self, lens: &crate::camera::Lens, width: u32, height: u32) -> bool {
+        self.lens == *lens && self.width == width && self.height == height
+    }
+}
+
+/// Renders the scene as the camera records it (distorted, noisy), RGBA.
+pub fn render(cam: &RoadCamera, scene: &Scene, params: &RenderConfig) -> Result<Rgba8> {
+    check_render(scene, params)?;
+    let corners = PixelCorners::new(&cam.lens, params.width, params.height)?;
+    render_impl(cam, scene, params, true, &corners)
+}
+
+/// [`render`] from pixel corners computed before, for this camera's lens and the render's size
+/// (the same bytes as `render`); other corners are an error.
+pub fn render_with_corners(
     cam: &RoadCamera,
     scene: &Scene,
     params: &RenderConfig,
-    cull: bool,
+    corners: &PixelCorners,
 ) -> Result<Rgba8> {
+    check_render(scene, params)?;
+    if !corners.fits(&cam.lens, params.width, params.height) {
+        return Err(Error::param(
+            "pixel corners",
+            "were computed for another lens or image size than the render's",
+        ));
+    }
+    render_impl(cam, scene, params, true, corners)
+}
+
+fn check_render(scene: &Scene, params: &RenderConfig) -> Result<()> {
     check_size(params.width, params.height)?;
     scene.validate()?;
     if params.supersample == 0 || params.supersample > 16 {
@@ -228,23 +300,19 @@ fn render_impl(
     if !(params.noise_sigma.is_finite() && params.noise_sigma >= 0.0) {
         return Err(Error::param("noise sigma", "must be finite and >= 0"));
     }
+    Ok(())
+}
+
+/// Renders with the corners of `cam.lens` at the render's size (checked by the callers).
+fn render_impl(
+    cam: &RoadCamera,
+    scene: &Scene,
+    params: &RenderConfig,
+    cull: bool,
+    corners: &PixelCorners,
+) -> Result<Rgba8> {
     let (w, h) = (params.width as usize, params.height as usize);
-    // Undistorted normalized coordinates of every pixel corner (u - 0.5 .. u + 0.5).
-    let l = cam.lens;
-    let corners: Vec<(f64, f64)> = (0..=h)
-        .into_par_iter()
-        .flat_map_iter(|j| {
-            let mut prev: Option<(f64, f64)> = None;
-            (0..=w).map(move |i| {
-                let (u, v) = (i as f64 - 0.5, j as f64 - 0.5);
-                let yd = (v - l.cy()) / l.fy();
-                let xd = (u - l.cx() - l.skew() * yd) / l.fx();
-                let p = undistort_from(&l.dist, xd, yd, prev);
-                prev = Some(p);
-                p
-            })
-        })
-        .collect();
+    let corners = &corners.corners;
     let rt = cam.rotation.transpose();
     let mut boxes = object_boxes(cam, scene);
     if !cull {
@@ -1054,9 +1122,35 @@ mod tests {
             supersample: 2,
             ..RenderConfig::new(320, 180)
         };
-        let a = render_impl(&cam(), &Scene::highway(), &p, true).unwrap();
-        let b = render_impl(&cam(), &Scene::highway(), &p, false).unwrap();
+        let corners = PixelCorners::new(&cam().lens, 320, 180).unwrap();
+        let a = render_impl(&cam(), &Scene::highway(), &p, true, &corners).unwrap();
+        let b = render_impl(&cam(), &Scene::highway(), &p, false, &corners).unwrap();
         assert!(a == b);
+    }
+
+    #[test]
+    fn pixel_corners_computed_once_render_the_same_bytes() {
+        let p = RenderConfig {
+            supersample: 2,
+            ..RenderConfig::new(320, 180)
+        };
+        let corners = PixelCorners::new(&cam().lens, 320, 180).unwrap();
+        let once = render(&cam(), &Scene::highway(), &p).unwrap();
+        let reused = render_with_corners(&cam(), &Scene::highway(), &p, &corners).unwrap();
+        assert!(once == reused);
+        // Another pose of the same lens reuses them; another size or lens is an error.
+        let moved = RoadCamera::new(cam().lens, Pose::from_degrees(0.4, 6.2, -1.5, 1.3)).unwrap();
+        assert!(
+            render(&moved, &Scene::highway(), &p).unwrap()
+                == render_with_corners(&moved, &Scene::highway(), &p, &corners).unwrap()
+        );
+        let small = RenderConfig::new(160, 90);
+        let err = render_with_corners(&cam(), &Scene::highway(), &small, &corners).unwrap_err();
+        assert!(err.to_string().contains("pixel corners"), "{err}");
+        let mut lens = cam().lens;
+        lens.dist.k1 += 0.01;
+        let other = RoadCamera::new(lens, cam().pose).unwrap();
+        assert!(render_with_corners(&other, &Scene::highway(), &p, &corners).is_err());
     }
 
     #[test]
