@@ -158,6 +158,42 @@ pub struct StageRow {
     pub device: Option<Timing>,
     /// FNV-1a of the stage's output: equal across backends (checked).
     pub digest: String,
+    /// What one call reads and writes.
+    pub bytes: StageBytes,
+}
+
+/// What one call of a stage reads and writes: its input image, and its output image or the
+/// lines or segments it found as the caller gets them (12 bytes a line, 16 a segment). On the
+/// GPU rows the images are what the one-shot call uploads and downloads; `up ms` and `down ms`
+/// are their transfer times.
+#[derive(Clone, Copy, Debug, serde::Serialize, PartialEq, Eq)]
+pub struct StageBytes {
+    pub read: u64,
+    pub written: u64,
+}
+
+impl StageBytes {
+    /// A stage of a `width` x `height` frame; `result` is the bytes of the lines or segments
+    /// found, for the stages that output those.
+    fn of(stage: &str, width: u32, height: u32, result: u64) -> Self {
+        let pixels = width as u64 * height as u64;
+        let (read, written) = match stage {
+            "gray" => (4 * pixels, pixels),
+            "warp rgba" => (4 * pixels, 4 * pixels),
+            "hough lines" | "hough segments" => (pixels, result),
+            CHAIN => (4 * pixels, result),
+            _ => (pixels, pixels),
+        };
+        Self { read, written }
+    }
+}
+
+fn lines_bytes(lines: &[hough::HoughLine]) -> u64 {
+    std::mem::size_of_val(lines) as u64
+}
+
+fn segments_bytes(segs: &[segments::Segment]) -> u64 {
+    std::mem::size_of_val(segs) as u64
 }
 
 /// The whole frame pipeline on one backend at one number of frames in flight.
@@ -630,7 +666,13 @@ fn check_digests(stages: &[StageRow], pipeline: &[PipelineRow]) -> Result<()> {
     Ok(())
 }
 
-fn cpu_row(stage: &str, threads: usize, total: Timing, digest: String) -> StageRow {
+fn cpu_row(
+    stage: &str,
+    threads: usize,
+    total: Timing,
+    digest: String,
+    bytes: StageBytes,
+) -> StageRow {
     StageRow {
         stage: stage.into(),
         backend: "cpu".into(),
@@ -641,6 +683,7 @@ fn cpu_row(stage: &str, threads: usize, total: Timing, digest: String) -> StageR
         download: None,
         device: None,
         digest,
+        bytes,
     }
 }
 
@@ -654,26 +697,39 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
         Threads::Pool => rayon::current_num_threads(),
     };
     let (w, h) = (i.frame.width, i.frame.height);
+    let image = |stage: &str| StageBytes::of(stage, w, h, 0);
     let mut rows = Vec::new();
     let mut out = Gray8::new(w, h)?;
     if want(Stage::Gray) {
         let t = measure(sampling, || {
             gray::cpu::gray_into(&i.frame, &mut out, threads)
         })?;
-        rows.push(cpu_row("gray", n, t, digest(&out.data)));
+        rows.push(cpu_row("gray", n, t, digest(&out.data), image("gray")));
     }
     if want(Stage::Blur) {
         let t = measure(sampling, || {
             blur::cpu::blur_into(&i.gray, &i.kernel, &mut out, threads)
         })?;
-        rows.push(cpu_row("blur 5x5", n, t, digest(&out.data)));
+        rows.push(cpu_row(
+            "blur 5x5",
+            n,
+            t,
+            digest(&out.data),
+            image("blur 5x5"),
+        ));
     }
     if want(Stage::WarpGray) {
         let bev = i.bev.uniform(w, h, false)?;
         let t = measure(sampling, || {
             warp::cpu::warp_gray_into(&i.gray, &bev, &mut out, threads)
         })?;
-        rows.push(cpu_row("warp gray", n, t, digest(&out.data)));
+        rows.push(cpu_row(
+            "warp gray",
+            n,
+            t,
+            digest(&out.data),
+            image("warp gray"),
+        ));
     }
     if want(Stage::WarpRgba) {
         let bev_rgba = i.bev.uniform(w, h, true)?;
@@ -681,7 +737,13 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
         let t = measure(sampling, || {
             warp::cpu::warp_rgba_into(&i.frame, &bev_rgba, &mut rgba, threads)
         })?;
-        rows.push(cpu_row("warp rgba", n, t, digest(&rgba.data)));
+        rows.push(cpu_row(
+            "warp rgba",
+            n,
+            t,
+            digest(&rgba.data),
+            image("warp rgba"),
+        ));
     }
     let fused = i.fused.uniform(w, h, false)?;
     let mut computed = None;
@@ -690,7 +752,13 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
             warp::cpu::warp_gray_into(&i.gray, &fused, &mut out, threads)
         })?;
         computed = Some(digest(&out.data));
-        rows.push(cpu_row("undistort + warp gray", n, t, digest(&out.data)));
+        rows.push(cpu_row(
+            "undistort + warp gray",
+            n,
+            t,
+            digest(&out.data),
+            image("undistort + warp gray"),
+        ));
     }
     // A fixed camera: the positions computed once (as OpenCV's remap maps are), the same bytes.
     let map = warp::cpu::WarpMap::new(&fused);
@@ -705,14 +773,20 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
                 "the mapped warp's output differs from the computed one's",
             ));
         }
-        rows.push(cpu_row(MAPPED, n, t, mapped));
+        rows.push(cpu_row(MAPPED, n, t, mapped, image(MAPPED)));
     }
     let mut scratch = canny::cpu::CannyScratch::default();
     if want(Stage::Canny) {
         let t = measure(sampling, || {
             canny::cpu::canny_into(&i.blurred, &i.canny, &mut out, &mut scratch, threads)
         })?;
-        rows.push(cpu_row("canny 50/150", n, t, digest(&out.data)));
+        rows.push(cpu_row(
+            "canny 50/150",
+            n,
+            t,
+            digest(&out.data),
+            image("canny 50/150"),
+        ));
     }
     let mut lines = Vec::new();
     let mut hough_scratch = hough::cpu::HoughScratch::default();
@@ -721,7 +795,8 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
             lines = hough::cpu::hough_lines_with(&i.edges, &i.hough, &mut hough_scratch, threads)?;
             Ok(())
         })?;
-        rows.push(cpu_row("hough lines", n, t, lines_digest(&lines)));
+        let bytes = StageBytes::of("hough lines", w, h, lines_bytes(&lines));
+        rows.push(cpu_row("hough lines", n, t, lines_digest(&lines), bytes));
     }
     if want(Stage::HoughSegments) {
         let mut segs = Vec::new();
@@ -729,7 +804,14 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
             segs = segments::cpu::segments(&i.edges, &i.segments)?;
             Ok(())
         })?;
-        rows.push(cpu_row("hough segments", n, t, segments_digest(&segs)));
+        let bytes = StageBytes::of("hough segments", w, h, segments_bytes(&segs));
+        rows.push(cpu_row(
+            "hough segments",
+            n,
+            t,
+            segments_digest(&segs),
+            bytes,
+        ));
     }
     if want(Stage::Chain) {
         // The chain OpenCV's `chain_gray_undistort_warp_blur_canny_hough` times, buffers reused.
@@ -744,7 +826,8 @@ fn cpu_rows(i: &Inputs, config: &BenchConfig, threads: Threads) -> Result<Vec<St
             lines = hough::cpu::hough_lines_with(&out, &chain_hough, &mut hough_scratch, threads)?;
             Ok(())
         })?;
-        rows.push(cpu_row(CHAIN, n, t, lines_digest(&lines)));
+        let bytes = StageBytes::of(CHAIN, w, h, lines_bytes(&lines));
+        rows.push(cpu_row(CHAIN, n, t, lines_digest(&lines), bytes));
     }
     Ok(rows)
 }
@@ -883,6 +966,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<St
             Ok(ctx.wait_for(Some(s))?)
         })
     };
+    // The image stages; the Hough rows give the bytes of their lines.
     let row = |stage: &str, total, up, k, down, device, digest| StageRow {
         stage: stage.into(),
         backend: backend.clone(),
@@ -893,6 +977,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<St
         download: Some(down),
         device,
         digest,
+        bytes: StageBytes::of(stage, w, h, 0),
     };
     let mut rows = Vec::new();
 
@@ -1024,15 +1109,18 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<St
             lines = hough::gpu::hough_lines(ctx, &i.edges, &i.hough)?;
             Ok(())
         })?;
-        rows.push(row(
-            "hough lines",
-            total,
-            upload_gray,
-            k,
-            peaks,
-            d,
-            lines_digest(&lines),
-        ));
+        rows.push(StageRow {
+            bytes: StageBytes::of("hough lines", w, h, lines_bytes(&lines)),
+            ..row(
+                "hough lines",
+                total,
+                upload_gray,
+                k,
+                peaks,
+                d,
+                lines_digest(&lines),
+            )
+        });
     }
 
     if want(Stage::HoughSegments) {
@@ -1051,6 +1139,7 @@ fn gpu_rows(ctx: &GpuContext, i: &Inputs, config: &BenchConfig) -> Result<Vec<St
             download: None,
             device: None,
             digest: segments_digest(&segs),
+            bytes: StageBytes::of("hough segments", w, h, segments_bytes(&segs)),
         });
     }
 

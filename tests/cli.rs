@@ -632,6 +632,24 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
             .collect();
         assert_eq!(digests[0], digests[1], "{s}");
     }
+    // What a call reads and writes, the same on both backends: 320x180 RGBA in, gray out for
+    // gray; RGBA both ways for the RGBA warp; gray both ways for Canny.
+    let pixels = 320 * 180;
+    for row in rows {
+        let want = match row["stage"].as_str().unwrap() {
+            "gray" => (4 * pixels, pixels),
+            "warp rgba" => (4 * pixels, 4 * pixels),
+            _ => (pixels, pixels),
+        };
+        let bytes = &row["bytes"];
+        assert_eq!(
+            (bytes["read"].as_u64(), bytes["written"].as_u64()),
+            (Some(want.0), Some(want.1)),
+            "{row}"
+        );
+    }
+    assert!(String::from_utf8_lossy(&o.stdout).contains("kB in -> out"));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("230 -> 58"));
     let pipeline = report["pipeline"].as_array().unwrap();
     assert_eq!(
         pipeline.len(),
@@ -650,6 +668,8 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
     assert_eq!(spread, [(1, 1), (1, 1), (1, 2), (2, 1), (2, 2)]);
     for row in pipeline {
         assert_eq!(row["frames"].as_u64(), Some(4));
+        // A frame in, the RGBA source, on every backend.
+        assert_eq!(row["upload_bytes"].as_u64(), Some(4 * pixels), "{row}");
         assert_eq!(row["digest"], pipeline[0]["digest"]);
         // Every row ran once a round, the rows in turn, and reports its median round.
         let mut rounds: Vec<f64> = row["rounds_ms_per_frame"]

@@ -333,9 +333,25 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
             .unwrap_or_else(|| "-".into())
     };
     println!(
-        "{:<24} {:<10} {:>22} {:>9} {:>9} {:>9} {:>9} {:>10}  digest",
-        "stage", "backend", "total ms", "up ms", "kernel ms", "device ms", "down ms", "opencv ms"
+        "{:<24} {:<10} {:>22} {:>9} {:>9} {:>9} {:>9} {:>10} {:>13}  digest",
+        "stage",
+        "backend",
+        "total ms",
+        "up ms",
+        "kernel ms",
+        "device ms",
+        "down ms",
+        "opencv ms",
+        "kB in -> out"
     );
+    let kilobytes = |b: u64| {
+        let kb = b as f64 / 1e3;
+        if kb >= 10.0 {
+            format!("{kb:.0}")
+        } else {
+            format!("{kb:.1}")
+        }
+    };
     for s in &r.stages {
         let backend = if s.backend == "cpu" {
             format!("cpu x{}", s.threads)
@@ -348,7 +364,7 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
             opencv_ms(timings, &s.stage)
         };
         println!(
-            "{:<24} {:<10} {:>8.3} [{:>5.2}-{:>5.2}] {:>9} {:>9} {:>9} {:>9} {:>10}  {}",
+            "{:<24} {:<10} {:>8.3} [{:>5.2}-{:>5.2}] {:>9} {:>9} {:>9} {:>9} {:>10} {:>13}  {}",
             s.stage,
             backend,
             s.total.median_ms,
@@ -361,6 +377,11 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
             opencv
                 .map(|v| format!("{v:.3}"))
                 .unwrap_or_else(|| "-".into()),
+            format!(
+                "{} -> {}",
+                kilobytes(s.bytes.read),
+                kilobytes(s.bytes.written)
+            ),
             s.digest
         );
     }
@@ -382,7 +403,7 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
             format!("in flight {:>2}", p.in_flight)
         };
         println!(
-            "  {:<40} {spread}: {:>8.3} ms/frame (rounds {}), {:>7.1} frames/s, waits/frame {}, read back {} B/frame",
+            "  {:<40} {spread}: {:>8.3} ms/frame (rounds {}), {:>7.1} frames/s, waits/frame {}, uploaded {} B/frame, read back {} B/frame",
             p.backend,
             p.ms_per_frame,
             rounds.join("/"),
@@ -390,6 +411,7 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
             p.device_waits_per_frame
                 .map(|w| format!("{w:.2}"))
                 .unwrap_or_else(|| "-".into()),
+            p.upload_bytes,
             p.readback_bytes
                 .map(|b| b.to_string())
                 .unwrap_or_else(|| "-".into()),
