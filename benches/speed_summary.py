@@ -28,8 +28,11 @@ def cpu_rows(rounds):
                 (s["total"]["median_ms"], s.get("opencv_ms"))
             )
         for p in report["pipeline"]:
+            # The all-thread CPU rows: whole frames side by side ("whole frame", the most
+            # frames a second) and one frame at a time in row bands (the least latency).
             threads = 1 if p["backend"] == "cpu" else 0
-            rows.setdefault(("whole frame", threads), []).append(
+            stage = "whole frame, row bands" if p["backend"].startswith("cpu, row bands") else "whole frame"
+            rows.setdefault((stage, threads), []).append(
                 (p["ms_per_frame"], p.get("opencv_ms"))
             )
     return rows
@@ -40,7 +43,7 @@ def table(rows, threads, title):
     print("| stage | birdseye CPU ms | OpenCV ms | ratio | quickest rounds | ratio per round |")
     print("|---|---:|---:|---:|---:|---:|")
     for (stage, t), pairs in rows.items():
-        if t != threads and not (stage == "whole frame" and threads > 1 and t == 0):
+        if t != threads and not (stage.startswith("whole frame") and threads > 1 and t == 0):
             continue
         ours = statistics.median(p[0] for p in pairs)
         theirs = [p[1] for p in pairs if p[1] is not None]
@@ -69,7 +72,9 @@ def gpu_table(reports):
         whole = {
             p["backend"] == "cpu": p["ms_per_frame"]
             for p in report["pipeline"]
-            if p["in_flight"] == 1 and p.get("queues", 1) == 1
+            if p["in_flight"] == 1
+            and p.get("queues", 1) == 1
+            and (p["backend"] == "cpu" or p["backend"].startswith("gpu"))
         }
         if True in whole and False in whole:
             frames.append((whole[False], whole[True]))

@@ -569,15 +569,19 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
                 rows.push(FrameRow {
                     in_flight: 1,
                     queues: 1,
-                    frames_across_cores: false,
+                    cores: CpuSpread::OneThread,
                 });
                 if config.threads.contains(&Threads::Pool) {
-                    // The CPU path on every core: whole frames side by side (`run --threads 0`).
-                    rows.push(FrameRow {
-                        in_flight: 1,
-                        queues: 1,
-                        frames_across_cores: true,
-                    });
+                    // The CPU path on every core, both ways: one frame at a time in row bands
+                    // (the least latency a frame), and whole frames side by side (`run
+                    // --threads 0`: the most frames a second).
+                    for cores in [CpuSpread::RowBands, CpuSpread::FramesAcrossCores] {
+                        rows.push(FrameRow {
+                            in_flight: 1,
+                            queues: 1,
+                            cores,
+                        });
+                    }
                 }
             }
             Backend::Gpu(ctx) => {
@@ -590,7 +594,7 @@ pub fn run(config: &BenchConfig, backends: &[Backend]) -> Result<BenchReport> {
                         rows.push(FrameRow {
                             in_flight,
                             queues,
-                            frames_across_cores: false,
+                            cores: CpuSpread::OneThread,
                         });
                     }
                 }
@@ -1172,8 +1176,19 @@ struct FrameRow {
     /// Frames in flight on each device queue.
     in_flight: usize,
     queues: usize,
-    /// The CPU path with whole frames side by side on every core.
-    frames_across_cores: bool,
+    /// How the CPU path uses the cores (the GPU rows: `OneThread`, the host thread a queue).
+    cores: CpuSpread,
+}
+
+/// How a CPU whole-frame row uses the cores.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum CpuSpread {
+    /// One frame at a time on the calling thread.
+    OneThread,
+    /// One frame at a time, its banded stages in row bands on rayon's pool.
+    RowBands,
+    /// Whole frames side by side, one a core (`drive_threads::CpuFrameWindow`).
+    FramesAcrossCores,
 }
 
 /// `devices`: the GPU's contexts, the backend's first (a row on `row.queues` queues takes the
@@ -1197,10 +1212,14 @@ fn pipeline_row(
         lanes: Some(crate::stages::lane_features::LaneFeatureConfig::default()),
         read_back_bev_rgba: false,
     };
-    let mut pipeline = if row.frames_across_cores {
+    let mut pipeline = if row.cores == CpuSpread::FramesAcrossCores {
         FramePipeline::CpuFrames(crate::pipeline::drive_threads::CpuFrameWindow::new(
             config, 0,
         )?)
+    } else if row.cores == CpuSpread::RowBands {
+        FramePipeline::Cpu(
+            crate::pipeline::CpuFramePipeline::new(config)?.with_threads(Threads::Pool),
+        )
     } else if row.queues > 1 {
         FramePipeline::GpuQueues(Box::new(
             crate::pipeline::gpu_queues::GpuQueues::on_devices(
@@ -1214,6 +1233,9 @@ fn pipeline_row(
     };
     let label = match &pipeline {
         FramePipeline::CpuFrames(w) => format!("cpu, frames across {} cores", w.threads()),
+        FramePipeline::Cpu(p) if p.threads() == Threads::Pool => {
+            format!("cpu, row bands on {} cores", rayon::current_num_threads())
+        }
         _ => backend.describe(),
     };
     // Warm-up: shaders compiled, buffers touched (a frame on every queue).

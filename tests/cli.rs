@@ -524,6 +524,57 @@ fn bench_keeps_the_software_rasterizers_worker_count_the_environment_names() {
 }
 
 #[test]
+fn bench_times_the_cpu_whole_frame_on_one_thread_in_row_bands_and_frames_across_cores() {
+    // With all threads, the CPU's whole frame both ways on every core: one frame at a time in
+    // row bands (the least latency a frame) and whole frames side by side (the most frames a
+    // second); the same results as one thread (the bench fails on a different digest).
+    let dir = scratch("bench-cpu-spread");
+    let json = dir.join("bench.json");
+    let o = birdseye(&[
+        "bench",
+        "--backend",
+        "cpu",
+        "--threads",
+        "1,all",
+        "--stages",
+        "frame",
+        "--size",
+        "320x180",
+        "--runs",
+        "2",
+        "--frames",
+        "4",
+        "--warm-up",
+        "0",
+        "--json",
+        path_str(&json),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let cores = report["cores"].as_u64().unwrap();
+    let rows = report["pipeline"].as_array().unwrap();
+    let labels: Vec<&str> = rows
+        .iter()
+        .map(|r| r["backend"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        labels,
+        [
+            "cpu".to_string(),
+            format!("cpu, row bands on {cores} cores"),
+            format!("cpu, frames across {cores} cores"),
+        ],
+        "{report}"
+    );
+    for row in rows {
+        assert_eq!(row["digest"], rows[0]["digest"], "{row}");
+        assert_eq!(row["frames"].as_u64(), Some(4), "{row}");
+    }
+    assert!(String::from_utf8_lossy(&o.stdout).contains("cpu, row bands on"));
+}
+
+#[test]
 fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
     let dir = scratch("bench");
     let (json, plot) = (dir.join("bench.json"), dir.join("bench.png"));
@@ -668,8 +719,10 @@ fn bench_times_the_chosen_stages_at_the_chosen_size_on_both_backends() {
     assert_eq!(spread, [(1, 1), (1, 1), (1, 2), (2, 1), (2, 2)]);
     for row in pipeline {
         assert_eq!(row["frames"].as_u64(), Some(4));
-        // A frame in, the RGBA source, on every backend.
-        assert_eq!(row["upload_bytes"].as_u64(), Some(4 * pixels), "{row}");
+        // The GPU rows upload a frame a frame: the RGBA source.
+        if row["backend"].as_str().unwrap().starts_with("gpu") {
+            assert_eq!(row["upload_bytes"].as_u64(), Some(4 * pixels), "{row}");
+        }
         assert_eq!(row["digest"], pipeline[0]["digest"]);
         // Every row ran once a round, the rows in turn, and reports its median round.
         let mut rounds: Vec<f64> = row["rounds_ms_per_frame"]

@@ -181,6 +181,51 @@ fn the_colour_warp_by_the_run_map_matches_the_cpu_twin_and_follows_each_new_homo
 }
 
 #[test]
+fn the_cpu_pipeline_in_row_bands_gives_the_bytes_of_one_thread() {
+    // One frame at a time on every core (`Threads::Pool`: gray, the warps, the blur, Canny's
+    // Sobel + NMS and the Hough vote in row bands) against the calling thread alone, on frames
+    // whose warps go A A B A (the warp map built, used, dropped): every output equal, the
+    // images too. Called from the test's own thread (not one of the pool's), as a caller would.
+    use birdseye::stages::bands::Threads;
+    let img = frame();
+    let warp_for = |i: u64| {
+        let mut w = spec_for(if i == 2 { 1 } else { 0 });
+        w.lens = Some(udacity_lens());
+        w
+    };
+    let mut setup = config(true);
+    setup.warp = warp_for(0);
+    setup.lanes = Some(birdseye::stages::lane_features::LaneFeatureConfig::default());
+    setup.read_back_bev_rgba = true;
+    let mut one = CpuFramePipeline::new(setup.clone()).unwrap();
+    let mut bands = CpuFramePipeline::new(setup)
+        .unwrap()
+        .with_threads(Threads::Pool);
+    assert_eq!(bands.threads(), Threads::Pool);
+    assert_eq!(bands.clone().threads(), Threads::Pool);
+    for i in 0..4 {
+        let expected = one.process(i, &img, Some(&warp_for(i))).unwrap();
+        let ours = bands.process(i, &img, Some(&warp_for(i))).unwrap();
+        assert!(
+            expected.edge_count > 1000 && expected.lane_points.len() > 500,
+            "frame {i}"
+        );
+        assert!(!expected.lines.is_empty(), "frame {i}");
+        assert_eq!(ours, expected, "frame {i}");
+    }
+    // A bad frame is the same error on both, and the bands go on.
+    let small = Rgba8::new(64, 64).unwrap();
+    assert!(matches!(
+        bands.process(9, &small, None),
+        Err(Error::SizeMismatch { .. })
+    ));
+    assert_eq!(
+        bands.process(4, &img, None).unwrap(),
+        one.process(4, &img, None).unwrap()
+    );
+}
+
+#[test]
 fn pipeline_reads_back_no_image_unless_asked() {
     let ctx = common::gpu();
     let mut gpu = GpuFramePipeline::new(&ctx, config(false), 2).unwrap();

@@ -273,7 +273,9 @@ fn with_opencv(r: &BenchReport, timings: &serde_json::Value) -> Result<serde_jso
     }
     if let Some(rows) = v["pipeline"].as_array_mut() {
         for (row, p) in rows.iter_mut().zip(&r.pipeline) {
-            let ms = if p.backend.starts_with("cpu, frames across") {
+            let ms = if p.backend.starts_with("cpu, frames across")
+                || p.backend.starts_with("cpu, row bands")
+            {
                 opencv_ms_threads(timings, WHOLE_FRAME, "threads_default")
             } else if p.backend == "cpu" {
                 opencv_ms(timings, WHOLE_FRAME)
@@ -411,7 +413,11 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
             p.device_waits_per_frame
                 .map(|w| format!("{w:.2}"))
                 .unwrap_or_else(|| "-".into()),
-            p.upload_bytes,
+            if p.backend.starts_with("cpu") {
+                "-".to_string()
+            } else {
+                p.upload_bytes.to_string()
+            },
             p.readback_bytes
                 .map(|b| b.to_string())
                 .unwrap_or_else(|| "-".into()),
@@ -487,6 +493,21 @@ fn print_report(r: &BenchReport, timings: &serde_json::Value) {
                 list(&|p| format!("{:.1}", p.frames_per_second)),
             );
         }
+    }
+    let cpu_row = |prefix: &str| r.pipeline.iter().find(|p| p.backend.starts_with(prefix));
+    if let (Some(one), Some(bands), Some(across)) = (
+        r.pipeline.iter().find(|p| p.backend == "cpu"),
+        cpu_row("cpu, row bands"),
+        cpu_row("cpu, frames across"),
+    ) {
+        // Which wins when: the bands finish each frame sooner (latency), the frames side by
+        // side finish more of them a second (throughput), each still a one-thread frame long.
+        println!(
+            "  cpu on every core: one frame at a time in row bands {:.2} ms a frame ({:.1} \
+             frames/s), whole frames side by side {:.1} frames/s (each frame about a \
+             one-thread frame's {:.2} ms)",
+            bands.ms_per_frame, bands.frames_per_second, across.frames_per_second, one.ms_per_frame
+        );
     }
     if let Some(ms) = opencv_ms(timings, WHOLE_FRAME) {
         println!(

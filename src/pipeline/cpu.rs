@@ -19,6 +19,10 @@ pub struct CpuFramePipeline {
     map: Option<warp::cpu::WarpMap>,
     /// When to build and drop `map` (the GPU pipeline's run map follows the same policy).
     map_policy: warp::MapPolicy,
+    /// How the banded stages (gray, the warps, the blur, Canny's Sobel + NMS, the Hough vote)
+    /// spread a frame: on the calling thread (the default, for frames already side by side on
+    /// the cores), or in row bands on rayon's pool, one frame at a time on every core.
+    threads: Threads,
 }
 
 /// The frame's intermediate images and the stages' working memory.
@@ -62,6 +66,7 @@ impl Clone for CpuFramePipeline {
                 .expect("the configuration was validated when the pipeline was built"),
             map: None,
             map_policy: Default::default(),
+            threads: self.threads,
         }
     }
 }
@@ -76,7 +81,22 @@ impl CpuFramePipeline {
             buffers,
             map: None,
             map_policy: Default::default(),
+            threads: Threads::One,
         })
+    }
+
+    /// The same pipeline with its banded stages on `threads` ([`Threads::Pool`]: one frame at a
+    /// time in row bands on every core, for the lowest latency a frame; the bytes are those of
+    /// one thread). Frames side by side on the cores (`drive_threads::CpuFrameWindow`, `run
+    /// --threads`) keep [`Threads::One`].
+    pub fn with_threads(mut self, threads: Threads) -> Self {
+        self.threads = threads;
+        self
+    }
+
+    /// How the banded stages spread a frame.
+    pub fn threads(&self) -> Threads {
+        self.threads
     }
 
     /// Processes one frame; `warp` replaces the homography from this frame on.
@@ -90,9 +110,16 @@ impl CpuFramePipeline {
         if let Some(w) = warp {
             self.config.update_warp(w)?;
         }
+        // On the pool, the whole frame runs on one of its threads: each banded stage then takes
+        // bands on the caller too, rather than handing every stage over and sleeping (about
+        // 0.1 ms a stage: `Threads::Pool`).
+        let threads = self.threads;
+        threads.run_caller(|| self.process_on(index, frame, threads))
+    }
+
+    fn process_on(&mut self, index: u64, frame: &Rgba8, threads: Threads) -> Result<FrameOutput> {
         let b = &mut self.buffers;
-        let one = Threads::One;
-        gray::cpu::gray_into(frame, &mut b.gray, one)?;
+        gray::cpu::gray_into(frame, &mut b.gray, threads)?;
         let uniform = self.config.warp.uniform(frame.width, frame.height, false)?;
         let plan = self.map_policy.plan(uniform);
         if plan.build {
@@ -108,27 +135,29 @@ impl CpuFramePipeline {
                 map,
                 &mut b.bev,
                 &mut b.bev_rgba,
-                one,
+                threads,
             )?,
-            (Some(map), false) => warp::cpu::warp_gray_mapped_into(&b.gray, map, &mut b.bev, one)?,
+            (Some(map), false) => {
+                warp::cpu::warp_gray_mapped_into(&b.gray, map, &mut b.bev, threads)?
+            }
             (None, true) => warp::cpu::warp_gray_and_rgba_into(
                 &b.gray,
                 frame,
                 &uniform,
                 &mut b.bev,
                 &mut b.bev_rgba,
-                one,
+                threads,
             )?,
-            (None, false) => warp::cpu::warp_gray_into(&b.gray, &uniform, &mut b.bev, one)?,
+            (None, false) => warp::cpu::warp_gray_into(&b.gray, &uniform, &mut b.bev, threads)?,
         }
-        blur::cpu::blur_into(&b.bev, &self.kernel, &mut b.blurred, one)?;
+        blur::cpu::blur_into(&b.bev, &self.kernel, &mut b.blurred, threads)?;
         let mut out = FrameOutput::empty(index);
         if let Some(e) = &self.config.edges {
-            canny::cpu::canny_into(&b.blurred, &e.canny, &mut b.edges, &mut b.canny, one)?;
+            canny::cpu::canny_into(&b.blurred, &e.canny, &mut b.edges, &mut b.canny, threads)?;
             edge_list::cpu::edge_points_into(&b.edges, e.roi.as_ref(), &mut b.edge_points)?;
             out.edge_count = b.edge_points.len() as u32;
             let grid = hough::HoughGrid::new(b.edges.width, b.edges.height, &e.hough)?;
-            let accum = hough::cpu::accumulate_with(&grid, &b.edge_points, &mut b.hough, one);
+            let accum = hough::cpu::accumulate_with(&grid, &b.edge_points, &mut b.hough, threads);
             out.lines = hough::cpu::lines(&grid, accum, e.hough.threshold, e.hough.max_lines);
             out.histogram = histogram::cpu::column_histogram(&b.edges, &e.histogram)?;
         }
