@@ -1,6 +1,6 @@
 //! The whole frame pipeline (gray, undistort + bird's-eye warp, blur, Canny, edge list, Hough,
-//! histogram, lane features) on 1280x720: the CPU twin, and the GPU at 1, 3 and 8 frames in
-//! flight. Each iteration pushes a batch of frames through and waits for the last output (one
+//! histogram, lane features) on 1280x720: the CPU twin (on one thread, in row bands on every
+//! core, and with frames across the cores), and the GPU at 1, 3 and 8 frames in flight. Each iteration pushes a batch of frames through and waits for the last output (one
 //! device wait a frame whatever the number in flight: `GpuPipelineStats`).
 //!
 //! Two groups: `frame_pipeline` submits the same decoded frame again and again (the device's
@@ -118,6 +118,22 @@ fn bench(c: &mut Criterion) {
     group.throughput(Throughput::Elements(BATCH));
     let mut cpu = FramePipeline::new(&Backend::Cpu, config(), 1).expect("cpu pipeline");
     group.bench_function("cpu", |b| b.iter(|| run_batch(&mut cpu, &frame)));
+    // One frame at a time on every core, its banded stages in row bands (the least latency).
+    let mut bands = FramePipeline::Cpu(
+        birdseye::pipeline::CpuFramePipeline::new(config())
+            .expect("cpu pipeline")
+            .with_threads(birdseye::stages::bands::Threads::Pool),
+    );
+    group.bench_function("cpu_row_bands", |b| {
+        b.iter(|| run_batch(&mut bands, &frame))
+    });
+    // Whole frames side by side, one a core (the most frames a second).
+    let mut across = FramePipeline::CpuFrames(
+        birdseye::pipeline::drive_threads::CpuFrameWindow::new(config(), 0).expect("cpu window"),
+    );
+    group.bench_function("cpu_frames_across_cores", |b| {
+        b.iter(|| run_batch(&mut across, &frame))
+    });
     let gpu = Backend::Gpu(common::gpu());
     for in_flight in [1, 3, 8] {
         let mut p = FramePipeline::new(&gpu, config(), in_flight).expect("gpu pipeline");

@@ -19,8 +19,8 @@ pub struct CpuFramePipeline {
     map: Option<warp::cpu::WarpMap>,
     /// When to build and drop `map` (the GPU pipeline's run map follows the same policy).
     map_policy: warp::MapPolicy,
-    /// How the banded stages (gray, the warps, the blur, Canny's Sobel + NMS, the Hough vote)
-    /// spread a frame: on the calling thread (the default, for frames already side by side on
+    /// How the banded stages (gray, the warps, the blur, Canny's Sobel + NMS, the Hough vote,
+    /// the lane features) spread a frame: on the calling thread (the default, for frames already side by side on
     /// the cores), or in row bands on rayon's pool, one frame at a time on every core.
     threads: Threads,
 }
@@ -87,7 +87,7 @@ impl CpuFramePipeline {
 
     /// The same pipeline with its banded stages on `threads` ([`Threads::Pool`]: one frame at a
     /// time in row bands on every core, for the lowest latency a frame; the bytes are those of
-    /// one thread). Frames side by side on the cores (`drive_threads::CpuFrameWindow`, `run
+    /// one thread). The edge list and the histogram stay on the calling thread. Frames side by side on the cores (`drive_threads::CpuFrameWindow`, `run
     /// --threads`) keep [`Threads::One`].
     pub fn with_threads(mut self, threads: Threads) -> Self {
         self.threads = threads;
@@ -166,11 +166,12 @@ impl CpuFramePipeline {
         }
         if let Some(features) = &self.config.lanes {
             let mut points = Vec::new();
-            lane_features::cpu::lane_feature_points_into(
+            lane_features::cpu::lane_feature_points_in_bands_into(
                 &b.bev_rgba,
                 features,
                 &mut points,
                 &mut b.features,
+                threads,
             )?;
             out.lane_point_count = points.len() as u32;
             if points.len() <= MAX_FEATURE_POINTS {

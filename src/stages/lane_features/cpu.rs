@@ -8,7 +8,9 @@
 use super::{paint, LaneFeatureConfig, PaintThreshold};
 use crate::error::{Error, Result};
 use crate::frame::{Gray8, Rgba8};
+use crate::stages::bands::{band_rows, Threads};
 use crate::stages::edge_list::pack;
+use rayon::prelude::*;
 
 /// The feature mask of an RGBA bird's-eye frame (255 = lane-marking feature).
 pub fn lane_features(img: &Rgba8, config: &LaneFeatureConfig) -> Result<Gray8> {
@@ -26,6 +28,15 @@ pub struct LaneFeatureScratch {
     white_sum: Vec<u16>,
     yellow_sum: Vec<u16>,
     feature: Vec<u8>,
+    /// Row bands on the pool ([`lane_feature_points_in_bands_into`]): each band's working
+    /// memory and its points, made at the first frame and kept.
+    bands: Vec<PointBand>,
+}
+
+#[derive(Debug, Default)]
+struct PointBand {
+    rows: LaneFeatureScratch,
+    points: Vec<u32>,
 }
 
 /// [`lane_features`] into `dst` (the frame's size), reusing `scratch`.
@@ -87,6 +98,57 @@ pub fn lane_feature_points_into(
         } else {
             for_each_set(&scratch.feature, |x| points.push(pack(x as u32, y)));
         }
+    }
+    Ok(())
+}
+
+/// [`lane_feature_points_into`] with the rows cut into bands on `threads` (every row's features
+/// depend on that row alone): each band lists its points, and the lists are joined in band
+/// order, so the points are the same, in the same raster order, on one thread or many.
+pub fn lane_feature_points_in_bands_into(
+    img: &Rgba8,
+    config: &LaneFeatureConfig,
+    points: &mut Vec<u32>,
+    scratch: &mut LaneFeatureScratch,
+    threads: Threads,
+) -> Result<()> {
+    if threads == Threads::One {
+        return lane_feature_points_into(img, config, points, scratch);
+    }
+    config.check()?;
+    let width = img.width as usize;
+    let height = img.height as usize;
+    if width == 0 || height == 0 {
+        points.clear();
+        return Ok(());
+    }
+    let rows = band_rows(height);
+    let count = height.div_ceil(rows);
+    if scratch.bands.len() < count {
+        scratch.bands.resize_with(count, PointBand::default);
+    }
+    img.data
+        .par_chunks(4 * width * rows)
+        .zip(scratch.bands[..count].par_iter_mut())
+        .with_max_len(1)
+        .enumerate()
+        .for_each(|(i, (src, band))| {
+            band.points.clear();
+            for (k, row) in src.chunks_exact(4 * width).enumerate() {
+                let y = (i * rows + k) as u32;
+                feature_row(row, config, &mut band.rows);
+                if config.thin {
+                    for_each_run_centre(&band.rows.feature, config.stripe_max_px as usize, |x| {
+                        band.points.push(pack(x as u32, y))
+                    });
+                } else {
+                    for_each_set(&band.rows.feature, |x| band.points.push(pack(x as u32, y)));
+                }
+            }
+        });
+    points.clear();
+    for band in &scratch.bands[..count] {
+        points.extend_from_slice(&band.points);
     }
     Ok(())
 }
@@ -374,6 +436,54 @@ mod tests {
                 assert_eq!(points, listed, "{w}x{h} {config:?}");
             }
         }
+    }
+
+    #[test]
+    fn points_in_row_bands_equal_one_thread_in_raster_order() {
+        // Heights of one band, of several with a short last one, and of more bands than the
+        // scratch held before (it grows, and a smaller frame after it uses the first bands).
+        let d = LaneFeatureConfig::default();
+        let mut scratch = LaneFeatureScratch::default();
+        for (seed, (w, h)) in [(300, 7), (640, 181), (256, 700), (200, 33)]
+            .into_iter()
+            .enumerate()
+        {
+            let img = random_road(w, h, seed as u64 + 11);
+            for config in [d, LaneFeatureConfig { thin: false, ..d }] {
+                let mut one = Vec::new();
+                lane_feature_points_into(
+                    &img,
+                    &config,
+                    &mut one,
+                    &mut LaneFeatureScratch::default(),
+                )
+                .unwrap();
+                assert!(one.len() >= h as usize, "{w}x{h}: {} points", one.len());
+                let mut banded = vec![7u32; 3];
+                lane_feature_points_in_bands_into(
+                    &img,
+                    &config,
+                    &mut banded,
+                    &mut scratch,
+                    Threads::Pool,
+                )
+                .unwrap();
+                assert_eq!(banded, one, "{w}x{h} {config:?}");
+            }
+        }
+        let bad = LaneFeatureConfig {
+            side_window_px: 0,
+            ..d
+        };
+        let img = random_road(64, 64, 3);
+        assert!(lane_feature_points_in_bands_into(
+            &img,
+            &bad,
+            &mut Vec::new(),
+            &mut scratch,
+            Threads::Pool
+        )
+        .is_err());
     }
 
     #[test]
