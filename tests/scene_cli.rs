@@ -164,6 +164,27 @@ fn cli_errors_name_the_problem() {
         out_path.to_str().unwrap(),
     ]);
     assert!(!ok && out.contains("/nonexistent/l.json"), "{out}");
+    // A roll given, or taken from the lanes, without a focal length would be ignored (the focal
+    // length is then measured from the vertical vanishing point, which fixes the roll): an
+    // error naming the flag and what to give.
+    for flag in [&["--roll-deg", "0"][..], &["--roll-from-lanes"][..]] {
+        let mut args = vec![
+            "calibrate",
+            "vanishing",
+            "--lines",
+            lines.to_str().unwrap(),
+            "--height",
+            "1.2",
+            "-o",
+            out_path.to_str().unwrap(),
+        ];
+        args.extend_from_slice(flag);
+        let (ok, out) = birdseye(&args);
+        assert!(
+            !ok && out.contains(flag[0]) && out.contains("--hfov-deg"),
+            "{out}"
+        );
+    }
     // A checkerboard-only camera file has no pose.
     let cam = dir.join("cam.json");
     std::fs::write(

@@ -367,6 +367,36 @@ fn implausible_cameras_are_refused_with_reasons() {
         &lim,
     ));
     assert!(why.contains("disagree") && why.contains("roll"), "{why}");
+    assert!(
+        why.contains("--roll-deg 0 when the roll is what scatters"),
+        "{why}"
+    );
+    // With the focal length measured too, the vertical vanishing point sets both it and the
+    // roll, so a given roll alone cannot help: the advice is to give the focal length (a real
+    // dash-cam video without poles, solidWhiteRight.mp4, scatters so).
+    let why = refusal(vp_calibration::check_plausible(
+        &calib(1156.0, 0.03, -1.4, 1.6),
+        1280,
+        &prov(m, m),
+        Some(&stats),
+        &lim,
+    ));
+    assert!(
+        why.contains("disagree") && why.contains("--hfov-deg"),
+        "{why}"
+    );
+    assert!(!why.contains("when the roll is what scatters"), "{why}");
+    let why = refusal(vp_calibration::check_plausible(
+        &calib(1156.0, 47.24, -1.4, 1.6),
+        1280,
+        &prov(m, m),
+        None,
+        &lim,
+    ));
+    assert!(
+        why.contains("roll 47.24") && why.contains("--focal PX"),
+        "{why}"
+    );
     // The same spread of an assumed roll is not a measurement: accepted.
     vp_calibration::check_plausible(
         &calib(1156.0, 0.0, -1.4, 1.6),

@@ -152,6 +152,22 @@ pub fn calibrate_vanishing(a: VanishingArgs) -> Result<()> {
         )),
         _ => None,
     };
+    // No focal length: it is measured from the road's and the vertical vanishing points, and
+    // the vertical one fixes the roll with it; a roll given or taken from the lanes would be
+    // ignored, so it is an error rather than silently unused.
+    if focal.is_none() && (a.roll_deg.is_some() || a.roll_from_lanes) {
+        let flag = if a.roll_deg.is_some() {
+            "--roll-deg"
+        } else {
+            "--roll-from-lanes"
+        };
+        return Err(Error::param(
+            flag,
+            "needs a known focal length (--focal PX, --hfov-deg DEG or --intrinsics \
+             camera.json): without one the focal length is measured from the vertical \
+             vanishing point, which fixes the roll too",
+        ));
+    }
 
     let (cal, prov, size, per_frame, report) = if let Some(lines) = &lines {
         let (cal, prov) = vp_calibration::calibrate_line_set(

@@ -990,6 +990,12 @@ pub fn check_plausible(
         }
         .into())
     };
+    // With the focal length measured, the vertical vanishing point sets both it and the roll,
+    // so a given roll alone cannot stand in for the verticals: the focal length must be given.
+    let focal_measured = provenance.focal == Source::Measured;
+    const GIVE_FOCAL: &str = "give the focal length (--focal PX, --hfov-deg DEG or --intrinsics \
+        camera.json): the road's vanishing point then gives tilt and pan, and a level camera \
+        needs no vertical edges (--roll-deg 0)";
     let roll = cal.pose.roll.to_degrees();
     if roll.abs() > limits.max_roll_deg {
         return refuse(
@@ -997,7 +1003,11 @@ pub fn check_plausible(
                 "roll {roll:.2} deg ({}) is beyond {} deg",
                 provenance.roll_note, limits.max_roll_deg
             ),
-            "give --roll-deg 0 for a level camera, or more frames with real vertical edges",
+            if focal_measured {
+                GIVE_FOCAL
+            } else {
+                "give --roll-deg 0 for a level camera, or more frames with real vertical edges"
+            },
         );
     }
     let fov = hfov_deg(cal.focal, image_width);
@@ -1037,7 +1047,11 @@ pub fn check_plausible(
                             "the {} frames disagree: {name} {:.2} +/- {:.2} deg per frame",
                             s.frames, m.mean, m.std
                         ),
-                        "use more or straighter frames, or give --roll-deg 0 when the roll is what scatters",
+                        if focal_measured {
+                            GIVE_FOCAL
+                        } else {
+                            "use more or straighter frames, or give --roll-deg 0 when the roll is what scatters"
+                        },
                     );
                 }
             }
