@@ -32,7 +32,9 @@ pub fn birds_eye_homography(
     let Some(file) = camera else {
         return Err(Error::param(
             "homography",
-            "give --homography H.json, --src x,y x,y x,y x,y --dst x,y x,y x,y x,y, or a camera file with a pose",
+            "give --homography H.json, --src x,y x,y x,y x,y --dst x,y x,y x,y x,y, or --camera \
+             camera.json with a pose (`birdseye calibrate vanishing --auto FOOTAGE --hfov-deg \
+             DEG -o camera.json` makes one from the footage itself)",
         ));
     };
     let Some(camera) = posed_camera(file)? else {
