@@ -1016,8 +1016,13 @@ fn save_frame(
     );
     overlay::draw_measures(&mut frame, &departure_of(&record));
     if let Some(dir) = &options.overlays {
-        bev.save_rgb(&dir.join(format!("bev_{:06}.png", out.index)))?;
-        frame.save_rgb(&dir.join(format!("frame_{:06}.png", out.index)))?;
+        // The two PNGs encoded side by side (an encode is most of an overlay's time).
+        let (bev_saved, frame_saved) = rayon::join(
+            || bev.save_rgb(&dir.join(format!("bev_{:06}.png", out.index))),
+            || frame.save_rgb(&dir.join(format!("frame_{:06}.png", out.index))),
+        );
+        bev_saved?;
+        frame_saved?;
     }
     if options.video_out.is_some() {
         video.write(&crate::overlay::side_by_side(&frame, &bev))?;
