@@ -226,6 +226,83 @@ fn the_cpu_pipeline_in_row_bands_gives_the_bytes_of_one_thread() {
 }
 
 #[test]
+fn frames_across_cores_stream_back_in_order_with_the_bytes_of_one_thread() {
+    // The workers take frames as they come and the caller gets them back in submission order
+    // (under its own indices) from `submit` and `finish`: every output equal to one pipeline's,
+    // frame after frame, on 1, 2 and 3 workers, with warps that change mid-stream and frames
+    // that differ (a dot moving across each). A bad frame is its submit's error; the stream
+    // goes on without it.
+    use birdseye::pipeline::drive_threads::CpuFrameWindow;
+    let base = frame();
+    let frames: Vec<Rgba8> = (0..10)
+        .map(|i| {
+            let mut f = base.clone();
+            for dx in 0..40 {
+                for dy in 0..40 {
+                    let at = 4 * ((600 + dy) * 1280 + 200 + 80 * i + dx);
+                    f.data[at..at + 3].copy_from_slice(&[250, 250, 250]);
+                }
+            }
+            f
+        })
+        .collect();
+    let warp_at = |i: usize| match i {
+        4 => Some(spec_for(1)),
+        5 => Some(spec_for(2)),
+        _ => None,
+    };
+    let mut setup = config(true);
+    setup.lanes = Some(birdseye::stages::lane_features::LaneFeatureConfig::default());
+    let mut one = CpuFramePipeline::new(setup.clone()).unwrap();
+    let mut warp = setup.warp.clone();
+    let expected: Vec<_> = frames
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            if let Some(w) = warp_at(i) {
+                warp = w;
+            }
+            one.process(100 + 3 * i as u64, f, Some(&warp)).unwrap()
+        })
+        .collect();
+    for threads in [1, 2, 3] {
+        let mut window = CpuFrameWindow::new(setup.clone(), threads).unwrap();
+        assert_eq!(window.threads(), threads);
+        let mut outputs = Vec::new();
+        for (i, f) in frames.iter().enumerate() {
+            outputs.extend(
+                window
+                    .submit(100 + 3 * i as u64, f, warp_at(i).as_ref())
+                    .unwrap(),
+            );
+            // Never more than two frames a worker out (the window's memory bound).
+            assert!(
+                i + 1 - outputs.len() <= 2 * threads,
+                "{threads} threads, frame {i}"
+            );
+            if i == 6 {
+                let small = Rgba8::new(64, 64).unwrap();
+                assert!(matches!(
+                    window.submit(999, &small, None),
+                    Err(Error::SizeMismatch { .. })
+                ));
+            }
+        }
+        outputs.extend(window.finish().unwrap());
+        assert_eq!(outputs.len(), expected.len(), "{threads} threads");
+        for (ours, want) in outputs.iter().zip(&expected) {
+            assert_eq!(ours, want, "{threads} threads, frame {}", want.index);
+        }
+        assert!(window.finish().unwrap().is_empty());
+        // One frame synchronously afterwards, with the warp in force.
+        assert_eq!(
+            window.process(7, &frames[9], None).unwrap(),
+            one.process(7, &frames[9], None).unwrap()
+        );
+    }
+}
+
+#[test]
 fn pipeline_reads_back_no_image_unless_asked() {
     let ctx = common::gpu();
     let mut gpu = GpuFramePipeline::new(&ctx, config(false), 2).unwrap();

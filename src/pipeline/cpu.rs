@@ -87,8 +87,9 @@ impl CpuFramePipeline {
 
     /// The same pipeline with its banded stages on `threads` ([`Threads::Pool`]: one frame at a
     /// time in row bands on every core, for the lowest latency a frame; the bytes are those of
-    /// one thread). The edge list and the histogram stay on the calling thread. Frames side by side on the cores (`drive_threads::CpuFrameWindow`, `run
-    /// --threads`) keep [`Threads::One`].
+    /// one thread). The edge list and the histogram stay on the calling thread. Frames side by
+    /// side on the cores (`drive_threads::CpuFrameWindow`, `run --threads`) keep
+    /// [`Threads::One`].
     pub fn with_threads(mut self, threads: Threads) -> Self {
         self.threads = threads;
         self

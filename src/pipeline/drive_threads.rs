@@ -1,12 +1,17 @@
-//! The CPU path across cores: the frames of a drive run through copies of one
-//! [`CpuFramePipeline`] in parallel, a bounded window at a time, and come back in submission
-//! order. Every frame is processed from its own pixels and the warp in force for it (resolved in
-//! submission order before the window runs), so the outputs are the same bytes on any number of
-//! threads, one included.
+//! The CPU path across cores: the frames of a drive stream through worker threads, each with
+//! its own copy of one [`CpuFramePipeline`], and come back in submission order. Every frame is
+//! processed from its own pixels and the warp in force for it (resolved in submission order on
+//! the caller's thread), so the outputs are the same bytes on any number of threads, one
+//! included.
+//!
+//! The workers take frames as they come, from one queue: while they work, the caller goes on
+//! with its own share of a drive (reading or rendering the next frames, the lane fit, the
+//! overlays) and `submit` returns whatever has come back by then, in order. It waits only when
+//! [`FRAMES_PER_THREAD`] frames a worker are out, which bounds the memory.
 
-use std::sync::Mutex;
-
-use rayon::prelude::*;
+use std::collections::{BTreeMap, VecDeque};
+use std::sync::{mpsc, Arc, Mutex};
+use std::thread::JoinHandle;
 
 use super::cpu::{check_frame, CpuFramePipeline};
 use super::{FrameConfig, FrameOutput};
@@ -14,8 +19,9 @@ use crate::error::{Error, Result};
 use crate::frame::Rgba8;
 use crate::stages::warp::WarpConfig;
 
-/// Frames queued per worker thread before a window runs: enough to keep every core busy when
-/// frames differ in cost, few enough that memory stays a handful of frames per core.
+/// Frames out per worker thread (submitted, not yet handed back): enough to keep every core
+/// busy while the caller does its own work and when frames differ in cost, few enough that
+/// memory stays a handful of frames per core.
 const FRAMES_PER_THREAD: usize = 2;
 
 /// Most worker threads (a bound on the window's memory too).
@@ -34,26 +40,55 @@ pub(super) fn copy_into_spare(spare: &mut Vec<Rgba8>, frame: &Rgba8) -> Rgba8 {
     }
 }
 
+/// A frame for a worker, under the caller's sequence number.
+struct Job {
+    seq: u64,
+    index: u64,
+    frame: Rgba8,
+    warp: WarpConfig,
+}
+
+/// A frame done: its output, and its pixel buffer back for reuse.
+struct Done {
+    seq: u64,
+    output: Result<FrameOutput>,
+    frame: Rgba8,
+}
+
 /// Frames across cores (see the module docs).
-#[derive(Debug)]
 pub struct CpuFrameWindow {
+    /// Checks frames, holds the warp in force (the latest one submitted) and runs `process`.
     pipeline: CpuFramePipeline,
-    /// One pipeline per worker thread, kept across windows: its buffers (and its warp map,
-    /// for a fixed camera) serve every frame that thread runs. The locks are never contended:
-    /// worker i only takes `workers[i]`.
-    workers: Vec<Mutex<CpuFramePipeline>>,
-    /// The configuration with the warp in force (the latest one submitted).
     config: FrameConfig,
-    pool: rayon::ThreadPool,
+    jobs: Option<mpsc::Sender<Job>>,
+    done: mpsc::Receiver<Done>,
+    workers: Vec<JoinHandle<()>>,
+    /// Most frames out at once (submitted, not yet in order in `ready`).
     window: usize,
-    queued: Vec<(u64, Rgba8, WarpConfig)>,
-    /// Frame buffers of earlier windows, refilled by later frames: a frame is copied into one,
+    /// The next frame's sequence number, and the next one to put in order.
+    next_seq: u64,
+    next_out: u64,
+    /// Outputs back from the workers ahead of an earlier frame's.
+    finished: BTreeMap<u64, Result<FrameOutput>>,
+    /// Outputs in submission order, not yet handed back.
+    ready: VecDeque<Result<FrameOutput>>,
+    /// Frame buffers of earlier frames, refilled by later ones: a frame is copied into one,
     /// not allocated (and page-faulted) anew.
     spare: Vec<Rgba8>,
 }
 
+impl std::fmt::Debug for CpuFrameWindow {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CpuFrameWindow")
+            .field("threads", &self.workers.len())
+            .field("window", &self.window)
+            .field("out", &(self.next_seq - self.next_out))
+            .finish_non_exhaustive()
+    }
+}
+
 impl CpuFrameWindow {
-    /// `threads`: worker threads (0: one per core).
+    /// `threads`: worker threads (0: one per core, as rayon counts them).
     pub fn new(config: FrameConfig, threads: usize) -> Result<Self> {
         if threads > MAX_THREADS {
             return Err(Error::param(
@@ -62,33 +97,49 @@ impl CpuFrameWindow {
             ));
         }
         let pipeline = CpuFramePipeline::new(config.clone())?;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .thread_name(|i| format!("birdseye-frames-{i}"))
-            .build()
-            .map_err(|source| Error::Threads { source })?;
-        let window = FRAMES_PER_THREAD * pool.current_num_threads().max(1);
-        let workers = (0..pool.current_num_threads().max(1))
-            .map(|_| Mutex::new(pipeline.clone()))
-            .collect();
-        Ok(Self {
+        let count = if threads == 0 {
+            rayon::current_num_threads().clamp(1, MAX_THREADS)
+        } else {
+            threads
+        };
+        let (jobs, inbox) = mpsc::channel::<Job>();
+        let inbox = Arc::new(Mutex::new(inbox));
+        let (done_tx, done) = mpsc::channel();
+        let mut window = Self {
             pipeline,
-            workers,
             config,
-            pool,
-            window,
-            queued: Vec::with_capacity(window),
-            spare: Vec::with_capacity(window),
-        })
+            jobs: Some(jobs),
+            done,
+            workers: Vec::with_capacity(count),
+            window: FRAMES_PER_THREAD * count,
+            next_seq: 0,
+            next_out: 0,
+            finished: BTreeMap::new(),
+            ready: VecDeque::new(),
+            spare: Vec::with_capacity(FRAMES_PER_THREAD * count),
+        };
+        for i in 0..count {
+            let worker = window.pipeline.clone();
+            let (inbox, done_tx) = (Arc::clone(&inbox), done_tx.clone());
+            let thread = std::thread::Builder::new()
+                .name(format!("birdseye-frames-{i}"))
+                .spawn(move || serve(worker, &inbox, &done_tx))
+                .map_err(|e| Error::param("threads", format!("cannot start a worker: {e}")))?;
+            // On an error here, dropping `window` closes the queue and joins those started.
+            window.workers.push(thread);
+        }
+        Ok(window)
     }
 
     /// Worker threads.
     pub fn threads(&self) -> usize {
-        self.pool.current_num_threads()
+        self.workers.len()
     }
 
     /// Queues frame `index` (with a new warp from this frame on, if given; checked now, so a
-    /// bad frame or warp is this call's error) and returns the outputs of a full window.
+    /// bad frame or warp is this call's error) and returns the outputs that have come back
+    /// since the last call, in submission order; it waits for the oldest only when the window
+    /// is full.
     pub fn submit(
         &mut self,
         index: u64,
@@ -99,21 +150,40 @@ impl CpuFrameWindow {
         if let Some(w) = warp {
             self.config.update_warp(w)?;
         }
-        let copy = copy_into_spare(&mut self.spare, frame);
-        self.queued.push((index, copy, self.config.warp.clone()));
-        if self.queued.len() >= self.window {
-            self.run()
-        } else {
-            Ok(Vec::new())
+        let frame = copy_into_spare(&mut self.spare, frame);
+        let job = Job {
+            seq: self.next_seq,
+            index,
+            frame,
+            warp: self.config.warp.clone(),
+        };
+        self.jobs
+            .as_ref()
+            .ok_or_else(stopped)?
+            .send(job)
+            .map_err(|_| stopped())?;
+        self.next_seq += 1;
+        while let Ok(done) = self.done.try_recv() {
+            self.take(done);
         }
+        while self.next_seq - self.next_out >= self.window as u64 {
+            let done = self.done.recv().map_err(|_| stopped())?;
+            self.take(done);
+        }
+        self.hand_back(false)
     }
 
-    /// The outputs of every queued frame, in submission order.
+    /// The outputs of every frame still out, in submission order (an error of any of them is
+    /// this call's error).
     pub fn finish(&mut self) -> Result<Vec<FrameOutput>> {
-        self.run()
+        while self.next_out < self.next_seq {
+            let done = self.done.recv().map_err(|_| stopped())?;
+            self.take(done);
+        }
+        self.hand_back(true)
     }
 
-    /// One frame, synchronously (after the queued ones, whose outputs are dropped: call
+    /// One frame, synchronously (after the frames still out, whose outputs are dropped: call
     /// [`finish`](Self::finish) first to keep them).
     pub fn process(
         &mut self,
@@ -121,31 +191,94 @@ impl CpuFrameWindow {
         frame: &Rgba8,
         warp: Option<&WarpConfig>,
     ) -> Result<FrameOutput> {
-        self.queued.clear();
+        let _ = self.finish();
+        self.ready.clear();
         if let Some(w) = warp {
             self.config.update_warp(w)?;
         }
         self.pipeline.process(index, frame, Some(&self.config.warp))
     }
 
-    fn run(&mut self) -> Result<Vec<FrameOutput>> {
-        let workers = &self.workers;
-        let jobs = &self.queued;
-        let outputs: Vec<Result<FrameOutput>> = self.pool.install(|| {
-            jobs.par_iter()
-                .map(|(index, frame, warp)| {
-                    let worker = rayon::current_thread_index().unwrap_or(0) % workers.len();
-                    // A worker that panicked mid-frame left only scratch memory behind: every
-                    // buffer is rewritten before it is read.
-                    let mut pipeline = workers[worker]
-                        .lock()
-                        .unwrap_or_else(|poisoned| poisoned.into_inner());
-                    pipeline.process(*index, frame, Some(warp))
-                })
-                .collect()
-        });
-        self.spare
-            .extend(self.queued.drain(..).map(|(_, frame, _)| frame));
-        outputs.into_iter().collect()
+    /// A frame back from a worker: its output put in order (with any that waited for it), its
+    /// buffer kept for a later frame.
+    fn take(&mut self, done: Done) {
+        self.finished.insert(done.seq, done.output);
+        if self.spare.len() < self.window {
+            self.spare.push(done.frame);
+        }
+        while let Some(output) = self.finished.remove(&self.next_out) {
+            self.next_out += 1;
+            self.ready.push_back(output);
+        }
     }
+
+    /// The outputs in order up to the first error; that error, where it comes first (or, at
+    /// the end, anywhere). The outputs after an error wait for the next call.
+    fn hand_back(&mut self, last: bool) -> Result<Vec<FrameOutput>> {
+        let mut outputs = Vec::with_capacity(self.ready.len());
+        while let Some(next) = self.ready.pop_front() {
+            match next {
+                Ok(output) => outputs.push(output),
+                Err(e) if outputs.is_empty() || last => return Err(e),
+                Err(e) => {
+                    self.ready.push_front(Err(e));
+                    break;
+                }
+            }
+        }
+        Ok(outputs)
+    }
+}
+
+impl Drop for CpuFrameWindow {
+    fn drop(&mut self) {
+        // A closed queue ends every worker once its frame is done.
+        self.jobs = None;
+        for worker in self.workers.drain(..) {
+            let _ = worker.join();
+        }
+    }
+}
+
+/// A worker: frames from the shared queue until it closes. A panic in the pipeline becomes
+/// that frame's error (its buffers are all rewritten before they are read, so the worker goes
+/// on), and the caller never waits for an answer that cannot come.
+fn serve(
+    mut pipeline: CpuFramePipeline,
+    inbox: &Mutex<mpsc::Receiver<Job>>,
+    done: &mpsc::Sender<Done>,
+) {
+    loop {
+        let job = {
+            let inbox = inbox
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner());
+            inbox.recv()
+        };
+        let Ok(job) = job else {
+            return; // the window is gone
+        };
+        let output = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            pipeline.process(job.index, &job.frame, Some(&job.warp))
+        }))
+        .unwrap_or_else(|_| {
+            Err(Error::param(
+                "threads",
+                format!("a worker's pipeline panicked on frame {}", job.index),
+            ))
+        });
+        let reply = Done {
+            seq: job.seq,
+            output,
+            frame: job.frame,
+        };
+        if done.send(reply).is_err() {
+            return;
+        }
+    }
+}
+
+/// Every worker has stopped (only a panic outside a frame can do that).
+fn stopped() -> Error {
+    Error::param("threads", "the frame workers have stopped")
 }
