@@ -241,8 +241,7 @@ impl Drop for CpuFrameWindow {
 }
 
 /// A worker: frames from the shared queue until it closes. A panic in the pipeline becomes
-/// that frame's error (its buffers are all rewritten before they are read, so the worker goes
-/// on), and the caller never waits for an answer that cannot come.
+/// that frame's error, so the caller never waits for an answer that cannot come.
 fn serve(
     mut pipeline: CpuFramePipeline,
     inbox: &Mutex<mpsc::Receiver<Job>>,
@@ -262,6 +261,9 @@ fn serve(
             pipeline.process(job.index, &job.frame, Some(&job.warp))
         }))
         .unwrap_or_else(|_| {
+            // The worker goes on with a pipeline of the same configuration, fresh buffers and
+            // no warp map: nothing the panic left half done is read again.
+            pipeline = pipeline.clone();
             Err(Error::param(
                 "threads",
                 format!("a worker's pipeline panicked on frame {}", job.index),
