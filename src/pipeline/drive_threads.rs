@@ -40,6 +40,44 @@ pub(super) fn copy_into_spare(spare: &mut Vec<Rgba8>, frame: &Rgba8) -> Rgba8 {
     }
 }
 
+/// What comes back from threads in any order, handed on in submission order: values under
+/// consecutive sequence numbers from 0, each put once. The frame workers' outputs and the
+/// device queues' (`gpu_queues`) go through one.
+#[derive(Debug)]
+pub(super) struct InOrder<T> {
+    /// The sequence number handed on next.
+    next: u64,
+    /// Values that came back ahead of an earlier one's.
+    early: BTreeMap<u64, T>,
+}
+
+impl<T> Default for InOrder<T> {
+    fn default() -> Self {
+        Self {
+            next: 0,
+            early: BTreeMap::new(),
+        }
+    }
+}
+
+impl<T> InOrder<T> {
+    pub(super) fn put(&mut self, seq: u64, value: T) {
+        self.early.insert(seq, value);
+    }
+
+    /// The next value in submission order, if it has come back.
+    pub(super) fn pop(&mut self) -> Option<T> {
+        let value = self.early.remove(&self.next)?;
+        self.next += 1;
+        Some(value)
+    }
+
+    /// How many values have been handed on.
+    pub(super) fn handed_on(&self) -> u64 {
+        self.next
+    }
+}
+
 /// A frame for a worker, under the caller's sequence number.
 struct Job {
     seq: u64,
@@ -63,13 +101,12 @@ pub struct CpuFrameWindow {
     jobs: Option<mpsc::Sender<Job>>,
     done: mpsc::Receiver<Done>,
     workers: Vec<JoinHandle<()>>,
-    /// Most frames out at once (submitted, not yet in order in `ready`).
+    /// Most frames out at once (submitted, not yet handed on by `finished`).
     window: usize,
-    /// The next frame's sequence number, and the next one to put in order.
+    /// The next frame's sequence number.
     next_seq: u64,
-    next_out: u64,
-    /// Outputs back from the workers ahead of an earlier frame's.
-    finished: BTreeMap<u64, Result<FrameOutput>>,
+    /// Outputs back from the workers, put in submission order.
+    finished: InOrder<Result<FrameOutput>>,
     /// Outputs in submission order, not yet handed back.
     ready: VecDeque<Result<FrameOutput>>,
     /// Frame buffers of earlier frames, refilled by later ones: a frame is copied into one,
@@ -82,7 +119,7 @@ impl std::fmt::Debug for CpuFrameWindow {
         f.debug_struct("CpuFrameWindow")
             .field("threads", &self.workers.len())
             .field("window", &self.window)
-            .field("out", &(self.next_seq - self.next_out))
+            .field("out", &(self.next_seq - self.finished.handed_on()))
             .finish_non_exhaustive()
     }
 }
@@ -113,8 +150,7 @@ impl CpuFrameWindow {
             workers: Vec::with_capacity(count),
             window: FRAMES_PER_THREAD * count,
             next_seq: 0,
-            next_out: 0,
-            finished: BTreeMap::new(),
+            finished: InOrder::default(),
             ready: VecDeque::new(),
             spare: Vec::with_capacity(FRAMES_PER_THREAD * count),
         };
@@ -166,7 +202,7 @@ impl CpuFrameWindow {
         while let Ok(done) = self.done.try_recv() {
             self.take(done);
         }
-        while self.next_seq - self.next_out >= self.window as u64 {
+        while self.next_seq - self.finished.handed_on() >= self.window as u64 {
             let done = self.done.recv().map_err(|_| stopped())?;
             self.take(done);
         }
@@ -176,7 +212,7 @@ impl CpuFrameWindow {
     /// The outputs of every frame still out, in submission order (an error of any of them is
     /// this call's error).
     pub fn finish(&mut self) -> Result<Vec<FrameOutput>> {
-        while self.next_out < self.next_seq {
+        while self.finished.handed_on() < self.next_seq {
             let done = self.done.recv().map_err(|_| stopped())?;
             self.take(done);
         }
@@ -202,12 +238,11 @@ impl CpuFrameWindow {
     /// A frame back from a worker: its output put in order (with any that waited for it), its
     /// buffer kept for a later frame.
     fn take(&mut self, done: Done) {
-        self.finished.insert(done.seq, done.output);
+        self.finished.put(done.seq, done.output);
         if self.spare.len() < self.window {
             self.spare.push(done.frame);
         }
-        while let Some(output) = self.finished.remove(&self.next_out) {
-            self.next_out += 1;
+        while let Some(output) = self.finished.pop() {
             self.ready.push_back(output);
         }
     }

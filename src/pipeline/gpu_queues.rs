@@ -19,12 +19,12 @@
 //! submission order on the caller's thread, and sent to each queue with the first frame it gets
 //! after a change), so the outputs are the same bytes on any number of queues, one included.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::VecDeque;
 use std::sync::mpsc;
 use std::thread::JoinHandle;
 
 use super::cpu::check_frame;
-use super::drive_threads::copy_into_spare;
+use super::drive_threads::{copy_into_spare, InOrder};
 use super::gpu::{DeviceTimes, GpuFramePipeline, GpuPipelineStats};
 use super::{FrameConfig, FrameOutput};
 use crate::error::{Error, Result};
@@ -82,11 +82,11 @@ pub struct GpuQueues {
     warp_generation: u64,
     in_flight: usize,
     readback_bytes: u64,
-    /// Submitted frames whose outputs have not been returned: (sequence number, caller's
-    /// index), in submission order.
-    pending: VecDeque<(u64, u64)>,
-    /// Outputs that came back ahead of an earlier frame's, by sequence number.
-    complete: BTreeMap<u64, FrameOutput>,
+    /// The caller's indices of the submitted frames whose outputs have not been returned, in
+    /// submission order (sequence numbers `complete.handed_on()` on).
+    pending: VecDeque<u64>,
+    /// The queues' outputs, under their sequence numbers, put in submission order.
+    complete: InOrder<FrameOutput>,
     next_seq: u64,
     /// Frame buffers the queues are done with, refilled by later frames.
     spare: Vec<Rgba8>,
@@ -171,7 +171,7 @@ impl GpuQueues {
             in_flight,
             readback_bytes,
             pending: VecDeque::new(),
-            complete: BTreeMap::new(),
+            complete: InOrder::default(),
             next_seq: 0,
             spare: Vec::new(),
         })
@@ -243,7 +243,7 @@ impl GpuQueues {
             queue.warp_generation = self.warp_generation;
             self.config.warp.clone()
         });
-        self.pending.push_back((seq, index));
+        self.pending.push_back(index);
         send(
             queue,
             q,
@@ -330,7 +330,7 @@ impl GpuQueues {
             }
         };
         for out in outputs? {
-            self.complete.insert(out.index, out);
+            self.complete.put(out.index, out);
         }
         Ok(())
     }
@@ -338,12 +338,11 @@ impl GpuQueues {
     /// The outputs at the head of the submission order, under the caller's indices.
     fn ready(&mut self) -> Vec<FrameOutput> {
         let mut outputs = Vec::new();
-        while let Some(&(seq, index)) = self.pending.front() {
-            let Some(mut out) = self.complete.remove(&seq) else {
-                break;
-            };
-            self.pending.pop_front();
-            out.index = index;
+        while let Some(mut out) = self.complete.pop() {
+            // Every output handed on was submitted, so its caller's index is pending.
+            if let Some(index) = self.pending.pop_front() {
+                out.index = index;
+            }
             outputs.push(out);
         }
         outputs
