@@ -86,11 +86,24 @@ pub fn lane_feature_points_into(
     scratch: &mut LaneFeatureScratch,
 ) -> Result<()> {
     config.check()?;
-    let width = img.width as usize;
     points.clear();
-    for (y, src) in img.data.chunks_exact(4 * width).enumerate() {
-        feature_row(src, config, scratch);
-        let y = y as u32;
+    append_points(&img.data, img.width as usize, 0, config, scratch, points);
+    Ok(())
+}
+
+/// Appends the feature pixels of the RGBA rows `src` (`width` pixels each, the first of them
+/// row `first_row` of the frame) to `points`, in raster order.
+fn append_points(
+    src: &[u8],
+    width: usize,
+    first_row: usize,
+    config: &LaneFeatureConfig,
+    scratch: &mut LaneFeatureScratch,
+    points: &mut Vec<u32>,
+) {
+    for (k, row) in src.chunks_exact(4 * width).enumerate() {
+        feature_row(row, config, scratch);
+        let y = (first_row + k) as u32;
         if config.thin {
             for_each_run_centre(&scratch.feature, config.stripe_max_px as usize, |x| {
                 points.push(pack(x as u32, y))
@@ -99,7 +112,6 @@ pub fn lane_feature_points_into(
             for_each_set(&scratch.feature, |x| points.push(pack(x as u32, y)));
         }
     }
-    Ok(())
 }
 
 /// [`lane_feature_points_into`] with the rows cut into bands on `threads` (every row's features
@@ -134,17 +146,14 @@ pub fn lane_feature_points_in_bands_into(
         .enumerate()
         .for_each(|(i, (src, band))| {
             band.points.clear();
-            for (k, row) in src.chunks_exact(4 * width).enumerate() {
-                let y = (i * rows + k) as u32;
-                feature_row(row, config, &mut band.rows);
-                if config.thin {
-                    for_each_run_centre(&band.rows.feature, config.stripe_max_px as usize, |x| {
-                        band.points.push(pack(x as u32, y))
-                    });
-                } else {
-                    for_each_set(&band.rows.feature, |x| band.points.push(pack(x as u32, y)));
-                }
-            }
+            append_points(
+                src,
+                width,
+                i * rows,
+                config,
+                &mut band.rows,
+                &mut band.points,
+            );
         });
     points.clear();
     for band in &scratch.bands[..count] {
